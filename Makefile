@@ -1,0 +1,45 @@
+# urctl developer commands. `make demo` and `make test` work on a fresh machine:
+# each creates .venv and installs what it needs (Python packages from PyPI, and for the
+# browser tests Debian's chromium through scripts/install_browser.sh).
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.urctl-installed
+export MUJOCO_GL ?= egl
+export PYTHONUNBUFFERED = 1
+
+.PHONY: demo test test-fast lint format bench install clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/urctl demo
+
+test: $(STAMP)
+	@if [ -x scripts/install_browser.sh ] || [ -f scripts/install_browser.sh ]; then bash scripts/install_browser.sh; fi
+	$(PY) -m pytest -n 2 --dist loadgroup -q
+
+test-fast: $(STAMP)
+	$(PY) -m pytest -n 2 -q -m "not slow"
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff format --check src tests benchmarks
+	$(VENV)/bin/mypy
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format src tests benchmarks
+	$(VENV)/bin/ruff check --fix src tests benchmarks
+
+bench: $(STAMP)
+	$(PY) -m pip install -q -e '.[bench]'
+	$(PY) benchmarks/kinematics.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,125 @@
+"""The one small protocol every backend implements (kinematic, MuJoCo simulation, RTDE robot).
+
+Controllers and tasks talk to a robot only through :class:`Robot`; nothing above this
+layer knows which backend runs. Units: radians, rad/s, seconds; poses ``T_a_b`` as 4x4.
+
+The control loop is synchronous and owned by the caller: each call to
+:meth:`Robot.servo` sends one joint target and returns when the backend's control period
+has elapsed (immediately in simulation, after ``waitPeriod`` on a real robot), so robot time
+advances by exactly ``control_period`` per call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl.models import URModel
+
+__all__ = ["Robot", "RobotEvent", "Tool", "GRIPPER", "PEN", "NO_TOOL"]
+
+
+@dataclass(frozen=True)
+class Tool:
+    """A tool mounted on ``tool0``.
+
+    Attributes:
+        name: ``"none"``, ``"gripper"``, ``"pen"`` or a user name.
+        T_tool0_tcp: pose of the tool centre point in the flange frame (4x4, metres).
+        kind: ``"none"``, ``"gripper"`` or ``"pen"``: what the backend builds in simulation.
+        params: backend hints (finger length, pen radius, ...).
+    """
+
+    name: str
+    T_tool0_tcp: NDArray[np.float64]
+    kind: str = "none"
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _offset(z: float) -> NDArray[np.float64]:
+    T = np.eye(4)
+    T[2, 3] = z
+    T.setflags(write=False)
+    return T
+
+
+#: No tool: the TCP is ``tool0``.
+NO_TOOL = Tool("none", _offset(0.0), "none")
+#: The simulated parallel gripper: TCP between the fingertips, 0.15 m out of the flange.
+GRIPPER = Tool("gripper", _offset(0.15), "gripper", {"finger_length": 0.06, "max_opening": 0.085})
+#: A pen held along tool0's z: the tip 0.12 m out of the flange.
+PEN = Tool("pen", _offset(0.12), "pen", {"radius": 0.004})
+
+
+@dataclass(frozen=True)
+class RobotEvent:
+    """Something that happened at a robot time: ``grip``, ``release``, ``pen_down``, ``fault``..."""
+
+    time_s: float
+    kind: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """A UR arm that accepts streamed joint targets at a fixed control period."""
+
+    model: URModel
+    #: Seconds per :meth:`servo` call (the controller's period: 0.002 s at 500 Hz).
+    control_period: float
+
+    @property
+    def name(self) -> str:
+        """Backend name: ``"kinematic"``, ``"sim"`` or ``"rtde"``."""
+        ...
+
+    @property
+    def time(self) -> float:
+        """Robot time in seconds since the backend started."""
+        ...
+
+    def q(self) -> NDArray[np.float64]:
+        """Measured joint positions (rad), shape ``(6,)``."""
+        ...
+
+    def qd(self) -> NDArray[np.float64]:
+        """Measured joint velocities (rad/s), shape ``(6,)``."""
+        ...
+
+    def servo(self, q_target: NDArray[np.float64]) -> None:
+        """Stream one joint target (rad) and return after one control period."""
+        ...
+
+    def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
+        """Run a point-to-point joint motion through the waypoints ``path`` ``(n, 6)``.
+
+        ``speed`` (rad/s) and ``accel`` (rad/s^2) bound the fastest joint. The controller
+        samples its own time-parametrised trajectory and streams it through :meth:`servo`
+        on the simulated backends; a real robot uses its controller's ``moveJ``.
+        Backends that have no native joint move may raise ``NotImplementedError``; the
+        controller then streams the trajectory itself.
+        """
+        ...
+
+    def stop(self) -> None:
+        """Stop motion now (decelerate within the joint limits); safe to call twice."""
+        ...
+
+    def set_tool(self, tool: Tool) -> None:
+        """Mount ``tool`` on tool0 (sets the robot's TCP offset)."""
+        ...
+
+    def set_gripper(self, closed: bool) -> None:
+        """Close (grip) or open (release) the gripper; a no-op without a gripper."""
+        ...
+
+    def events(self) -> list[RobotEvent]:
+        """Events the backend recorded (grip, release, contacts, faults), oldest first."""
+        ...
+
+    def close(self) -> None:
+        """Release resources (simulation, connection); the object is unusable afterwards."""
+        ...

@@ -1,0 +1,1 @@
+"""The ``urctl`` command line."""

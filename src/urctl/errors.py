@@ -1,0 +1,94 @@
+"""Exceptions raised by urctl.
+
+Every error a user can cause derives from :class:`UrctlError`; the CLI prints
+its message on one line and exits non-zero. Messages say what was wrong and
+how to fix it. Subclasses keep their fields so callers can react to them.
+"""
+
+from __future__ import annotations
+
+
+class UrctlError(Exception):
+    """Base class of every urctl error caused by input, configuration or the robot."""
+
+    exit_code: int = 2
+
+
+class InvalidInputError(UrctlError, ValueError):
+    """An argument has the wrong shape, type or value."""
+
+
+class InvalidPoseError(InvalidInputError):
+    """A pose is not a valid homogeneous transform (non-finite, non-orthonormal, bad last row)."""
+
+
+class UnknownModelError(InvalidInputError):
+    """A robot model name is not one urctl knows."""
+
+    def __init__(self, name: str, valid: list[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f"unknown robot model {name!r}; choose one of: {', '.join(valid)}")
+
+
+class UnreachablePoseError(UrctlError):
+    """No inverse-kinematics solution exists (or none passes the selection policy)."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, distance_out_of_reach_m: float | None = None):
+        self.distance_out_of_reach_m = distance_out_of_reach_m
+        super().__init__(message)
+
+
+class JointLimitError(UrctlError):
+    """A joint position is outside its limits."""
+
+    def __init__(self, joint: int, value: float, lower: float, upper: float, what: str = "position"):
+        self.joint = joint
+        self.value = value
+        self.lower = lower
+        self.upper = upper
+        super().__init__(
+            f"joint {joint + 1} {what} {value:.6g} is outside its limits "
+            f"[{lower:.6g}, {upper:.6g}]; choose a value inside them"
+        )
+
+
+class SafetyError(UrctlError):
+    """A goal or command would break a safety rule (table plane, limits)."""
+
+    exit_code = 1
+
+
+class ControlError(UrctlError):
+    """A controller failed to converge within its time budget."""
+
+    exit_code = 1
+
+
+class BackendError(UrctlError):
+    """A backend (simulation, robot connection) failed."""
+
+    exit_code = 3
+
+
+class RobotFaultError(BackendError):
+    """The robot reported a fault (protective stop, emergency stop, lost connection, stall)."""
+
+    def __init__(self, kind: str, message: str, time_s: float | None = None):
+        self.kind = kind
+        self.time_s = time_s
+        super().__init__(message)
+
+
+class OptionalDependencyError(UrctlError):
+    """A feature needs an optional extra that is not installed."""
+
+    def __init__(self, feature: str, extra: str, module: str):
+        self.feature = feature
+        self.extra = extra
+        super().__init__(
+            f"{feature} needs the optional module {module!r}; install it with "
+            f"pip install 'urctl[{extra}]'"
+        )

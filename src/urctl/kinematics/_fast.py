@@ -1,0 +1,3 @@
+"""Placeholder replaced below."""
+def available() -> bool:
+    return False

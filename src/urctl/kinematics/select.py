@@ -1,0 +1,175 @@
+"""The IK selection policy: one solution out of the eight.
+
+Rules, in order (hard rules always apply; a soft rule applies when it leaves at least one
+candidate, so a pose reachable only elbow-down or near a singularity still gets an answer):
+
+1. (hard) the branch exists and passed the FK check; each angle is replaced by its
+   ``2 pi`` equivalent nearest the reference that lies inside the joint limits;
+2. (soft, ``elbow="up"``) elbow up: the elbow lies above the shoulder-wrist line, the
+   original project's table-avoidance filter (``elbow="down"`` prefers the opposite,
+   ``elbow="any"`` skips the rule);
+3. (soft) away from singularities: :func:`singularity_measure` ``>= min_singularity``;
+4. the shoulder-pan angle nearest the reference's (original project's Eq. 2);
+5. the solution nearest the reference overall (Euclidean in joint space, Eq. 3).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl import se3
+from urctl.errors import InvalidInputError, UnreachablePoseError
+from urctl.kinematics.fk import as_joints, fk_all
+from urctl.kinematics.ik import ik
+from urctl.kinematics.jacobian import singularity_measure
+from urctl.models import URModel
+
+__all__ = [
+    "DEFAULT_MIN_SINGULARITY",
+    "elbow_up",
+    "nearest_equivalent",
+    "reach_report",
+    "select_ik",
+    "select_solution",
+]
+
+Array = NDArray[np.float64]
+
+#: Default singularity margin of rule 3: ~0.03 rad (1.7 deg) at the wrist/elbow, ~2.5 cm at a
+#: UR5's shoulder. Closer than that, resolved-rate steps grow by 30x or more.
+DEFAULT_MIN_SINGULARITY = 0.03
+#: Two shoulder angles closer than this (rad) count as equal for rule 4.
+_Q1_TIE = 1e-6
+_TWO_PI = 2.0 * math.pi
+
+
+def nearest_equivalent(q: ArrayLike, q_ref: ArrayLike, q_min: ArrayLike, q_max: ArrayLike) -> Array:
+    """Per joint, the angle ``q + 2 pi k`` inside ``[q_min, q_max]`` nearest ``q_ref``; NaN if none."""
+    q = np.asarray(q, float)
+    ref = np.asarray(q_ref, float)
+    lo = np.asarray(q_min, float)
+    hi = np.asarray(q_max, float)
+    k = np.round((ref - q) / _TWO_PI)
+    best = np.full(np.broadcast_shapes(q.shape, ref.shape), np.nan)
+    best_d = np.full(best.shape, np.inf)
+    for dk in (-1.0, 0.0, 1.0):
+        cand = q + (k + dk) * _TWO_PI
+        d = np.abs(cand - ref)
+        ok = (cand >= lo) & (cand <= hi) & (d < best_d)
+        best = np.where(ok, cand, best)
+        best_d = np.where(ok, d, best_d)
+    return best
+
+
+def elbow_up(model: URModel, q: ArrayLike) -> NDArray[np.bool_]:
+    """True where the elbow is above the line from the shoulder to the wrist (base z up)."""
+    frames = fk_all(model, as_joints(q))
+    s = frames[..., 1, :3, 3]
+    e = frames[..., 2, :3, 3]
+    w = frames[..., 3, :3, 3]
+    line = w - s
+    n2 = np.maximum(np.einsum("...i,...i->...", line, line), 1e-18)
+    rel = e - s
+    perp = rel - (np.einsum("...i,...i->...", rel, line) / n2)[..., None] * line
+    return perp[..., 2] >= 0.0
+
+
+def select_solution(
+    model: URModel,
+    solutions: ArrayLike,
+    q_ref: ArrayLike,
+    *,
+    elbow: str = "up",
+    min_singularity: float = DEFAULT_MIN_SINGULARITY,
+) -> tuple[int, Array]:
+    """Apply the policy (module docstring) to ``solutions`` ``(8, 6)``; return ``(slot, q)``.
+
+    ``q`` is the chosen solution moved to its ``2 pi`` equivalent nearest ``q_ref``.
+    Raises :class:`UnreachablePoseError` when no slot passes the hard rule.
+    """
+    if elbow not in ("up", "down", "any"):
+        raise InvalidInputError(f"elbow must be 'up', 'down' or 'any', got {elbow!r}")
+    sols = np.asarray(solutions, float)
+    if sols.shape != (8, 6):
+        raise InvalidInputError(f"solutions must have shape (8, 6), got {sols.shape}")
+    ref = as_joints(q_ref, "q_ref")
+    cand = nearest_equivalent(sols, ref, model.q_min, model.q_max)
+    valid = np.all(np.isfinite(cand), axis=-1)
+    if not np.any(valid):
+        raise UnreachablePoseError(
+            "no IK solution lies inside the joint limits; move the goal or widen the limits"
+        )
+    keep = valid.copy()
+    safe = np.where(valid[:, None], cand, 0.0)
+
+    def soft(mask: NDArray[np.bool_]) -> None:
+        nonlocal keep
+        if np.any(keep & mask):
+            keep = keep & mask
+
+    if elbow != "any":
+        up = elbow_up(model, safe)
+        soft(up if elbow == "up" else ~up)
+    soft(singularity_measure(model, safe) >= min_singularity)
+    dq1 = np.where(keep, np.abs(cand[:, 0] - ref[0]), np.inf)
+    keep = keep & (dq1 <= dq1.min() + _Q1_TIE)
+    dist = np.where(keep, np.linalg.norm(cand - ref, axis=-1), np.inf)
+    slot = int(np.argmin(dist))
+    return slot, cand[slot].copy()
+
+
+def reach_report(model: URModel, T_base_tool0: ArrayLike) -> tuple[str, float]:
+    """Why a flange pose has no IK solution, and roughly how far (m) it is out of reach."""
+    T = se3.validate_pose(T_base_tool0, "T_base_tool0")
+    p5 = T[:3, 3] - model.d[5] * T[:3, 2]
+    r5 = float(np.hypot(p5[0], p5[1]))
+    d4 = float(model.d[3])
+    if r5 < d4:
+        return (
+            f"the wrist is {d4 - r5:.3f} m too close to the base's z axis "
+            f"(it must stay at least d4 = {d4:.3f} m from it)",
+            d4 - r5,
+        )
+    reach = abs(model.a[1]) + abs(model.a[2])
+    # Distance from the shoulder to the wrist-1 origin, assuming the best wrist branch.
+    shoulder = np.array([0.0, 0.0, model.d[0]])
+    dist = float(np.linalg.norm(p5 - shoulder))
+    planar = math.sqrt(max(dist * dist - d4 * d4, 0.0)) - abs(model.d[4])
+    if planar > reach:
+        return (
+            f"the pose is about {planar - reach:.3f} m beyond the {model.name}'s reach "
+            f"(wrist centre {dist:.3f} m from the shoulder)",
+            planar - reach,
+        )
+    return ("the tool orientation cannot be reached at this position", 0.0)
+
+
+def select_ik(
+    model: URModel,
+    T_base_tool0: ArrayLike,
+    q_ref: ArrayLike,
+    *,
+    elbow: str = "up",
+    min_singularity: float = DEFAULT_MIN_SINGULARITY,
+) -> Array:
+    """The one IK solution the policy picks for flange pose ``T_base_tool0`` near ``q_ref``.
+
+    Raises :class:`UnreachablePoseError` (with ``distance_out_of_reach_m``) when the pose
+    has no solution.
+
+    >>> import numpy as np, urctl
+    >>> m = urctl.model("ur5")
+    >>> home = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+    >>> q = urctl.select_ik(m, urctl.fk(m, home), home)
+    >>> bool(np.allclose(q, home, atol=1e-9))
+    True
+    """
+    ref = as_joints(q_ref, "q_ref")
+    sols = ik(model, T_base_tool0, ref)
+    if not np.any(np.isfinite(sols)):
+        why, dist = reach_report(model, T_base_tool0)
+        raise UnreachablePoseError(f"no IK solution: {why}", distance_out_of_reach_m=dist)
+    return select_solution(model, sols, ref, elbow=elbow, min_singularity=min_singularity)[1]

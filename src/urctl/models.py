@@ -1,0 +1,194 @@
+"""Immutable model data for the Universal Robots family.
+
+DH parameters are Universal Robots' published table "DH parameters for calculations of
+kinematics and dynamics" (standard DH: ``T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``),
+which takes the controller's ``base`` frame to DH frame 6, which has ``tool0``'s pose.
+Speed limits are the joint maximum speeds in each robot's user manual.
+
+>>> import urctl
+>>> m = urctl.model("ur5")
+>>> m.d[0], m.a[1]
+(0.089159, -0.425)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.errors import InvalidInputError, UnknownModelError
+
+__all__ = ["MODEL_NAMES", "URModel", "from_dh", "model"]
+
+_TWO_PI = 2.0 * math.pi
+_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+_DEG = math.pi / 180.0
+
+
+def _readonly(x: ArrayLike, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
+    arr = np.array(x, dtype=np.float64)
+    if arr.shape != shape:
+        raise InvalidInputError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be finite, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class URModel:
+    """One UR arm's kinematic data (SI units: metres, radians, seconds). Immutable.
+
+    Attributes:
+        name: model name, e.g. ``"ur5"``.
+        d, a, alpha: standard DH parameters, shape ``(6,)``, from ``base`` to DH frame 6 (= ``tool0``).
+        q_offset: joint-angle offsets added before the DH product (zero for UR's table; a
+            calibrated robot may carry ``delta_theta`` values here).
+        q_min, q_max: joint position limits (rad), shape ``(6,)``.
+        qd_max: joint speed limits (rad/s), shape ``(6,)``.
+        qdd_max: joint acceleration limits used for planning (rad/s^2), shape ``(6,)``.
+        control_rate_hz: the controller's servo rate (125 Hz CB3, 500 Hz e-Series).
+        series: ``"cb3"`` or ``"e"``.
+        mesh_source: where meshes come from (``"example-robot-data"`` or ``None`` for capsules).
+    """
+
+    name: str
+    d: NDArray[np.float64]
+    a: NDArray[np.float64]
+    alpha: NDArray[np.float64]
+    q_offset: NDArray[np.float64]
+    q_min: NDArray[np.float64]
+    q_max: NDArray[np.float64]
+    qd_max: NDArray[np.float64]
+    qdd_max: NDArray[np.float64]
+    control_rate_hz: float = 500.0
+    series: str = "e"
+    mesh_source: str | None = None
+    calibrated: bool = field(default=False)
+
+    def __post_init__(self) -> None:
+        for attr in ("d", "a", "alpha", "q_offset", "q_min", "q_max", "qd_max", "qdd_max"):
+            object.__setattr__(self, attr, _readonly(getattr(self, attr), (6,), attr))
+        if np.any(self.q_min >= self.q_max):
+            raise InvalidInputError("q_min must be below q_max on every joint")
+        if np.any(self.qd_max <= 0) or np.any(self.qdd_max <= 0):
+            raise InvalidInputError("qd_max and qdd_max must be positive")
+        if not (self.control_rate_hz > 0):
+            raise InvalidInputError("control_rate_hz must be positive")
+
+    @property
+    def control_period(self) -> float:
+        """Controller servo period in seconds."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def reach(self) -> float:
+        """Rough maximum reach of ``tool0`` from the shoulder axis (m): ``|a2| + |a3| + d5 + d6``."""
+        return float(abs(self.a[1]) + abs(self.a[2]) + abs(self.d[4]) + abs(self.d[5]))
+
+    @property
+    def is_nominal_ur_geometry(self) -> bool:
+        """True when the DH table has UR's structure (the closed-form IK requires it)."""
+        return bool(
+            np.allclose(self.alpha, _ALPHA, atol=1e-12)
+            and self.a[0] == 0.0
+            and self.a[3] == 0.0
+            and self.a[4] == 0.0
+            and self.a[5] == 0.0
+            and self.d[1] == 0.0
+            and self.d[2] == 0.0
+        )
+
+    def __repr__(self) -> str:
+        return f"URModel({self.name!r}, d={self.d.tolist()}, a={self.a.tolist()})"
+
+
+# name: (d1, a2, a3, d4, d5, d6), speed limits deg/s, series
+_TABLE: dict[str, tuple[tuple[float, ...], tuple[float, ...], str]] = {
+    "ur3": ((0.1519, -0.24365, -0.21325, 0.11235, 0.08535, 0.0819), (180, 180, 180, 360, 360, 360), "cb3"),
+    "ur5": ((0.089159, -0.425, -0.39225, 0.10915, 0.09465, 0.0823), (180,) * 6, "cb3"),
+    "ur10": ((0.1273, -0.612, -0.5723, 0.163941, 0.1157, 0.0922), (120, 120, 180, 180, 180, 180), "cb3"),
+    "ur3e": ((0.15185, -0.24355, -0.2132, 0.13105, 0.08535, 0.0921), (180, 180, 180, 360, 360, 360), "e"),
+    "ur5e": ((0.1625, -0.425, -0.3922, 0.1333, 0.0997, 0.0996), (180,) * 6, "e"),
+    "ur10e": ((0.1807, -0.6127, -0.57155, 0.17415, 0.11985, 0.11655), (120, 120, 180, 180, 180, 180), "e"),
+    "ur16e": ((0.1807, -0.4784, -0.36, 0.17415, 0.11985, 0.11655), (120, 120, 180, 180, 180, 180), "e"),
+    "ur20": ((0.2363, -0.862, -0.7287, 0.201, 0.1593, 0.1543), (120, 120, 150, 210, 210, 210), "e"),
+    "ur30": ((0.2363, -0.637, -0.5037, 0.201, 0.1593, 0.1543), (120, 120, 150, 210, 210, 210), "e"),
+}
+
+#: Names accepted by :func:`model`.
+MODEL_NAMES: tuple[str, ...] = tuple(_TABLE)
+
+#: Planning acceleration limit (rad/s^2) per joint; UR's own moveJ default is 1.4 rad/s^2,
+#: the arms accept much more. 4 rad/s^2 reaches the UR5's 3.14 rad/s in under a second.
+_DEFAULT_QDD = 4.0
+_MESHES = {"ur5": "example-robot-data"}
+_CACHE: dict[str, URModel] = {}
+
+
+def model(name: str) -> URModel:
+    """The nominal model called ``name`` (one of :data:`MODEL_NAMES`, case-insensitive).
+
+    Raises :class:`~urctl.errors.UnknownModelError` listing the valid names otherwise.
+    """
+    if not isinstance(name, str):
+        raise UnknownModelError(repr(name), list(MODEL_NAMES))
+    key = name.strip().lower().replace("-", "")
+    if key not in _TABLE:
+        raise UnknownModelError(name, list(MODEL_NAMES))
+    if key not in _CACHE:
+        (d1, a2, a3, d4, d5, d6), speeds, series = _TABLE[key]
+        _CACHE[key] = URModel(
+            name=key,
+            d=(d1, 0.0, 0.0, d4, d5, d6),
+            a=(0.0, a2, a3, 0.0, 0.0, 0.0),
+            alpha=_ALPHA,
+            q_offset=np.zeros(6),
+            q_min=np.full(6, -_TWO_PI),
+            q_max=np.full(6, _TWO_PI),
+            qd_max=np.array(speeds, dtype=float) * _DEG,
+            qdd_max=np.full(6, _DEFAULT_QDD),
+            control_rate_hz=125.0 if series == "cb3" else 500.0,
+            series=series,
+            mesh_source=_MESHES.get(key),
+        )
+    return _CACHE[key]
+
+
+def from_dh(
+    base: str | URModel,
+    *,
+    d: ArrayLike | None = None,
+    a: ArrayLike | None = None,
+    alpha: ArrayLike | None = None,
+    q_offset: ArrayLike | None = None,
+    name: str | None = None,
+) -> URModel:
+    """A model with a calibrated DH table, keeping ``base``'s limits and rates.
+
+    The calibration values are the robot's own (UR stores them in ``calibration.conf``:
+    ``delta_d``, ``delta_a``, ``delta_alpha``, ``delta_theta`` added to the nominal
+    table). Pass the *full* corrected values here. The closed-form IK is exact only for
+    UR's nominal structure (``alpha = pi/2, 0, 0, pi/2, -pi/2, 0``, zero ``a1, a4..a6,
+    d2, d3``); for other tables :func:`urctl.ik` refines its closed-form seeds
+    numerically on the calibrated model.
+    """
+    src = model(base) if isinstance(base, str) else base
+    return URModel(
+        name=name or f"{src.name}-calibrated",
+        d=src.d if d is None else d,
+        a=src.a if a is None else a,
+        alpha=src.alpha if alpha is None else alpha,
+        q_offset=src.q_offset if q_offset is None else q_offset,
+        q_min=src.q_min,
+        q_max=src.q_max,
+        qd_max=src.qd_max,
+        qdd_max=src.qdd_max,
+        control_rate_hz=src.control_rate_hz,
+        series=src.series,
+        mesh_source=None,
+        calibrated=True,
+    )
