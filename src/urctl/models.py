@@ -68,6 +68,7 @@ class URModel:
     series: str = "e"
     mesh_source: str | None = None
     calibrated: bool = field(default=False)
+    _nominal: bool = field(default=False, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for attr in ("d", "a", "alpha", "q_offset", "q_min", "q_max", "qd_max", "qdd_max"):
@@ -78,6 +79,7 @@ class URModel:
             raise InvalidInputError("qd_max and qdd_max must be positive")
         if not (self.control_rate_hz > 0):
             raise InvalidInputError("control_rate_hz must be positive")
+        object.__setattr__(self, "_nominal", self._compute_nominal())
 
     @property
     def control_period(self) -> float:
@@ -91,8 +93,13 @@ class URModel:
 
     @property
     def is_nominal_ur_geometry(self) -> bool:
-        """True when the DH table has UR's structure (the closed-form IK requires it)."""
+        """True when the DH table has UR's structure and no joint offsets (closed-form IK is exact)."""
+        return self._nominal
+
+    def _compute_nominal(self) -> bool:
         return bool(
+            not np.any(self.q_offset)
+            and 
             np.allclose(self.alpha, _ALPHA, atol=1e-12)
             and self.a[0] == 0.0
             and self.a[3] == 0.0

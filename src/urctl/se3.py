@@ -140,7 +140,10 @@ def _left_jacobian_inv_coeff(theta: Array) -> Array:
     """Coefficient ``(1/t^2)(1 - t sin t / (2 (1 - cos t)))`` of ``W^2`` in ``V^-1`` (series near 0)."""
     small = theta < _SMALL_ANGLE
     t = np.where(small, 1.0, theta)
-    exact = (1.0 - t * np.sin(t) / (2.0 * (1.0 - np.cos(t)))) / (t * t)
+    # t sin t / (2 (1 - cos t)) == (t/2) cot(t/2); the half-angle form avoids the
+    # cancellation in 1 - cos t, which cost ~1e-8 relative accuracy for t in 1e-4..1e-2.
+    half = 0.5 * t
+    exact = (1.0 - half * np.cos(half) / np.sin(half)) / (t * t)
     return np.where(small, 1.0 / 12.0 + theta * theta / 720.0, exact)
 
 
@@ -152,7 +155,9 @@ def se3_exp(xi: ArrayLike) -> Array:
     theta = np.sqrt(theta2)
     small = theta < _SMALL_ANGLE
     t = np.where(small, 1.0, theta)
-    B = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(t)) / (t * t))
+    # (1 - cos t) / t^2 written as 2 sin^2(t/2) / t^2: no cancellation for small t.
+    sinc_half = np.sin(0.5 * t) / (0.5 * t)
+    B = np.where(small, 0.5 - theta2 / 24.0, 0.5 * sinc_half * sinc_half)
     C = np.where(small, 1.0 / 6.0 - theta2 / 120.0, (t - np.sin(t)) / (t * t * t))
     W = skew(w)
     WW = W @ W

@@ -86,6 +86,11 @@ def fk_all(model: URModel, q: ArrayLike) -> Array:
 
 def _fk_tool0(model: URModel, q: Array) -> Array:
     """``T_base_tool0`` with the rotation and position products written out (fast path)."""
+    if model.is_nominal_ur_geometry:
+        from urctl.kinematics import _fast
+
+        if _fast.available():
+            return _fast.fk_tool0(model, q)
     th = q + model.q_offset
     c = np.cos(th)
     s = np.sin(th)

@@ -109,14 +109,18 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     s1, c1 = np.sin(q1), np.cos(q1)
     # --- q5 (2 branches per q1)
     arg5 = (p[..., 0, None] * s1 - p[..., 1, None] * c1 - d4) / d6
-    a5 = _acos_branch(arg5)
-    q5 = np.stack([a5, -a5], axis=-1)  # (...,2,2)
-    s5 = np.sin(q5)
     # --- q6 from the orientation (rows of R are the base axes in frame 6)
     Xx, Xy = R[..., 0, 0], R[..., 0, 1]
     Yx, Yy = R[..., 1, 0], R[..., 1, 1]
-    num = -Xy[..., None] * s1 + Yy[..., None] * c1  # (...,2)
-    den = Xx[..., None] * s1 - Yx[..., None] * c1
+    num = -Xy[..., None] * s1 + Yy[..., None] * c1  # (...,2)  = sin q5 sin q6
+    den = Xx[..., None] * s1 - Yx[..., None] * c1  # = sin q5 cos q6
+    # |sin q5| = hypot(num, den): atan2 keeps full precision near q5 = 0, pi, where
+    # acos(arg5) loses half the digits (q5 = 1e-9 came out as 0).
+    a5 = np.where(
+        np.abs(arg5) > 1.0 + _CLIP_SLACK, np.nan, np.arctan2(np.hypot(num, den), np.clip(arg5, -1.0, 1.0))
+    )
+    q5 = np.stack([a5, -a5], axis=-1)  # (...,2,2)
+    s5 = np.sin(q5)
     sgn = np.where(s5 < 0.0, -1.0, 1.0)
     q6 = np.arctan2(sgn * num[..., None], sgn * den[..., None])
     singular = np.abs(s5) < WRIST_SINGULAR_SIN
@@ -239,7 +243,27 @@ def ik(
     >>> bool(np.any(np.all(np.abs(sols - q) < 1e-9, axis=-1)))
     True
     """
-    T = se3.validate_pose(T_base_tool0, "T_base_tool0")
+    from urctl.kinematics import _fast
+
+    nominal = model.is_nominal_ur_geometry
+    if (
+        nominal
+        and _fast.available()
+        and isinstance(T_base_tool0, np.ndarray)
+        and T_base_tool0.shape == (4, 4)
+        and T_base_tool0.dtype == np.float64
+    ):
+        # Low-overhead single-pose path: the kernel validates the pose itself.
+        q6 = 0.0 if q_ref is None else float(np.asarray(q_ref, dtype=np.float64)[..., 5])
+        if not math.isfinite(q6):
+            raise InvalidInputError("q_ref contains NaN or infinity; joint angles must be finite")
+        return _fast.ik_single(model, np.ascontiguousarray(T_base_tool0), q6, check)
+    if nominal and _fast.available():
+        T = np.asarray(T_base_tool0, dtype=np.float64)
+        if T.ndim < 2 or T.shape[-2:] != (4, 4):
+            raise InvalidInputError(f"T_base_tool0 must have shape (..., 4, 4), got {T.shape}")
+    else:
+        T = se3.validate_pose(T_base_tool0, "T_base_tool0")
     batch = T.shape[:-2]
     if q_ref is None:
         q6_ref = np.zeros(batch)
@@ -247,15 +271,11 @@ def ik(
         from urctl.kinematics.fk import as_joints
 
         q6_ref = np.broadcast_to(as_joints(q_ref, "q_ref")[..., 5], batch)
-    from urctl.kinematics import _fast
-
-    nominal = model.is_nominal_ur_geometry and not np.any(model.q_offset)
     if nominal and _fast.available():
-        sols = _fast.ik(model, T, q6_ref, check)
-    else:
-        sols = ik_numpy(model, T, q6_ref)
-        if not nominal:
-            sols = _refine(model, T, sols)
-        if check:
-            sols = _check(model, T, sols)
+        return _fast.ik(model, T, q6_ref, check)
+    sols = ik_numpy(model, T, q6_ref)
+    if not nominal:
+        sols = _refine(model, T, sols)
+    if check:
+        sols = _check(model, T, sols)
     return _into_limits(sols, model.q_min, model.q_max)

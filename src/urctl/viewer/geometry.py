@@ -33,7 +33,9 @@ __all__ = [
 Array = NDArray[np.float64]
 
 #: Light grey of the arm's links (RGB 0-255).
-LINK_COLOR = (205, 208, 214)
+LINK_COLOR = (184, 190, 200)
+#: Dark grey of the tool flange (wrist 3).
+FLANGE_COLOR = (70, 72, 78)
 #: UR blue of the joint housings (RGB 0-255), used for capsule joints.
 JOINT_COLOR = (70, 130, 200)
 
@@ -257,7 +259,7 @@ def _mesh_geometry(model: URModel) -> RobotGeometry | None:
         if not Path(path).is_file():
             return None
         v, f = load_stl(path)
-        links.append(LinkMesh(name, v, f, LINK_COLOR))
+        links.append(LinkMesh(name, v, f, FLANGE_COLOR if name == "wrist_3_link" else LINK_COLOR))
         mesh_links.append(name)
         T_link_mesh.append(T)
     T_link_mesh_arr = np.stack(T_link_mesh)

@@ -1,0 +1,99 @@
+"""The ideal kinematic backend: every streamed joint target is reached exactly at the end of
+its control period (what RViz showed the original project). numpy only; used for tests,
+previews and planning checks."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.backends.base import NO_TOOL, RobotEvent, Tool
+from urctl.errors import InvalidInputError
+from urctl.kinematics.fk import as_joints
+from urctl.models import URModel
+
+Array = NDArray[np.float64]
+
+#: Default start configuration: UR's upright-ish "home" with the tool pointing down.
+HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+
+
+class KinematicRobot:
+    """Ideal joint tracking at ``control_rate_hz`` (default 500 Hz)."""
+
+    OPTIONS = ("q0", "control_rate_hz", "tool", "T_world_base")
+    name = "kinematic"
+
+    def __init__(
+        self,
+        model: URModel,
+        q0: ArrayLike | None = None,
+        control_rate_hz: float | None = None,
+        tool: Tool = NO_TOOL,
+        T_world_base: ArrayLike | None = None,
+    ) -> None:
+        self.model = model
+        rate = 500.0 if control_rate_hz is None else float(control_rate_hz)
+        if not rate > 0:
+            raise InvalidInputError("control_rate_hz must be positive")
+        self.control_period = 1.0 / rate
+        self._q = (HOME if q0 is None else as_joints(q0, "q0")).astype(float).copy()
+        self._qd = np.zeros(6)
+        self._t = 0.0
+        self._steps = 0
+        self.tool = tool
+        self.T_world_base = np.eye(4) if T_world_base is None else np.asarray(T_world_base, float)
+        self._events: list[RobotEvent] = []
+        self._gripper_closed = False
+        self._closed = False
+
+    @property
+    def time(self) -> float:
+        return self._steps * self.control_period
+
+    def q(self) -> Array:
+        return self._q.copy()
+
+    def qd(self) -> Array:
+        return self._qd.copy()
+
+    def reset(self, q: ArrayLike) -> None:
+        """Put the arm at ``q`` (rad) at rest."""
+        self._q = as_joints(q, "q").astype(float).copy()
+        self._qd = np.zeros(6)
+
+    def servo(self, q_target: NDArray[np.float64]) -> None:
+        q_target = np.asarray(q_target, dtype=np.float64)
+        if q_target.shape != (6,) or not np.all(np.isfinite(q_target)):
+            raise InvalidInputError("servo target must be 6 finite joint angles")
+        self._qd = (q_target - self._q) / self.control_period
+        self._q = q_target.copy()
+        self._steps += 1
+
+    def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
+        raise NotImplementedError("the kinematic backend is driven by streamed servo targets")
+
+    def stop(self) -> None:
+        self._qd = np.zeros(6)
+
+    def set_tool(self, tool: Tool) -> None:
+        self.tool = tool
+
+    def set_gripper(self, closed: bool) -> None:
+        self._gripper_closed = bool(closed)
+        self._events.append(RobotEvent(self.time, "grip" if closed else "release"))
+
+    def events(self) -> list[RobotEvent]:
+        return list(self._events)
+
+    def collisions(self) -> dict[str, int]:
+        """The kinematic backend has no contact model: always zero."""
+        return {"robot_table": 0, "robot_self": 0, "robot_object": 0, "total": 0}
+
+    def close(self) -> None:
+        self._closed = True
+
+    def info(self) -> dict[str, Any]:
+        return {"backend": self.name, "control_rate_hz": 1.0 / self.control_period}

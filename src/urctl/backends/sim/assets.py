@@ -1,0 +1,147 @@
+"""The published UR5 description (URDF + STL meshes) that ``example-robot-data`` ships.
+
+Nothing is downloaded: the files come from the installed PyPI package
+``example-robot-data`` (a cmeel package: its data live under
+``site-packages/cmeel.prefix/share/example-robot-data``). Set ``URCTL_EXAMPLE_ROBOT_DATA``
+to that ``share/example-robot-data`` folder to use another copy (e.g. a ROS install).
+
+Frames of ``ur5_robot.urdf`` (checked against :func:`urctl.kinematics.fk.fk` in
+``tests/test_sim_fk.py``): the root link ``base_link`` is ROS's base, the controller's
+``base`` is the URDF's own ``base`` link (``base_link`` rotated by -pi about z, the same
+frame as ``base_link`` rotated by +pi: ``T_BASE_LINK_BASE``); the URDF link ``tool0``
+(fixed to ``wrist_3_link`` by ``wrist_3_link-tool0_fixed_joint``) is urctl's ``tool0``
+(DH frame 6), and ``ee_link`` is the legacy ROS frame with x out of the flange. At zero
+joint angles the URDF and UR's DH table describe the same arm (stretched along base -x).
+
+The URDF's visual meshes are COLLADA (``.dae``), which MuJoCo cannot read, so the
+collision STLs serve as visuals too.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from urctl.errors import OptionalDependencyError
+
+__all__ = [
+    "UR5_LINKS",
+    "example_robot_data_dir",
+    "load_urdf_model",
+    "ur5_mesh_dir",
+    "ur5_urdf_path",
+    "ur5_urdf_mjcf",
+]
+
+#: Moving links of the UR5 URDF, in joint order (each is the child of one joint).
+UR5_LINKS = (
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+)
+_SUB = Path("robots") / "ur_description"
+
+
+def example_robot_data_dir() -> Path:
+    """The ``share/example-robot-data`` folder of the installed package.
+
+    Raises :class:`~urctl.errors.OptionalDependencyError` when ``example-robot-data`` is
+    not installed (``pip install 'urctl[sim]'``).
+    """
+    env = os.environ.get("URCTL_EXAMPLE_ROBOT_DATA")
+    candidates: list[Path] = []
+    if env:
+        candidates.append(Path(env))
+    try:
+        from importlib import metadata
+
+        dist = metadata.distribution("example-robot-data")
+        candidates.append(Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data"))))
+    except Exception:  # noqa: BLE001 - any metadata failure means "look elsewhere"
+        pass
+    for entry in sys.path:
+        candidates.append(Path(entry) / "cmeel.prefix" / "share" / "example-robot-data")
+    for c in candidates:
+        if (c / _SUB / "urdf" / "ur5_robot.urdf").is_file():
+            return c
+    raise OptionalDependencyError("simulation", "sim", "example_robot_data")
+
+
+def ur5_urdf_path() -> Path:
+    """Path of the published ``ur5_robot.urdf``."""
+    return example_robot_data_dir() / _SUB / "urdf" / "ur5_robot.urdf"
+
+
+def ur5_mesh_dir() -> Path:
+    """Folder of the UR5 collision STLs (``base.stl`` ... ``wrist3.stl``)."""
+    return example_robot_data_dir() / _SUB / "meshes" / "ur5" / "collision"
+
+
+def _urdf_for_mujoco(path: Path, mesh_dir: Path) -> str:
+    """The URDF text with MuJoCo's ``<mujoco><compiler>`` extension element added.
+
+    ``fusestatic="false"`` keeps the massless frame links (``base``, ``tool0``,
+    ``ee_link``) as bodies so their poses can be read; ``discardvisual`` drops the
+    ``.dae`` visuals; ``strippath`` maps ``package://...`` mesh names into ``mesh_dir``.
+    """
+    text = path.read_text()
+    ext = (
+        '<mujoco><compiler meshdir="{}" discardvisual="true" fusestatic="false" '
+        'strippath="true"/></mujoco>'
+    ).format(mesh_dir.as_posix())
+    return re.sub(r"(<robot\b[^>]*>)", r"\1" + ext, text, count=1)
+
+
+def load_urdf_model(path: str | os.PathLike[str] | None = None):  # -> mujoco.MjModel
+    """The UR5 URDF exactly as MuJoCo reads it (no scene, no actuators).
+
+    Args:
+        path: a URDF file; default the published ``ur5_robot.urdf``.
+
+    Returns:
+        ``mujoco.MjModel`` whose bodies are the URDF links (``base_link``, ..., ``base``,
+        ``tool0``, ``ee_link``) and whose joints are the six URDF joints, in order.
+    """
+    from urctl.backends.sim._mj import mujoco
+
+    p = Path(path) if path is not None else ur5_urdf_path()
+    mesh_dir = ur5_mesh_dir() if path is None else p.parent.parent / "meshes" / "ur5" / "collision"
+    return mujoco.MjModel.from_xml_string(_urdf_for_mujoco(p, mesh_dir))
+
+
+@functools.lru_cache(maxsize=2)
+def ur5_urdf_mjcf(prefix: str = "ur5_") -> tuple[str, str]:
+    """MuJoCo's translation of the UR5 URDF as MJCF fragments ``(assets_xml, body_xml)``.
+
+    MuJoCo parses the URDF (via ``MjSpec``) and writes it back as MJCF; the caller
+    composes the fragments into a scene. Mesh assets are renamed ``<prefix><mesh>`` and
+    point at the STL files by absolute path. ``body_xml`` is the ``base_link`` subtree.
+    """
+    from urctl.backends.sim._mj import mujoco
+
+    mesh_dir = ur5_mesh_dir()
+    spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(ur5_urdf_path(), mesh_dir))
+    root = ET.fromstring(spec.to_xml())
+    assets = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("name")
+        file = mesh.get("file")
+        if name is None or file is None:
+            continue
+        assets.append(
+            f'<mesh name="{prefix}{name}" file="{(mesh_dir / Path(file).name).as_posix()}"/>'
+        )
+    body = root.find("worldbody/body")
+    if body is None or body.get("name") != "base_link":
+        raise OptionalDependencyError("simulation", "sim", "example_robot_data (ur5_robot.urdf)")
+    for geom in body.iter("geom"):
+        if geom.get("mesh"):
+            geom.set("mesh", prefix + geom.get("mesh", ""))
+    return "\n".join(assets), ET.tostring(body, encoding="unicode")

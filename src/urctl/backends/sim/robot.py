@@ -1,0 +1,737 @@
+"""``SimRobot``: the MuJoCo simulation backend (the embedded default robot).
+
+One :meth:`SimRobot.servo` call sets the joint position references, steps the physics
+for one control period (``control_period / physics_dt`` substeps, default 2 x 1 ms at
+500 Hz), then records the tracking log, contacts, the pen trace and, when recording,
+a video frame (at video rate, not every step). Robot time is ``periods * control_period``
+exactly. The same calls give the same trajectory (MuJoCo is deterministic on one thread).
+
+Grasp: **friction**. The gripper is a parallel jaw with two slide-jointed fingers driven by
+force-limited position actuators (30 N per finger by default, ``Tool.params["grip_force"]``)
+and rubber-like pads (friction 1.2, torsional friction, elliptic cones with
+``impratio=10``). A 4 cm, 60 g cube is held by the squeeze alone, no weld or attachment,
+so a poor grasp (off-centre, too little overlap) really slips or drops. In the tests it
+lifts 10 cm and releases with well under a millimetre of slip.
+
+Pen: a spring-loaded pen (500 N/m, 15 mm travel) in a holder at ``tool0``; the TCP is the
+tip. Contacts between the tip and a paper sheet are recorded once per control period as
+points in the paper's corner frame (:meth:`SimRobot.pen_trace`).
+
+Contacts are classified once per control period (:meth:`SimRobot.collisions`):
+``robot_table`` (arm or tool against the table, floor or a sheet, except the pen tip on a
+sheet), ``robot_self`` (arm or tool against itself, MuJoCo's adjacent-link filter and the
+scene's excludes aside), ``robot_object`` (anything but the finger pads against a cube).
+Counts are control periods in which at least one such contact existed; the onset of each
+kind is also recorded as a ``collision`` event.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.backends.base import NO_TOOL, RobotEvent, Tool
+from urctl.backends.sim._mj import mujoco
+from urctl.backends.sim.scene import (
+    ARM_JOINTS,
+    CubeSpec,
+    PaperSpec,
+    SceneSpec,
+    build_scene_xml,
+    gripper_geometry,
+)
+from urctl.errors import BackendError, InvalidInputError, JointLimitError
+from urctl.kinematics.fk import as_joints
+from urctl.models import URModel
+from urctl.models import model as get_model
+
+__all__ = ["DEFAULT_Q0", "PenTrace", "SimRobot", "TrackingLog"]
+
+Array = NDArray[np.float64]
+
+#: Default start pose (rad): elbow up, tool pointing down, ~0.43 m above the table.
+DEFAULT_Q0 = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
+DEFAULT_Q0.setflags(write=False)
+#: Default physics step (s); the control period is split into whole steps of at most this.
+DEFAULT_PHYSICS_DT = 0.001
+_GRIP_TIMEOUT_S = 0.6
+_SETTLE_SPEED = 2e-3  # m/s: fingers count as settled below this
+_STOP_TIMEOUT_S = 1.0
+
+# contact classes of geoms
+_OTHER, _ROBOT, _PAD, _PEN, _WORLD, _OBJECT, _PAPER = range(7)
+
+
+@dataclass(frozen=True)
+class TrackingLog:
+    """Per control period, at the end of the period (SI units, joint order of urctl).
+
+    Attributes:
+        time_s: robot time at the end of each period, ``(n,)``.
+        q_cmd: joint references sent with :meth:`SimRobot.servo` (rad), ``(n, 6)``.
+        q: measured joint positions (rad), ``(n, 6)``.
+        qd: measured joint velocities (rad/s), ``(n, 6)``.
+        effort: joint torques from the actuators incl. gravity compensation (N m), ``(n, 6)``.
+    """
+
+    time_s: Array
+    q_cmd: Array
+    q: Array
+    qd: Array
+    effort: Array
+
+    @property
+    def error(self) -> Array:
+        """``q_cmd - q`` (rad), ``(n, 6)``."""
+        return self.q_cmd - self.q
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+
+@dataclass(frozen=True)
+class PenTrace:
+    """Pen-tip contacts with paper, one row per control period in contact.
+
+    Attributes:
+        time_s: robot time (s), ``(n,)``.
+        points: contact points in the sheet's corner frame (m), ``(n, 3)``; x along the
+            width, y along the height, z ~ 0 on the sheet's surface.
+        force_n: normal contact force (N), ``(n,)``.
+        paper: the sheet's name for each row.
+    """
+
+    time_s: Array
+    points: Array
+    force_n: Array
+    paper: tuple[str, ...]
+
+    @property
+    def xy(self) -> Array:
+        """Contact points in the sheet plane (m), ``(n, 2)``."""
+        return self.points[:, :2]
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+
+def _as_pose(T: ArrayLike, name: str) -> Array:
+    try:
+        arr = np.array(T, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a 4x4 pose matrix (metres)") from None
+    if arr.shape != (4, 4) or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be a finite 4x4 pose matrix, got shape {arr.shape}")
+    R = arr[:3, :3]
+    if (
+        np.abs(R.T @ R - np.eye(3)).max() > 1e-6
+        or np.linalg.det(R) < 0
+        or np.abs(arr[3] - [0, 0, 0, 1]).max() > 1e-12
+    ):
+        raise InvalidInputError(
+            f"{name} is not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)"
+        )
+    return arr
+
+
+class SimRobot:
+    """A simulated UR arm on a table, streaming joint targets like ur_rtde's ``servoJ``.
+
+    Args:
+        model: the arm (:func:`urctl.model`); the nominal UR5 uses the published URDF and
+            meshes, every other model a capsule arm from its DH table.
+        tool: tool mounted on ``tool0`` (``NO_TOOL``, ``GRIPPER``, ``PEN`` or a custom
+            :class:`~urctl.backends.base.Tool` with ``kind`` gripper/pen/none).
+        T_world_base: pose of the robot's ``base`` in the world (4x4, m); the table top is
+            the world plane ``z = 0``.
+        control_rate_hz: servo rate (Hz), default 500 (e-Series; CB3 runs at 125).
+        physics_dt: largest physics step (s); the control period is split into
+            ``ceil(period / physics_dt)`` equal steps (default 1 ms: 2 per 2 ms period).
+        q0: initial joint angles (rad), default :data:`DEFAULT_Q0`.
+
+    Frames: poses in and out are in the robot's ``base`` frame (``T_base_*``) unless the
+    name says ``world``.
+    """
+
+    def __init__(
+        self,
+        model: URModel | None = None,
+        tool: Tool = NO_TOOL,
+        T_world_base: ArrayLike | None = None,
+        control_rate_hz: float = 500.0,
+        physics_dt: float = DEFAULT_PHYSICS_DT,
+        q0: ArrayLike | None = None,
+    ) -> None:
+        self.model: URModel = get_model("ur5") if model is None else model
+        if not (isinstance(control_rate_hz, (int, float)) and 1.0 <= control_rate_hz <= 10000.0):
+            raise InvalidInputError(f"control_rate_hz must be in [1, 10000] Hz, got {control_rate_hz}")
+        if not (isinstance(physics_dt, (int, float)) and 1e-5 <= physics_dt <= 0.01):
+            raise InvalidInputError(f"physics_dt must be in [1e-5, 0.01] s, got {physics_dt}")
+        #: Seconds per :meth:`servo` call.
+        self.control_period: float = 1.0 / float(control_rate_hz)
+        self.n_substeps: int = max(1, math.ceil(self.control_period / physics_dt - 1e-9))
+        #: The physics step actually used (s): ``control_period / n_substeps``.
+        self.physics_dt: float = self.control_period / self.n_substeps
+        self.T_world_base: Array = (
+            np.eye(4) if T_world_base is None else _as_pose(T_world_base, "T_world_base")
+        )
+        self._T_base_world = np.linalg.inv(self.T_world_base)
+        self._tool = tool
+        self._cubes: dict[str, CubeSpec] = {}
+        self._papers: dict[str, PaperSpec] = {}
+        self._k = 0  # control periods elapsed
+        self._closed = False
+        self._events: list[RobotEvent] = []
+        self._log_t: list[float] = []
+        self._log_qcmd: list[Array] = []
+        self._log_q: list[Array] = []
+        self._log_qd: list[Array] = []
+        self._log_eff: list[Array] = []
+        self._trace_t: list[float] = []
+        self._trace_p: list[Array] = []
+        self._trace_f: list[float] = []
+        self._trace_name: list[str] = []
+        self._pen_down = False
+        self._collisions = {"robot_table": 0, "robot_self": 0, "robot_object": 0}
+        self._in_contact = {"robot_table": False, "robot_self": False, "robot_object": False}
+        self._contact_pairs: dict[str, set[tuple[str, str]]] = {
+            k: set() for k in self._collisions
+        }
+        self._video: Any = None
+        self._gripper_closed = False
+        self._build(first=True)
+        q_init = DEFAULT_Q0 if q0 is None else q0
+        self.reset(q_init)
+
+    # ------------------------------------------------------------------ scene
+    def _scene_spec(self) -> SceneSpec:
+        return SceneSpec(
+            model=self.model,
+            tool=self._tool,
+            T_world_base=self.T_world_base,
+            physics_dt=self.physics_dt,
+            cubes=tuple(self._cubes.values()),
+            papers=tuple(self._papers.values()),
+        )
+
+    def scene_xml(self) -> str:
+        """The MJCF text of the current scene (for debugging or ``python -m mujoco.viewer``)."""
+        return build_scene_xml(self._scene_spec())
+
+    def _build(self, first: bool = False, new_tool: bool = False) -> None:
+        """(Re)compile the scene; on a rebuild copy the state of everything that persists."""
+        xml = build_scene_xml(self._scene_spec())
+        try:
+            m = mujoco.MjModel.from_xml_string(xml)
+        except Exception as exc:  # noqa: BLE001 - MuJoCo raises ValueError/Exception
+            raise BackendError(f"MuJoCo could not compile the scene: {exc}") from exc
+        d = mujoco.MjData(m)
+        if not first:
+            old_m, old_d = self._m, self._d
+            d.time = old_d.time
+            for j in range(old_m.njnt):
+                name = old_m.joint(j).name
+                try:
+                    nj = m.joint(name)
+                except KeyError:
+                    continue
+                oj = old_m.joint(j)
+                nq = {0: 7, 1: 4, 2: 1, 3: 1}[int(oj.type[0])]
+                nv = {0: 6, 1: 3, 2: 1, 3: 1}[int(oj.type[0])]
+                d.qpos[nj.qposadr[0] : nj.qposadr[0] + nq] = old_d.qpos[
+                    oj.qposadr[0] : oj.qposadr[0] + nq
+                ]
+                d.qvel[nj.dofadr[0] : nj.dofadr[0] + nv] = old_d.qvel[
+                    oj.dofadr[0] : oj.dofadr[0] + nv
+                ]
+            for a in range(old_m.nu):
+                try:
+                    d.ctrl[m.actuator(old_m.actuator(a).name).id] = old_d.ctrl[a]
+                except KeyError:
+                    pass
+        self._m, self._d = m, d
+        self._qadr = np.array([m.joint(j).qposadr[0] for j in ARM_JOINTS])
+        self._dadr = np.array([m.joint(j).dofadr[0] for j in ARM_JOINTS])
+        self._act = np.array([m.actuator(j).id for j in ARM_JOINTS])
+        kp = m.actuator_gainprm[self._act, 0]
+        kv = -m.actuator_biasprm[self._act, 2]
+        self._kv_over_kp = kv / kp
+        self._fingers: list[int] = []
+        self._finger_dof: list[int] = []
+        if self._tool.kind == "gripper":
+            self._fingers = [m.actuator(f"finger_{s}").id for s in ("left", "right")]
+            self._finger_dof = [m.joint(f"finger_{s}").dofadr[0] for s in ("left", "right")]
+            self._finger_qadr = [m.joint(f"finger_{s}").qposadr[0] for s in ("left", "right")]
+            g = gripper_geometry(self._tool)
+            target = 0.0 if self._gripper_closed else g["max_opening"] / 2
+            if first or new_tool:
+                d.ctrl[self._fingers] = target
+                d.qpos[self._finger_qadr] = target
+        # contact classes per geom
+        cat = np.full(m.ngeom, _OTHER, dtype=np.int8)
+        self._paper_of_geom: dict[int, str] = {}
+        self._cube_of_geom: dict[int, str] = {}
+        for g in range(m.ngeom):
+            name = m.geom(g).name
+            if name in ("robot/pad_left", "robot/pad_right"):
+                cat[g] = _PAD
+            elif name == "robot/pen_tip":
+                cat[g] = _PEN
+            elif name.startswith("robot/"):
+                cat[g] = _ROBOT
+            elif name in ("table", "floor", "pedestal"):
+                cat[g] = _WORLD
+            elif name.startswith("cube/"):
+                cat[g] = _OBJECT
+                self._cube_of_geom[g] = name[5:]
+            elif name.startswith("paper/"):
+                cat[g] = _PAPER
+                self._paper_of_geom[g] = name[6:]
+        self._gcat = cat
+        self._pen_geom = int(np.flatnonzero(cat == _PEN)[0]) if np.any(cat == _PEN) else -1
+        self._pad_geoms = np.flatnonzero(cat == _PAD)
+        self._site_base = m.site("base").id
+        self._site_tool0 = m.site("tool0").id
+        self._site_tcp = m.site("tcp").id
+        self._force6 = np.zeros(6)
+        mujoco.mj_forward(m, d)
+        if self._video is not None:
+            self._video.rebind(m)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BackendError("this SimRobot is closed; create a new one")
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def name(self) -> str:
+        """``"sim"``."""
+        return "sim"
+
+    @property
+    def time(self) -> float:
+        """Robot time (s): whole control periods since construction."""
+        return self._k * self.control_period
+
+    @property
+    def tool(self) -> Tool:
+        """The mounted tool."""
+        return self._tool
+
+    def q(self) -> Array:
+        """Measured joint positions (rad), ``(6,)``."""
+        return self._d.qpos[self._qadr].copy()
+
+    def qd(self) -> Array:
+        """Measured joint velocities (rad/s), ``(6,)``."""
+        return self._d.qvel[self._dadr].copy()
+
+    def effort(self) -> Array:
+        """Current joint torques from the actuators incl. gravity compensation (N m), ``(6,)``."""
+        return self._d.qfrc_actuator[self._dadr].copy()
+
+    def servo(self, q_target: ArrayLike) -> None:
+        """Stream one joint reference (rad, ``(6,)``) and advance one control period.
+
+        The reference is held for the period (zero-order hold) with a velocity feed-forward
+        ``(q_target - previous q_target) / control_period``.
+        """
+        self._check_open()
+        q_t = as_joints(q_target, "q_target")
+        if q_t.shape != (6,):
+            raise InvalidInputError(f"q_target must have shape (6,), got {q_t.shape}")
+        lo, hi = self.model.q_min, self.model.q_max
+        if np.any(q_t < lo) or np.any(q_t > hi):
+            j = int(np.flatnonzero((q_t < lo) | (q_t > hi))[0])
+            raise JointLimitError(j, float(q_t[j]), float(lo[j]), float(hi[j]))
+        qd_ff = (q_t - self._q_ref) / self.control_period
+        self._q_ref = q_t.copy()
+        self._advance(q_t, qd_ff)
+
+    def _advance(self, q_ref: Array, qd_ff: Array) -> None:
+        m, d = self._m, self._d
+        d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff
+        mujoco.mj_step(m, d, self.n_substeps)
+        self._k += 1
+        if not np.all(np.isfinite(d.qpos)):
+            raise BackendError(
+                "the simulation diverged (non-finite state); lower physics_dt or the command rate"
+            )
+        t = self.time
+        self._log_t.append(t)
+        self._log_qcmd.append(q_ref)
+        self._log_q.append(d.qpos[self._qadr].copy())
+        self._log_qd.append(d.qvel[self._dadr].copy())
+        self._log_eff.append(d.qfrc_actuator[self._dadr].copy())
+        if d.ncon:
+            self._scan_contacts(t)
+        elif self._pen_down or any(self._in_contact.values()):
+            self._scan_contacts(t)
+        if self._video is not None and t + 1e-12 >= self._video.next_time:
+            self._video.capture(d, t)
+
+    def move_joints(self, path: ArrayLike, speed: float, accel: float) -> None:
+        """Not provided: the controller streams its own trajectory through :meth:`servo`."""
+        raise NotImplementedError("SimRobot has no native joint move; stream it with servo()")
+
+    def stop(self) -> None:
+        """Hold the current position: step until the arm is still (at most 1 s of robot time).
+
+        Advances robot time by whole control periods; safe to call twice.
+        """
+        self._check_open()
+        q_hold = self.q()
+        self._q_ref = q_hold
+        n_max = int(round(_STOP_TIMEOUT_S / self.control_period))
+        for _ in range(n_max):
+            if np.abs(self.qd()).max() < 1e-3:
+                break
+            self._advance(q_hold, np.zeros(6))
+        self._events.append(RobotEvent(self.time, "stop", {"q": q_hold.tolist()}))
+
+    def set_tool(self, tool: Tool) -> None:
+        """Mount ``tool`` on ``tool0``: rebuilds the scene, keeping the arm's and objects' state."""
+        self._check_open()
+        if not isinstance(tool, Tool):
+            raise InvalidInputError("set_tool needs a urctl Tool (e.g. GRIPPER, PEN, NO_TOOL)")
+        self._tool = tool
+        self._gripper_closed = False
+        self._build(new_tool=True)
+        self._events.append(RobotEvent(self.time, "tool", {"name": tool.name, "kind": tool.kind}))
+
+    def set_gripper(self, closed: bool) -> None:
+        """Close (grip) or open (release) the gripper and wait until the fingers settle.
+
+        The arm holds its last reference meanwhile; robot time advances by the closing time
+        (typically 0.1-0.3 s, at most 0.6 s). Records a ``grip`` event (``data["object"]``:
+        the cube held between both pads, or ``None``) or a ``release`` event. A no-op
+        without a gripper.
+        """
+        self._check_open()
+        if self._tool.kind != "gripper":
+            return
+        g = gripper_geometry(self._tool)
+        self._gripper_closed = bool(closed)
+        self._d.ctrl[self._fingers] = 0.0 if closed else g["max_opening"] / 2
+        n_max = int(round(_GRIP_TIMEOUT_S / self.control_period))
+        n_min = int(round(0.05 / self.control_period))
+        for i in range(n_max):
+            self._advance(self._q_ref, np.zeros(6))
+            if i >= n_min and np.abs(self._d.qvel[self._finger_dof]).max() < _SETTLE_SPEED:
+                break
+        held = self.grasped()
+        kind = "grip" if closed else "release"
+        self._events.append(
+            RobotEvent(self.time, kind, {"object": held, "width_m": self.gripper_width()})
+        )
+
+    def events(self) -> list[RobotEvent]:
+        """Events so far (grip, release, pen_down, pen_up, collision, stop, ...), oldest first."""
+        return list(self._events)
+
+    def close(self) -> None:
+        """Finish any video and release MuJoCo's memory; the robot is unusable afterwards."""
+        if self._closed:
+            return
+        self.stop_video()
+        self._closed = True
+
+    def __enter__(self) -> SimRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ sim-specific
+    def reset(self, q: ArrayLike) -> None:
+        """Teleport the arm to ``q`` (rad) with zero velocity and hold it there.
+
+        Robot time, logs and objects are kept; nothing is integrated.
+        """
+        self._check_open()
+        qa = as_joints(q, "q")
+        if qa.shape != (6,):
+            raise InvalidInputError(f"q must have shape (6,), got {qa.shape}")
+        d = self._d
+        d.qpos[self._qadr] = qa
+        d.qvel[self._dadr] = 0.0
+        d.ctrl[self._act] = qa
+        d.qacc_warmstart[:] = 0.0
+        self._q_ref = qa.copy()
+        mujoco.mj_forward(self._m, d)
+
+    def tool0_pose(self) -> Array:
+        """``T_base_tool0`` (4x4, m) of the simulated flange, read from the MuJoCo body."""
+        return self._T_base_world @ self._site_pose(self._site_tool0)
+
+    def tcp_pose(self) -> Array:
+        """``T_base_tcp`` (4x4, m) of the simulated tool centre point."""
+        return self._T_base_world @ self._site_pose(self._site_tcp)
+
+    def _site_pose(self, site: int) -> Array:
+        T = np.eye(4)
+        T[:3, :3] = self._d.site_xmat[site].reshape(3, 3)
+        T[:3, 3] = self._d.site_xpos[site]
+        return T
+
+    def add_cube(
+        self,
+        T_base_cube: ArrayLike,
+        size: float = 0.04,
+        name: str = "cube",
+        mass: float = 0.06,
+        rgba: tuple[float, float, float, float] = (0.85, 0.2, 0.15, 1.0),
+    ) -> None:
+        """Add a free cube with its centre at ``T_base_cube`` (4x4, m, base frame).
+
+        ``size`` is the edge length (m, 1-20 cm), ``mass`` in kg. To rest on the table its
+        centre must be ``size / 2`` above the world plane ``z = 0``. Rebuilds the scene.
+        """
+        self._check_open()
+        T = _as_pose(T_base_cube, "T_base_cube")
+        if not (0.01 <= size <= 0.2) or not (0.001 <= mass <= 10.0):
+            raise InvalidInputError(f"cube size must be 0.01-0.2 m and mass 0.001-10 kg; got {size}, {mass}")
+        if name in self._cubes or "/" in name:
+            raise InvalidInputError(f"cube name {name!r} is taken or contains '/'")
+        T_world = self.T_world_base @ T
+        if T_world[2, 3] - size / 2 < -1e-3:
+            raise InvalidInputError(
+                f"the cube would be {-(T_world[2, 3] - size / 2) * 1000:.1f} mm inside the table; "
+                f"put its centre at least size/2 = {size / 2} m above world z = 0"
+            )
+        self._cubes[name] = CubeSpec(name, T_world, float(size), float(mass), tuple(rgba))
+        self._build()
+
+    def object_pose(self, name: str = "cube") -> Array:
+        """``T_base_<name>``: the pose of a cube's centre in base (4x4, m)."""
+        if name not in self._cubes:
+            raise InvalidInputError(f"no object {name!r}; objects: {sorted(self._cubes)}")
+        b = self._m.body(f"cube/{name}").id
+        T = np.eye(4)
+        T[:3, :3] = self._d.xmat[b].reshape(3, 3)
+        T[:3, 3] = self._d.xpos[b]
+        return self._T_base_world @ T
+
+    def add_paper(
+        self, T_base_corner: ArrayLike, width_m: float, height_m: float, name: str = "paper"
+    ) -> None:
+        """Fix a paper sheet whose corner frame is ``T_base_corner`` (4x4, m, base frame).
+
+        The sheet's top surface is the corner frame's xy-plane; it covers ``x`` in
+        ``[0, width_m]`` and ``y`` in ``[0, height_m]``. A sheet lying on the table has its
+        corner at world ``z = 0`` and z up. Rebuilds the scene.
+        """
+        self._check_open()
+        T = _as_pose(T_base_corner, "T_base_corner")
+        if not (0.01 <= width_m <= 2.0 and 0.01 <= height_m <= 2.0):
+            raise InvalidInputError("paper width_m and height_m must be 0.01-2 m")
+        if name in self._papers or "/" in name:
+            raise InvalidInputError(f"paper name {name!r} is taken or contains '/'")
+        self._papers[name] = PaperSpec(name, self.T_world_base @ T, float(width_m), float(height_m))
+        self._build()
+
+    def pen_trace(self) -> PenTrace:
+        """All pen-tip contacts with paper so far, in each sheet's corner frame."""
+        n = len(self._trace_t)
+        return PenTrace(
+            time_s=np.array(self._trace_t, dtype=float),
+            points=np.array(self._trace_p, dtype=float).reshape(n, 3),
+            force_n=np.array(self._trace_f, dtype=float),
+            paper=tuple(self._trace_name),
+        )
+
+    def collisions(self) -> dict[str, int]:
+        """Counts of control periods with contact: ``robot_table``, ``robot_self``,
+        ``robot_object`` (see the module docstring), and their ``total``."""
+        out = dict(self._collisions)
+        out["total"] = sum(self._collisions.values())
+        return out
+
+    def collision_pairs(self) -> dict[str, list[tuple[str, str]]]:
+        """The geom pairs seen in each collision class (names as in the scene)."""
+        return {k: sorted(v) for k, v in self._contact_pairs.items()}
+
+    def tracking_log(self) -> TrackingLog:
+        """Commanded vs measured joints and effort, one row per control period."""
+        n = len(self._log_t)
+
+        def stack(rows: list[Array]) -> Array:
+            return np.array(rows, dtype=float).reshape(n, 6)
+
+        return TrackingLog(
+            time_s=np.array(self._log_t, dtype=float),
+            q_cmd=stack(self._log_qcmd),
+            q=stack(self._log_q),
+            qd=stack(self._log_qd),
+            effort=stack(self._log_eff),
+        )
+
+    def gripper_width(self) -> float | None:
+        """Distance between the finger pads (m), ``None`` without a gripper."""
+        if self._tool.kind != "gripper":
+            return None
+        return float(self._d.qpos[self._finger_qadr].sum())
+
+    def grasped(self) -> str | None:
+        """Name of the cube touching both finger pads, or ``None``."""
+        if self._tool.kind != "gripper" or not self._d.ncon:
+            return None
+        geoms = self._d.contact.geom[: self._d.ncon]
+        touching: dict[str, set[int]] = {}
+        for g1, g2 in geoms:
+            for pad, other in ((g1, g2), (g2, g1)):
+                if self._gcat[pad] == _PAD and int(other) in self._cube_of_geom:
+                    touching.setdefault(self._cube_of_geom[int(other)], set()).add(int(pad))
+        for name, pads in touching.items():
+            if len(pads) == 2:
+                return name
+        return None
+
+    # ------------------------------------------------------------------ contacts
+    def _scan_contacts(self, t: float) -> None:
+        m, d = self._m, self._d
+        n = d.ncon
+        found = {"robot_table": False, "robot_self": False, "robot_object": False}
+        pen_rows: list[tuple[Array, float, str]] = []
+        if n:
+            geoms = d.contact.geom[:n]
+            cats = self._gcat[geoms]
+            robotish = (cats == _ROBOT) | (cats == _PAD) | (cats == _PEN)
+            both = robotish[:, 0] & robotish[:, 1]
+            one = robotish[:, 0] ^ robotish[:, 1]
+            for i in np.flatnonzero(both | one):
+                c0, c1 = int(cats[i, 0]), int(cats[i, 1])
+                g0, g1 = int(geoms[i, 0]), int(geoms[i, 1])
+                if both[i]:
+                    kind = "robot_self"
+                else:
+                    rc, oc = (c0, c1) if robotish[i, 0] else (c1, c0)
+                    og = g1 if robotish[i, 0] else g0
+                    if oc == _OBJECT:
+                        if rc == _PAD:
+                            continue  # the intended grasp surfaces
+                        kind = "robot_object"
+                    elif oc in (_WORLD, _PAPER):
+                        if rc == _PEN:
+                            hit = self._pen_on_paper(i, og)
+                            if hit is not None:
+                                pen_rows.append(hit)
+                                continue
+                        kind = "robot_table"
+                    else:
+                        continue
+                found[kind] = True
+                pair = tuple(sorted((m.geom(g0).name, m.geom(g1).name)))
+                self._contact_pairs[kind].add(pair)  # type: ignore[arg-type]
+        for kind, now in found.items():
+            if now:
+                self._collisions[kind] += 1
+                if not self._in_contact[kind]:
+                    self._events.append(RobotEvent(t, "collision", {"kind": kind}))
+            self._in_contact[kind] = now
+        if pen_rows:
+            # one row per period: the deepest contact
+            p, f, name = max(pen_rows, key=lambda r: r[1])
+            self._trace_t.append(t)
+            self._trace_p.append(p)
+            self._trace_f.append(f)
+            self._trace_name.append(name)
+            if not self._pen_down:
+                self._events.append(RobotEvent(t, "pen_down", {"paper": name}))
+        elif self._pen_down:
+            self._events.append(RobotEvent(t, "pen_up", {}))
+        self._pen_down = bool(pen_rows)
+
+    def _pen_on_paper(self, i: int, other_geom: int) -> tuple[Array, float, str] | None:
+        """If contact ``i`` is the pen tip on a sheet (or on the table inside a sheet's
+        outline, where the two surfaces coincide) return (point in the sheet frame, normal
+        force N, sheet name)."""
+        p_world = self._d.contact.pos[i]
+        names = (
+            [self._paper_of_geom[other_geom]] if other_geom in self._paper_of_geom else list(self._papers)
+        )
+        for name in names:
+            sheet = self._papers[name]
+            T_corner_world = np.linalg.inv(sheet.T_world_corner)
+            p = T_corner_world[:3, :3] @ p_world + T_corner_world[:3, 3]
+            inside = (
+                -1e-3 <= p[0] <= sheet.width_m + 1e-3
+                and -1e-3 <= p[1] <= sheet.height_m + 1e-3
+                and abs(p[2]) < 0.005
+            )
+            if inside:
+                mujoco.mj_contactForce(self._m, self._d, i, self._force6)
+                return p, float(abs(self._force6[0])), name
+        return None
+
+    # ------------------------------------------------------------------ video
+    def start_video(
+        self,
+        path: str | Path,
+        fps: float = 30.0,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "overview",
+    ) -> None:
+        """Record an MP4 (H.264) of the run from ``camera`` (``"overview"`` or ``"top"``).
+
+        Frames are rendered offscreen (``MUJOCO_GL=egl``) every ``1 / fps`` s of robot time,
+        starting now; :meth:`stop_video` (or :meth:`close`) finishes the file.
+        """
+        self._check_open()
+        from urctl.backends.sim.video import VideoRecorder
+
+        if self._video is not None:
+            raise BackendError("a video is already recording; call stop_video() first")
+        self._video = VideoRecorder(self._m, Path(path), fps, width, height, camera)
+        self._video.capture(self._d, self.time)
+
+    def stop_video(self) -> Path | None:
+        """Finish the video being recorded; returns its path (``None`` if none)."""
+        if self._video is None:
+            return None
+        path = self._video.close()
+        self._video = None
+        return path
+
+    def render(self, width: int = 640, height: int = 480, camera: str = "overview") -> NDArray[np.uint8]:
+        """One RGB frame of the current state, ``(height, width, 3)`` uint8."""
+        self._check_open()
+        from urctl.backends.sim.video import render_frame
+
+        return render_frame(self._m, self._d, width, height, camera)
+
+    def render_png(
+        self, path: str | Path, width: int = 640, height: int = 480, camera: str = "overview"
+    ) -> Path:
+        """Save the current state as a PNG picture; returns the path."""
+        from urctl.backends.sim.video import write_png
+
+        return write_png(Path(path), self.render(width, height, camera))
+
+    # ------------------------------------------------------------------ misc
+    @property
+    def mj_model(self) -> Any:
+        """The compiled ``mujoco.MjModel`` (changes when the scene is rebuilt)."""
+        return self._m
+
+    @property
+    def mj_data(self) -> Any:
+        """The live ``mujoco.MjData``."""
+        return self._d
+
+    def __repr__(self) -> str:
+        return (
+            f"SimRobot({self.model.name!r}, tool={self._tool.name!r}, t={self.time:.3f} s, "
+            f"{1 / self.control_period:g} Hz x {self.n_substeps} substeps)"
+        )
+
+
+def with_tool(tool: Tool, **params: Any) -> Tool:
+    """``tool`` with some ``params`` changed (e.g. ``with_tool(GRIPPER, grip_force=40.0)``)."""
+    return replace(tool, params={**tool.params, **params})

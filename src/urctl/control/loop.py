@@ -1,0 +1,316 @@
+"""The one control loop all schemes share, talking to a backend only through the Robot protocol.
+
+Per control period: read the measured joints, compute the TCP pose and the error to the
+(possibly moving) goal, stop when within tolerance, otherwise let the scheme propose a joint
+step, pass it through the safety filter, and stream it with ``robot.servo``. The commanded
+configuration is integrated (as UR's servoJ expects a smooth target stream) while the error
+is measured on the robot, so steady tracking offsets (gravity sag in simulation) are
+integrated away.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl import se3
+from urctl.backends.base import Robot
+from urctl.control.fastkin import StepKinematics
+from urctl.control.safety import SafetyConfig, SafetyFilter, check_goal
+from urctl.control.schemes import STEPS, ControlParams, check_method
+from urctl.errors import ControlError
+from urctl.kinematics.select import select_solution
+from urctl.kinematics.ik import ik
+from urctl.trajectory.cartesian import CartesianPath
+from urctl.trajectory.joint import JointTrajectory
+
+Array = NDArray[np.float64]
+
+__all__ = ["Controller", "MoveLog", "MoveResult"]
+
+#: Observer signature: (robot_time_s, q_measured, q_commanded, position_error_m, rotation_error).
+Observer = Callable[[float, Array, Array, float, float], None]
+
+
+@dataclass
+class MoveLog:
+    """Per-step samples of one move (robot time in s, joints in rad, errors in m / metric)."""
+
+    t: list[float] = field(default_factory=list)
+    q_cmd: list[Array] = field(default_factory=list)
+    q_meas: list[Array] = field(default_factory=list)
+    position_error: list[float] = field(default_factory=list)
+    rotation_error: list[float] = field(default_factory=list)
+
+    def arrays(self) -> dict[str, Array]:
+        return {
+            "t": np.asarray(self.t),
+            "q_cmd": np.asarray(self.q_cmd).reshape(-1, 6),
+            "q_meas": np.asarray(self.q_meas).reshape(-1, 6),
+            "position_error": np.asarray(self.position_error),
+            "rotation_error": np.asarray(self.rotation_error),
+        }
+
+
+@dataclass
+class MoveResult:
+    """Outcome of one move. Errors use DESIGN.md metrics at the last measured pose."""
+
+    name: str
+    method: str
+    converged: bool
+    position_error_m: float
+    rotation_error: float
+    duration_s: float
+    steps: int
+    max_joint_speed_ratio: float
+    min_table_clearance_m: float
+    min_manipulability: float
+    min_singularity: float
+    wall_time_s: float
+    message: str = ""
+    log: MoveLog = field(default_factory=MoveLog, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "method": self.method,
+            "converged": self.converged,
+            "position_error_m": self.position_error_m,
+            "rotation_error": self.rotation_error,
+            "duration_s": self.duration_s,
+            "steps": self.steps,
+            "max_joint_speed_ratio": self.max_joint_speed_ratio,
+            "min_table_clearance_m": self.min_table_clearance_m,
+            "min_manipulability": self.min_manipulability,
+            "min_singularity": self.min_singularity,
+            "wall_time_s": self.wall_time_s,
+            "message": self.message,
+        }
+
+
+class Controller:
+    """Drives a robot's TCP to goal frames with one scheme under the shared safety checks.
+
+    Args:
+        robot: any backend implementing :class:`~urctl.backends.base.Robot`.
+        method: ``"ik"``, ``"rr"``, ``"tj"`` or ``"dls"``.
+        params: gains and tolerances.
+        safety: safety configuration (its ``speed_fraction`` is taken from ``params``).
+        T_tool0_tcp: the tool offset; goals are TCP poses in ``base``.
+        observer: called every control period (see :data:`Observer`).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        method: str = "rr",
+        params: ControlParams | None = None,
+        *,
+        T_tool0_tcp: ArrayLike | None = None,
+        T_world_base: ArrayLike | None = None,
+        table_margin_m: float = 0.02,
+        tcp_margin_m: float = 0.0,
+        observer: Observer | None = None,
+        log: bool = True,
+    ) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.method = check_method(method)
+        self.params = params or ControlParams()
+        self.T_tool0_tcp = np.eye(4) if T_tool0_tcp is None else se3.validate_pose(T_tool0_tcp, "T_tool0_tcp")
+        self.safety = SafetyConfig(
+            speed_fraction=self.params.speed_fraction,
+            T_world_base=np.eye(4) if T_world_base is None else np.asarray(T_world_base, float),
+            table_margin_m=table_margin_m,
+            tcp_margin_m=tcp_margin_m,
+            T_tool0_tcp=self.T_tool0_tcp,
+        )
+        self.dt = float(robot.control_period)
+        self.filter = SafetyFilter(self.model, self.safety, self.dt)
+        self.kin = StepKinematics(self.model, self.T_tool0_tcp, self.safety)
+        self.observer = observer
+        self.keep_log = log
+        self.q_cmd = np.asarray(robot.q(), float).copy()
+        self.abort: Callable[[], str | None] | None = None
+
+    # -- helpers -------------------------------------------------------------------------
+    def tcp_pose(self, q: ArrayLike | None = None) -> Array:
+        """``T_base_tcp`` at ``q`` (default: the measured joints)."""
+        qq = self.robot.q() if q is None else np.asarray(q, float)
+        return self.kin.tcp(qq)
+
+    def set_tool(self, T_tool0_tcp: ArrayLike) -> None:
+        """Change the TCP offset (e.g. after mounting a tool)."""
+        self.T_tool0_tcp = se3.validate_pose(T_tool0_tcp, "T_tool0_tcp")
+        self.safety = SafetyConfig(
+            speed_fraction=self.safety.speed_fraction,
+            T_world_base=self.safety.T_world_base,
+            table_margin_m=self.safety.table_margin_m,
+            tcp_margin_m=self.safety.tcp_margin_m,
+            T_tool0_tcp=self.T_tool0_tcp,
+        )
+        self.filter = SafetyFilter(self.model, self.safety, self.dt)
+        self.kin = StepKinematics(self.model, self.T_tool0_tcp, self.safety)
+
+    def check_goal(self, T_base_tcp: ArrayLike, name: str = "goal") -> Array:
+        """Refuse an unsafe or unreachable goal before motion; returns the policy's IK solution."""
+        return check_goal(self.model, T_base_tcp, self.safety, self.robot.q(), name)
+
+    # -- moves -----------------------------------------------------------------------------
+    def move_to(
+        self,
+        T_base_goal: ArrayLike,
+        *,
+        straight: bool = False,
+        name: str = "goal",
+        speed: float | None = None,
+        settle: bool = True,
+    ) -> MoveResult:
+        """Move the TCP to ``T_base_goal`` (4x4, TCP in ``base``).
+
+        ``straight=True`` makes the goal itself travel on a Cartesian straight line at
+        ``speed`` (m/s, default ``params.cart_speed``) and the scheme follows it; otherwise
+        the scheme decides the path (``ik``: a joint-space trajectory). ``settle=False``
+        returns as soon as the (moving) goal arrives, without waiting for convergence,
+        for chaining path segments.
+        """
+        T_goal = se3.validate_pose(T_base_goal, name)
+        q_goal = self.check_goal(T_goal, name)
+        path = None
+        traj = None
+        if straight:
+            path = CartesianPath(
+                self.tcp_pose(self.q_cmd), T_goal,
+                speed=speed or self.params.cart_speed,
+                angular_speed=min(1.0, self.params.max_angular_speed),
+            )
+            planned = path.duration
+        elif self.method == "ik":
+            traj = JointTrajectory(self.model, self.q_cmd, q_goal, speed=self.params.speed_fraction)
+            planned = traj.duration
+        else:
+            planned = 0.0
+        return self._run(T_goal, name, path=path, traj=traj, planned=planned, settle=settle)
+
+    def follow_path(self, poses: list[Array], durations: list[float], name: str = "path") -> MoveResult:
+        """Follow a sequence of straight segments through TCP poses (each segment its own
+        duration in s), e.g. a pen stroke; converges at the last pose."""
+        raise NotImplementedError
+
+    def _run(
+        self,
+        T_goal: Array,
+        name: str,
+        *,
+        path: CartesianPath | None,
+        traj: JointTrajectory | None,
+        planned: float,
+        settle: bool,
+    ) -> MoveResult:
+        p = self.params
+        robot = self.robot
+        dt = self.dt
+        budget = p.time_budget_s if p.time_budget_s is not None else 5.0 + 3.0 * planned
+        n_max = int(np.ceil(budget / dt))
+        step_law = STEPS.get(self.method)
+        log = MoveLog()
+        wall0 = time.perf_counter()
+        t0 = robot.time
+        max_ratio = 0.0
+        min_clear = np.inf
+        min_manip = np.inf
+        min_sing = np.inf
+        converged = False
+        pe = re = np.inf
+        steps = 0
+        q_ik_prev = self.q_cmd.copy()
+        msg = ""
+        try:
+            for k in range(n_max + 1):
+                t_rel = k * dt
+                q_meas = robot.q()
+                st = self.kin.state(q_meas)
+                # Goal at this instant (moving along a path, or fixed).
+                if path is not None:
+                    Tg, ff_goal = path.sample(t_rel)
+                    moving = t_rel < path.duration
+                else:
+                    Tg, ff_goal = T_goal, None
+                    moving = traj is not None and t_rel < traj.duration
+                pe, re = self.kin.errors(st, T_goal)
+                min_manip = min(min_manip, st.manipulability)
+                min_sing = min(min_sing, st.singularity)
+                min_clear = min(min_clear, st.height)
+                if self.keep_log:
+                    log.t.append(robot.time)
+                    log.q_cmd.append(self.q_cmd.copy())
+                    log.q_meas.append(q_meas)
+                    log.position_error.append(pe)
+                    log.rotation_error.append(re)
+                if self.observer is not None:
+                    self.observer(robot.time, q_meas, self.q_cmd, pe, re)
+                if self.abort is not None:
+                    why = self.abort()
+                    if why:
+                        msg = why
+                        break
+                if not moving and (not settle or (pe <= p.tol_p and re <= p.tol_r)):
+                    converged = pe <= p.tol_p and re <= p.tol_r
+                    break
+                if k == n_max:
+                    break
+                # Propose the next command.
+                if traj is not None and t_rel < traj.duration:
+                    q_next, _ = traj.sample(t_rel + dt)
+                elif self.method == "ik" and path is not None and t_rel < path.duration:
+                    Tn, _ = path.sample(t_rel + dt)
+                    sols = ik(self.model, Tn @ self.kin.T_tcp_tool0, q_ik_prev)
+                    _, q_next = select_solution(self.model, sols, q_ik_prev, elbow="any",
+                                                min_singularity=0.0)
+                    q_ik_prev = q_next
+                else:
+                    if path is not None:
+                        Tg_next, ff = path.sample(t_rel + dt)
+                        ff_cur = self.kin.adjoint_ff(st, Tg_next, ff)
+                        xi = self.kin.error_twist(st, Tg_next)
+                    else:
+                        ff_cur = np.zeros(6)
+                        xi = self.kin.error_twist(st, Tg)
+                    law = step_law if step_law is not None else STEPS["rr"]
+                    dq = law(st.J_body, xi, ff_cur, st.singularity, dt, p)
+                    q_next = self.q_cmd + dq
+                q_safe = self.filter.filter(self.q_cmd, q_next)
+                max_ratio = max(max_ratio, self.filter.speed_ratio((q_safe - self.q_cmd) / dt))
+                self.q_cmd = q_safe
+                robot.servo(q_safe)
+                steps += 1
+        except BaseException:
+            robot.stop()
+            raise
+        dur = robot.time - t0
+        if not converged and not msg:
+            if settle:
+                msg = (f"{name}: not converged within the {budget:.1f} s budget "
+                       f"(error {pe * 1000:.3f} mm, rotation {re:.2e})")
+            else:
+                converged = True
+        return MoveResult(
+            name=name, method=self.method, converged=converged,
+            position_error_m=float(pe), rotation_error=float(re), duration_s=float(dur),
+            steps=steps, max_joint_speed_ratio=float(max_ratio),
+            min_table_clearance_m=float(min_clear),
+            min_manipulability=float(min_manip), min_singularity=float(min_sing),
+            wall_time_s=time.perf_counter() - wall0, message=msg, log=log,
+        )
+
+    def require(self, result: MoveResult) -> MoveResult:
+        """Raise :class:`ControlError` when ``result`` did not converge."""
+        if not result.converged:
+            raise ControlError(result.message or f"{result.name}: did not converge")
+        return result

@@ -1,0 +1,174 @@
+"""Safety checks applied to every joint command of every scheme (never bypassed).
+
+:class:`SafetyFilter.filter` takes the previous command and a proposed one and returns the
+command actually sent:
+
+1. joint position limits: the target is clipped into ``[q_min, q_max]``;
+2. joint speeds: the step is scaled (direction kept) so no joint exceeds
+   ``speed_fraction * qd_max`` over the control period;
+3. the table plane: with the table at ``z = 0`` in ``world`` and the robot placed by
+   ``T_world_base``, no robot point (elbow, wrist 1-3 origins, tool0) may go below
+   ``table_margin_m`` and the TCP not below ``tcp_margin_m``. A step that would cross is
+   shortened to the largest safe fraction (bisection), or dropped (hold position).
+
+Singularity handling lives in the schemes (gain reduction, damping); the speed scaling here
+keeps every command bounded whatever a scheme proposes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl import se3
+from urctl.errors import InvalidInputError, SafetyError, UnreachablePoseError
+from urctl.kinematics.fk import fk_all
+from urctl.kinematics.select import reach_report, select_ik
+from urctl.models import URModel
+
+Array = NDArray[np.float64]
+
+__all__ = ["SafetyConfig", "SafetyFilter", "check_goal", "table_clearance"]
+
+#: Indices into fk_all's frames of the robot points kept above the table:
+#: 2 = elbow, 3 = wrist 1, 4 = wrist 2, 5 = wrist 3 origin, 6 = tool0.
+_ROBOT_POINTS = (2, 3, 4, 5, 6)
+_BISECTIONS = 12
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety parameters (SI units).
+
+    Attributes:
+        speed_fraction: fraction of each joint's speed limit usable, in (0, 1].
+        T_world_base: pose of the robot base in the table (world) frame; the table top is z = 0.
+        table_margin_m: minimum height of the elbow, wrist origins and tool0 above the table.
+        tcp_margin_m: minimum height of the TCP (0: it may touch the table, e.g. a pen).
+        T_tool0_tcp: the mounted tool's offset, for the TCP check.
+    """
+
+    speed_fraction: float = 1.0
+    T_world_base: Array = field(default_factory=lambda: np.eye(4))
+    table_margin_m: float = 0.02
+    tcp_margin_m: float = 0.0
+    T_tool0_tcp: Array = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.speed_fraction <= 1.0):
+            raise InvalidInputError(
+                f"speed fraction must be in (0, 1], got {self.speed_fraction}; e.g. --speed 0.5"
+            )
+        se3.validate_pose(self.T_world_base, "T_world_base")
+        se3.validate_pose(self.T_tool0_tcp, "T_tool0_tcp")
+
+
+def table_clearance(model: URModel, q: ArrayLike, config: SafetyConfig) -> Array:
+    """Smallest height margin (m) over the checked points, ``(...)``; negative means below.
+
+    For robot points it is ``z_world - table_margin_m``; for the TCP ``z_world - tcp_margin_m``.
+    """
+    frames = fk_all(model, q)
+    Tw = config.T_world_base
+    pts = frames[..., list(_ROBOT_POINTS), :3, 3]
+    z = pts @ Tw[2, :3] + Tw[2, 3]
+    robot = np.min(z, axis=-1) - config.table_margin_m
+    tcp = (frames[..., 6, :, :] @ config.T_tool0_tcp)[..., :3, 3]
+    tcp_z = tcp @ Tw[2, :3] + Tw[2, 3] - config.tcp_margin_m
+    return np.minimum(robot, tcp_z)
+
+
+@dataclass
+class FilterInfo:
+    """What the filter changed in the last command."""
+
+    clipped_position: bool = False
+    speed_scale: float = 1.0
+    table_scale: float = 1.0
+
+
+class SafetyFilter:
+    """Stateless checks with counters; one per move or task."""
+
+    def __init__(self, model: URModel, config: SafetyConfig, control_period: float) -> None:
+        self.model = model
+        self.config = config
+        self.dt = float(control_period)
+        self.qd_limit = config.speed_fraction * model.qd_max
+        self.interventions = 0
+        self.last = FilterInfo()
+
+    def filter(self, q_prev: Array, q_cmd: Array) -> Array:
+        """The command to send instead of ``q_cmd`` given the previous command ``q_prev``."""
+        info = FilterInfo()
+        q_cmd = np.asarray(q_cmd, dtype=np.float64)
+        if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
+            # A scheme produced garbage (NaN near a singularity): hold position.
+            self.interventions += 1
+            self.last = FilterInfo(speed_scale=0.0)
+            return q_prev.copy()
+        q = np.clip(q_cmd, self.model.q_min, self.model.q_max)
+        info.clipped_position = bool(np.any(q != q_cmd))
+        step = q - q_prev
+        ratio = float(np.max(np.abs(step) / (self.qd_limit * self.dt)))
+        if ratio > 1.0:
+            info.speed_scale = 1.0 / ratio
+            step = step / ratio * (1.0 - 1e-12)
+        q = q_prev + step
+        if table_clearance(self.model, q, self.config) < 0.0:
+            # Largest safe fraction of the step; below the table already: allow steps that
+            # increase clearance only.
+            c0 = float(table_clearance(self.model, q_prev, self.config))
+            lo, hi = 0.0, 1.0
+            for _ in range(_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                c = float(table_clearance(self.model, q_prev + mid * step, self.config))
+                if c >= 0.0 or (c0 < 0.0 and c > c0):
+                    lo = mid
+                else:
+                    hi = mid
+            info.table_scale = lo
+            q = q_prev + lo * step
+        if info.clipped_position or info.speed_scale < 1.0 or info.table_scale < 1.0:
+            self.interventions += 1
+        self.last = info
+        return q
+
+    def speed_ratio(self, qd: Array) -> float:
+        """``max_i |qd_i| / qd_max_i`` (against the full limit, not the fraction)."""
+        return float(np.max(np.abs(qd) / self.model.qd_max))
+
+
+def check_goal(
+    model: URModel,
+    T_base_tcp: ArrayLike,
+    config: SafetyConfig,
+    q_ref: ArrayLike,
+    name: str = "goal",
+) -> Array:
+    """Refuse a goal before any motion: it must be a valid pose, above the table (TCP and the
+    robot points at the chosen IK solution) and reachable. Returns the IK solution the
+    selection policy picks (rad)."""
+    T = se3.validate_pose(T_base_tcp, name)
+    Tw = config.T_world_base
+    z = float((Tw @ T)[2, 3])
+    if z < config.tcp_margin_m - 1e-9:
+        raise SafetyError(
+            f"{name} is {config.tcp_margin_m - z:.3f} m below the table (z = {z:.3f} m in world); "
+            "raise its z"
+        )
+    T_flange = T @ se3.inverse(config.T_tool0_tcp)
+    try:
+        q = select_ik(model, T_flange, q_ref)
+    except UnreachablePoseError as exc:
+        why, dist = reach_report(model, T_flange)
+        raise UnreachablePoseError(f"{name} is out of reach: {why}", dist) from exc
+    clearance = float(table_clearance(model, q, config))
+    if clearance < -1e-9:
+        raise SafetyError(
+            f"{name} would put the arm {-clearance:.3f} m into the table margin; "
+            "raise the goal or move it closer to the base"
+        )
+    return q

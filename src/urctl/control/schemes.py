@@ -1,0 +1,148 @@
+"""Step laws of the four control schemes; :mod:`urctl.control.loop` runs them.
+
+Every streaming scheme maps the body error twist ``xi = log(T_tcp^-1 T_goal)`` (in the
+current TCP frame, ``[v; w]``, m and rad) plus the goal's feed-forward body twist to a joint
+step ``dq`` (rad) for one control period ``dt``:
+
+* ``rr`` resolved rate: ``dq = dt J_b^-1 (K xi + ff)``. The original project used
+  ``q <- q - K dt J_b^-1 xi'`` with ``xi' = log(T_goal^-1 T)`` and a gain cut by 5 % per step
+  near the goal and by 33 %/50 % near a singularity/the table. Here: the error twist is the
+  exact body-frame error (same to first order, exact far from the goal), the commanded
+  twist is saturated at ``max_speed``/``max_angular_speed`` (fast far away), the gain is
+  constant so the error decays exponentially (``exp(-K t)``) with no stalling, and near a
+  singularity the gain is reduced smoothly and a small damping keeps ``J_b^-1`` bounded.
+* ``tj`` transpose Jacobian: ``dq = dt alpha J_w^T e_w`` on the weighted error
+  ``e_w = W (K xi + ff)`` with ``W = diag(1, 1, 1, L, L, L)`` (``L`` = ``rotation_scale_m``
+  so a radian weighs like ``L`` metres) and the step ``alpha = <e, J J^T e> / |J J^T e|^2``
+  chosen each step (Buss 2004): the Cartesian step is the best one along ``J^T e``, so the
+  gain never overshoots and there is no oscillation.
+* ``dls`` damped least squares: ``dq = dt J^T (J J^T + lambda^2 I)^-1 (K xi + ff)`` with
+  ``lambda`` growing from 0 to ``max_damping`` as the singularity measure falls below
+  ``damping_threshold``.
+* ``ik`` is not a step law: the loop picks the IK solution by the selection policy and
+  streams a time-parametrised joint trajectory, then (on backends that do not track
+  exactly) finishes with ``rr`` steps at the goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl.errors import InvalidInputError
+
+Array = NDArray[np.float64]
+
+METHODS = ("ik", "rr", "tj", "dls")
+
+__all__ = ["METHODS", "ControlParams", "check_method", "step_dls", "step_rr", "step_tj"]
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Gains and tolerances shared by the schemes (SI units), with their defaults.
+
+    Attributes:
+        gain: K, 1/s: the error decays like ``exp(-K t)`` once the speed is unsaturated.
+        tj_gain: K for ``tj`` (the step rule above keeps it stable at a higher gain).
+        max_speed: TCP linear speed cap of the commanded twist, m/s.
+        max_angular_speed: TCP angular speed cap, rad/s.
+        tol_p: position tolerance, m (DESIGN.md metric ``||p - p_goal||``).
+        tol_r: rotation tolerance (DESIGN.md metric, Frobenius norm of ``R - R_goal``).
+        singular_threshold: below this singularity measure the rr gain is reduced.
+        damping_threshold: below this singularity measure dls damping switches on.
+        max_damping: lambda at a singularity (units of the twist: m/s, rad/s).
+        rotation_scale_m: L in tj's weighting (m per rad).
+        time_budget_s: robot-time budget for one move (None: 5 s plus 3x the planned time).
+        speed_fraction: joint speed limit fraction for trajectories and the safety filter.
+        cart_speed: TCP speed of straight-line moves, m/s.
+        settle_gain: K of the closed-loop finish after an ``ik`` trajectory, 1/s.
+    """
+
+    gain: float = 6.0
+    tj_gain: float = 6.0
+    max_speed: float = 0.6
+    max_angular_speed: float = 2.0
+    tol_p: float = 1e-4
+    tol_r: float = 1e-3
+    singular_threshold: float = 0.05
+    damping_threshold: float = 0.08
+    max_damping: float = 0.08
+    rotation_scale_m: float = 0.3
+    time_budget_s: float | None = None
+    speed_fraction: float = 0.5
+    cart_speed: float = 0.25
+    settle_gain: float = 6.0
+
+    def __post_init__(self) -> None:
+        for name in ("gain", "tj_gain", "max_speed", "max_angular_speed", "tol_p", "tol_r",
+                     "cart_speed", "settle_gain", "rotation_scale_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise InvalidInputError(f"control parameter {name} must be a positive number, got {v!r}")
+        if not (0 < self.speed_fraction <= 1):
+            raise InvalidInputError(
+                f"speed fraction must be in (0, 1], got {self.speed_fraction}; e.g. --speed 0.5"
+            )
+
+
+def check_method(method: str) -> str:
+    if method not in METHODS:
+        raise InvalidInputError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
+    return method
+
+
+def saturate(twist: Array, max_speed: float, max_angular_speed: float) -> Array:
+    """Scale ``[v; w]`` uniformly so ``|v| <= max_speed`` and ``|w| <= max_angular_speed``."""
+    v = float(np.linalg.norm(twist[:3]))
+    w = float(np.linalg.norm(twist[3:]))
+    scale = min(1.0, max_speed / v if v > 0 else np.inf, max_angular_speed / w if w > 0 else np.inf)
+    return twist * scale
+
+
+def _desired(xi: Array, ff: Array, gain: float, p: ControlParams) -> Array:
+    return saturate(gain * xi, p.max_speed, p.max_angular_speed) + ff
+
+
+def step_rr(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlParams) -> Array:
+    """Resolved-rate joint step (rad); ``sing`` is the singularity measure at the current q."""
+    g = min(1.0, max(0.1, sing / p.singular_threshold))
+    v = _desired(xi, ff, p.gain * g, p)
+    if sing >= p.singular_threshold:
+        return dt * np.linalg.solve(J, v)
+    lam2 = (0.01 * (1.0 - sing / p.singular_threshold)) ** 2
+    return dt * (J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), v))
+
+
+_W = np.ones(6)
+
+
+def step_tj(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlParams) -> Array:
+    """Transpose-Jacobian joint step (rad) with Buss's optimal step size on the weighted error."""
+    W = _W.copy()
+    W[3:] = p.rotation_scale_m
+    e = W * _desired(xi, ff, p.tj_gain, p)
+    Jw = W[:, None] * J
+    g = Jw.T @ e
+    JJe = Jw @ g
+    den = float(JJe @ JJe)
+    if den <= 1e-300:
+        return np.zeros(6)
+    alpha = float(e @ JJe) / den
+    return dt * alpha * g
+
+
+def step_dls(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlParams) -> Array:
+    """Damped-least-squares joint step (rad); damping grows as the singularity measure falls."""
+    v = _desired(xi, ff, p.gain, p)
+    if sing >= p.damping_threshold:
+        lam = 0.0
+    else:
+        lam = p.max_damping * (1.0 - sing / p.damping_threshold) ** 2
+    A = J @ J.T + (lam * lam + 1e-12) * np.eye(6)
+    return dt * (J.T @ np.linalg.solve(A, v))
+
+
+STEPS = {"rr": step_rr, "tj": step_tj, "dls": step_dls}

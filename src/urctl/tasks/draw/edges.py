@@ -1,0 +1,129 @@
+"""Edge detection for drawing: light blur, Canny with thresholds from the image, thinning.
+
+Works on grayscale uint8 images in pixel coordinates; the output is a boolean edge map of
+the same shape, one pixel wide (8-connected), ready to be traced into strokes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl.errors import OptionalDependencyError
+from urctl.tasks.draw.errors import NoEdgesError
+
+__all__ = ["auto_canny_thresholds", "detect_edges", "thin_edges"]
+
+#: Gaussian blur sigma (px) before Canny: removes pixel noise and JPEG blocking.
+DEFAULT_BLUR_SIGMA_PX = 1.0
+#: The low Canny threshold as a fraction of the high one (Canny's recommended 1:2 - 1:3).
+LOW_HIGH_RATIO = 0.5
+#: Floor for the automatic high threshold (gradient units of cv2.Canny with a 3x3 Sobel):
+#: below it, sensor noise and JPEG artefacts on a flat image turn into edges.
+MIN_AUTO_HIGH = 40.0
+#: An image whose gray levels span less than this is treated as blank.
+BLANK_RANGE = 8
+
+
+def _cv2():
+    try:
+        import cv2
+    except ImportError:  # pragma: no cover
+        raise OptionalDependencyError("drawing", "draw", "cv2") from None
+    return cv2
+
+
+def auto_canny_thresholds(gray: NDArray[np.uint8]) -> tuple[float, float]:
+    """(low, high) Canny thresholds from the image: high = Otsu's level, low = high / 2.
+
+    Otsu's threshold splits the gray levels into ink and paper; an edge between them has a
+    Sobel gradient of the order of that level, so it is a scale-free choice. The high threshold
+    is floored at :data:`MIN_AUTO_HIGH` so noise on flat images does not become edges.
+    """
+    cv2 = _cv2()
+    otsu, _ = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    high = max(float(otsu), MIN_AUTO_HIGH)
+    return LOW_HIGH_RATIO * high, high
+
+
+def _removable_lut() -> NDArray[np.bool_]:
+    """For each 8-bit neighbourhood (bit k = neighbour k of E, NE, N, NW, W, SW, S, SE): can
+    the centre be removed without changing 8-connectivity (Yokoi number 1) or ending a curve
+    (at least two neighbours)?"""
+    lut = np.zeros(256, dtype=bool)
+    for code in range(256):
+        x = [(code >> k) & 1 for k in range(8)]
+        xb = [1 - v for v in x]
+        c8 = sum(xb[k] - xb[k] * xb[(k + 1) % 8] * xb[(k + 2) % 8] for k in (0, 2, 4, 6))
+        lut[code] = c8 == 1 and sum(x) >= 2
+    return lut
+
+
+_REMOVABLE = _removable_lut()
+
+
+def thin_edges(edges: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Thin a binary edge map to a minimal 8-connected one-pixel-wide set of curves.
+
+    Removes "simple" pixels (whose removal keeps every curve 8-connected and has at least two
+    neighbours, so curve ends stay) in four interleaved sub-fields (pixels of one sub-field
+    are never neighbours, so they can be removed together), until none is left. After it,
+    a pixel with two neighbours has them on opposite sides: the curve is one pixel wide with
+    no staircase corners, and pixels with three or more neighbours are true junctions.
+    """
+    img = np.pad(np.asarray(edges, dtype=bool), 1).astype(np.uint8)
+    h, w = img.shape[0] - 2, img.shape[1] - 2
+    rr, cc = np.mgrid[0:h, 0:w]
+    sub = (rr & 1) * 2 + (cc & 1)
+    changed = True
+    while changed:
+        changed = False
+        for field_id in range(4):
+            nb = (img[1:-1, 2:], img[:-2, 2:], img[:-2, 1:-1], img[:-2, :-2],
+                  img[1:-1, :-2], img[2:, :-2], img[2:, 1:-1], img[2:, 2:])
+            code = np.zeros((h, w), dtype=np.uint8)
+            for k, v in enumerate(nb):
+                code |= v << k
+            c = img[1:-1, 1:-1]
+            remove = (c == 1) & (sub == field_id) & _REMOVABLE[code]
+            if remove.any():
+                c[remove] = 0
+                changed = True
+    return img[1:-1, 1:-1].astype(bool)
+
+
+def detect_edges(
+    gray: NDArray[np.uint8],
+    low: float | None = None,
+    high: float | None = None,
+    blur_sigma_px: float = DEFAULT_BLUR_SIGMA_PX,
+) -> NDArray[np.bool_]:
+    """One-pixel-wide boolean edge map of a grayscale image (Canny after a Gaussian blur).
+
+    ``low``/``high`` are cv2.Canny hysteresis thresholds (gradient units); missing ones come
+    from :func:`auto_canny_thresholds`. Raises :class:`NoEdgesError` when the image is blank
+    (gray range below :data:`BLANK_RANGE`) or no edge passes the thresholds.
+    """
+    cv2 = _cv2()
+    g = np.asarray(gray)
+    if g.ndim != 2 or g.dtype != np.uint8:
+        raise NoEdgesError(f"edges need a 2-D uint8 grayscale image, got {g.dtype} {g.shape}")
+    if int(g.max()) - int(g.min()) < BLANK_RANGE:
+        raise NoEdgesError(
+            "the image is blank (one flat gray level); give an image with visible lines or shapes"
+        )
+    if blur_sigma_px > 0:
+        g = cv2.GaussianBlur(g, (0, 0), blur_sigma_px)
+    auto_low, auto_high = auto_canny_thresholds(g)
+    hi = auto_high if high is None else float(high)
+    lo = (LOW_HIGH_RATIO * hi if high is not None else auto_low) if low is None else float(low)
+    if not (0 <= lo <= hi):
+        raise NoEdgesError(f"Canny thresholds low={lo} high={hi} must satisfy 0 <= low <= high")
+    e = cv2.Canny(g, lo, hi, L2gradient=True) > 0
+    e = thin_edges(e)
+    if not e.any():
+        raise NoEdgesError(
+            f"no edges found (Canny thresholds {lo:.0f}/{hi:.0f}); lower the thresholds or use a "
+            "higher-contrast image"
+        )
+    return e

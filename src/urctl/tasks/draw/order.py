@@ -1,0 +1,402 @@
+"""Stroke ordering to minimise pen-up travel.
+
+The pen-up travel of an ordering is the sum of the distances from each stroke's end to the
+next stroke's start (the move from and to the pen's rest position is not counted, as in
+vpype's ``pen_up_length``). A stroke may be drawn in either direction.
+
+Method: a greedy nearest-end tour built with a k-d tree (scipy's ``cKDTree``), then local
+search to a local optimum of
+
+* 2-opt with reversal (reversing a run of strokes and each stroke in it), first by neighbour
+  lists (k nearest endpoints, Bentley's don't-look queue), then by a full vectorised sweep
+  over all pairs so the result is 2-opt optimal like vpype's ``linesort --two-opt``;
+* Or-opt: moving a run of 1-3 strokes elsewhere, either way round.
+
+Units are those of the points (mm in the planner).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.errors import InvalidInputError, OptionalDependencyError
+
+__all__ = [
+    "StrokeOrder",
+    "greedy_order",
+    "improve_order",
+    "order_strokes",
+    "pen_up_travel",
+]
+
+#: Gains smaller than this (units of the points) are rounding noise, not improvements.
+_EPS = 1e-9
+#: Nearest endpoints examined per endpoint by the neighbour-list local search.
+DEFAULT_NEIGHBOURS = 10
+#: Longest run of strokes moved by one Or-opt move.
+OR_OPT_MAX_RUN = 3
+
+
+@dataclass(frozen=True)
+class StrokeOrder:
+    """A drawing order: ``index[k]`` is the stroke drawn k-th, ``reversed[k]`` if end-first."""
+
+    index: NDArray[np.intp]
+    reversed: NDArray[np.bool_]
+
+    def apply(self, strokes: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
+        """The strokes in this order, reversed where flagged (new arrays)."""
+        out = []
+        for i, r in zip(self.index.tolist(), self.reversed.tolist()):
+            s = np.asarray(strokes[i], dtype=np.float64)
+            out.append(s[::-1].copy() if r else s.copy())
+        return out
+
+
+def _cKDTree():  # noqa: N802
+    try:
+        from scipy.spatial import cKDTree
+    except ImportError:  # pragma: no cover
+        raise OptionalDependencyError("drawing", "draw", "scipy") from None
+    return cKDTree
+
+
+def _endpoints(strokes: Sequence[ArrayLike]) -> NDArray[np.float64]:
+    """``(2n, 2)`` array: row 2k is stroke k's first point, row 2k+1 its last."""
+    P = np.empty((2 * len(strokes), 2))
+    for k, s in enumerate(strokes):
+        a = np.asarray(s, dtype=np.float64)
+        if a.ndim != 2 or a.shape[0] == 0 or a.shape[1] != 2:
+            raise InvalidInputError(f"stroke {k} must be a non-empty (n, 2) array, got {a.shape}")
+        P[2 * k] = a[0]
+        P[2 * k + 1] = a[-1]
+    return P
+
+
+def pen_up_travel(strokes: Sequence[ArrayLike]) -> float:
+    """Sum of distances from each stroke's last point to the next stroke's first point."""
+    if len(strokes) < 2:
+        return 0.0
+    P = _endpoints(strokes)
+    d = P[2:-1:2] - P[1:-2:2]
+    return float(np.sum(np.hypot(d[:, 0], d[:, 1])))
+
+
+def _travel_of(P: NDArray[np.float64], order: StrokeOrder) -> float:
+    ent = 2 * order.index + order.reversed
+    ext = 2 * order.index + 1 - order.reversed
+    d = P[ent[1:]] - P[ext[:-1]]
+    return float(np.sum(np.hypot(d[:, 0], d[:, 1])))
+
+
+def greedy_order(
+    strokes: Sequence[ArrayLike], start_point: ArrayLike = (0.0, 0.0)
+) -> StrokeOrder:
+    """Nearest-end greedy order: from ``start_point`` go to the nearest free stroke end, draw
+    that stroke to its other end, repeat. Uses a k-d tree, rebuilt on the remaining ends as
+    they run out, so it is ~O(n log n) rather than the O(n^2) of comparing every pair."""
+    n = len(strokes)
+    P = _endpoints(strokes)
+    if n == 0:
+        return StrokeOrder(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool))
+    cKDTree = _cKDTree()
+    used = np.zeros(n, dtype=bool)
+    ids = np.arange(2 * n)
+    tree = cKDTree(P)
+    index = np.empty(n, dtype=np.intp)
+    rev = np.zeros(n, dtype=bool)
+    cur = np.asarray(start_point, dtype=np.float64)
+    remaining = n
+    for step in range(n):
+        k = 8
+        found = -1
+        while found < 0:
+            kk = min(k, len(ids))
+            _, hits = tree.query(cur, k=kk)
+            hits = np.atleast_1d(hits)
+            for h in hits.tolist():
+                e = int(ids[h])
+                if not used[e >> 1]:
+                    found = e
+                    break
+            if found < 0:
+                # Most nearby ends are used: rebuild the tree on the free ones.
+                free = np.repeat(~used, 2)
+                ids = np.nonzero(free)[0]
+                tree = cKDTree(P[ids])
+                k = 8
+        s = found >> 1
+        used[s] = True
+        remaining -= 1
+        index[step] = s
+        rev[step] = bool(found & 1)
+        cur = P[found ^ 1]
+        if remaining and len(ids) > 64 and remaining * 2 < len(ids) // 4:
+            free = np.repeat(~used, 2)
+            ids = np.nonzero(free)[0]
+            tree = cKDTree(P[ids])
+    return StrokeOrder(index, rev)
+
+
+class _Tour:
+    """Mutable tour used by the local search: positions, flips and endpoint coordinates."""
+
+    def __init__(self, P: NDArray[np.float64], order: StrokeOrder):
+        self.X = P[:, 0].tolist()
+        self.Y = P[:, 1].tolist()
+        self.tour: list[int] = order.index.tolist()
+        self.m = len(self.tour)
+        self.flip = [0] * self.m
+        self.pos = [0] * self.m
+        for k, (s, r) in enumerate(zip(self.tour, order.reversed.tolist())):
+            self.pos[s] = k
+            self.flip[s] = int(r)
+
+    def dist(self, a: int, b: int) -> float:
+        if a < 0 or b < 0:
+            return 0.0
+        return math.hypot(self.X[a] - self.X[b], self.Y[a] - self.Y[b])
+
+    def entry_at(self, k: int) -> int:
+        """Entry endpoint of the stroke at position k, or -1 outside the tour."""
+        if k < 0 or k >= self.m:
+            return -1
+        s = self.tour[k]
+        return 2 * s + self.flip[s]
+
+    def exit_at(self, k: int) -> int:
+        if k < 0 or k >= self.m:
+            return -1
+        s = self.tour[k]
+        return 2 * s + 1 - self.flip[s]
+
+    def gain_reverse(self, i: int, j: int) -> float:
+        """Travel saved by reversing positions i..j (inclusive)."""
+        L = self.exit_at(i - 1)
+        R = self.entry_at(j + 1)
+        Ni = self.entry_at(i)
+        Xj = self.exit_at(j)
+        d = self.dist
+        return d(L, Ni) + d(Xj, R) - d(L, Xj) - d(Ni, R)
+
+    def reverse(self, i: int, j: int) -> None:
+        tour, pos, flip = self.tour, self.pos, self.flip
+        tour[i : j + 1] = tour[i : j + 1][::-1]
+        for k in range(i, j + 1):
+            s = tour[k]
+            pos[s] = k
+            flip[s] ^= 1
+
+    def gain_move(self, i: int, j: int, p: int, rev: bool) -> float:
+        """Travel saved by moving run i..j between positions p and p+1 (p outside i-1..j)."""
+        d = self.dist
+        Ni, Xj = self.entry_at(i), self.exit_at(j)
+        Lx, Rn = self.exit_at(i - 1), self.entry_at(j + 1)
+        P_, Q = self.exit_at(p), self.entry_at(p + 1)
+        removed = d(Lx, Ni) + d(Xj, Rn) - d(Lx, Rn)
+        added = d(P_, Xj) + d(Ni, Q) if rev else d(P_, Ni) + d(Xj, Q)
+        return removed - (added - d(P_, Q))
+
+    def move(self, i: int, j: int, p: int, rev: bool) -> None:
+        tour = self.tour
+        seg = tour[i : j + 1]
+        if rev:
+            seg = seg[::-1]
+            for s in seg:
+                self.flip[s] ^= 1
+        if p > j:
+            tour[i : p + 1] = tour[j + 1 : p + 1] + seg
+            lo, hi = i, p
+        else:
+            tour[p + 1 : j + 1] = seg + tour[p + 1 : i]
+            lo, hi = p + 1, j
+        for k in range(lo, hi + 1):
+            self.pos[tour[k]] = k
+
+    def order(self) -> StrokeOrder:
+        idx = np.array(self.tour, dtype=np.intp)
+        rev = np.array([self.flip[s] for s in self.tour], dtype=bool)
+        return StrokeOrder(idx, rev)
+
+
+def _neighbour_search(
+    t: _Tour, nbrs: list[list[tuple[int, float]]], or_opt: bool, deadline: float
+) -> bool:
+    """Run neighbour-list 2-opt / Or-opt moves until none improves; True if any was made."""
+    m = t.m
+    queue = deque(range(m))
+    inq = bytearray(b"\x01") * m
+    any_move = False
+    d = t.dist
+    checks = 0
+    while queue:
+        s = queue.popleft()
+        inq[s] = 0
+        checks += 1
+        if checks % 256 == 0 and time.perf_counter() > deadline:
+            break
+        touched: tuple[int, ...] = ()
+        for u in (2 * s, 2 * s + 1):
+            a = t.pos[s]
+            u_exit = (u & 1) != t.flip[s]
+            v = t.entry_at(a + 1) if u_exit else t.exit_at(a - 1)
+            duv = d(u, v)
+            if duv <= _EPS:
+                continue
+            best_gain = _EPS
+            best: tuple | None = None
+            for w, duw in nbrs[u]:
+                if duw >= duv:
+                    break
+                ts = w >> 1
+                if ts == s:
+                    continue
+                b = t.pos[ts]
+                w_exit = (w & 1) != t.flip[ts]
+                if w_exit == u_exit:
+                    if u_exit:
+                        i, j = (a + 1, b) if a < b else (b + 1, a)
+                    else:
+                        i, j = (a, b - 1) if a < b else (b, a - 1)
+                    if i <= j:
+                        g = t.gain_reverse(i, j)
+                        if g > best_gain:
+                            best_gain, best = g, ("rev", i, j)
+                if not or_opt:
+                    continue
+                for run in range(1, OR_OPT_MAX_RUN + 1):
+                    if u_exit:  # run ends at a, u is its last exit
+                        i, j = a - run + 1, a
+                        # w entry: insert before b unreversed; w exit: after b reversed
+                        p, rev = (b - 1, False) if not w_exit else (b, True)
+                    else:  # run starts at a, u is its first entry
+                        i, j = a, a + run - 1
+                        p, rev = (b, False) if w_exit else (b - 1, True)
+                    if i < 0 or j >= m or (i == 0 and j == m - 1):
+                        break
+                    if i - 1 <= p <= j:
+                        continue
+                    g = t.gain_move(i, j, p, rev)
+                    if g > best_gain:
+                        best_gain, best = g, ("move", i, j, p, rev)
+            if best is not None:
+                if best[0] == "rev":
+                    _, i, j = best
+                    touched = tuple(t.tour[k] for k in (i - 1, i, j, j + 1) if 0 <= k < m)
+                    t.reverse(i, j)
+                else:
+                    _, i, j, p, rev = best
+                    ks = (i - 1, i, j, j + 1, p, p + 1)
+                    touched = tuple(t.tour[k] for k in ks if 0 <= k < m)
+                    t.move(i, j, p, rev)
+                any_move = True
+                break
+        for x in touched:
+            if not inq[x]:
+                inq[x] = 1
+                queue.append(x)
+        if touched and not inq[s]:
+            inq[s] = 1
+            queue.append(s)
+    return any_move
+
+
+def _full_two_opt(t: _Tour, deadline: float) -> bool:
+    """One sweep of best-improvement 2-opt over all pairs (vectorised); True if improved.
+
+    For each start position i, the gains of reversing i..j for every j are computed at once
+    and the best one is applied, as in vpype's ``linesort --two-opt`` pass.
+    """
+    m = t.m
+    if m < 2:
+        return False
+    P = np.array(t.X) + 1j * np.array(t.Y)
+    N = P[[t.entry_at(k) for k in range(m)]]
+    X = P[[t.exit_at(k) for k in range(m)]]
+    ids = np.array(t.tour)
+    fl = np.array([t.flip[s] for s in t.tour], dtype=np.int8)
+    improved = False
+    for i in range(m):
+        if i % 64 == 0 and time.perf_counter() > deadline:
+            break
+        Ni = N[i]
+        Xj = X[i:]
+        g = np.zeros(m - i)
+        R = N[i + 1 :]
+        g[:-1] = np.abs(Xj[:-1] - R) - np.abs(Ni - R)
+        if i > 0:
+            L = X[i - 1]
+            g += abs(L - Ni) - np.abs(L - Xj)
+        k = int(np.argmax(g))
+        if g[k] > _EPS:
+            j = i + k
+            N[i : j + 1], X[i : j + 1] = X[i : j + 1][::-1].copy(), N[i : j + 1][::-1].copy()
+            ids[i : j + 1] = ids[i : j + 1][::-1].copy()
+            fl[i : j + 1] = 1 - fl[i : j + 1][::-1]
+            improved = True
+    if improved:
+        t.tour = ids.tolist()
+        for k, (s, f) in enumerate(zip(t.tour, fl.tolist())):
+            t.pos[s] = k
+            t.flip[s] = f
+    return improved
+
+
+def improve_order(
+    strokes: Sequence[ArrayLike],
+    order: StrokeOrder,
+    *,
+    neighbours: int = DEFAULT_NEIGHBOURS,
+    or_opt: bool = True,
+    full_two_opt: bool = True,
+    time_limit_s: float | None = None,
+) -> StrokeOrder:
+    """Local search from ``order`` (2-opt with reversal, Or-opt); never increases the travel.
+
+    ``time_limit_s`` bounds the search (the best order found so far is returned).
+    """
+    P = _endpoints(strokes)
+    m = len(strokes)
+    if m < 2:
+        return order
+    deadline = math.inf if time_limit_s is None else time.perf_counter() + time_limit_s
+    cKDTree = _cKDTree()
+    k = min(neighbours + 2, 2 * m)
+    dist, hits = cKDTree(P).query(P, k=k)
+    nbrs = [
+        [(w, dw) for w, dw in zip(hrow, drow) if w != u and (w >> 1) != (u >> 1)]
+        for u, (hrow, drow) in enumerate(zip(hits.tolist(), dist.tolist()))
+    ]
+    t = _Tour(P, order)
+    start = _travel_of(P, order)
+    while True:
+        _neighbour_search(t, nbrs, or_opt, deadline)
+        if not full_two_opt or time.perf_counter() > deadline:
+            break
+        if not _full_two_opt(t, deadline):
+            break
+    result = t.order()
+    if _travel_of(P, result) > start + 1e-9 * max(1.0, start):  # pragma: no cover - safety net
+        return order
+    return result
+
+
+def order_strokes(
+    strokes: Sequence[ArrayLike],
+    *,
+    start_point: ArrayLike = (0.0, 0.0),
+    improve: bool = True,
+    time_limit_s: float | None = None,
+) -> StrokeOrder:
+    """Greedy nearest-end order from ``start_point``, then :func:`improve_order`."""
+    order = greedy_order(strokes, start_point)
+    if improve and len(strokes) > 1:
+        order = improve_order(strokes, order, time_limit_s=time_limit_s)
+    return order

@@ -1,0 +1,314 @@
+"""The drawing planner: an image or SVG in, ordered pen strokes on the paper out.
+
+Stages (each a function of its own module): load and grayscale (:mod:`.image`), fit to the
+paper, edges (:mod:`.edges`), tracing into polylines, merging, filtering and simplification
+(:mod:`.strokes`), ordering (:mod:`.order`). Units: strokes are mm in the ``paper`` frame
+(origin at the paper corner, x along the width, y along the height, z up); robot poses are
+metres in the ``base`` frame, through ``T_base_paper`` (:mod:`.paper`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.tasks.draw.edges import DEFAULT_BLUR_SIGMA_PX, detect_edges
+from urctl.tasks.draw.errors import DrawingInputError, ImageDecodeError, NoEdgesError
+from urctl.tasks.draw.image import (
+    DEFAULT_MAX_SIDE_PX,
+    MAX_IMAGE_PIXELS,
+    PaperFit,
+    fit_to_paper,
+    load_image,
+    resize_for_drawing,
+    to_grayscale,
+)
+from urctl.tasks.draw.order import order_strokes, pen_up_travel
+from urctl.tasks.draw.paper import PenWaypoint, drawing_waypoints
+from urctl.tasks.draw.render import edges_on_paper, render_strokes, render_strokes_png
+from urctl.tasks.draw.strokes import (
+    drop_short_strokes,
+    merge_strokes,
+    polyline_length,
+    simplify_strokes,
+    trace_edges,
+)
+from urctl.tasks.draw.svg import parse_svg, write_plan_svg
+
+__all__ = ["DrawingPlan", "load_strokes_json", "plan_drawing", "plan_strokes"]
+
+Stroke = NDArray[np.float64]
+
+#: Default Douglas-Peucker tolerance (mm): well under a pen line's width.
+DEFAULT_SIMPLIFY_TOL_MM = 0.2
+#: Default distance (mm) under which stroke ends are joined.
+DEFAULT_MERGE_TOL_MM = 0.5
+#: Default shortest stroke kept (mm); shorter ones are edge noise a pen cannot show.
+DEFAULT_MIN_STROKE_MM = 1.0
+#: Default margin (mm) kept free on every side of the paper.
+DEFAULT_MARGIN_MM = 10.0
+#: Flattening tolerance for SVG curves (mm on the paper).
+DEFAULT_CURVE_TOL_MM = 0.05
+
+
+@dataclass
+class DrawingPlan:
+    """A planned drawing.
+
+    ``strokes`` are ``(n, 2)`` polylines in mm in the paper frame, in drawing order (each in
+    its drawing direction). ``pen_up_travel_mm`` is the sum of the distances from each stroke's
+    end to the next stroke's start; ``pen_down_length_mm`` the total stroke length.
+    ``input_order_travel_mm`` is the pen-up travel of the same strokes in the order tracing
+    produced them (before ordering). ``edges`` and ``fit`` (raster input only) let the input
+    edge map be drawn on the paper for comparison.
+    """
+
+    strokes: list[Stroke]
+    paper_mm: tuple[float, float]
+    pen_down_length_mm: float
+    pen_up_travel_mm: float
+    plan_time_s: float
+    source: str = ""
+    input_order_travel_mm: float = float("nan")
+    stage_times_s: dict[str, float] = field(default_factory=dict)
+    fit: PaperFit | None = None
+    edges: NDArray[np.bool_] | None = None
+
+    @property
+    def stroke_count(self) -> int:
+        """Number of strokes (pen-down polylines)."""
+        return len(self.strokes)
+
+    @property
+    def point_count(self) -> int:
+        """Total number of polyline points over all strokes."""
+        return int(sum(len(s) for s in self.strokes))
+
+    def summary(self) -> dict[str, Any]:
+        """Plain numbers for reports: counts, lengths in mm and in metres, plan time (s)."""
+        return {
+            "strokes": self.stroke_count,
+            "points": self.point_count,
+            "paper_mm": list(self.paper_mm),
+            "pen_down_length_mm": self.pen_down_length_mm,
+            "pen_up_travel_mm": self.pen_up_travel_mm,
+            "pen_down_length_m": self.pen_down_length_mm * 1e-3,
+            "pen_up_travel_m": self.pen_up_travel_mm * 1e-3,
+            "input_order_travel_mm": self.input_order_travel_mm,
+            "plan_time_s": self.plan_time_s,
+            "stage_times_s": dict(self.stage_times_s),
+        }
+
+    def strokes_json(self) -> dict[str, Any]:
+        """The ``--strokes-out`` document: ``{"units": "mm", "paper": [w, h], "strokes": ...}``."""
+        return {
+            "units": "mm",
+            "paper": [float(self.paper_mm[0]), float(self.paper_mm[1])],
+            "strokes": [np.round(s, 4).tolist() for s in self.strokes],
+        }
+
+    def write_strokes_json(self, path: str | os.PathLike[str]) -> Path:
+        """Write :meth:`strokes_json` to ``path``; return the path."""
+        p = Path(path)
+        p.write_text(json.dumps(self.strokes_json(), separators=(",", ":")), encoding="utf-8")
+        return p
+
+    def write_svg(self, path: str | os.PathLike[str], show_travel: bool = True) -> Path:
+        """Write ``plan.svg``: strokes dark, pen-up moves light, on the paper outline."""
+        return write_plan_svg(self.strokes, self.paper_mm, path, show_travel=show_travel)
+
+    def render(self, px_per_mm: float = 4.0) -> NDArray[np.uint8]:
+        """Raster (uint8, white paper) of the strokes as seen from above."""
+        return render_strokes(self.strokes, self.paper_mm, px_per_mm)
+
+    def write_png(self, path: str | os.PathLike[str], px_per_mm: float = 4.0) -> NDArray[np.uint8]:
+        """Write the raster of :meth:`render` as a PNG; return it."""
+        return render_strokes_png(self.strokes, self.paper_mm, path, px_per_mm)
+
+    def edges_raster(self, px_per_mm: float = 4.0) -> NDArray[np.uint8]:
+        """The input edge map on the paper (raster input) or the unsimplified input paths."""
+        if self.edges is not None and self.fit is not None:
+            return edges_on_paper(self.edges, self.fit, px_per_mm)
+        return render_strokes(self.strokes, self.paper_mm, px_per_mm)
+
+    def waypoints(
+        self, T_base_paper: ArrayLike, lift_m: float = 0.01, tool_yaw_rad: float = 0.0
+    ) -> list[PenWaypoint]:
+        """TCP goals ``T_base_tcp`` (metres, base frame) of the whole drawing with pen lifts."""
+        return drawing_waypoints(self.strokes, T_base_paper, lift_m, tool_yaw_rad)
+
+
+def _is_svg(source: str | os.PathLike[str]) -> bool:
+    p = Path(source)
+    if p.suffix.lower() in (".svg", ".svgz"):
+        return True
+    try:
+        with open(p, "rb") as f:
+            head = f.read(512).lstrip()
+    except OSError:
+        return False
+    return head.startswith(b"<?xml") or head.startswith(b"<svg")
+
+
+def plan_strokes(
+    strokes_mm: Sequence[ArrayLike],
+    paper: str | tuple[float, float] = "a4",
+    *,
+    simplify_tol_mm: float = DEFAULT_SIMPLIFY_TOL_MM,
+    merge_tol_mm: float = DEFAULT_MERGE_TOL_MM,
+    min_stroke_mm: float = DEFAULT_MIN_STROKE_MM,
+    optimize: bool = True,
+    order_time_limit_s: float | None = None,
+    source: str = "<strokes>",
+    _t0: float | None = None,
+    _times: dict[str, float] | None = None,
+) -> DrawingPlan:
+    """Merge, filter, simplify and order strokes already in paper mm; return the plan."""
+    from urctl.tasks.draw.paper import paper_size_mm
+
+    t0 = time.perf_counter() if _t0 is None else _t0
+    times = {} if _times is None else _times
+    paper_mm = paper_size_mm(paper)
+    for name, v in (("simplify_tol_mm", simplify_tol_mm), ("merge_tol_mm", merge_tol_mm),
+                    ("min_stroke_mm", min_stroke_mm)):
+        if not (np.isfinite(v) and v >= 0):
+            raise DrawingInputError(f"{name}={v} must be a non-negative number of mm")
+    strokes = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in strokes_mm]
+    strokes = [s for s in strokes if len(s)]
+    n_in = len(strokes)
+    t = time.perf_counter()
+    strokes = merge_strokes(strokes, merge_tol_mm)
+    strokes = drop_short_strokes(strokes, min_stroke_mm)
+    times["merge_s"] = time.perf_counter() - t
+    if not strokes:
+        raise NoEdgesError(
+            f"all {n_in} strokes are shorter than {min_stroke_mm:g} mm; lower min_stroke_mm or "
+            "use a larger, higher-contrast image"
+        )
+    t = time.perf_counter()
+    strokes = simplify_strokes(strokes, simplify_tol_mm)
+    times["simplify_s"] = time.perf_counter() - t
+    input_travel = pen_up_travel(strokes)
+    t = time.perf_counter()
+    if optimize:
+        strokes = order_strokes(strokes, time_limit_s=order_time_limit_s).apply(strokes)
+    times["order_s"] = time.perf_counter() - t
+    plan_time = time.perf_counter() - t0
+    return DrawingPlan(
+        strokes=strokes,
+        paper_mm=paper_mm,
+        pen_down_length_mm=float(sum(polyline_length(s) for s in strokes)),
+        pen_up_travel_mm=pen_up_travel(strokes),
+        plan_time_s=plan_time,
+        source=source,
+        input_order_travel_mm=input_travel,
+        stage_times_s=times,
+    )
+
+
+def plan_drawing(
+    source: str | os.PathLike[str] | ArrayLike,
+    *,
+    paper: str | tuple[float, float] = "a4",
+    margin_mm: float = DEFAULT_MARGIN_MM,
+    canny_low: float | None = None,
+    canny_high: float | None = None,
+    blur_sigma_px: float = DEFAULT_BLUR_SIGMA_PX,
+    max_side_px: int = DEFAULT_MAX_SIDE_PX,
+    max_pixels: int = MAX_IMAGE_PIXELS,
+    simplify_tol_mm: float = DEFAULT_SIMPLIFY_TOL_MM,
+    merge_tol_mm: float = DEFAULT_MERGE_TOL_MM,
+    min_stroke_mm: float = DEFAULT_MIN_STROKE_MM,
+    curve_tol_mm: float = DEFAULT_CURVE_TOL_MM,
+    optimize: bool = True,
+    order_time_limit_s: float | None = None,
+) -> DrawingPlan:
+    """Plan a pen drawing of an image file (PNG/JPEG: its edges), an SVG file (its paths) or
+    an image array, fitted inside ``margin_mm`` of the paper keeping the aspect ratio.
+
+    ``paper`` is a name (``a4``, ``letter``, ...), ``"WxH"`` in mm or a (w, h) pair in mm.
+    ``canny_low``/``canny_high`` override the automatic edge thresholds. Lengths ``*_mm`` are
+    on the paper. ``order_time_limit_s`` caps the ordering's local search (None: run to a
+    local optimum). Raises a :class:`~urctl.tasks.draw.errors.DrawingInputError` subclass for
+    a missing, corrupt, blank, edge-less or huge input or a bad paper spec.
+    """
+    t0 = time.perf_counter()
+    times: dict[str, float] = {}
+    from urctl.tasks.draw.paper import check_margin, paper_size_mm
+
+    paper_mm = paper_size_mm(paper)
+    check_margin(paper_mm, margin_mm)
+    opts = dict(simplify_tol_mm=simplify_tol_mm, merge_tol_mm=merge_tol_mm,
+                min_stroke_mm=min_stroke_mm, optimize=optimize,
+                order_time_limit_s=order_time_limit_s)
+    if isinstance(source, (str, os.PathLike)) and _is_svg(source):
+        t = time.perf_counter()
+        raw = parse_svg(source, None)
+        if not raw:
+            raise NoEdgesError(f"SVG {str(source)!r} has no drawable shapes; add paths or lines")
+        allp = np.concatenate(raw, axis=0)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        size = np.maximum(hi - lo, 1e-9)
+        fit = fit_to_paper((float(size[0]), float(size[1])), paper_mm, margin_mm)
+        # parse again with the curve tolerance expressed in user units
+        raw = parse_svg(source, curve_tol_mm / fit.scale_mm_per_px)
+        s = fit.scale_mm_per_px
+        strokes = [np.column_stack([fit.offset_x_mm + s * (r[:, 0] - lo[0]),
+                                    fit.offset_y_mm + s * (hi[1] - r[:, 1])]) for r in raw]
+        times["load_s"] = time.perf_counter() - t
+        plan = plan_strokes(strokes, paper_mm, source=str(source), _t0=t0, _times=times,
+                            **opts)  # type: ignore[arg-type]
+        plan.fit = None
+        return plan
+    t = time.perf_counter()
+    if isinstance(source, (str, os.PathLike)):
+        gray = load_image(source, max_pixels=max_pixels)
+        name = str(source)
+    else:
+        arr = np.asarray(source)
+        if arr.dtype == object:
+            raise ImageDecodeError("<array>", "not a numeric image array")
+        if arr.ndim >= 2 and arr.shape[0] * arr.shape[1] > max_pixels:
+            from urctl.tasks.draw.errors import ImageTooLargeError
+
+            raise ImageTooLargeError("<array>", arr.shape[1], arr.shape[0], max_pixels)
+        gray = to_grayscale(arr)
+        name = "<array>"
+    gray = resize_for_drawing(gray, max_side_px)
+    times["load_s"] = time.perf_counter() - t
+    fit = fit_to_paper((gray.shape[1], gray.shape[0]), paper_mm, margin_mm)
+    t = time.perf_counter()
+    edges = detect_edges(gray, canny_low, canny_high, blur_sigma_px)
+    times["edges_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    strokes_px = trace_edges(edges)
+    strokes = [fit.to_paper(s) for s in strokes_px]
+    times["trace_s"] = time.perf_counter() - t
+    plan = plan_strokes(strokes, paper_mm, source=name, _t0=t0, _times=times,
+                        **opts)  # type: ignore[arg-type]
+    plan.fit = fit
+    plan.edges = edges
+    return plan
+
+
+def load_strokes_json(path: str | os.PathLike[str]) -> tuple[list[Stroke], tuple[float, float]]:
+    """Read a ``--strokes-out`` file back: (strokes in mm, paper (w, h) mm)."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+        if doc.get("units") != "mm":
+            raise ValueError("units must be 'mm'")
+        strokes = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in doc["strokes"]]
+        paper = (float(doc["paper"][0]), float(doc["paper"][1]))
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        raise DrawingInputError(f"cannot read strokes file {str(path)!r} ({exc}); write it with "
+                                "--strokes-out") from None
+    return strokes, paper

@@ -1,0 +1,70 @@
+"""Cartesian straight-line motion of a frame: the position moves on the straight segment and
+the orientation on the shortest rotation (the geodesic of SE(3) with the product metric),
+both on one trapezoidal time profile at a set tool speed."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl import se3
+from urctl.errors import InvalidInputError
+from urctl.trajectory.profile import Trapezoid
+
+Array = NDArray[np.float64]
+
+
+class CartesianPath:
+    """Straight-line motion from ``T_start`` to ``T_end`` (poses of the moving frame, e.g.
+    ``T_base_tcp``), with linear speed <= ``speed`` (m/s), angular speed <= ``angular_speed``
+    (rad/s) and accelerations <= ``accel`` (m/s^2) / ``angular_accel`` (rad/s^2).
+    """
+
+    def __init__(
+        self,
+        T_start: ArrayLike,
+        T_end: ArrayLike,
+        *,
+        speed: float = 0.25,
+        angular_speed: float = 1.0,
+        accel: float = 1.0,
+        angular_accel: float = 4.0,
+    ) -> None:
+        if min(speed, angular_speed, accel, angular_accel) <= 0:
+            raise InvalidInputError("Cartesian speeds and accelerations must be positive")
+        self.T_start = se3.validate_pose(T_start, "path start").copy()
+        self.T_end = se3.validate_pose(T_end, "path end").copy()
+        self.dp = self.T_end[:3, 3] - self.T_start[:3, 3]
+        self.dr = se3.so3_log(self.T_start[:3, :3].T @ self.T_end[:3, :3])  # in start frame
+        length = float(np.linalg.norm(self.dp))
+        angle = float(np.linalg.norm(self.dr))
+        # Path parameter s in [0, 1]: choose its limits so both parts respect theirs.
+        vs = min(speed / length if length > 0 else np.inf, angular_speed / angle if angle > 0 else np.inf)
+        acs = min(accel / length if length > 0 else np.inf, angular_accel / angle if angle > 0 else np.inf)
+        if not np.isfinite(vs):
+            vs = acs = 1.0
+        self.length_m = length
+        self.angle_rad = angle
+        self.profile = Trapezoid(1.0, vs, acs)
+
+    @property
+    def duration(self) -> float:
+        return self.profile.duration
+
+    def pose_at_s(self, s: float) -> Array:
+        T = np.eye(4)
+        T[:3, :3] = self.T_start[:3, :3] @ se3.so3_exp(s * self.dr)
+        T[:3, 3] = self.T_start[:3, 3] + s * self.dp
+        return T
+
+    def sample(self, t: float) -> tuple[Array, Array]:
+        """Pose ``(4, 4)`` and body twist ``[v; w]`` of the moving frame at time ``t`` (s).
+
+        The twist is expressed in the moving frame itself (body twist), m/s and rad/s.
+        """
+        s, sd = self.profile.at(t)
+        T = self.pose_at_s(s)
+        R = T[:3, :3]
+        v_body = R.T @ (sd * self.dp)
+        w_body = se3.so3_exp(s * self.dr).T @ (sd * self.dr)  # rotation axis in current frame
+        return T, np.concatenate([v_body, w_body])

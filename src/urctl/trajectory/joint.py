@@ -1,0 +1,62 @@
+"""Synchronised joint-space trajectories: all joints start and stop together, no joint
+exceeding its speed or acceleration limit (times a user speed fraction)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.errors import InvalidInputError
+from urctl.models import URModel
+from urctl.trajectory.profile import Trapezoid
+
+Array = NDArray[np.float64]
+
+
+class JointTrajectory:
+    """Straight line in joint space from ``q_start`` to ``q_goal`` (rad) with a trapezoidal
+    profile on the path parameter, time-scaled so the limiting joint runs at its limits.
+
+    The path parameter ``s`` in ``[0, 1]`` follows a trapezoid with peak ``1/T_v`` and
+    acceleration chosen so that for every joint ``|dq_i| s' <= speed * qd_max_i`` and
+    ``|dq_i| s'' <= accel * qdd_max_i``; the result is time-optimal among straight-line
+    joint motions.
+    """
+
+    def __init__(
+        self,
+        model: URModel,
+        q_start: ArrayLike,
+        q_goal: ArrayLike,
+        *,
+        speed: float = 1.0,
+        accel: float = 1.0,
+    ) -> None:
+        if not (0 < speed <= 1.0) or not (0 < accel <= 1.0):
+            raise InvalidInputError("speed and accel fractions must be in (0, 1]")
+        self.q_start = np.asarray(q_start, dtype=np.float64).copy()
+        self.q_goal = np.asarray(q_goal, dtype=np.float64).copy()
+        if self.q_start.shape != (6,) or self.q_goal.shape != (6,):
+            raise InvalidInputError("joint trajectory endpoints need 6 joint angles each")
+        self.delta = self.q_goal - self.q_start
+        qd = speed * model.qd_max
+        qdd = accel * model.qdd_max
+        mag = np.abs(self.delta)
+        with np.errstate(divide="ignore"):
+            s_speed = float(np.min(np.where(mag > 0, qd / mag, np.inf)))
+            s_accel = float(np.min(np.where(mag > 0, qdd / mag, np.inf)))
+        if not np.isfinite(s_speed):
+            s_speed = s_accel = 1.0
+        self.profile = Trapezoid(1.0, s_speed, s_accel)
+        self.qd_max = qd
+        self.qdd_max = qdd
+
+    @property
+    def duration(self) -> float:
+        """Duration in seconds."""
+        return self.profile.duration
+
+    def sample(self, t: float) -> tuple[Array, Array]:
+        """Joint positions (rad) and velocities (rad/s) at time ``t`` (s)."""
+        s, sd = self.profile.at(t)
+        return self.q_start + s * self.delta, sd * self.delta

@@ -1,0 +1,727 @@
+"""The browser 3D viewer (viser): robot, table, frames, goal gizmo, live run display.
+
+Threads: viser serves HTTP/websocket from its own thread; :class:`Viewer` adds one
+display thread that pushes the latest robot state to the browser at ``display_hz``.
+The live API (:meth:`Viewer.update`, :meth:`Viewer.show_waypoints`,
+:meth:`Viewer.show_path`, :meth:`Viewer.add_trace_points`) only stores data and returns
+at once; nothing it does waits on the network or on a browser being open.
+
+Frames: ``world`` is the table (z up, table top at z = 0); the robot's ``base`` sits in it
+at ``T_world_base`` (identity by default). Every pose argument names its frame.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import socket
+import threading
+import time
+import webbrowser
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from urctl.errors import InvalidInputError, OptionalDependencyError, UrctlError
+from urctl.kinematics.fk import as_joints, fk
+from urctl.models import URModel
+from urctl.viewer.geometry import RobotGeometry, robot_geometry
+
+__all__ = [
+    "DEFAULT_DISPLAY_HZ",
+    "HOME_Q",
+    "METHODS",
+    "PortInUseError",
+    "Viewer",
+    "check_port_free",
+    "matrix_to_wxyz",
+]
+
+Array = NDArray[np.float64]
+
+#: Rate (Hz) at which the display thread pushes the robot's state to the browser.
+DEFAULT_DISPLAY_HZ = 30.0
+#: Control schemes offered by the "Move" button (see ``urctl.control``).
+METHODS = ("ik", "rr", "tj", "dls")
+#: The pose shown before any update (rad): upper arm up, forearm forward, flange down.
+HOME_Q = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
+_JOINT_NAMES = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+_GHOST_OPACITY = 0.28
+_GHOST_COLOR = (120, 190, 255)
+_PATH_COLOR = (230, 120, 20)
+_TRACE_COLOR = (30, 30, 30)
+_WAYPOINT_AXES = 0.06
+_TABLE_COLOR = (222, 206, 180)
+_SLIDER_PERIOD = 0.1  # s between slider refreshes while the robot moves
+
+
+class PortInUseError(UrctlError):
+    """The viewer's TCP port is taken by another program."""
+
+    exit_code = 2
+
+    def __init__(self, host: str, port: int):
+        self.host = host
+        self.port = port
+        super().__init__(f"port {port} is in use; pass --port N")
+
+
+def check_port_free(host: str, port: int) -> None:
+    """Raise :class:`PortInUseError` if ``host:port`` cannot be bound for listening."""
+    if not (0 < int(port) < 65536):
+        raise InvalidInputError(f"port must be 1..65535, got {port}")
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        # The server binds with SO_REUSEADDR too (asyncio's default on POSIX), so a port in
+        # TIME_WAIT counts as free, and one with a listener counts as taken.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, int(port)))
+        except OSError:
+            raise PortInUseError(host, int(port)) from None
+
+
+def matrix_to_wxyz(R: ArrayLike) -> Array:
+    """Unit quaternions ``(w, x, y, z)`` of rotation matrices ``(..., 3, 3) -> (..., 4)``.
+
+    Shepperd's method: each matrix uses the largest of ``w, x, y, z`` as the pivot, so
+    rotations near pi are as accurate as small ones.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    tr = m00 + m11 + m22
+    cand = np.stack([tr, m00, m11, m22], axis=-1)
+    pivot = np.argmax(cand, axis=-1)
+    q = np.empty((*R.shape[:-2], 4))
+    r21, r12 = R[..., 2, 1], R[..., 1, 2]
+    r02, r20 = R[..., 0, 2], R[..., 2, 0]
+    r10, r01 = R[..., 1, 0], R[..., 0, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s0 = 2 * np.sqrt(np.maximum(1 + tr, 1e-300))
+        s1 = 2 * np.sqrt(np.maximum(1 + m00 - m11 - m22, 1e-300))
+        s2 = 2 * np.sqrt(np.maximum(1 - m00 + m11 - m22, 1e-300))
+        s3 = 2 * np.sqrt(np.maximum(1 - m00 - m11 + m22, 1e-300))
+        options = [
+            np.stack([s0 / 4, (r21 - r12) / s0, (r02 - r20) / s0, (r10 - r01) / s0], axis=-1),
+            np.stack([(r21 - r12) / s1, s1 / 4, (r01 + r10) / s1, (r02 + r20) / s1], axis=-1),
+            np.stack([(r02 - r20) / s2, (r01 + r10) / s2, s2 / 4, (r12 + r21) / s2], axis=-1),
+            np.stack([(r10 - r01) / s3, (r02 + r20) / s3, (r12 + r21) / s3, s3 / 4], axis=-1),
+        ]
+    for k in range(4):
+        sel = pivot == k
+        q[sel] = options[k][sel]
+    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def wxyz_to_matrix(wxyz: ArrayLike) -> Array:
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)``; ``(4,) -> (3, 3)``."""
+    w, x, y, z = np.asarray(wxyz, dtype=np.float64) / np.linalg.norm(wxyz)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Swallow what viser prints to stdout (its banner) while the server starts or stops."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
+
+
+def _import_viser():
+    try:
+        import viser
+    except ImportError:
+        raise OptionalDependencyError("the 3D viewer", "viewer", "viser") from None
+    return viser
+
+
+def _ik_solutions(model: URModel, T_base_tool0: Array, q_ref: Array) -> Array:
+    """All IK solutions ``(8, 6)`` (NaN rows for missing branches); lazy, degrades to one."""
+    try:
+        from urctl.kinematics.ik import ik
+    except ImportError:
+        ik = None
+    if ik is not None:
+        return np.asarray(ik(model, T_base_tool0, q_ref), dtype=np.float64).reshape(-1, 6)
+    sol = _dls_ik(model, T_base_tool0, q_ref)
+    return sol[None, :] if sol is not None else np.full((1, 6), np.nan)
+
+
+def _dls_ik(model: URModel, T_goal: Array, q0: Array, iterations: int = 200) -> Array | None:
+    """Fallback numerical IK (damped least squares on FK differences), one solution or None.
+
+    Used only while :mod:`urctl.kinematics.ik` is unavailable. Converges to 1e-6 m / rad.
+    """
+    from urctl import se3
+
+    q = np.array(q0, dtype=np.float64)
+    damping = 1e-2
+    for _ in range(iterations):
+        T = fk(model, q)
+        err = se3.se3_log(se3.inverse(T) @ T_goal)  # body twist [v; w]
+        if np.linalg.norm(err) < 1e-7:
+            return q
+        J = np.empty((6, 6))
+        h = 1e-6
+        for j in range(6):
+            dq = np.zeros(6)
+            dq[j] = h
+            J[:, j] = se3.se3_log(se3.inverse(T) @ fk(model, q + dq)) / h
+        q = q + J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), err)
+    return None
+
+
+def nearest_solution(model: URModel, solutions: Array, q_ref: Array) -> Array | None:
+    """The row of ``solutions`` ``(k, 6)`` nearest ``q_ref`` (rad), each joint shifted by
+    multiples of 2 pi inside the model's limits; ``None`` if every row is NaN."""
+    best, best_d = None, math.inf
+    for sol in solutions:
+        if not np.all(np.isfinite(sol)):
+            continue
+        cand = sol + 2 * math.pi * np.round((q_ref - sol) / (2 * math.pi))
+        cand = np.where(cand > model.q_max, cand - 2 * math.pi, cand)
+        cand = np.where(cand < model.q_min, cand + 2 * math.pi, cand)
+        if np.any(cand > model.q_max) or np.any(cand < model.q_min):
+            cand = sol
+        d = float(np.max(np.abs(cand - q_ref)))
+        if d < best_d:
+            best, best_d = cand, d
+    return best
+
+
+class Viewer:
+    """A viser server showing one UR arm, its frames and its plans; live and thread-safe.
+
+    Args:
+        model: the arm (:func:`urctl.model`).
+        port: TCP port of the web page (HTTP and websocket on the same port).
+        host: address to bind; ``127.0.0.1`` keeps the viewer local.
+        open_browser: open the page in the default browser once the server is up.
+        on_move: ``on_move(method, T_base_goal)`` called (in a worker thread) by the "Move"
+            button, with ``method`` one of :data:`METHODS` and ``T_base_goal`` the goal pose
+            of the TCP in ``base`` (4x4, metres). Default: move the drawn robot to the IK
+            solution nearest the current joint angles.
+        T_tool0_tcp: the mounted tool's TCP in the flange frame (4x4, metres); identity
+            draws the TCP frame on tool0.
+        T_world_base: where the robot's base stands on the table (4x4, metres).
+        q: the initial joint angles (rad), default :data:`HOME_Q`.
+        display_hz: display rate of live updates (Hz).
+        prefer_meshes: draw the example-robot-data meshes when the model has them
+            (otherwise capsules along the DH links).
+
+    Raises:
+        PortInUseError: ``port`` is taken (checked before viser starts).
+        OptionalDependencyError: viser is not installed (``pip install 'urctl[viewer]'``).
+    """
+
+    def __init__(
+        self,
+        model: URModel,
+        port: int = 8080,
+        host: str = "127.0.0.1",
+        open_browser: bool = False,
+        *,
+        on_move: Callable[[str, Array], Any] | None = None,
+        T_tool0_tcp: ArrayLike | None = None,
+        T_world_base: ArrayLike | None = None,
+        q: ArrayLike | None = None,
+        display_hz: float = DEFAULT_DISPLAY_HZ,
+        prefer_meshes: bool = True,
+        label: str | None = None,
+    ) -> None:
+        viser = _import_viser()
+        if not display_hz > 0:
+            raise InvalidInputError(f"display_hz must be positive, got {display_hz}")
+        check_port_free(host, port)
+        self.model = model
+        self.host = host
+        self.port = int(port)
+        self.on_move = on_move
+        self.T_tool0_tcp = np.eye(4) if T_tool0_tcp is None else np.array(T_tool0_tcp, float)
+        self.T_world_base = np.eye(4) if T_world_base is None else np.array(T_world_base, float)
+        self.geometry: RobotGeometry = robot_geometry(model, prefer_meshes=prefer_meshes)
+        self._period = 1.0 / display_hz
+        q0 = HOME_Q.copy() if q is None else as_joints(q).astype(float).copy()
+
+        # Latest state: a tuple swapped atomically by update(), read by the display thread.
+        self._latest: tuple[Array, float | None, int] = (q0, None, 1)
+        self._shown_seq = 0
+        self._q_shown = q0.copy()
+        self._pending_lock = threading.Lock()
+        self._pending: list[tuple[str, Any]] = []
+        self._trace_chunks = 0
+        self._trace_last: Array | None = None
+        self._closed = threading.Event()
+        self._moving = threading.Event()
+        self._status_text = ""
+        self._frames_pushed = 0
+
+        with _quiet_stdout():  # viser prints a banner; stdout may carry a --json report
+            self.server = viser.ViserServer(host=host, port=self.port, label=label or "urctl", verbose=False)
+        if self.server.get_port() != self.port:  # viser moved to another port: a race lost
+            self._stop_server()
+            raise PortInUseError(host, self.port)
+        try:
+            self._build_scene()
+            self._build_gui()
+            self._push_robot(q0, None)
+        except Exception:
+            self._stop_server()
+            raise
+        self._thread = threading.Thread(target=self._display_loop, name="urctl-viewer", daemon=True)
+        self._thread.start()
+        if open_browser:
+            threading.Thread(target=webbrowser.open, args=(self.url,), daemon=True).start()
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def url(self) -> str:
+        """The page's address, e.g. ``http://127.0.0.1:8080``."""
+        host = "localhost" if self.host in ("0.0.0.0", "::") else self.host
+        return f"http://{host}:{self.port}"
+
+    @property
+    def q(self) -> Array:
+        """The latest joint angles given to the viewer (rad), shape ``(6,)`` (a copy)."""
+        return self._latest[0].copy()
+
+    @property
+    def frames_pushed(self) -> int:
+        """How many robot states the display thread has sent to the browser so far."""
+        return self._frames_pushed
+
+    # ------------------------------------------------------------------ live API
+
+    def update(self, q: ArrayLike, t: float | None = None) -> None:
+        """Show the robot at joint angles ``q`` (rad, ``(6,)``) at robot time ``t`` (s).
+
+        Thread-safe and non-blocking: stores the latest state only; the display thread
+        sends it to the browser at the display rate, dropping intermediate states.
+        """
+        arr = np.array(q, dtype=np.float64).reshape(-1)
+        if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+            raise InvalidInputError(f"q must be 6 finite joint angles (rad), got {np.shape(q)}")
+        self._latest = (arr, None if t is None else float(t), self._latest[2] + 1)
+
+    def show_waypoints(self, T_base_waypoints: Sequence[ArrayLike] | ArrayLike) -> None:
+        """Draw waypoint frames (poses in ``base``, each 4x4, metres); replaces earlier ones."""
+        T = np.asarray(T_base_waypoints, dtype=np.float64).reshape(-1, 4, 4)
+        self._queue("waypoints", T.copy())
+
+    def show_path(self, points_base: ArrayLike) -> None:
+        """Draw the planned TCP path: points ``(n, 3)`` in ``base`` (metres), as a polyline."""
+        P = np.asarray(points_base, dtype=np.float64).reshape(-1, 3)
+        self._queue("path", P.copy())
+
+    def add_trace_points(self, points_base: ArrayLike, *, new_stroke: bool = False) -> None:
+        """Append pen-trace points ``(n, 3)`` in ``base`` (metres), drawn as lines joining them.
+
+        ``new_stroke=True`` starts a new polyline (the pen was lifted before these points).
+        """
+        P = np.asarray(points_base, dtype=np.float64).reshape(-1, 3)
+        self._queue("trace", (P.copy(), bool(new_stroke)))
+
+    def clear_trace(self) -> None:
+        """Remove the pen trace drawn so far."""
+        self._queue("clear_trace", None)
+
+    def set_status(self, text: str) -> None:
+        """Show a one-line status message in the GUI panel."""
+        self._queue("status", str(text))
+
+    def set_goal(self, T_base_goal: ArrayLike) -> None:
+        """Put the goal gizmo at ``T_base_goal`` (TCP goal pose in ``base``, 4x4, metres)."""
+        T = np.asarray(T_base_goal, dtype=np.float64).reshape(4, 4)
+        self._set_pose(self._goal, self._world(T))
+        if self._ghost_box.value:
+            self._refresh_ghosts()
+
+    @property
+    def goal(self) -> Array:
+        """The goal gizmo's pose: TCP goal in ``base`` (4x4, metres)."""
+        return self._T_base_goal()
+
+    def request_move(self, method: str | None = None) -> threading.Thread | None:
+        """Do what the "Move" button does: run ``on_move(method, goal)`` in a worker thread.
+
+        ``method`` defaults to the scheme chosen in the dropdown. Returns the worker thread,
+        or ``None`` if a move is already running.
+        """
+        if method is not None:
+            if method not in METHODS:
+                raise InvalidInputError(f"unknown scheme {method!r}; choose one of {', '.join(METHODS)}")
+            self._method.value = method
+        return self._on_move_click(None)
+
+    def show_ik_solutions(self, show: bool = True) -> None:
+        """Show (or hide) the goal's IK solutions as translucent ghost robots."""
+        self._ghost_box.value = bool(show)
+        self._refresh_ghosts()
+
+    @property
+    def ghosts_visible(self) -> int:
+        """How many ghost robots are shown."""
+        return sum(1 for hs in self._ghost_handles if hs and hs[0].visible)
+
+    def set_robot_visible(self, visible: bool) -> None:
+        """Show or hide the robot's meshes (frames and plans stay)."""
+        with self.server.atomic():
+            for h in self._link_handles:
+                h.visible = bool(visible)
+
+    def close(self) -> None:
+        """Stop the display thread and the server; safe to call twice."""
+        if self._closed.is_set():
+            return
+        self._closed.set()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+        self._stop_server()
+
+    def _stop_server(self) -> None:
+        with _quiet_stdout():  # viser prints "Server stopped"
+            self.server.stop()
+
+    def __enter__(self) -> Viewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def wait_closed(self) -> None:
+        """Block until :meth:`close` is called (use it to serve until Ctrl-C)."""
+        while not self._closed.wait(0.5):
+            pass
+
+    # ------------------------------------------------------------------ internals
+
+    def _queue(self, kind: str, data: Any) -> None:
+        with self._pending_lock:
+            if kind in ("waypoints", "path", "status"):  # latest wins
+                self._pending = [(k, d) for k, d in self._pending if k != kind]
+            self._pending.append((kind, data))
+
+    def _world(self, T_base: Array) -> Array:
+        return self.T_world_base @ T_base
+
+    def _set_pose(self, handle: Any, T_world: Array) -> None:
+        handle.position = tuple(float(v) for v in T_world[:3, 3])
+        handle.wxyz = tuple(float(v) for v in matrix_to_wxyz(T_world[:3, :3]))
+
+    def _build_scene(self) -> None:
+        sc = self.server.scene
+        sc.set_up_direction("+z")
+        reach = self.model.reach
+        p_base = self.T_world_base[:3, 3]
+        # Table: top face at world z = 0, the base standing on it.
+        size = (1.9 * reach + 0.3, 1.5 * reach + 0.3)
+        sc.add_box(
+            "/table",
+            dimensions=(size[0], size[1], 0.04),
+            color=_TABLE_COLOR,
+            position=(float(p_base[0]), float(p_base[1]), -0.02),
+            cast_shadow=False,
+        )
+        sc.add_grid(
+            "/table_grid",
+            width=size[0],
+            height=size[1],
+            cell_size=0.1,
+            section_size=0.5,
+            cell_color=(190, 175, 150),
+            section_color=(150, 135, 110),
+            position=(float(p_base[0]), float(p_base[1]), 0.0005),
+            shadow_opacity=0.2,
+        )
+        sc.add_light_directional("/sun", color=(255, 255, 255), intensity=1.2, position=(1.0, -1.5, 3.0))
+        axes = 0.12 * max(reach, 0.5)
+        self._base_frame = sc.add_frame("/frames/base", axes_length=axes, axes_radius=axes * 0.05)
+        self._set_pose(self._base_frame, self.T_world_base)
+        self._tool0_frame = sc.add_frame("/frames/tool0", axes_length=axes * 0.8, axes_radius=axes * 0.035)
+        self._tcp_frame = sc.add_frame(
+            "/frames/tcp",
+            axes_length=axes * 0.6,
+            axes_radius=axes * 0.03,
+            origin_color=(255, 60, 60),
+            visible=not np.allclose(self.T_tool0_tcp, np.eye(4)),
+        )
+        self._link_handles = [
+            sc.add_mesh_simple(
+                f"/robot/{link.name}",
+                link.vertices,
+                link.faces,
+                color=link.color,
+                material="standard",
+                flat_shading=self.geometry.source == "meshes",
+            )
+            for link in self.geometry.links
+        ]
+        self._ghost_handles: list[list[Any]] = []
+        self._waypoint_handle: Any = None
+        self._path_handle: Any = None
+        self._trace_handles: list[Any] = []
+        # Goal gizmo, starting at the TCP of the initial pose.
+        T_world_goal = self._world(fk(self.model, self._latest[0]) @ self.T_tool0_tcp)
+        self._goal = sc.add_transform_controls("/goal", scale=0.22 * max(reach, 0.5), depth_test=False)
+        self._set_pose(self._goal, T_world_goal)
+        # Camera: in front of the robot, looking between its base and its tool.
+        cam = self.server.initial_camera
+        p_tool = T_world_goal[:3, 3]
+        look = 0.5 * (p_base + p_tool)
+        look[2] = p_base[2] + 0.3 * reach
+        look += 0.25 * reach * np.array([0.757, 0.653, 0.0])  # robot left of the GUI panel
+        cam.position = tuple(float(v) for v in look + reach * np.array([1.05, -1.25, 0.7]))
+        cam.look_at = tuple(float(v) for v in look)
+        cam.up = (0.0, 0.0, 1.0)
+        cam.fov = math.radians(45.0)
+
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        self._status = gui.add_markdown(f"**urctl** · {self.model.name} · {self.geometry.source}")
+        self._time_text = gui.add_markdown("t = –")
+        with gui.add_folder("Joints (deg)"):
+            self._sliders = []
+            for i, name in enumerate(_JOINT_NAMES):
+                lo = max(math.degrees(self.model.q_min[i]), -360.0)
+                hi = min(math.degrees(self.model.q_max[i]), 360.0)
+                s = gui.add_slider(name, min=lo, max=hi, step=0.5, initial_value=0.0)
+                s.on_update(self._on_slider)
+                self._sliders.append(s)
+        with gui.add_folder("Goal"):
+            self._method = gui.add_dropdown("scheme", METHODS, initial_value="ik")
+            self._move_button = gui.add_button("Move")
+            self._move_button.on_click(self._on_move_click)
+            self._goal_to_tcp = gui.add_button("Goal to TCP")
+            self._goal_to_tcp.on_click(lambda _e: self._reset_goal())
+            self._ghost_box = gui.add_checkbox("show IK solutions", initial_value=False)
+            self._ghost_box.on_update(lambda _e: self._refresh_ghosts())
+            self._goal_text = gui.add_markdown("")
+        self._goal.on_update(self._on_goal_update)
+
+    # GUI callbacks (run in viser's worker threads)
+
+    def _on_slider(self, event: Any) -> None:
+        if event.client is None:  # set by the display thread to follow live q
+            return
+        q = np.radians([s.value for s in self._sliders])
+        self.update(q, self._latest[1])
+
+    def _T_base_goal(self) -> Array:
+        T_world_goal = np.eye(4)
+        T_world_goal[:3, :3] = wxyz_to_matrix(self._goal.wxyz)
+        T_world_goal[:3, 3] = self._goal.position
+        return np.linalg.inv(self.T_world_base) @ T_world_goal
+
+    def _reset_goal(self) -> None:
+        self._set_pose(self._goal, self._world(fk(self.model, self._latest[0]) @ self.T_tool0_tcp))
+        self._refresh_ghosts()
+
+    def _on_goal_update(self, _event: Any) -> None:
+        if self._ghost_box.value:
+            self._refresh_ghosts()
+
+    def goal_solutions(self) -> Array:
+        """IK solutions ``(k, 6)`` (rad; NaN rows for missing branches) for the goal gizmo."""
+        T_base_tool0 = self._T_base_goal() @ np.linalg.inv(self.T_tool0_tcp)
+        return _ik_solutions(self.model, T_base_tool0, self._latest[0])
+
+    def _refresh_ghosts(self) -> None:
+        show = bool(self._ghost_box.value)
+        sols = self.goal_solutions() if show else np.empty((0, 6))
+        valid = [s for s in sols if np.all(np.isfinite(s))]
+        while show and len(self._ghost_handles) < len(valid):
+            k = len(self._ghost_handles)
+            self._ghost_handles.append(
+                [
+                    self.server.scene.add_mesh_simple(
+                        f"/ghosts/{k}/{link.name}",
+                        link.vertices,
+                        link.faces,
+                        color=_GHOST_COLOR,
+                        opacity=_GHOST_OPACITY,
+                        cast_shadow=False,
+                        receive_shadow=False,
+                    )
+                    for link in self.geometry.links
+                ]
+            )
+        with self.server.atomic():
+            for k, handles in enumerate(self._ghost_handles):
+                visible = show and k < len(valid)
+                if visible:
+                    poses = self.T_world_base @ self.geometry.link_poses(valid[k])
+                    for h, T in zip(handles, poses):
+                        self._set_pose(h, T)
+                for h in handles:
+                    h.visible = visible
+        if show:
+            self._goal_text.content = (
+                f"{len(valid)} IK solution(s) for the goal" if valid else "goal out of reach"
+            )
+        else:
+            self._goal_text.content = ""
+
+    def _on_move_click(self, _event: Any) -> threading.Thread | None:
+        if self._moving.is_set():
+            return None
+        method = str(self._method.value)
+        T_base_goal = self._T_base_goal()
+        self._moving.set()
+        self._move_button.disabled = True
+
+        def run() -> None:
+            try:
+                if self.on_move is not None:
+                    self.on_move(method, T_base_goal)
+                else:
+                    self._default_move(T_base_goal)
+            except Exception as exc:  # shown to the user, the server keeps running
+                self._queue("status", f"move failed: {exc}")
+            finally:
+                self._moving.clear()
+                self._move_button.disabled = False
+
+        worker = threading.Thread(target=run, name="urctl-viewer-move", daemon=True)
+        worker.start()
+        return worker
+
+    def _default_move(self, T_base_goal: Array) -> None:
+        """Move the drawn robot (no backend) to the IK solution nearest the current pose."""
+        q_from = self._latest[0].copy()
+        T_base_tool0 = T_base_goal @ np.linalg.inv(self.T_tool0_tcp)
+        q_to = nearest_solution(self.model, _ik_solutions(self.model, T_base_tool0, q_from), q_from)
+        if q_to is None:
+            self._queue("status", "goal out of reach: no IK solution")
+            return
+        span = float(np.max(np.abs(q_to - q_from) / self.model.qd_max))
+        duration = min(max(2.0 * span, 0.3), 4.0)
+        t0 = time.monotonic()
+        while not self._closed.is_set():
+            s = min((time.monotonic() - t0) / duration, 1.0)
+            s = s * s * (3 - 2 * s)
+            self.update(q_from + s * (q_to - q_from))
+            if s >= 1.0:
+                break
+            time.sleep(self._period)
+        self._queue("status", f"moved to {np.round(np.degrees(q_to), 1).tolist()} deg")
+
+    # display thread
+
+    def _display_loop(self) -> None:
+        next_t = time.monotonic()
+        slider_seq, slider_time = 0, 0.0
+        while not self._closed.is_set():
+            try:
+                self._flush_pending()
+                q, t, seq = self._latest
+                if seq != self._shown_seq:
+                    self._shown_seq = seq
+                    self._push_robot(q, t)
+                    self._frames_pushed += 1
+                now = time.monotonic()
+                if seq != slider_seq and now - slider_time >= _SLIDER_PERIOD:
+                    self._sync_sliders(q)  # the sliders follow the robot at ~10 Hz
+                    slider_seq, slider_time = seq, now
+            except Exception as exc:  # never die silently: the run keeps going without display
+                if self._closed.is_set():
+                    break
+                import sys
+
+                print(f"urctl viewer: display error: {exc!r}", file=sys.stderr)
+            next_t += self._period
+            delay = next_t - time.monotonic()
+            if delay < 0:
+                next_t = time.monotonic()
+                delay = 0.0
+            self._closed.wait(delay)
+
+    def _sync_sliders(self, q: Array) -> None:
+        deg = np.degrees(q)
+        for s, v in zip(self._sliders, deg):
+            v = float(np.clip(round(v * 2) / 2, s.min, s.max))
+            if s.value != v:
+                s.value = v
+
+    def _push_robot(self, q: Array, t: float | None) -> None:
+        poses = self.T_world_base @ self.geometry.link_poses(q)
+        T_base_tool0 = fk(self.model, q)
+        with self.server.atomic():
+            for h, T in zip(self._link_handles, poses):
+                self._set_pose(h, T)
+            self._set_pose(self._tool0_frame, self._world(T_base_tool0))
+            self._set_pose(self._tcp_frame, self._world(T_base_tool0 @ self.T_tool0_tcp))
+        if t is not None:
+            self._time_text.content = f"t = {t:.3f} s"
+        self._q_shown = q
+
+    def _flush_pending(self) -> None:
+        with self._pending_lock:
+            pending, self._pending = self._pending, []
+        sc = self.server.scene
+        for kind, data in pending:
+            if kind == "waypoints":
+                T = self.T_world_base @ data
+                if self._waypoint_handle is not None:
+                    self._waypoint_handle.remove()
+                    self._waypoint_handle = None
+                if len(T):
+                    self._waypoint_handle = sc.add_batched_axes(
+                        "/plan/waypoints",
+                        batched_wxyzs=matrix_to_wxyz(T[:, :3, :3]),
+                        batched_positions=T[:, :3, 3],
+                        axes_length=_WAYPOINT_AXES,
+                        axes_radius=_WAYPOINT_AXES * 0.06,
+                    )
+            elif kind == "path":
+                if self._path_handle is not None:
+                    self._path_handle.remove()
+                    self._path_handle = None
+                if len(data) >= 2:
+                    P = self._points_world(data)
+                    self._path_handle = sc.add_line_segments(
+                        "/plan/path",
+                        points=np.stack([P[:-1], P[1:]], axis=1),
+                        colors=_PATH_COLOR,
+                        thickness=2.5,
+                        thickness_units="screen",
+                    )
+            elif kind == "trace":
+                P, new_stroke = data
+                if new_stroke:
+                    self._trace_last = None
+                if self._trace_last is not None:
+                    P = np.concatenate([self._trace_last[None], P])
+                if len(P):
+                    self._trace_last = P[-1]
+                if len(P) >= 2:
+                    W = self._points_world(P)
+                    self._trace_handles.append(
+                        sc.add_line_segments(
+                            f"/plan/trace/{self._trace_chunks}",
+                            points=np.stack([W[:-1], W[1:]], axis=1),
+                            colors=_TRACE_COLOR,
+                            thickness=3.0,
+                            thickness_units="screen",
+                        )
+                    )
+                    self._trace_chunks += 1
+            elif kind == "clear_trace":
+                for h in self._trace_handles:
+                    h.remove()
+                self._trace_handles = []
+                self._trace_last = None
+            elif kind == "status":
+                self._status.content = f"**urctl** · {self.model.name} · {data}"
+
+    def _points_world(self, P_base: Array) -> Array:
+        return P_base @ self.T_world_base[:3, :3].T + self.T_world_base[:3, 3]
