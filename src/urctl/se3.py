@@ -13,6 +13,8 @@ The exp/log maps are numerically stable near the identity and near an angle of p
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -84,6 +86,8 @@ def unskew(W: ArrayLike) -> Array:
 
 def so3_exp(r: ArrayLike) -> Array:
     """Rotation matrix of rotation vector ``r`` (radians), Rodrigues' formula; ``(..., 3) -> (..., 3, 3)``."""
+    if type(r) is np.ndarray and r.shape == (3,) and r.dtype == np.float64:
+        return _so3_exp_single(float(r[0]), float(r[1]), float(r[2]))
     r = _as_float(r, "r", (3,))
     theta2 = np.einsum("...i,...i->...", r, r)
     theta = np.sqrt(theta2)
@@ -95,6 +99,25 @@ def so3_exp(r: ArrayLike) -> Array:
     K = skew(r)
     KK = K @ K
     return np.eye(3) + A[..., None, None] * K + B[..., None, None] * KK
+
+
+def _so3_exp_single(x: float, y: float, z: float) -> Array:
+    """Rodrigues' formula for one rotation vector with the math module (no array overhead)."""
+    t2 = x * x + y * y + z * z
+    if t2 < _SMALL_ANGLE * _SMALL_ANGLE:
+        A = 1.0 - t2 / 6.0
+        B = 0.5 - t2 / 24.0
+    else:
+        t = math.sqrt(t2)
+        A = math.sin(t) / t
+        B = (1.0 - math.cos(t)) / t2
+    return np.array(
+        [
+            [1.0 - B * (y * y + z * z), B * x * y - A * z, B * x * z + A * y],
+            [B * x * y + A * z, 1.0 - B * (x * x + z * z), B * y * z - A * x],
+            [B * x * z - A * y, B * y * z + A * x, 1.0 - B * (x * x + y * y)],
+        ]
+    )
 
 
 def rotation_angle(R: ArrayLike) -> Array:

@@ -1,10 +1,21 @@
-"""Arguments shared by several subcommands."""
+"""Arguments and set-up shared by several subcommands."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+from collections.abc import Iterator
+from typing import Any
 
+import numpy as np
+
+from urctl.backends import BACKEND_NAMES
+from urctl.control.schemes import METHODS
+from urctl.errors import InvalidInputError, OptionalDependencyError
 from urctl.models import MODEL_NAMES
+
+#: UR's usual start configuration: upper arm up, forearm forward, tool pointing down.
+HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 
 
 def add_model(p: argparse.ArgumentParser) -> None:
@@ -16,3 +27,66 @@ def add_model(p: argparse.ArgumentParser) -> None:
 
 def add_json(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print only JSON on stdout")
+
+
+def default_backend() -> str:
+    """``sim`` when MuJoCo is installed, else ``kinematic``."""
+    import importlib.util
+
+    return "sim" if importlib.util.find_spec("mujoco") is not None else "kinematic"
+
+
+def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHODS) -> None:
+    p.add_argument("--method", default="ik", metavar="|".join(methods),
+                   help=f"control scheme: {', '.join(methods)} (default ik)")
+    p.add_argument("--backend", default=None, metavar="|".join(BACKEND_NAMES),
+                   help="sim (MuJoCo, default when installed), kinematic (ideal), rtde (real robot)")
+    p.add_argument("--host", default=None, help="robot IP address for --backend rtde")
+    p.add_argument("--speed", type=float, default=0.5, metavar="FRACTION",
+                   help="fraction of the joint speed limits to use, in (0, 1] (default 0.5)")
+    p.add_argument("--video", nargs="?", const="", default=None, metavar="PATH",
+                   help="record an MP4 of the simulated run (sim backend)")
+    p.add_argument("--viewer", action="store_true", help="show the run live in the browser viewer")
+    p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
+    add_model(p)
+    add_json(p)
+
+
+def check_choice(value: str, choices: tuple[str, ...], what: str) -> str:
+    if value not in choices:
+        raise InvalidInputError(f"unknown {what} {value!r}; choose one of: {', '.join(choices)}")
+    return value
+
+
+def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, **extra: Any) -> Any:
+    """Build the backend named by ``args.backend`` at joint angles ``q0`` with ``tool``."""
+    from urctl.backends import make_backend
+
+    name = args.backend or default_backend()
+    check_choice(name, BACKEND_NAMES, "backend")
+    args.backend = name
+    if name == "rtde":
+        if not args.host:
+            raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
+        return make_backend("rtde", model, host=args.host, tool=tool, **extra)
+    if name == "sim":
+        try:
+            import mujoco  # noqa: F401
+        except ImportError:
+            raise OptionalDependencyError("the simulation backend", "sim", "mujoco") from None
+    return make_backend(name, model, q0=q0, tool=tool, **extra)
+
+
+@contextlib.contextmanager
+def maybe_video(robot: Any, path: str | None) -> Iterator[str | None]:
+    """Record the run to ``path`` when given and the backend can render."""
+    if path is None:
+        yield None
+        return
+    if not hasattr(robot, "start_video"):
+        raise InvalidInputError("--video needs the sim backend (--backend sim)")
+    robot.start_video(path)
+    try:
+        yield path
+    finally:
+        robot.stop_video()

@@ -1,5 +1,9 @@
 """Per-step kinematics of the control loop for one configuration: TCP pose, body Jacobian at
-the TCP, manipulability, singularity measure and table height, from one FK pass."""
+the TCP, manipulability, singularity measure and table height, from one FK pass.
+
+Uses the compiled kernels of :mod:`urctl.control._kernels` when numba is installed (about
+10x faster per step), else the same computation with numpy.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urctl import se3
+from urctl.control import _kernels
 from urctl.control.safety import SafetyConfig
 from urctl.kinematics.fk import fk_all
 from urctl.kinematics.jacobian import singularity_measure
@@ -32,15 +37,28 @@ class StepState:
 class StepKinematics:
     def __init__(self, model: URModel, T_tool0_tcp: Array, safety: SafetyConfig) -> None:
         self.model = model
-        self.T_tool0_tcp = np.asarray(T_tool0_tcp, float)
+        self.T_tool0_tcp = np.ascontiguousarray(T_tool0_tcp, dtype=float)
         self.T_tcp_tool0 = se3.inverse(self.T_tool0_tcp)
         self.Tw = np.asarray(safety.T_world_base, float)
+        self.wz = np.ascontiguousarray(self.Tw[2, :4])
+        self.scale = float(abs(model.a[1]) + abs(model.a[2]))
+        self.dh = np.ascontiguousarray(
+            np.stack([model.d, model.a, np.cos(model.alpha), np.sin(model.alpha), model.q_offset])
+        )
+        self.compiled = _kernels.HAVE_NUMBA and model.is_nominal_ur_geometry
+        self.margin = safety.table_margin_m
+        self.tcp_margin = safety.tcp_margin_m
 
     def tcp(self, q: Array) -> Array:
         return fk_all(self.model, q)[6] @ self.T_tool0_tcp
 
     def state(self, q: Array) -> StepState:
-        q = np.asarray(q, float)
+        q = np.ascontiguousarray(q, dtype=float)
+        if self.compiled:
+            T = np.empty((4, 4))
+            J = np.empty((6, 6))
+            manip, sing, h = _kernels.state(q, self.dh, self.T_tool0_tcp, self.wz, self.scale, T, J)
+            return StepState(q, T, J, manip, sing, h)
         F = fk_all(self.model, q)
         T_tcp = F[6] @ self.T_tool0_tcp
         z = F[:6, :3, 2]
@@ -55,18 +73,45 @@ class StepKinematics:
         hz = np.concatenate([pts @ self.Tw[2, :3], [T_tcp[:3, 3] @ self.Tw[2, :3]]]) + self.Tw[2, 3]
         return StepState(q, T_tcp, J_body, manip, sing, float(hz.min()))
 
-    @staticmethod
-    def errors(st: StepState, T_goal: Array) -> tuple[float, float]:
-        pe = float(np.linalg.norm(st.T_tcp[:3, 3] - T_goal[:3, 3]))
-        D = st.T_tcp[:3, :3] - T_goal[:3, :3]
-        return pe, float(np.sqrt(np.sum(D * D)))
+    def clearance(self, q: Array) -> float:
+        """Same as :func:`urctl.control.safety.table_clearance` for one configuration."""
+        if self.compiled:
+            return float(_kernels.clearance(np.ascontiguousarray(q, dtype=float), self.dh,
+                                            self.T_tool0_tcp, self.wz, self.margin, self.tcp_margin))
+        from urctl.control.safety import table_clearance
+
+        raise_cfg = SafetyConfig(T_world_base=self.Tw, table_margin_m=self.margin,
+                                 tcp_margin_m=self.tcp_margin, T_tool0_tcp=self.T_tool0_tcp)
+        return float(table_clearance(self.model, q, raise_cfg))
 
     @staticmethod
-    def error_twist(st: StepState, T_goal: Array) -> Array:
+    def errors(st: StepState, T_goal: Array) -> tuple[float, float]:
+        T = st.T_tcp
+        dx = T[0, 3] - T_goal[0, 3]
+        dy = T[1, 3] - T_goal[1, 3]
+        dz = T[2, 3] - T_goal[2, 3]
+        D = T[:3, :3] - T_goal[:3, :3]
+        return float(np.sqrt(dx * dx + dy * dy + dz * dz)), float(np.sqrt(np.sum(D * D)))
+
+    def error_twist(self, st: StepState, T_goal: Array) -> Array:
         """Body error twist ``log(T_tcp^-1 T_goal)`` in the TCP frame, ``[v; w]``."""
+        if _kernels.HAVE_NUMBA:
+            out = np.empty(6)
+            _kernels.log_error(st.T_tcp, np.ascontiguousarray(T_goal, dtype=float), out)
+            return out
         return se3.se3_log(se3.inverse(st.T_tcp) @ T_goal)
 
     @staticmethod
     def adjoint_ff(st: StepState, T_goal: Array, ff_goal: Array) -> Array:
         """The goal's body twist expressed in the current TCP frame."""
-        return se3.adjoint(se3.inverse(st.T_tcp) @ T_goal) @ ff_goal
+        Tc = st.T_tcp
+        R = Tc[:3, :3].T @ T_goal[:3, :3]
+        p = Tc[:3, :3].T @ (T_goal[:3, 3] - Tc[:3, 3])
+        w = R @ ff_goal[3:]
+        out = np.empty(6)
+        out[:3] = R @ ff_goal[:3]
+        out[0] += p[1] * w[2] - p[2] * w[1]
+        out[1] += p[2] * w[0] - p[0] * w[2]
+        out[2] += p[0] * w[1] - p[1] * w[0]
+        out[3:] = w
+        return out

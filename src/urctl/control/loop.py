@@ -24,7 +24,6 @@ from urctl.control.fastkin import StepKinematics
 from urctl.control.safety import SafetyConfig, SafetyFilter, check_goal
 from urctl.control.schemes import STEPS, ControlParams, check_method
 from urctl.errors import ControlError
-from urctl.kinematics.select import select_solution
 from urctl.kinematics.ik import ik
 from urctl.trajectory.cartesian import CartesianPath
 from urctl.trajectory.joint import JointTrajectory
@@ -134,6 +133,7 @@ class Controller:
         self.dt = float(robot.control_period)
         self.filter = SafetyFilter(self.model, self.safety, self.dt)
         self.kin = StepKinematics(self.model, self.T_tool0_tcp, self.safety)
+        self.filter.clearance = self.kin.clearance
         self.observer = observer
         self.keep_log = log
         self.q_cmd = np.asarray(robot.q(), float).copy()
@@ -157,6 +157,7 @@ class Controller:
         )
         self.filter = SafetyFilter(self.model, self.safety, self.dt)
         self.kin = StepKinematics(self.model, self.T_tool0_tcp, self.safety)
+        self.filter.clearance = self.kin.clearance
 
     def check_goal(self, T_base_tcp: ArrayLike, name: str = "goal") -> Array:
         """Refuse an unsafe or unreachable goal before motion; returns the policy's IK solution."""
@@ -270,9 +271,7 @@ class Controller:
                     q_next, _ = traj.sample(t_rel + dt)
                 elif self.method == "ik" and path is not None and t_rel < path.duration:
                     Tn, _ = path.sample(t_rel + dt)
-                    sols = ik(self.model, Tn @ self.kin.T_tcp_tool0, q_ik_prev)
-                    _, q_next = select_solution(self.model, sols, q_ik_prev, elbow="any",
-                                                min_singularity=0.0)
+                    q_next = self._nearest_ik(Tn @ self.kin.T_tcp_tool0, q_ik_prev)
                     q_ik_prev = q_next
                 else:
                     if path is not None:
@@ -308,6 +307,20 @@ class Controller:
             min_manipulability=float(min_manip), min_singularity=float(min_sing),
             wall_time_s=time.perf_counter() - wall0, message=msg, log=log,
         )
+
+    def _nearest_ik(self, T_base_tool0: Array, q_prev: Array) -> Array:
+        """The IK solution (any branch) nearest ``q_prev``, for continuous path following."""
+        sols = ik(self.model, T_base_tool0, q_prev)
+        d = np.mod(sols - q_prev + np.pi, 2.0 * np.pi) - np.pi
+        cand = q_prev + d
+        lo, hi = self.model.q_min, self.model.q_max
+        cand = np.where(cand > hi, cand - 2.0 * np.pi, np.where(cand < lo, cand + 2.0 * np.pi, cand))
+        dist = np.sum(d * d, axis=-1)
+        dist = np.where(np.isfinite(dist), dist, np.inf)
+        k = int(np.argmin(dist))
+        if not np.isfinite(dist[k]):
+            raise ControlError("the Cartesian path leaves the reachable workspace")
+        return cand[k]
 
     def require(self, result: MoveResult) -> MoveResult:
         """Raise :class:`ControlError` when ``result`` did not converge."""

@@ -17,6 +17,7 @@ keeps every command bounded whatever a scheme proposes.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,6 +100,10 @@ class SafetyFilter:
         self.qd_limit = config.speed_fraction * model.qd_max
         self.interventions = 0
         self.last = FilterInfo()
+        #: Clearance function of one configuration (m); the control loop swaps in a compiled one.
+        self.clearance: Callable[[Array], float] = lambda q: float(
+            table_clearance(self.model, q, self.config)
+        )
 
     def filter(self, q_prev: Array, q_cmd: Array) -> Array:
         """The command to send instead of ``q_cmd`` given the previous command ``q_prev``."""
@@ -117,14 +122,14 @@ class SafetyFilter:
             info.speed_scale = 1.0 / ratio
             step = step / ratio * (1.0 - 1e-12)
         q = q_prev + step
-        if table_clearance(self.model, q, self.config) < 0.0:
+        if self.clearance(q) < 0.0:
             # Largest safe fraction of the step; below the table already: allow steps that
             # increase clearance only.
-            c0 = float(table_clearance(self.model, q_prev, self.config))
+            c0 = self.clearance(q_prev)
             lo, hi = 0.0, 1.0
             for _ in range(_BISECTIONS):
                 mid = 0.5 * (lo + hi)
-                c = float(table_clearance(self.model, q_prev + mid * step, self.config))
+                c = self.clearance(q_prev + mid * step)
                 if c >= 0.0 or (c0 < 0.0 and c > c0):
                     lo = mid
                 else:

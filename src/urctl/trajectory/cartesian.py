@@ -52,9 +52,10 @@ class CartesianPath:
         return self.profile.duration
 
     def pose_at_s(self, s: float) -> Array:
-        T = np.eye(4)
+        T = np.empty((4, 4))
         T[:3, :3] = self.T_start[:3, :3] @ se3.so3_exp(s * self.dr)
         T[:3, 3] = self.T_start[:3, 3] + s * self.dp
+        T[3] = (0.0, 0.0, 0.0, 1.0)
         return T
 
     def sample(self, t: float) -> tuple[Array, Array]:
@@ -65,6 +66,8 @@ class CartesianPath:
         s, sd = self.profile.at(t)
         T = self.pose_at_s(s)
         R = T[:3, :3]
-        v_body = R.T @ (sd * self.dp)
-        w_body = se3.so3_exp(s * self.dr).T @ (sd * self.dr)  # rotation axis in current frame
-        return T, np.concatenate([v_body, w_body])
+        out = np.empty(6)
+        out[:3] = R.T @ (sd * self.dp)
+        # R(s) = R0 exp(s [dr]) so the body angular velocity is s' dr (dr is its own axis).
+        out[3:] = sd * self.dr
+        return T, out

@@ -62,6 +62,11 @@ DEFAULT_PHYSICS_DT = 0.001
 _GRIP_TIMEOUT_S = 0.6
 _SETTLE_SPEED = 2e-3  # m/s: fingers count as settled below this
 _STOP_TIMEOUT_S = 1.0
+#: The pen marks the paper when its tip touches the sheet (contact distance below this, m).
+PEN_TOUCH_TOL = 0.0
+#: A pen_up event needs the pen off the paper for this many control periods (debounce:
+#: a stiff contact loses touch for single periods under micrometre vibrations).
+_PEN_UP_PERIODS = 5
 
 # contact classes of geoms
 _OTHER, _ROBOT, _PAD, _PEN, _WORLD, _OBJECT, _PAPER = range(7)
@@ -197,6 +202,7 @@ class SimRobot:
         self._trace_f: list[float] = []
         self._trace_name: list[str] = []
         self._pen_down = False
+        self._pen_off = 0
         self._collisions = {"robot_table": 0, "robot_self": 0, "robot_object": 0}
         self._in_contact = {"robot_table": False, "robot_self": False, "robot_object": False}
         self._contact_pairs: dict[str, set[tuple[str, str]]] = {
@@ -600,27 +606,34 @@ class SimRobot:
         pen_rows: list[tuple[Array, float, str]] = []
         if n:
             geoms = d.contact.geom[:n]
+            dist = d.contact.dist[:n]
             cats = self._gcat[geoms]
             robotish = (cats == _ROBOT) | (cats == _PAD) | (cats == _PEN)
             both = robotish[:, 0] & robotish[:, 1]
             one = robotish[:, 0] ^ robotish[:, 1]
-            for i in np.flatnonzero(both | one):
+            pen_pair = (cats[:, 0] == _PEN) | (cats[:, 1] == _PEN)
+            real = (dist < 0.0) | (pen_pair & (dist < PEN_TOUCH_TOL))
+            for i in np.flatnonzero((both | one) & real):
                 c0, c1 = int(cats[i, 0]), int(cats[i, 1])
                 g0, g1 = int(geoms[i, 0]), int(geoms[i, 1])
                 if both[i]:
+                    if dist[i] >= 0.0:
+                        continue
                     kind = "robot_self"
                 else:
                     rc, oc = (c0, c1) if robotish[i, 0] else (c1, c0)
                     og = g1 if robotish[i, 0] else g0
                     if oc == _OBJECT:
-                        if rc == _PAD:
-                            continue  # the intended grasp surfaces
+                        if rc == _PAD or dist[i] >= 0.0:
+                            continue  # the intended grasp surfaces (or a pen-tip margin hit)
                         kind = "robot_object"
                     elif oc in (_WORLD, _PAPER):
                         if rc == _PEN:
                             hit = self._pen_on_paper(i, og)
                             if hit is not None:
                                 pen_rows.append(hit)
+                                continue
+                            if dist[i] >= 0.0:
                                 continue
                         kind = "robot_table"
                     else:
@@ -635,7 +648,7 @@ class SimRobot:
                     self._events.append(RobotEvent(t, "collision", {"kind": kind}))
             self._in_contact[kind] = now
         if pen_rows:
-            # one row per period: the deepest contact
+            # one row per period: the contact with the largest force
             p, f, name = max(pen_rows, key=lambda r: r[1])
             self._trace_t.append(t)
             self._trace_p.append(p)
@@ -643,9 +656,15 @@ class SimRobot:
             self._trace_name.append(name)
             if not self._pen_down:
                 self._events.append(RobotEvent(t, "pen_down", {"paper": name}))
+            self._pen_down = True
+            self._pen_off = 0
         elif self._pen_down:
-            self._events.append(RobotEvent(t, "pen_up", {}))
-        self._pen_down = bool(pen_rows)
+            self._pen_off += 1
+            if self._pen_off >= _PEN_UP_PERIODS:
+                self._events.append(
+                    RobotEvent(t - (_PEN_UP_PERIODS - 1) * self.control_period, "pen_up", {})
+                )
+                self._pen_down = False
 
     def _pen_on_paper(self, i: int, other_geom: int) -> tuple[Array, float, str] | None:
         """If contact ``i`` is the pen tip on a sheet (or on the table inside a sheet's

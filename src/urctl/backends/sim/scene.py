@@ -313,8 +313,8 @@ def gripper_geometry(tool: Tool) -> dict[str, float]:
         "tip_beyond_tcp": 0.01,
         "finger_thickness": 0.012,
         "finger_width": 0.022,
-        "pad_thickness": 0.003,
-        "kp": float(tool.params.get("kp", 1500.0)),
+        "pad_thickness": 0.004,
+        "kp": float(tool.params.get("kp", 5000.0)),
         "force": float(tool.params.get("grip_force", 30.0)),
     }
 
@@ -342,9 +342,10 @@ def _tool_xml(tool: Tool) -> str:
             fingers.append(
                 f'<body name="finger_{side}" gravcomp="1">'
                 f'<joint name="finger_{side}" type="slide" axis="{_f(sgn)} 0 0" '
-                f'range="0 {_f(half_open)}" armature="0.3" damping="5"/>'
+                f'range="0 {_f(half_open)}" armature="0.1" damping="{_f(g["force"] / 0.1)}"/>'
                 f'<geom name="robot/pad_{side}" class="pad" type="box" '
-                f'size="{_f(pt / 2)} {_f(fw / 2)} {_f(fl / 2)}" pos="{_f(sgn * pt / 2)} 0 {_f(fz)}"/>'
+                f'size="{_f(pt / 2)} {_f(fw / 2 + 0.001)} {_f(fl / 2 + 0.001)}" '
+                f'pos="{_f(sgn * pt / 2)} 0 {_f(fz)}"/>'
                 f'<geom name="robot/finger_{side}" class="robot" type="box" material="gripper" '
                 f'size="{_f(ft / 2)} {_f(fw / 2)} {_f(fl / 2)}" '
                 f'pos="{_f(sgn * (pt + ft / 2))} 0 {_f(fz)}" mass="0.05"/>'
@@ -373,7 +374,7 @@ def _tool_xml(tool: Tool) -> str:
             f'size="0.016" fromto="{_v(p_tcp_tool0)} 0 0 {_f(holder_end)}" mass="0.2"/>'
             f'<body name="pen" gravcomp="1">'
             f'<joint name="pen_spring" type="slide" axis="0 0 1" range="-0.015 0" '
-            f'stiffness="{_f(stiffness)}" springref="0" damping="4" armature="0.01"/>'
+            f'stiffness="{_f(stiffness)}" springref="0" damping="30" armature="0.02"/>'
             f'<geom name="robot/pen_body" class="robot" type="capsule" material="pen" '
             f'size="{_f(r * 1.6)}" fromto="0 0 {_f(-length)} 0 0 {_f(-0.025)}" mass="0.015"/>'
             f'<geom name="robot/pen_tip" class="pen_tip" type="capsule" '
@@ -399,10 +400,10 @@ def _camera_xml(spec: SceneSpec) -> str:
     ]
     work = np.mean(pts, axis=0)
     target = 0.5 * (work + Tb[:3, 3])
-    target[2] = 0.3 * reach
+    target[2] = 0.22 * reach
     fwd = Tb[:3, :3] @ np.array([-1.0, 0.0, 0.0])
     side = Tb[:3, :3] @ np.array([0.0, -1.0, 0.0])
-    eye = target + 1.55 * reach * fwd + 1.35 * reach * side + np.array([0, 0, 0.95 * reach])
+    eye = target + 1.05 * reach * fwd + 0.95 * reach * side + np.array([0, 0, 0.7 * reach])
     top_eye = work + np.array([0.0, 0.0, 1.4 * reach])
     top_target = work.copy()
     top_target[2] = 0.0
@@ -451,7 +452,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
         excludes.append('<exclude body1="base" body2="shoulder_link"/>')
 
     reach = model.reach
-    half = max(0.8, reach + 0.35)
+    half = max(0.7, reach + 0.15)
     tc = T_world_base[:3, 3]
     table = (
         f'<body name="table" pos="{_f(tc[0])} {_f(tc[1])} 0">'
@@ -508,11 +509,11 @@ def build_scene_xml(spec: SceneSpec) -> str:
       <geom material="ur_link" friction="0.6 0.005 0.0001" solref="0.004 1"/>
     </default>
     <default class="pad">
-      <geom material="pad" friction="1.2 0.02 0.002" condim="4" solref="0.004 1"
+      <geom material="pad" friction="1.2 0.02 0.002" condim="4" solref="0.003 1"
             solimp="0.95 0.99 0.001" mass="0.02"/>
     </default>
     <default class="pen_tip">
-      <geom material="pen_tip" friction="0.2 0.005 0.0001" condim="3" solref="0.004 1"/>
+      <geom material="pen_tip" friction="0.2 0.005 0.0001" condim="3" solref="0.01 1.5"/>
     </default>
   </default>
   <asset>
@@ -521,7 +522,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
     <texture name="floor" type="2d" builtin="checker" rgb1="0.42 0.44 0.47"
              rgb2="0.36 0.38 0.41" width="512" height="512" mark="edge" markrgb="0.5 0.5 0.52"/>
     <material name="floor" texture="floor" texrepeat="8 8" reflectance="0.05"/>
-    <material name="table" rgba="0.78 0.72 0.63 1" specular="0.2" shininess="0.2"/>
+    <material name="table" rgba="0.52 0.42 0.33 1" specular="0.15" shininess="0.2"/>
     <material name="leg" rgba="0.3 0.3 0.32 1"/>
     <material name="ur_link" rgba="0.82 0.84 0.86 1" specular="0.6" shininess="0.6"/>
     <material name="ur_joint" rgba="0.35 0.6 0.8 1" specular="0.5" shininess="0.5"/>

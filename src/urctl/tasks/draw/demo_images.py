@@ -12,19 +12,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.errors import OptionalDependencyError
+from urctl.tasks.draw._deps import cv2 as _cv2
 
 __all__ = ["ASSET_NAMES", "line_art", "logo", "photo", "smiley", "write_assets"]
 
 Image = NDArray[np.uint8]
 
 
-def _cv2():
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover
-        raise OptionalDependencyError("drawing", "draw", "cv2") from None
-    return cv2
 
 
 def smiley(size: int = 256) -> Image:

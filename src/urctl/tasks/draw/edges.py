@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.errors import OptionalDependencyError
+from urctl.tasks.draw._deps import cv2 as _cv2
 from urctl.tasks.draw.errors import NoEdgesError
 
 __all__ = ["auto_canny_thresholds", "detect_edges", "thin_edges"]
@@ -20,29 +20,32 @@ DEFAULT_BLUR_SIGMA_PX = 1.0
 LOW_HIGH_RATIO = 0.5
 #: Floor for the automatic high threshold (gradient units of cv2.Canny with a 3x3 Sobel):
 #: below it, sensor noise and JPEG artefacts on a flat image turn into edges.
-MIN_AUTO_HIGH = 40.0
+MIN_AUTO_HIGH = 30.0
 #: An image whose gray levels span less than this is treated as blank.
 BLANK_RANGE = 8
 
 
-def _cv2():
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover
-        raise OptionalDependencyError("drawing", "draw", "cv2") from None
-    return cv2
 
 
 def auto_canny_thresholds(gray: NDArray[np.uint8]) -> tuple[float, float]:
-    """(low, high) Canny thresholds from the image: high = Otsu's level, low = high / 2.
+    """(low, high) Canny thresholds from the image: Otsu's split of its gradient magnitudes.
 
-    Otsu's threshold splits the gray levels into ink and paper; an edge between them has a
-    Sobel gradient of the order of that level, so it is a scale-free choice. The high threshold
-    is floored at :data:`MIN_AUTO_HIGH` so noise on flat images does not become edges.
+    The Sobel gradient magnitudes (L2, the units of ``cv2.Canny(..., L2gradient=True)``) are
+    split by Otsu's method into "flat" and "edge" classes; the split is the high threshold and
+    half of it the low one. For line art this lands between the paper's flat white and the
+    ink's edges; for photos between texture and object outlines. The high threshold is floored
+    at :data:`MIN_AUTO_HIGH` so noise on nearly flat images does not become edges.
     """
     cv2 = _cv2()
-    otsu, _ = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    high = max(float(otsu), MIN_AUTO_HIGH)
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    mag = cv2.magnitude(gx, gy)
+    top = float(mag.max())
+    if top <= 0:
+        return LOW_HIGH_RATIO * MIN_AUTO_HIGH, MIN_AUTO_HIGH
+    m8 = np.clip(mag * (255.0 / top), 0, 255).astype(np.uint8)
+    t, _ = cv2.threshold(m8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    high = max(float(t) * top / 255.0, MIN_AUTO_HIGH)
     return LOW_HIGH_RATIO * high, high
 
 

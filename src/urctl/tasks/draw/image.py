@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.errors import OptionalDependencyError
+from urctl.tasks.draw._deps import cv2 as _cv2
 from urctl.tasks.draw.errors import (
     ImageDecodeError,
     ImageNotFoundError,
@@ -44,12 +44,6 @@ MAX_FILE_BYTES = 200 * 1024 * 1024
 DEFAULT_MAX_SIDE_PX = 1024
 
 
-def _cv2():
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover - exercised only without the extra
-        raise OptionalDependencyError("drawing", "draw", "cv2") from None
-    return cv2
 
 
 def image_size_from_header(data: bytes) -> tuple[int, int] | None:

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.errors import InvalidInputError, OptionalDependencyError
+from urctl.errors import InvalidInputError
+from urctl.tasks.draw._deps import ckdtree as _cKDTree
 
 __all__ = [
     "StrokeOrder",
@@ -42,6 +43,10 @@ _EPS = 1e-9
 DEFAULT_NEIGHBOURS = 10
 #: Longest run of strokes moved by one Or-opt move.
 OR_OPT_MAX_RUN = 3
+#: Iterated-local-search kicks per stroke (each a local double-bridge + re-descent).
+DEFAULT_KICKS_PER_STROKE = 4
+#: Longest run swapped by a double-bridge kick (local kicks work best on large tours).
+KICK_MAX_RUN = 30
 
 
 @dataclass(frozen=True)
@@ -60,12 +65,6 @@ class StrokeOrder:
         return out
 
 
-def _cKDTree():  # noqa: N802
-    try:
-        from scipy.spatial import cKDTree
-    except ImportError:  # pragma: no cover
-        raise OptionalDependencyError("drawing", "draw", "scipy") from None
-    return cKDTree
 
 
 def _endpoints(strokes: Sequence[ArrayLike]) -> NDArray[np.float64]:
@@ -220,6 +219,34 @@ class _Tour:
         for k in range(lo, hi + 1):
             self.pos[tour[k]] = k
 
+    def link(self, k: int) -> float:
+        """Length of the pen-up move after position k (0 at the end of the tour)."""
+        return self.dist(self.exit_at(k), self.entry_at(k + 1))
+
+    def double_bridge(self, p1: int, p2: int, p3: int) -> float:
+        """Swap runs [p1, p2) and [p2, p3) (A B C D -> A C B D); return the travel added."""
+        d = self.dist
+        old = self.link(p1 - 1) + self.link(p2 - 1) + self.link(p3 - 1)
+        a_end, b_first, b_last = self.exit_at(p1 - 1), self.entry_at(p1), self.exit_at(p2 - 1)
+        c_first, c_last, d_first = self.entry_at(p2), self.exit_at(p3 - 1), self.entry_at(p3)
+        new = d(a_end, c_first) + d(c_last, b_first) + d(b_last, d_first)
+        tour = self.tour
+        tour[p1:p3] = tour[p2:p3] + tour[p1:p2]
+        for k in range(p1, p3):
+            self.pos[tour[k]] = k
+        return new - old
+
+    def snapshot(self) -> tuple[list[int], list[int]]:
+        return self.tour[:], self.flip[:]
+
+    def restore(self, snap: tuple[list[int], list[int]]) -> None:
+        self.tour, self.flip = snap[0][:], snap[1][:]
+        for k, s in enumerate(self.tour):
+            self.pos[s] = k
+
+    def cost(self) -> float:
+        return sum(self.link(k) for k in range(self.m - 1))
+
     def order(self) -> StrokeOrder:
         idx = np.array(self.tour, dtype=np.intp)
         rev = np.array([self.flip[s] for s in self.tour], dtype=bool)
@@ -227,13 +254,27 @@ class _Tour:
 
 
 def _neighbour_search(
-    t: _Tour, nbrs: list[list[tuple[int, float]]], or_opt: bool, deadline: float
-) -> bool:
-    """Run neighbour-list 2-opt / Or-opt moves until none improves; True if any was made."""
+    t: _Tour,
+    nbrs: list[list[tuple[int, float]]],
+    or_opt: bool,
+    deadline: float,
+    start: Sequence[int] | None = None,
+) -> float:
+    """Run neighbour-list 2-opt / Or-opt moves until none improves; return the travel saved.
+
+    Only strokes in ``start`` (default: all) are examined first; a move re-queues the strokes
+    whose links it changed (don't-look bits).
+    """
     m = t.m
-    queue = deque(range(m))
-    inq = bytearray(b"\x01") * m
-    any_move = False
+    if start is None:
+        queue = deque(range(m))
+        inq = bytearray(b"\x01") * m
+    else:
+        queue = deque(dict.fromkeys(start))
+        inq = bytearray(m)
+        for x in queue:
+            inq[x] = 1
+    saved = 0.0
     d = t.dist
     checks = 0
     while queue:
@@ -296,7 +337,7 @@ def _neighbour_search(
                     ks = (i - 1, i, j, j + 1, p, p + 1)
                     touched = tuple(t.tour[k] for k in ks if 0 <= k < m)
                     t.move(i, j, p, rev)
-                any_move = True
+                saved += best_gain
                 break
         for x in touched:
             if not inq[x]:
@@ -305,7 +346,7 @@ def _neighbour_search(
         if touched and not inq[s]:
             inq[s] = 1
             queue.append(s)
-    return any_move
+    return saved
 
 
 def _full_two_opt(t: _Tour, deadline: float) -> bool:
@@ -356,11 +397,17 @@ def improve_order(
     neighbours: int = DEFAULT_NEIGHBOURS,
     or_opt: bool = True,
     full_two_opt: bool = True,
+    kicks: int | None = None,
+    seed: int = 0,
     time_limit_s: float | None = None,
 ) -> StrokeOrder:
-    """Local search from ``order`` (2-opt with reversal, Or-opt); never increases the travel.
+    """Local search from ``order``; never increases the travel.
 
-    ``time_limit_s`` bounds the search (the best order found so far is returned).
+    Descends to a local optimum of 2-opt with reversal and Or-opt, then runs ``kicks``
+    rounds of iterated local search (a random local double-bridge, re-descent, kept only if
+    the travel drops; default :data:`DEFAULT_KICKS_PER_STROKE` per stroke) from a seeded RNG,
+    so the result is deterministic. ``time_limit_s`` bounds the whole search (the best order
+    found so far is returned).
     """
     P = _endpoints(strokes)
     m = len(strokes)
@@ -376,12 +423,42 @@ def improve_order(
     ]
     t = _Tour(P, order)
     start = _travel_of(P, order)
-    while True:
-        _neighbour_search(t, nbrs, or_opt, deadline)
-        if not full_two_opt or time.perf_counter() > deadline:
-            break
-        if not _full_two_opt(t, deadline):
-            break
+
+    def descend() -> None:
+        while True:
+            _neighbour_search(t, nbrs, or_opt, deadline)
+            if not full_two_opt or time.perf_counter() > deadline:
+                break
+            if not _full_two_opt(t, deadline):
+                break
+
+    descend()
+    if kicks is None:
+        kicks = DEFAULT_KICKS_PER_STROKE * m
+    if m >= 8 and kicks > 0:
+        rng = np.random.default_rng(seed)
+        cost = t.cost()
+        best = t.snapshot()
+        span = min(KICK_MAX_RUN, (m - 1) // 3)
+        draws = rng.integers(0, 1 << 30, size=(kicks, 3)).tolist()
+        for it, (r1, r2, r3) in enumerate(draws):
+            if it % 32 == 0 and time.perf_counter() > deadline:
+                break
+            l1 = 1 + r2 % span
+            l2 = 1 + r3 % span
+            p1 = 1 + r1 % (m - l1 - l2)
+            p2, p3 = p1 + l1, p1 + l1 + l2
+            touched = [t.tour[k] for k in (p1 - 1, p1, p2 - 1, p2, p3 - 1, p3) if k < m]
+            added = t.double_bridge(p1, p2, p3)
+            saved = _neighbour_search(t, nbrs, or_opt, deadline, touched)
+            if added - saved < -_EPS * max(1.0, cost):
+                cost += added - saved
+                best = t.snapshot()
+            else:
+                t.restore(best)
+        t.restore(best)
+        if full_two_opt:
+            descend()
     result = t.order()
     if _travel_of(P, result) > start + 1e-9 * max(1.0, start):  # pragma: no cover - safety net
         return order

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.errors import OptionalDependencyError
+from urctl.tasks.draw._deps import cv2 as _cv2
 from urctl.tasks.draw.errors import DrawingInputError
 from urctl.tasks.draw.image import PaperFit
 
@@ -24,12 +24,6 @@ Image = NDArray[np.uint8]
 MAX_RENDER_SIDE_PX = 8000
 
 
-def _cv2():
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover
-        raise OptionalDependencyError("drawing", "draw", "cv2") from None
-    return cv2
 
 
 def _canvas(paper_mm: tuple[float, float], px_per_mm: float) -> Image:

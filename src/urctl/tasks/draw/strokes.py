@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.errors import OptionalDependencyError
+from urctl.tasks.draw._deps import ckdtree
 
 __all__ = [
     "drop_short_strokes",
@@ -180,10 +180,7 @@ def merge_strokes(strokes: list[ArrayLike], tolerance: float) -> list[Stroke]:
     n = len(items)
     if n == 0 or tolerance <= 0:
         return items
-    try:
-        from scipy.spatial import cKDTree
-    except ImportError:  # pragma: no cover
-        raise OptionalDependencyError("drawing", "draw", "scipy") from None
+    cKDTree = ckdtree()
     ends = np.empty((2 * n, 2))
     for k, s in enumerate(items):
         ends[2 * k] = s[0]

@@ -1,0 +1,108 @@
+"""``urctl move``: drive the TCP to one goal frame with one scheme."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from urctl.cli.common import HOME, add_run_options, make_robot, maybe_video
+from urctl.cli.output import console, print_json
+from urctl.cli.parse import parse_joints, parse_pose
+from urctl.control import ControlParams, Controller
+from urctl.control.schemes import check_method
+from urctl.errors import UrctlError
+from urctl.models import model as get_model
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("move", help="move the tool to a goal frame with one control scheme")
+    p.add_argument("--to", required=True, metavar="X,Y,Z,RX,RY,RZ",
+                   help="goal TCP pose in base (metres, rotation vector in radians)")
+    p.add_argument("--from-q", default=None, metavar="Q1,...,Q6",
+                   help="start joint angles in radians (default home; simulated backends only)")
+    p.add_argument("--straight", action="store_true",
+                   help="move the goal on a Cartesian straight line (at --tool-speed)")
+    p.add_argument("--tool-speed", type=float, default=0.25, metavar="M/S")
+    p.add_argument("--tol-p", type=float, default=1e-4, metavar="M", help="position tolerance (m)")
+    p.add_argument("--tol-r", type=float, default=1e-3, help="rotation tolerance (DESIGN.md metric)")
+    add_run_options(p)
+    p.set_defaults(func=cmd_move)
+
+
+def cmd_move(args: argparse.Namespace) -> int:
+    m = get_model(args.model)
+    method = check_method(args.method)
+    goal = parse_pose(args.to, "--to")
+    q0 = HOME if args.from_q is None else parse_joints(args.from_q, "--from-q")
+    params = ControlParams(
+        speed_fraction=args.speed, cart_speed=args.tool_speed, tol_p=args.tol_p, tol_r=args.tol_r
+    )
+    from urctl.backends.base import NO_TOOL
+
+    robot = make_robot(args, m, q0, NO_TOOL)
+    try:
+        viewer = _maybe_viewer(args, m)
+        observer = None
+        if viewer is not None:
+            def observer(t: float, q: np.ndarray, qc: np.ndarray, pe: float, re: float) -> None:
+                viewer.update(q, t)
+        ctl = Controller(robot, method, params, observer=observer)
+        ctl.check_goal(goal, "--to")
+        if viewer is not None:
+            viewer.show_waypoints([goal])
+        video = None if args.video is None else (args.video or "move.mp4")
+        with maybe_video(robot, video):
+            res = ctl.move_to(goal, straight=args.straight, name="goal")
+        report: dict[str, Any] = res.to_dict()
+        report.update({"model": m.name, "backend": args.backend, "goal": args.to.strip()})
+        collisions = robot.collisions() if hasattr(robot, "collisions") else None
+        report["collisions"] = collisions["total"] if collisions else 0
+        report["collision_detail"] = collisions
+        if video:
+            report["video"] = video
+    finally:
+        robot.close()
+    if args.json:
+        print_json(report)
+    else:
+        _print(report)
+    if not res.converged:
+        raise MoveFailed(res.message)
+    return 0
+
+
+class MoveFailed(UrctlError):
+    exit_code = 1
+
+
+def _maybe_viewer(args: argparse.Namespace, m: Any) -> Any:
+    if not getattr(args, "viewer", False):
+        return None
+    from urctl.viewer import Viewer
+
+    return Viewer(m, port=args.viewer_port, open_browser=True)
+
+
+def _print(r: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"urctl move ({r['method']}, {r['model']}, {r['backend']})", show_header=False)
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    ok = "[green]yes[/]" if r["converged"] else "[red]no[/]"
+    rows = [
+        ("converged", ok),
+        ("position error", f"{r['position_error_m'] * 1000:.4f} mm"),
+        ("rotation error", f"{r['rotation_error']:.2e}"),
+        ("robot time", f"{r['duration_s']:.3f} s ({r['steps']} steps)"),
+        ("wall time", f"{r['wall_time_s']:.2f} s"),
+        ("max joint speed / limit", f"{r['max_joint_speed_ratio']:.2f}"),
+        ("min table clearance", f"{r['min_table_clearance_m'] * 1000:.1f} mm"),
+        ("min manipulability", f"{r['min_manipulability']:.4f}"),
+        ("collisions", str(r["collisions"])),
+    ]
+    for a, b in rows:
+        t.add_row(a, b)
+    console().print(t)

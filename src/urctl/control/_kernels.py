@@ -1,0 +1,193 @@
+"""Compiled per-step kernels for the control loop (numba, optional).
+
+One configuration at a time: DH frames, TCP pose, body Jacobian at the TCP, manipulability,
+singularity measure, lowest robot point above the table, and the SE(3) log of the error.
+They compute the same quantities as :mod:`urctl.kinematics` and :mod:`urctl.se3`
+(tests compare them); numpy code in :mod:`urctl.control.fastkin` runs when numba is absent.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+try:  # pragma: no cover
+    if os.environ.get("URCTL_NO_NUMBA"):
+        raise ImportError
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+
+def _frames(q, dh, F):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """DH frames 0..6 in base into F (7,4,4); dh rows: d, a, cos(alpha), sin(alpha), offset."""
+    for i in range(4):
+        for j in range(4):
+            F[0, i, j] = 1.0 if i == j else 0.0
+    A = np.empty((4, 4))
+    for k in range(6):
+        th = q[k] + dh[4, k]
+        ct = math.cos(th)
+        st = math.sin(th)
+        ca = dh[2, k]
+        sa = dh[3, k]
+        A[0, 0] = ct
+        A[0, 1] = -st * ca
+        A[0, 2] = st * sa
+        A[0, 3] = dh[1, k] * ct
+        A[1, 0] = st
+        A[1, 1] = ct * ca
+        A[1, 2] = -ct * sa
+        A[1, 3] = dh[1, k] * st
+        A[2, 0] = 0.0
+        A[2, 1] = sa
+        A[2, 2] = ca
+        A[2, 3] = dh[0, k]
+        for i in range(3):
+            for j in range(3):
+                F[k + 1, i, j] = F[k, i, 0] * A[0, j] + F[k, i, 1] * A[1, j] + F[k, i, 2] * A[2, j]
+            F[k + 1, i, 3] = (
+                F[k, i, 0] * A[0, 3] + F[k, i, 1] * A[1, 3] + F[k, i, 2] * A[2, 3] + F[k, i, 3]
+            )
+        F[k + 1, 3, 0] = 0.0
+        F[k + 1, 3, 1] = 0.0
+        F[k + 1, 3, 2] = 0.0
+        F[k + 1, 3, 3] = 1.0
+
+
+def _state(q, dh, Ttcp, wz, scale, T, J):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Fill T (T_base_tcp) and J (body Jacobian at the TCP); return (manip, sing, height)."""
+    F = np.empty((7, 4, 4))
+    _frames(q, dh, F)
+    for i in range(3):
+        for j in range(4):
+            s = F[6, i, 3] if j == 3 else 0.0
+            for m in range(3):
+                s += F[6, i, m] * Ttcp[m, j]
+            T[i, j] = s
+    T[3, 0] = 0.0
+    T[3, 1] = 0.0
+    T[3, 2] = 0.0
+    T[3, 3] = 1.0
+    px, py, pz = T[0, 3], T[1, 3], T[2, 3]
+    for k in range(6):
+        zx, zy, zz = F[k, 0, 2], F[k, 1, 2], F[k, 2, 2]
+        rx, ry, rz = F[k, 0, 3] - px, F[k, 1, 3] - py, F[k, 2, 3] - pz
+        cx = ry * zz - rz * zy
+        cy = rz * zx - rx * zz
+        cz = rx * zy - ry * zx
+        for i in range(3):
+            J[i, k] = T[0, i] * cx + T[1, i] * cy + T[2, i] * cz
+            J[i + 3, k] = T[0, i] * zx + T[1, i] * zy + T[2, i] * zz
+    q2 = q[1] + dh[4, 1]
+    q3 = q[2] + dh[4, 2]
+    q4 = q[3] + dh[4, 3]
+    q5 = q[4] + dh[4, 4]
+    a2 = dh[1, 1]
+    a3 = dh[1, 2]
+    d5 = dh[0, 4]
+    shoulder = abs(a2 * math.cos(q2) + a3 * math.cos(q2 + q3) + d5 * math.sin(q2 + q3 + q4))
+    e = abs(math.sin(q3))
+    w = abs(math.sin(q5))
+    manip = abs(a2 * a3) * shoulder * e * w
+    sing = min(shoulder / scale, min(e, w))
+    h = 1e300
+    for k in range(2, 7):
+        z = wz[0] * F[k, 0, 3] + wz[1] * F[k, 1, 3] + wz[2] * F[k, 2, 3] + wz[3]
+        h = min(h, z)
+    h = min(h, wz[0] * px + wz[1] * py + wz[2] * pz + wz[3])
+    return manip, sing, h
+
+
+def _clearance(q, dh, Ttcp, wz, margin, tcp_margin):  # type: ignore[no-untyped-def]  # pragma: no cover
+    F = np.empty((7, 4, 4))
+    _frames(q, dh, F)
+    c = 1e300
+    for k in range(2, 7):
+        z = wz[0] * F[k, 0, 3] + wz[1] * F[k, 1, 3] + wz[2] * F[k, 2, 3] + wz[3]
+        c = min(c, z - margin)
+    tz = 0.0
+    for m in range(3):
+        tz += F[6, 2, m] * Ttcp[m, 3]
+    # TCP position in base: F6 (R p_tcp + p6); its world z:
+    tx = F[6, 0, 3] + F[6, 0, 0] * Ttcp[0, 3] + F[6, 0, 1] * Ttcp[1, 3] + F[6, 0, 2] * Ttcp[2, 3]
+    ty = F[6, 1, 3] + F[6, 1, 0] * Ttcp[0, 3] + F[6, 1, 1] * Ttcp[1, 3] + F[6, 1, 2] * Ttcp[2, 3]
+    tzz = F[6, 2, 3] + tz
+    c = min(c, wz[0] * tx + wz[1] * ty + wz[2] * tzz + wz[3] - tcp_margin)
+    return c
+
+
+def _log_error(T, G, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """out = log(T^-1 G) as [v; w] (body error twist in T's frame)."""
+    # E = T^-1 G: R = T_R^T G_R, p = T_R^T (G_p - T_p)
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = T[0, i] * G[0, j] + T[1, i] * G[1, j] + T[2, i] * G[2, j]
+        p[i] = (
+            T[0, i] * (G[0, 3] - T[0, 3])
+            + T[1, i] * (G[1, 3] - T[1, 3])
+            + T[2, i] * (G[2, 3] - T[2, 3])
+        )
+    vx = 0.5 * (R[2, 1] - R[1, 2])
+    vy = 0.5 * (R[0, 2] - R[2, 0])
+    vz = 0.5 * (R[1, 0] - R[0, 1])
+    s = math.sqrt(vx * vx + vy * vy + vz * vz)
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    th = math.atan2(s, c)
+    if th < 1e-4:
+        f = 1.0 + th * th / 6.0
+        wx, wy, wz = f * vx, f * vy, f * vz
+    elif th > math.pi - 1e-3:
+        # axis from the symmetric part
+        cc = math.cos(th)
+        best = 0
+        bd = -1.0
+        for k in range(3):
+            dk = (R[k, k] - cc) / (1.0 - cc)
+            if dk > bd:
+                bd = dk
+                best = k
+        ax = np.empty(3)
+        for i in range(3):
+            sym = 0.5 * (R[i, best] + R[best, i])
+            if i == best:
+                sym -= cc
+            ax[i] = sym / (1.0 - cc)
+        n = math.sqrt(ax[0] ** 2 + ax[1] ** 2 + ax[2] ** 2)
+        sg = 1.0 if (ax[0] * vx + ax[1] * vy + ax[2] * vz) >= 0.0 else -1.0
+        wx, wy, wz = sg * th * ax[0] / n, sg * th * ax[1] / n, sg * th * ax[2] / n
+    else:
+        f = th / math.sin(th)
+        wx, wy, wz = f * vx, f * vy, f * vz
+    if th < 1e-4:
+        b = 1.0 / 12.0 + th * th / 720.0
+    else:
+        b = (1.0 - th * math.sin(th) / (2.0 * (1.0 - math.cos(th)))) / (th * th)
+    # V^-1 p = p - 0.5 w x p + b w x (w x p)
+    cx = wy * p[2] - wz * p[1]
+    cy = wz * p[0] - wx * p[2]
+    cz = wx * p[1] - wy * p[0]
+    ccx = wy * cz - wz * cy
+    ccy = wz * cx - wx * cz
+    ccz = wx * cy - wy * cx
+    out[0] = p[0] - 0.5 * cx + b * ccx
+    out[1] = p[1] - 0.5 * cy + b * ccy
+    out[2] = p[2] - 0.5 * cz + b * ccz
+    out[3] = wx
+    out[4] = wy
+    out[5] = wz
+
+
+if HAVE_NUMBA:  # pragma: no cover
+    _jit = numba.njit(cache=True, nogil=True)
+    frames = _jit(_frames)
+    _frames = frames
+    state = numba.njit(cache=True, nogil=True)(_state)
+    clearance = numba.njit(cache=True, nogil=True)(_clearance)
+    log_error = numba.njit(cache=True, nogil=True)(_log_error)
