@@ -137,6 +137,7 @@ class Controller:
         self.observer = observer
         self.keep_log = log
         self.q_cmd = np.asarray(robot.q(), float).copy()
+        self._dq_prev = np.zeros(6)
         self.abort: Callable[[], str | None] | None = None
 
     # -- helpers -------------------------------------------------------------------------
@@ -199,10 +200,40 @@ class Controller:
             planned = 0.0
         return self._run(T_goal, name, path=path, traj=traj, planned=planned, settle=settle)
 
-    def follow_path(self, poses: list[Array], durations: list[float], name: str = "path") -> MoveResult:
-        """Follow a sequence of straight segments through TCP poses (each segment its own
-        duration in s), e.g. a pen stroke; converges at the last pose."""
-        raise NotImplementedError
+    def hold(self, duration_s: float, name: str = "hold") -> MoveResult:
+        """Keep streaming the current command for ``duration_s`` (e.g. while a gripper closes)."""
+        T_goal = self.tcp_pose(self.q_cmd)
+        n = max(0, int(round(duration_s / self.dt)))
+        log = MoveLog()
+        wall0 = time.perf_counter()
+        t0 = self.robot.time
+        pe = re = 0.0
+        for _ in range(n):
+            q_meas = self.robot.q()
+            st = self.kin.state(q_meas)
+            pe, re = self.kin.errors(st, T_goal)
+            if self.keep_log:
+                log.t.append(self.robot.time)
+                log.q_cmd.append(self.q_cmd.copy())
+                log.q_meas.append(q_meas)
+                log.position_error.append(pe)
+                log.rotation_error.append(re)
+            if self.observer is not None:
+                self.observer(self.robot.time, q_meas, self.q_cmd, pe, re)
+            self._dq_prev = np.zeros(6)
+            try:
+                self.robot.servo(self.q_cmd)
+            except BaseException:
+                self.robot.stop()
+                raise
+        return MoveResult(
+            name=name, method=self.method, converged=True, position_error_m=float(pe),
+            rotation_error=float(re), duration_s=self.robot.time - t0, steps=n,
+            max_joint_speed_ratio=0.0, min_table_clearance_m=float(self.kin.state(self.q_cmd).height),
+            min_manipulability=float(self.kin.state(self.q_cmd).manipulability),
+            min_singularity=float(self.kin.state(self.q_cmd).singularity),
+            wall_time_s=time.perf_counter() - wall0, log=log,
+        )
 
     def _run(
         self,
@@ -283,9 +314,10 @@ class Controller:
                         xi = self.kin.error_twist(st, Tg)
                     law = step_law if step_law is not None else STEPS["rr"]
                     dq = law(st.J_body, xi, ff_cur, st.singularity, dt, p)
-                    q_next = self.q_cmd + dq
+                    q_next = self.q_cmd + self._accel_limited(dq)
                 q_safe = self.filter.filter(self.q_cmd, q_next)
                 max_ratio = max(max_ratio, self.filter.speed_ratio((q_safe - self.q_cmd) / dt))
+                self._dq_prev = q_safe - self.q_cmd
                 self.q_cmd = q_safe
                 robot.servo(q_safe)
                 steps += 1
@@ -307,6 +339,16 @@ class Controller:
             min_manipulability=float(min_manip), min_singularity=float(min_sing),
             wall_time_s=time.perf_counter() - wall0, message=msg, log=log,
         )
+
+    def _accel_limited(self, dq: Array) -> Array:
+        """Limit the change of the joint step to the joint acceleration limits (scaled
+        uniformly, direction of the change kept), so streamed commands are smooth."""
+        ddq = dq - self._dq_prev
+        lim = self.model.qdd_max * (self.dt * self.dt)
+        r = float(np.max(np.abs(ddq) / lim))
+        if r <= 1.0:
+            return dq
+        return self._dq_prev + ddq / r
 
     def _nearest_ik(self, T_base_tool0: Array, q_prev: Array) -> Array:
         """The IK solution (any branch) nearest ``q_prev``, for continuous path following."""

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
-from urctl.errors import InvalidInputError
+from urctl.errors import InvalidInputError, InvalidPoseError
 from urctl.kinematics.fk import fk
 from urctl.models import URModel
 
@@ -254,14 +254,22 @@ def ik(
         and T_base_tool0.dtype == np.float64
     ):
         # Low-overhead single-pose path: the kernel validates the pose itself.
-        q6 = 0.0 if q_ref is None else float(np.asarray(q_ref, dtype=np.float64)[..., 5])
+        if q_ref is None:
+            q6 = 0.0
+        else:
+            qr = np.asarray(q_ref, dtype=np.float64)
+            if qr.shape != (6,):
+                raise InvalidInputError(
+                    f"q_ref must have 6 joint angles (shape (6,)) for one pose, got {qr.shape}"
+                )
+            q6 = float(qr[5])
         if not math.isfinite(q6):
             raise InvalidInputError("q_ref contains NaN or infinity; joint angles must be finite")
         return _fast.ik_single(model, np.ascontiguousarray(T_base_tool0), q6, check)
     if nominal and _fast.available():
         T = np.asarray(T_base_tool0, dtype=np.float64)
         if T.ndim < 2 or T.shape[-2:] != (4, 4):
-            raise InvalidInputError(f"T_base_tool0 must have shape (..., 4, 4), got {T.shape}")
+            raise InvalidPoseError(f"T_base_tool0 must have shape (..., 4, 4), got {T.shape}")
     else:
         T = se3.validate_pose(T_base_tool0, "T_base_tool0")
     batch = T.shape[:-2]

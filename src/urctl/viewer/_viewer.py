@@ -217,6 +217,8 @@ class Viewer:
         display_hz: display rate of live updates (Hz).
         prefer_meshes: draw the example-robot-data meshes when the model has them
             (otherwise capsules along the DH links).
+        shadows, environment_map: rendering quality; turn both off for software-rendered
+            (headless) browsers, where they cost seconds per first frame.
 
     Raises:
         PortInUseError: ``port`` is taken (checked before viser starts).
@@ -236,6 +238,8 @@ class Viewer:
         q: ArrayLike | None = None,
         display_hz: float = DEFAULT_DISPLAY_HZ,
         prefer_meshes: bool = True,
+        shadows: bool = True,
+        environment_map: bool = True,
         label: str | None = None,
     ) -> None:
         viser = _import_viser()
@@ -250,6 +254,8 @@ class Viewer:
         self.T_world_base = np.eye(4) if T_world_base is None else np.array(T_world_base, float)
         self.geometry: RobotGeometry = robot_geometry(model, prefer_meshes=prefer_meshes)
         self._period = 1.0 / display_hz
+        self._shadows = bool(shadows)
+        self._environment_map = bool(environment_map)
         q0 = HOME_Q.copy() if q is None else as_joints(q).astype(float).copy()
 
         # Latest state: a tuple swapped atomically by update(), read by the display thread.
@@ -264,6 +270,8 @@ class Viewer:
         self._moving = threading.Event()
         self._status_text = ""
         self._frames_pushed = 0
+        self._time_text_at = 0.0
+        self._time_shown: float | None = None
 
         with _quiet_stdout():  # viser prints a banner; stdout may carry a --json report
             self.server = viser.ViserServer(host=host, port=self.port, label=label or "urctl", verbose=False)
@@ -421,6 +429,9 @@ class Viewer:
     def _build_scene(self) -> None:
         sc = self.server.scene
         sc.set_up_direction("+z")
+        sc.configure_default_lights(enabled=True, cast_shadow=self._shadows)
+        if not self._environment_map:
+            sc.configure_environment_map(None)
         reach = self.model.reach
         p_base = self.T_world_base[:3, 3]
         # Table: top face at world z = 0, the base standing on it.
@@ -463,6 +474,8 @@ class Viewer:
                 color=link.color,
                 material="standard",
                 flat_shading=self.geometry.source == "meshes",
+                cast_shadow=self._shadows,
+                receive_shadow=self._shadows,
             )
             for link in self.geometry.links
         ]
@@ -629,6 +642,9 @@ class Viewer:
                     self._push_robot(q, t)
                     self._frames_pushed += 1
                 now = time.monotonic()
+                if t is not None and t != self._time_shown and now - self._time_text_at >= _SLIDER_PERIOD:
+                    self._time_text.content = f"t = {t:.3f} s"  # robot time, at ~10 Hz
+                    self._time_shown, self._time_text_at = t, now
                 if seq != slider_seq and now - slider_time >= _SLIDER_PERIOD:
                     self._sync_sliders(q)  # the sliders follow the robot at ~10 Hz
                     slider_seq, slider_time = seq, now
@@ -653,15 +669,17 @@ class Viewer:
                 s.value = v
 
     def _push_robot(self, q: Array, t: float | None) -> None:
-        poses = self.T_world_base @ self.geometry.link_poses(q)
         T_base_tool0 = fk(self.model, q)
+        poses = self.T_world_base @ np.concatenate(
+            [self.geometry.link_poses(q), np.stack([T_base_tool0, T_base_tool0 @ self.T_tool0_tcp])]
+        )
+        wxyz = matrix_to_wxyz(poses[:, :3, :3]).tolist()  # one batched conversion per frame
+        pos = poses[:, :3, 3].tolist()
+        handles = [*self._link_handles, self._tool0_frame, self._tcp_frame]
         with self.server.atomic():
-            for h, T in zip(self._link_handles, poses):
-                self._set_pose(h, T)
-            self._set_pose(self._tool0_frame, self._world(T_base_tool0))
-            self._set_pose(self._tcp_frame, self._world(T_base_tool0 @ self.T_tool0_tcp))
-        if t is not None:
-            self._time_text.content = f"t = {t:.3f} s"
+            for h, p, r in zip(handles, pos, wxyz):
+                h.position = tuple(p)
+                h.wxyz = tuple(r)
         self._q_shown = q
 
     def _flush_pending(self) -> None:

@@ -300,6 +300,15 @@ class SimRobot:
                 self._paper_of_geom[g] = name[6:]
         self._gcat = cat
         self._pen_geom = int(np.flatnonzero(cat == _PEN)[0]) if np.any(cat == _PEN) else -1
+        # with sheets on the table the pen body does not collide with the table (scene.py);
+        # its tip is checked against the table plane instead
+        self._pen_table_check = self._pen_geom >= 0 and bool(self._papers)
+        if self._pen_geom >= 0:
+            self._pen_half_len = float(m.geom_size[self._pen_geom, 1])
+            self._pen_radius = float(m.geom_size[self._pen_geom, 0])
+        table = m.geom("table").id
+        self._table_half = m.geom_size[table, :2].copy()
+        self._table_id = table
         self._pad_geoms = np.flatnonzero(cat == _PAD)
         self._site_base = m.site("base").id
         self._site_tool0 = m.site("tool0").id
@@ -374,9 +383,7 @@ class SimRobot:
         self._log_q.append(d.qpos[self._qadr].copy())
         self._log_qd.append(d.qvel[self._dadr].copy())
         self._log_eff.append(d.qfrc_actuator[self._dadr].copy())
-        if d.ncon:
-            self._scan_contacts(t)
-        elif self._pen_down or any(self._in_contact.values()):
+        if d.ncon or self._pen_down or self._pen_table_check or any(self._in_contact.values()):
             self._scan_contacts(t)
         if self._video is not None and t + 1e-12 >= self._video.next_time:
             self._video.capture(d, t)
@@ -641,6 +648,9 @@ class SimRobot:
                 found[kind] = True
                 pair = tuple(sorted((m.geom(g0).name, m.geom(g1).name)))
                 self._contact_pairs[kind].add(pair)  # type: ignore[arg-type]
+        if self._pen_table_check and self._pen_into_table():
+            found["robot_table"] = True
+            self._contact_pairs["robot_table"].add(("robot/pen_tip", "table"))
         for kind, now in found.items():
             if now:
                 self._collisions[kind] += 1
@@ -665,6 +675,25 @@ class SimRobot:
                     RobotEvent(t - (_PEN_UP_PERIODS - 1) * self.control_period, "pen_up", {})
                 )
                 self._pen_down = False
+
+    def _pen_into_table(self) -> bool:
+        """True when the pen tip is below the table top (world z = 0) over the table and
+        outside every sheet's outline."""
+        d = self._d
+        g = self._pen_geom
+        end = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3)[:, 2] * self._pen_half_len
+        low = end - np.array([0.0, 0.0, self._pen_radius])
+        if low[2] >= 0.0:
+            return False
+        p_table = d.geom_xpos[self._table_id]
+        if np.any(np.abs(low[:2] - p_table[:2]) > self._table_half):
+            return False
+        for sheet in self._papers.values():
+            T_corner_world = np.linalg.inv(sheet.T_world_corner)
+            p = T_corner_world[:3, :3] @ low + T_corner_world[:3, 3]
+            if 0.0 <= p[0] <= sheet.width_m and 0.0 <= p[1] <= sheet.height_m:
+                return False
+        return True
 
     def _pen_on_paper(self, i: int, other_geom: int) -> tuple[Array, float, str] | None:
         """If contact ``i`` is the pen tip on a sheet (or on the table inside a sheet's

@@ -443,6 +443,11 @@ def build_scene_xml(spec: SceneSpec) -> str:
                 f'ctrlrange="0 {_f(g["max_opening"] / 2)}"/>'
             )
         excludes.append('<exclude body1="finger_left" body2="finger_right"/>')
+    if tool.kind == "pen" and spec.papers:
+        # a sheet's surface and the table top coincide, and two stacked contacts make the
+        # sprung pen chatter: the pen touches only the sheet; the backend checks the pen tip
+        # against the table plane geometrically instead (robot.py, _pen_into_table)
+        excludes.append('<exclude body1="pen" body2="table"/>')
     if uses_urdf_meshes(model):
         # the convex hulls of wrist 1 and wrist 3 overlap at every pose (they share wrist 2's
         # housing): a mesh-hull artefact, not a real collision

@@ -35,6 +35,7 @@ __all__ = [
     "improve_order",
     "order_strokes",
     "pen_up_travel",
+    "reloop_closed_strokes",
 ]
 
 #: Gains smaller than this (units of the points) are rounding noise, not improvements.
@@ -44,7 +45,7 @@ DEFAULT_NEIGHBOURS = 10
 #: Longest run of strokes moved by one Or-opt move.
 OR_OPT_MAX_RUN = 3
 #: Iterated-local-search kicks per stroke (each a local double-bridge + re-descent).
-DEFAULT_KICKS_PER_STROKE = 4
+DEFAULT_KICKS_PER_STROKE = 1
 #: Longest run swapped by a double-bridge kick (local kicks work best on large tours).
 KICK_MAX_RUN = 30
 
@@ -262,8 +263,11 @@ def _neighbour_search(
 ) -> float:
     """Run neighbour-list 2-opt / Or-opt moves until none improves; return the travel saved.
 
-    Only strokes in ``start`` (default: all) are examined first; a move re-queues the strokes
-    whose links it changed (don't-look bits).
+    For each endpoint ``u`` of a queued stroke and each of its k nearest endpoints ``w``
+    closer than ``u``'s current pen-up partner, it evaluates the 2-opt move adding the link
+    u-w and the Or-opt moves that put the run of 1-3 strokes ending at ``u`` next to ``w``;
+    the best improving one is applied and the strokes whose links changed are re-queued
+    (don't-look bits). Only strokes in ``start`` (default: all) are queued at first.
     """
     m = t.m
     if start is None:
@@ -275,7 +279,28 @@ def _neighbour_search(
         for x in queue:
             inq[x] = 1
     saved = 0.0
-    d = t.dist
+    X, Y = t.X, t.Y
+    tour, pos, flip = t.tour, t.pos, t.flip
+    hypot = math.hypot
+    max_run = OR_OPT_MAX_RUN if or_opt else 0
+
+    def d(e1: int, e2: int) -> float:
+        if e1 < 0 or e2 < 0:
+            return 0.0
+        return hypot(X[e1] - X[e2], Y[e1] - Y[e2])
+
+    def ent(k: int) -> int:
+        if k < 0 or k >= m:
+            return -1
+        s_ = tour[k]
+        return 2 * s_ + flip[s_]
+
+    def ext(k: int) -> int:
+        if k < 0 or k >= m:
+            return -1
+        s_ = tour[k]
+        return 2 * s_ + 1 - flip[s_]
+
     checks = 0
     while queue:
         s = queue.popleft()
@@ -285,12 +310,34 @@ def _neighbour_search(
             break
         touched: tuple[int, ...] = ()
         for u in (2 * s, 2 * s + 1):
-            a = t.pos[s]
-            u_exit = (u & 1) != t.flip[s]
-            v = t.entry_at(a + 1) if u_exit else t.exit_at(a - 1)
-            duv = d(u, v)
+            a = pos[s]
+            u_exit = (u & 1) != flip[s]
+            v = ent(a + 1) if u_exit else ext(a - 1)
+            if v < 0:
+                continue
+            duv = hypot(X[u] - X[v], Y[u] - Y[v])
             if duv <= _EPS:
                 continue
+            # Or-opt runs with u at their end: (i, j, removal gain, far endpoint of the run).
+            runs = []
+            for run in range(1, max_run + 1):
+                if u_exit:
+                    i, j = a - run + 1, a
+                    if i < 0:
+                        break
+                    far = ent(i)
+                    lx = ext(i - 1)
+                    removed = d(lx, far) + duv - d(lx, v)
+                else:
+                    i, j = a, a + run - 1
+                    if j >= m:
+                        break
+                    far = ext(j)
+                    rn = ent(j + 1)
+                    removed = duv + d(far, rn) - d(v, rn)
+                if i == 0 and j == m - 1:
+                    break
+                runs.append((i, j, removed, far))
             best_gain = _EPS
             best: tuple | None = None
             for w, duw in nbrs[u]:
@@ -299,43 +346,52 @@ def _neighbour_search(
                 ts = w >> 1
                 if ts == s:
                     continue
-                b = t.pos[ts]
-                w_exit = (w & 1) != t.flip[ts]
+                b = pos[ts]
+                w_exit = (w & 1) != flip[ts]
                 if w_exit == u_exit:
+                    # 2-opt: replace links (u, v), (w, z) by (u, w), (v, z).
                     if u_exit:
+                        z = ent(b + 1)
                         i, j = (a + 1, b) if a < b else (b + 1, a)
                     else:
+                        z = ext(b - 1)
                         i, j = (a, b - 1) if a < b else (b, a - 1)
-                    if i <= j:
-                        g = t.gain_reverse(i, j)
-                        if g > best_gain:
-                            best_gain, best = g, ("rev", i, j)
-                if not or_opt:
-                    continue
-                for run in range(1, OR_OPT_MAX_RUN + 1):
-                    if u_exit:  # run ends at a, u is its last exit
-                        i, j = a - run + 1, a
-                        # w entry: insert before b unreversed; w exit: after b reversed
-                        p, rev = (b - 1, False) if not w_exit else (b, True)
-                    else:  # run starts at a, u is its first entry
-                        i, j = a, a + run - 1
-                        p, rev = (b, False) if w_exit else (b - 1, True)
-                    if i < 0 or j >= m or (i == 0 and j == m - 1):
-                        break
+                    g = duv + d(w, z) - duw - d(v, z)
+                    if g > best_gain and i <= j:
+                        best_gain, best = g, ("rev", i, j)
+                for i, j, removed, far in runs:
+                    if u_exit:
+                        if w_exit:  # reversed, after b: w -> u ... far -> q
+                            p, rev = b, True
+                            q = ent(b + 1)
+                            added = duw + d(far, q) - d(w, q)
+                        else:  # before b: p_ -> far ... u -> w
+                            p, rev = b - 1, False
+                            p_ = ext(b - 1)
+                            added = d(p_, far) + duw - d(p_, w)
+                    else:
+                        if w_exit:  # after b: w -> u ... far -> q
+                            p, rev = b, False
+                            q = ent(b + 1)
+                            added = duw + d(far, q) - d(w, q)
+                        else:  # reversed, before b: p_ -> far ... u -> w
+                            p, rev = b - 1, True
+                            p_ = ext(b - 1)
+                            added = d(p_, far) + duw - d(p_, w)
                     if i - 1 <= p <= j:
                         continue
-                    g = t.gain_move(i, j, p, rev)
+                    g = removed - added
                     if g > best_gain:
                         best_gain, best = g, ("move", i, j, p, rev)
             if best is not None:
                 if best[0] == "rev":
                     _, i, j = best
-                    touched = tuple(t.tour[k] for k in (i - 1, i, j, j + 1) if 0 <= k < m)
+                    touched = tuple(tour[k] for k in (i - 1, i, j, j + 1) if 0 <= k < m)
                     t.reverse(i, j)
                 else:
                     _, i, j, p, rev = best
                     ks = (i - 1, i, j, j + 1, p, p + 1)
-                    touched = tuple(t.tour[k] for k in ks if 0 <= k < m)
+                    touched = tuple(tour[k] for k in ks if 0 <= k < m)
                     t.move(i, j, p, rev)
                 saved += best_gain
                 break
@@ -477,3 +533,69 @@ def order_strokes(
     if improve and len(strokes) > 1:
         order = improve_order(strokes, order, time_limit_s=time_limit_s)
     return order
+
+
+def _is_closed(s: NDArray[np.float64], tol: float) -> bool:
+    return len(s) >= 4 and float(np.hypot(*(s[0] - s[-1]))) <= tol
+
+
+def _best_entry(s: NDArray[np.float64], prev: NDArray[np.float64] | None,
+                nxt: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """Closed polyline ``s`` restarted at the point minimising |prev - p| + |p - nxt|.
+
+    Candidates are its vertices and the feet of ``prev`` and ``nxt`` on each segment (a foot
+    becomes a new vertex). Returns ``s`` itself when no candidate beats the current start.
+    """
+    a, b = s[:-1], s[1:]
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    cands = [np.column_stack([np.arange(len(a)), np.zeros(len(a))])]
+    for q in (prev, nxt):
+        if q is None:
+            continue
+        t = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+        cands.append(np.column_stack([np.arange(len(a)), t]))
+    c = np.vstack(cands)
+    seg = c[:, 0].astype(np.intp)
+    pts = a[seg] + c[:, 1:2] * ab[seg]
+    cost = np.zeros(len(pts))
+    for q in (prev, nxt):
+        if q is not None:
+            cost += np.hypot(*(pts - q).T)
+    k = int(np.argmin(cost))
+    cur = (0.0 if prev is None else float(np.hypot(*(s[0] - prev)))) + (
+        0.0 if nxt is None else float(np.hypot(*(s[0] - nxt))))
+    if cost[k] >= cur - _EPS:
+        return s
+    i, t, p = int(seg[k]), float(c[k, 1]), pts[k]
+    body = s[:-1]
+    if t <= 0.0:
+        rot = np.vstack([body[i:], body[:i]])
+    elif t >= 1.0:
+        rot = np.vstack([body[i + 1 :], body[: i + 1]])
+    else:
+        rot = np.vstack([p[None, :], body[i + 1 :], body[: i + 1]])
+    return np.vstack([rot, rot[:1]])
+
+
+def reloop_closed_strokes(
+    strokes: Sequence[ArrayLike], closed_tol: float = 1e-6, passes: int = 2
+) -> list[NDArray[np.float64]]:
+    """Restart each closed stroke (first point = last within ``closed_tol``) where it is
+    cheapest to enter and leave, given its neighbours in the drawing order.
+
+    Drawing order and directions are kept; only where a closed loop begins changes, so the
+    pen-up travel never increases. Units are those of the points.
+    """
+    out = [np.asarray(s, dtype=np.float64) for s in strokes]
+    closed = [_is_closed(s, closed_tol) for s in out]
+    for _ in range(passes):
+        for k, s in enumerate(out):
+            if not closed[k]:
+                continue
+            prev = out[k - 1][-1] if k > 0 else None
+            nxt = out[k + 1][0] if k + 1 < len(out) else None
+            if prev is None and nxt is None:
+                continue
+            out[k] = _best_entry(s, prev, nxt)
+    return out

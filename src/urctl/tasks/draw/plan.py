@@ -31,7 +31,13 @@ from urctl.tasks.draw.image import (
     resize_for_drawing,
     to_grayscale,
 )
-from urctl.tasks.draw.order import order_strokes, pen_up_travel
+from urctl.tasks.draw.order import (
+    StrokeOrder,
+    improve_order,
+    order_strokes,
+    pen_up_travel,
+    reloop_closed_strokes,
+)
 from urctl.tasks.draw.paper import PenWaypoint, drawing_waypoints
 from urctl.tasks.draw.render import edges_on_paper, render_strokes, render_strokes_png
 from urctl.tasks.draw.strokes import (
@@ -55,6 +61,9 @@ DEFAULT_MERGE_TOL_MM = 0.5
 DEFAULT_MIN_STROKE_MM = 1.0
 #: Default margin (mm) kept free on every side of the paper.
 DEFAULT_MARGIN_MM = 10.0
+#: Cap on the ordering's search (s): its iterated local search stops there (the order found
+#: so far is kept), so a huge drawing still plans in bounded time.
+DEFAULT_ORDER_TIME_LIMIT_S = 2.0
 #: Flattening tolerance for SVG curves (mm on the paper).
 DEFAULT_CURVE_TOL_MM = 0.05
 
@@ -166,6 +175,7 @@ def plan_strokes(
     merge_tol_mm: float = DEFAULT_MERGE_TOL_MM,
     min_stroke_mm: float = DEFAULT_MIN_STROKE_MM,
     optimize: bool = True,
+    reloop: bool = True,
     order_time_limit_s: float | None = None,
     source: str = "<strokes>",
     _t0: float | None = None,
@@ -199,7 +209,14 @@ def plan_strokes(
     input_travel = pen_up_travel(strokes)
     t = time.perf_counter()
     if optimize:
-        strokes = order_strokes(strokes, time_limit_s=order_time_limit_s).apply(strokes)
+        order = order_strokes(strokes, time_limit_s=order_time_limit_s)
+        strokes = order.apply(strokes)
+        if reloop:
+            # Restart closed loops where cheapest, re-order with the new ends, repeat once.
+            strokes = reloop_closed_strokes(strokes)
+            ident = StrokeOrder(np.arange(len(strokes)), np.zeros(len(strokes), dtype=bool))
+            strokes = improve_order(strokes, ident, kicks=0).apply(strokes)
+            strokes = reloop_closed_strokes(strokes)
     times["order_s"] = time.perf_counter() - t
     plan_time = time.perf_counter() - t0
     return DrawingPlan(
@@ -229,15 +246,17 @@ def plan_drawing(
     min_stroke_mm: float = DEFAULT_MIN_STROKE_MM,
     curve_tol_mm: float = DEFAULT_CURVE_TOL_MM,
     optimize: bool = True,
-    order_time_limit_s: float | None = None,
+    reloop: bool = True,
+    order_time_limit_s: float | None = DEFAULT_ORDER_TIME_LIMIT_S,
 ) -> DrawingPlan:
     """Plan a pen drawing of an image file (PNG/JPEG: its edges), an SVG file (its paths) or
     an image array, fitted inside ``margin_mm`` of the paper keeping the aspect ratio.
 
     ``paper`` is a name (``a4``, ``letter``, ...), ``"WxH"`` in mm or a (w, h) pair in mm.
     ``canny_low``/``canny_high`` override the automatic edge thresholds. Lengths ``*_mm`` are
-    on the paper. ``order_time_limit_s`` caps the ordering's local search (None: run to a
-    local optimum). Raises a :class:`~urctl.tasks.draw.errors.DrawingInputError` subclass for
+    on the paper. ``optimize`` orders the strokes (greedy + 2-opt/Or-opt + iterated local
+    search); ``reloop`` also restarts closed strokes where cheapest. ``order_time_limit_s``
+    caps the ordering search (None: no cap). Raises a :class:`~urctl.tasks.draw.errors.DrawingInputError` subclass for
     a missing, corrupt, blank, edge-less or huge input or a bad paper spec.
     """
     t0 = time.perf_counter()
@@ -247,7 +266,7 @@ def plan_drawing(
     paper_mm = paper_size_mm(paper)
     check_margin(paper_mm, margin_mm)
     opts = dict(simplify_tol_mm=simplify_tol_mm, merge_tol_mm=merge_tol_mm,
-                min_stroke_mm=min_stroke_mm, optimize=optimize,
+                min_stroke_mm=min_stroke_mm, optimize=optimize, reloop=reloop,
                 order_time_limit_s=order_time_limit_s)
     if isinstance(source, (str, os.PathLike)) and _is_svg(source):
         t = time.perf_counter()

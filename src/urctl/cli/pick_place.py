@@ -1,0 +1,179 @@
+"""``urctl pick-place``: the pick-and-place task with one scheme, with its report folder."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from urctl.cli.common import HOME, add_run_options, check_choice, make_robot, maybe_video
+from urctl.cli.output import console, print_json
+from urctl.cli.parse import parse_joints, parse_pose
+from urctl.control import ControlParams
+from urctl.control.schemes import METHODS, check_method
+from urctl.errors import InvalidInputError, UrctlError
+from urctl.models import model as get_model
+from urctl.se3 import pose_from_vector
+
+TOOLS = ("gripper", "none")
+
+
+class TaskFailed(UrctlError):
+    exit_code = 1
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("pick-place", help="pick an object at a start frame and place it at a target frame")
+    p.add_argument("--start", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the pickup, in base (m, rad)")
+    p.add_argument("--target", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the place, in base (m, rad)")
+    p.add_argument("--task", metavar="FILE.toml", help="task file with start, target and options")
+    p.add_argument("--z-offset", type=float, default=None, metavar="M",
+                   help="approach height above the frames (default 0.15 m)")
+    p.add_argument("--tool", default=None, metavar="gripper|none", help="tool on the flange (default gripper)")
+    p.add_argument("--home", default=None, metavar="Q1,...,Q6", help="home joint angles (rad)")
+    p.add_argument("--out", default=None, metavar="DIR", help="report folder (default runs/pick-place-<time>)")
+    add_run_options(p)
+    p.set_defaults(func=cmd_pick_place, method=None)
+
+
+def resolve(args: argparse.Namespace) -> dict[str, Any]:
+    """Merge the task file and the command line (the command line wins); check everything."""
+    from urctl.tasks.taskfile import load_task_file
+
+    cfg: dict[str, Any] = load_task_file(args.task) if args.task else {}
+    start = parse_pose(args.start, "--start") if args.start else (
+        pose_from_vector(cfg["start"]) if "start" in cfg else None)
+    target = parse_pose(args.target, "--target") if args.target else (
+        pose_from_vector(cfg["target"]) if "target" in cfg else None)
+    if start is None or target is None:
+        missing = " and ".join(n for n, v in (("--start", start), ("--target", target)) if v is None)
+        raise InvalidInputError(f"pick-place needs {missing} (or a --task file that has them)")
+    method = check_method(args.method or cfg.get("method", "ik"))
+    tool = check_choice(args.tool or cfg.get("tool", "gripper"), TOOLS, "tool")
+    z_offset = args.z_offset if args.z_offset is not None else cfg.get("z_offset", 0.15)
+    if not (0.0 < z_offset <= 0.5):
+        raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
+    home = parse_joints(args.home, "--home") if args.home else np.array(cfg.get("home", HOME), float)
+    model_name = args.model if args.model != "ur5" or "model" not in cfg else cfg["model"]
+    if args.backend is None and "backend" in cfg:
+        args.backend = cfg["backend"]
+    return {"start": start, "target": target, "method": method, "tool": tool,
+            "z_offset": float(z_offset), "home": home, "model": get_model(model_name)}
+
+
+@contextlib.contextmanager
+def progress(enabled: bool, total: int, label: str) -> Iterator[Any]:
+    if not enabled:
+        yield None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=console(stderr=True), transient=True) as prog:
+        task_id = prog.add_task(label, total=total)
+        yield lambda i, n, name: prog.update(task_id, completed=i, description=f"{label}: {name}")
+        prog.update(task_id, completed=total)
+
+
+def run_one(
+    cfg: dict[str, Any],
+    args: argparse.Namespace,
+    out: Path,
+    *,
+    show_progress: bool,
+    video: str | None,
+) -> dict[str, Any]:
+    """Run one pick-and-place, write its folder (log.jsonl, report.json, plots, video)."""
+    from urctl.backends.base import GRIPPER, NO_TOOL
+    from urctl.reports.rundir import RunLogger, write_json_atomic
+    from urctl.tasks.pick_place import PickPlaceTask, plan_waypoints, run_pick_place
+
+    tool = GRIPPER if cfg["tool"] == "gripper" else NO_TOOL
+    task = PickPlaceTask(start=cfg["start"], target=cfg["target"], home=cfg["home"],
+                         z_offset=cfg["z_offset"], tool=tool)
+    params = ControlParams(speed_fraction=args.speed, tol_p=1e-4, tol_r=1e-3)
+    m = cfg["model"]
+    robot = make_robot(args, m, cfg["home"], tool)
+    logger = RunLogger(out / "log.jsonl")
+    try:
+        logger.event("start", t=robot.time, task="pick-place", method=cfg["method"], model=m.name,
+                     backend=args.backend)
+        n = len(plan_waypoints(task, m))
+        with progress(show_progress, n, f"pick-place {cfg['method']}") as cb, maybe_video(robot, video):
+            rep = run_pick_place(
+                robot, task, cfg["method"], params, observer=logger,
+                on_waypoint=cb,
+                on_event=lambda kind, data: logger.event(kind, **data),
+            )
+        logger.event("end", t=robot.time, success=rep.success, message=rep.message)
+    finally:
+        robot.close()
+        logger.close()
+    report = rep.to_dict()
+    report["tol_p"] = params.tol_p
+    report["tol_r"] = params.tol_r
+    report["speed_fraction"] = params.speed_fraction
+    report["out"] = str(out)
+    plots = []
+    try:
+        from urctl.reports.plots import plot_errors, plot_joints
+
+        title = f"pick-place, {cfg['method']}, {m.name}, {args.backend}"
+        plots.append(str(plot_errors(rep.moves, out / "errors.png", title, params.tol_p, params.tol_r)))
+        plots.append(str(plot_joints(rep.moves, out / "joints.png", title, m.qd_max, params.speed_fraction)))
+    except UrctlError as exc:
+        report["plots_skipped"] = str(exc)
+    report["plots"] = plots
+    if video:
+        report["video"] = video
+    write_json_atomic(out / "report.json", report)
+    return report
+
+
+def cmd_pick_place(args: argparse.Namespace) -> int:
+    from urctl.reports.rundir import make_run_dir
+
+    cfg = resolve(args)
+    out = make_run_dir(args.out, "pick-place")
+    video = None if args.video is None else (args.video or str(out / "video.mp4"))
+    report = run_one(cfg, args, out, show_progress=not args.json, video=video)
+    if args.json:
+        print_json(report)
+    else:
+        print_report(report)
+    if not report["success"]:
+        raise TaskFailed(f"pick-place failed: {report['message']} (report in {out})")
+    return 0
+
+
+def print_report(r: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    c = console()
+    t = Table(title=f"pick-place with {r['method']} on {r['model']} ({r['backend']})")
+    t.add_column("waypoint")
+    t.add_column("pos. error (mm)", justify="right")
+    t.add_column("rot. error", justify="right")
+    t.add_column("time (s)", justify="right")
+    t.add_column("steps", justify="right")
+    for w in r["waypoints"]:
+        t.add_row(w["name"], f"{w['position_error_m'] * 1000:.4f}", f"{w['rotation_error']:.1e}",
+                  f"{w['duration_s']:.2f}", str(w["steps"]))
+    c.print(t)
+    ok = "[green]success[/]" if r["success"] else f"[red]failed[/]: {r['message']}"
+    obj = r.get("object_final_error_m")
+    c.print(
+        f"{ok}; robot time {r['total_duration_s']:.2f} s, wall {r['wall_time_s']:.2f} s, "
+        f"max joint speed {r['max_joint_speed_ratio']:.2f} x limit, "
+        f"min clearance {r['min_table_clearance_m'] * 1000:.1f} mm, collisions {r['collisions']}"
+        + (f", object {obj * 1000:.1f} mm from target" if obj is not None else "")
+    )
+    c.print(f"report: {r['out']}/report.json, plots: {', '.join(Path(p).name for p in r['plots'])}"
+            + (f", video: {r['video']}" if r.get("video") else ""))
+
+
+__all__ = ["METHODS", "cmd_pick_place", "run_one"]

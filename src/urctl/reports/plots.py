@@ -1,0 +1,99 @@
+"""Plots of a run (matplotlib, ``urctl[report]``), written as PNG files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from urctl.errors import OptionalDependencyError
+
+__all__ = ["plot_errors", "plot_joints"]
+
+JOINT_NAMES = ("shoulder pan", "shoulder lift", "elbow", "wrist 1", "wrist 2", "wrist 3")
+
+
+def _plt() -> Any:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise OptionalDependencyError("plots", "report", "matplotlib") from None
+    return plt
+
+
+def _concat(moves: list[Any]) -> dict[str, np.ndarray]:
+    keys = ("t", "q_cmd", "q_meas", "position_error", "rotation_error")
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    for m in moves:
+        a = m.log.arrays()
+        for k in keys:
+            parts[k].append(a[k])
+    return {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in parts.items()}
+
+
+def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, tol_r: float) -> Path:
+    """Position (mm) and rotation error vs robot time, one colour band per waypoint."""
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, constrained_layout=True)
+    cmap = plt.get_cmap("tab10")
+    for i, m in enumerate(moves):
+        a = m.log.arrays()
+        if len(a["t"]) == 0:
+            continue
+        c = cmap(i % 10)
+        pe = np.maximum(a["position_error"] * 1000.0, 1e-6)
+        re = np.maximum(a["rotation_error"], 1e-9)
+        ax1.semilogy(a["t"], pe, color=c, lw=1.5, label=m.name)
+        ax2.semilogy(a["t"], re, color=c, lw=1.5)
+        for ax in (ax1, ax2):
+            ax.axvspan(a["t"][0], a["t"][-1], color=c, alpha=0.06)
+    ax1.axhline(tol_p * 1000, color="k", ls="--", lw=1, label=f"tolerance {tol_p * 1000:g} mm")
+    ax2.axhline(tol_r, color="k", ls="--", lw=1, label=f"tolerance {tol_r:g}")
+    ax1.set_ylabel("position error (mm)")
+    ax2.set_ylabel("rotation error ||R - R_goal||_F")
+    ax2.set_xlabel("robot time (s)")
+    ax1.set_title(title)
+    ax1.legend(loc="upper right", fontsize=8, ncol=3)
+    ax2.legend(loc="upper right", fontsize=8)
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_joints(moves: list[Any], path: str | Path, title: str, qd_max: np.ndarray, speed_fraction: float) -> Path:
+    """Joint angles and speeds vs robot time, with the speed limits."""
+    plt = _plt()
+    d = _concat(moves)
+    t = d["t"]
+    q = d["q_meas"].reshape(-1, 6)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, constrained_layout=True)
+    cmap = plt.get_cmap("tab10")
+    if len(t) > 1:
+        dt = np.diff(t)
+        dt[dt <= 0] = np.nan
+        qd = np.diff(q, axis=0) / dt[:, None]
+        for j in range(6):
+            ax1.plot(t, q[:, j], color=cmap(j), lw=1.4, label=JOINT_NAMES[j])
+            ax2.plot(t[1:], qd[:, j], color=cmap(j), lw=1.0)
+    lim = float(np.min(qd_max))
+    ax2.axhline(lim, color="r", ls="--", lw=1, label=f"joint speed limit {np.degrees(lim):.0f} deg/s")
+    ax2.axhline(-lim, color="r", ls="--", lw=1)
+    ax2.axhline(lim * speed_fraction, color="orange", ls=":", lw=1, label=f"x speed fraction {speed_fraction:g}")
+    ax2.axhline(-lim * speed_fraction, color="orange", ls=":", lw=1)
+    ax1.set_ylabel("joint angle (rad)")
+    ax2.set_ylabel("joint speed (rad/s)")
+    ax2.set_xlabel("robot time (s)")
+    ax1.set_title(title)
+    ax1.legend(loc="upper right", fontsize=8, ncol=3)
+    ax2.legend(loc="upper right", fontsize=8)
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,237 @@
+"""Pick-and-place: the original project's main job, with a real gripper in simulation.
+
+The user gives a start and a target frame: TCP (gripper) goal poses in the robot ``base``
+frame. The sequence is the original project's, plus the grip and release it could not do:
+
+====  ==========  =============================================  ==================
+ #    name        frame                                          motion
+====  ==========  =============================================  ==================
+ 0    home        ``fk(home) @ T_tool0_tcp``                      scheme
+ 1    above_pick  start raised by ``z_offset`` along world z     scheme (transfer)
+ 2    at_pick     start                                          straight line
+ -    grip        close the gripper, dwell                       hold
+ 3    above_pick  start + z_offset                               straight line
+ 4    above_place target + z_offset                              scheme (transfer)
+ 5    at_place    target                                         straight line
+ -    release     open the gripper, dwell                        hold
+ 6    above_place target + z_offset                              straight line
+====  ==========  =============================================  ==================
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl import se3
+from urctl.backends.base import GRIPPER, Robot, Tool
+from urctl.control.loop import Controller, MoveResult, Observer
+from urctl.control.schemes import ControlParams
+from urctl.errors import SafetyError, UnreachablePoseError, UrctlError
+from urctl.kinematics.fk import fk
+
+Array = NDArray[np.float64]
+
+__all__ = ["CUBE_SIZE", "PickPlaceReport", "PickPlaceTask", "Waypoint", "plan_waypoints", "run_pick_place"]
+
+#: Edge of the simulated cube (m); the grasp frame is its centre.
+CUBE_SIZE = 0.04
+#: Gripper dwell after closing/opening (s): the fingers need ~0.3 s to close on the cube.
+GRIP_DWELL_S = 0.4
+#: The tool's z axis must point at least this much downwards (cosine with world -z).
+MIN_DOWNWARD_COS = 0.0
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One step of the sequence: a TCP goal pose or a gripper event."""
+
+    name: str
+    kind: str  # "scheme", "straight", "grip", "release"
+    T_base_tcp: Array | None = None
+
+
+@dataclass
+class PickPlaceTask:
+    """Start and target are TCP poses in ``base`` (4x4, m); ``home`` joint angles (rad)."""
+
+    start: Array
+    target: Array
+    home: Array
+    z_offset: float = 0.15
+    tool: Tool = GRIPPER
+    T_world_base: Array = field(default_factory=lambda: np.eye(4))
+
+
+@dataclass
+class PickPlaceReport:
+    method: str
+    model: str
+    backend: str
+    success: bool
+    total_duration_s: float
+    wall_time_s: float
+    max_joint_speed_ratio: float
+    min_table_clearance_m: float
+    collisions: int
+    object_final_error_m: float | None
+    waypoints: list[dict[str, Any]]
+    message: str = ""
+    collision_detail: dict[str, int] | None = None
+    moves: list[MoveResult] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "task": "pick-place",
+            "method": self.method,
+            "model": self.model,
+            "backend": self.backend,
+            "success": self.success,
+            "total_duration_s": self.total_duration_s,
+            "wall_time_s": self.wall_time_s,
+            "max_joint_speed_ratio": self.max_joint_speed_ratio,
+            "min_table_clearance_m": self.min_table_clearance_m,
+            "collisions": self.collisions,
+            "collision_detail": self.collision_detail,
+            "object_final_error_m": self.object_final_error_m,
+            "waypoints": self.waypoints,
+            "message": self.message,
+        }
+
+
+def _raised(T: Array, dz: float, T_world_base: Array) -> Array:
+    """``T`` moved by ``dz`` along world z (expressed in base)."""
+    up_base = T_world_base[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    out = T.copy()
+    out[:3, 3] = T[:3, 3] + dz * up_base
+    return out
+
+
+def plan_waypoints(task: PickPlaceTask, model: Any) -> list[Waypoint]:
+    """The waypoint sequence of the module docstring."""
+    T_home = fk(model, task.home) @ task.tool.T_tool0_tcp
+    above_pick = _raised(task.start, task.z_offset, task.T_world_base)
+    above_place = _raised(task.target, task.z_offset, task.T_world_base)
+    return [
+        Waypoint("home", "scheme", T_home),
+        Waypoint("above_pick", "scheme", above_pick),
+        Waypoint("at_pick", "straight", task.start),
+        Waypoint("grip", "grip"),
+        Waypoint("above_pick", "straight", above_pick),
+        Waypoint("above_place", "scheme", above_place),
+        Waypoint("at_place", "straight", task.target),
+        Waypoint("release", "release"),
+        Waypoint("above_place", "straight", above_place),
+    ]
+
+
+def check_frames(task: PickPlaceTask, controller: Controller) -> None:
+    """Refuse the task before motion: frames valid, above the table, tool pointing down into
+    the table's half-space, reachable with the tool (with their raised approach frames)."""
+    down_world = np.array([0.0, 0.0, -1.0])
+    for label, T in (("start", task.start), ("target", task.target)):
+        se3.validate_pose(T, f"{label} frame")
+        z_world = (task.T_world_base[:3, :3] @ T[:3, 2]) @ down_world
+        if z_world <= MIN_DOWNWARD_COS:
+            raise SafetyError(
+                f"{label} frame: the tool's z axis points away from the table "
+                f"(cosine with down = {z_world:.2f}); rotate it so the tool approaches from above, "
+                "e.g. rx=3.14159 for straight down"
+            )
+        for name, TT in ((label, T), (f"{label} + z_offset", _raised(T, task.z_offset, task.T_world_base))):
+            try:
+                controller.check_goal(TT, f"{name} frame")
+            except UnreachablePoseError as exc:
+                raise UnreachablePoseError(str(exc), exc.distance_out_of_reach_m) from None
+
+
+def run_pick_place(
+    robot: Robot,
+    task: PickPlaceTask,
+    method: str,
+    params: ControlParams | None = None,
+    *,
+    observer: Observer | None = None,
+    on_waypoint: Callable[[int, int, str], None] | None = None,
+    on_event: Callable[[str, dict[str, Any]], None] | None = None,
+    spawn_object: bool = True,
+) -> PickPlaceReport:
+    """Run the sequence on ``robot`` with ``method``; returns the report (never half-run
+    silently: a failed waypoint stops the task and the report says which)."""
+    params = params or ControlParams()
+    robot.set_tool(task.tool)
+    ctl = Controller(
+        robot, method, params, T_tool0_tcp=task.tool.T_tool0_tcp,
+        T_world_base=task.T_world_base, observer=observer,
+    )
+    check_frames(task, ctl)
+    has_object = spawn_object and hasattr(robot, "add_cube") and task.tool.kind == "gripper"
+    if has_object:
+        cube = task.start.copy()
+        robot.add_cube(cube, size=CUBE_SIZE)  # type: ignore[attr-defined]
+    wps = plan_waypoints(task, robot.model)
+    results: list[MoveResult] = []
+    rows: list[dict[str, Any]] = []
+    wall0 = time.perf_counter()
+    t0 = robot.time
+    message = ""
+    success = True
+    for i, wp in enumerate(wps):
+        if on_waypoint:
+            on_waypoint(i, len(wps), wp.name)
+        try:
+            if wp.kind in ("grip", "release"):
+                robot.set_gripper(wp.kind == "grip")
+                if on_event:
+                    on_event(wp.kind, {"t": robot.time})
+                res = ctl.hold(GRIP_DWELL_S, name=wp.kind)
+            else:
+                T_wp = wp.T_base_tcp if wp.T_base_tcp is not None else np.eye(4)
+                res = ctl.move_to(T_wp, straight=wp.kind == "straight", name=wp.name)
+        except UrctlError as exc:
+            success = False
+            message = f"{wp.name}: {exc}"
+            break
+        results.append(res)
+        rows.append({
+            "name": wp.name,
+            "kind": wp.kind,
+            "converged": res.converged,
+            "position_error_m": res.position_error_m,
+            "rotation_error": res.rotation_error,
+            "duration_s": res.duration_s,
+            "steps": res.steps,
+            "t_start_s": res.log.t[0] if res.log.t else robot.time,
+        })
+        if on_event:
+            on_event("waypoint", {"name": wp.name, "t": robot.time, "converged": res.converged})
+        if not res.converged:
+            success = False
+            message = res.message
+            break
+    collisions = robot.collisions() if hasattr(robot, "collisions") else None  # type: ignore[attr-defined]
+    obj_err = None
+    if has_object:
+        T_obj = robot.object_pose("cube")  # type: ignore[attr-defined]
+        obj_err = float(np.linalg.norm(T_obj[:3, 3] - task.target[:3, 3]))
+    return PickPlaceReport(
+        method=method,
+        model=robot.model.name,
+        backend=robot.name,
+        success=success,
+        total_duration_s=robot.time - t0,
+        wall_time_s=time.perf_counter() - wall0,
+        max_joint_speed_ratio=max((r.max_joint_speed_ratio for r in results), default=0.0),
+        min_table_clearance_m=min((r.min_table_clearance_m for r in results), default=float("nan")),
+        collisions=int(collisions["total"]) if collisions else 0,
+        collision_detail=collisions,
+        object_final_error_m=obj_err,
+        waypoints=rows,
+        message=message,
+        moves=results,
+    )
