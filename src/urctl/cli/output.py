@@ -40,7 +40,9 @@ def print_json(obj: Any) -> None:
 def console(stderr: bool = False):  # type: ignore[no-untyped-def]
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False)
+    stream = sys.stderr if stderr else sys.stdout
+    width = None if stream.isatty() else 110
+    return Console(stderr=stderr, highlight=False, width=width)
 
 
 def fmt(x: float, digits: int = 6) -> str:

@@ -73,7 +73,9 @@ def table_clearance(model: URModel, q: ArrayLike, config: SafetyConfig) -> Array
     """
     frames = fk_all(model, q)
     Tw = config.T_world_base
-    pts = frames[..., list(_ROBOT_POINTS), :3, 3]
+    # Index the frames first, then the positions: mixing the list with the trailing scalar
+    # index would move the points axis in front of the batch axes.
+    pts = frames[..., list(_ROBOT_POINTS), :, :][..., :3, 3]
     z = pts @ Tw[2, :3] + Tw[2, 3]
     robot = np.min(z, axis=-1) - config.table_margin_m
     tcp = (frames[..., 6, :, :] @ config.T_tool0_tcp)[..., :3, 3]

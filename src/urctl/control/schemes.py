@@ -78,11 +78,22 @@ class ControlParams:
     settle_gain: float = 6.0
 
     def __post_init__(self) -> None:
-        for name in ("gain", "tj_gain", "max_speed", "max_angular_speed", "tol_p", "tol_r",
-                     "cart_speed", "settle_gain", "rotation_scale_m"):
+        for name in (
+            "gain",
+            "tj_gain",
+            "max_speed",
+            "max_angular_speed",
+            "tol_p",
+            "tol_r",
+            "cart_speed",
+            "settle_gain",
+            "rotation_scale_m",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise InvalidInputError(f"control parameter {name} must be a positive number, got {v!r}")
+                raise InvalidInputError(
+                    f"control parameter {name} must be a positive number, got {v!r}"
+                )
         if not (0 < self.speed_fraction <= 1):
             raise InvalidInputError(
                 f"speed fraction must be in (0, 1], got {self.speed_fraction}; e.g. --speed 0.5"

@@ -117,7 +117,9 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     # |sin q5| = hypot(num, den): atan2 keeps full precision near q5 = 0, pi, where
     # acos(arg5) loses half the digits (q5 = 1e-9 came out as 0).
     a5 = np.where(
-        np.abs(arg5) > 1.0 + _CLIP_SLACK, np.nan, np.arctan2(np.hypot(num, den), np.clip(arg5, -1.0, 1.0))
+        np.abs(arg5) > 1.0 + _CLIP_SLACK,
+        np.nan,
+        np.arctan2(np.hypot(num, den), np.clip(arg5, -1.0, 1.0)),
     )
     q5 = np.stack([a5, -a5], axis=-1)  # (...,2,2)
     s5 = np.sin(q5)

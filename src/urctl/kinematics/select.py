@@ -52,7 +52,10 @@ def nearest_equivalent(q: ArrayLike, q_ref: ArrayLike, q_min: ArrayLike, q_max: 
     ref = np.asarray(q_ref, float)
     lo = np.asarray(q_min, float)
     hi = np.asarray(q_max, float)
-    k = np.round((ref - q) / _TWO_PI)
+    # Centre the search on the reference clipped into the limits: the nearest in-limit
+    # equivalent of a reference outside the limits is the one nearest the violated limit
+    # (without the clip a reference > 2 pi outside found nothing and returned NaN).
+    k = np.round((np.clip(ref, lo, hi) - q) / _TWO_PI)
     best = np.full(np.broadcast_shapes(q.shape, ref.shape), np.nan)
     best_d = np.full(best.shape, np.inf)
     for dk in (-1.0, 0.0, 1.0):

@@ -37,10 +37,10 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:
-    from urctl.viewer._viewer import METHODS, PortInUseError, Viewer, check_port_free
-    from urctl.viewer.geometry import robot_geometry
     from urctl.viewer._replay import RunLog, read_run_log, replay
     from urctl.viewer._serve import run_view
+    from urctl.viewer._viewer import METHODS, PortInUseError, Viewer, check_port_free
+    from urctl.viewer.geometry import robot_geometry
 
 
 def __getattr__(name: str) -> Any:

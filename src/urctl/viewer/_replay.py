@@ -21,9 +21,10 @@ from numpy.typing import NDArray
 
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import fk
-from urctl.models import URModel, model as get_model
+from urctl.models import URModel
+from urctl.models import model as get_model
 
-__all__ = ["RunLog", "read_run_log", "replay", "Replayer"]
+__all__ = ["Replayer", "RunLog", "read_run_log", "replay"]
 
 Array = NDArray[np.float64]
 
@@ -123,7 +124,21 @@ def read_run_log(run_dir: str | Path) -> RunLog:
             if isinstance(name, str):
                 model_name = name
                 break
+    if model_name is None:  # the run's own "start" event names it
+        for ev in events:
+            if isinstance(ev.get("model"), str):
+                model_name = ev["model"]
+                break
     return RunLog(t_arr[order], np.asarray(qs)[order], events, skipped, model_name)
+
+
+#: Events not marked in the scene (bookkeeping, not something the tool did).
+_UNMARKED_EVENTS = frozenset({"log_start", "start", "end"})
+
+
+def _event_time(ev: dict[str, Any], default: float) -> float:
+    t = ev.get("t")
+    return float(t) if isinstance(t, (int, float)) and math.isfinite(t) else default
 
 
 class Replayer:
@@ -139,7 +154,9 @@ class Replayer:
         dt = float(np.median(np.diff(log.t))) if len(log.t) > 1 else 0.01
         step = max(min(dt, 0.01), 1e-3)
         with gui.add_folder("Replay", order=-1):
-            self.slider = gui.add_slider("time (s)", min=t0, max=max(t1, t0 + step), step=step, initial_value=t0)
+            self.slider = gui.add_slider(
+                "time (s)", min=t0, max=max(t1, t0 + step), step=step, initial_value=t0
+            )
             self.play_button = gui.add_button("Play")
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
             self.loop = gui.add_checkbox("loop", initial_value=False)
@@ -147,7 +164,7 @@ class Replayer:
             if log.skipped_lines:
                 lines.append(f"({log.skipped_lines} truncated line skipped)")
             for ev in log.events[:30]:
-                lines.append(f"- {float(ev.get('t', 0.0)):.3f} s: {ev.get('event')}")
+                lines.append(f"- {_event_time(ev, t0):.3f} s: {ev.get('event')}")
             if len(log.events) > 30:
                 lines.append(f"- ... {len(log.events) - 30} more events")
             gui.add_markdown("  \n".join(lines))
@@ -157,8 +174,13 @@ class Replayer:
         idx = np.linspace(0, len(log.t) - 1, min(len(log.t), _MAX_PATH_POINTS)).round().astype(int)
         T = fk(viewer.model, log.q[idx]) @ viewer.T_tool0_tcp
         viewer.show_path(T[:, :3, 3])
-        if log.events:
-            ev_T = [fk(viewer.model, log.q_at(float(ev.get("t", t0)))) @ viewer.T_tool0_tcp for ev in log.events]
+        # frames at the tool where task events happened (grip, release, pen up/down ...)
+        timed = [ev for ev in log.events if isinstance(ev.get("t"), (int, float))]
+        timed = [ev for ev in timed if ev.get("event") not in _UNMARKED_EVENTS]
+        if timed:
+            ev_T = [
+                fk(viewer.model, log.q_at(_event_time(ev, t0))) @ viewer.T_tool0_tcp for ev in timed
+            ]
             viewer.show_waypoints(ev_T)
         self.seek(t0)
         self._thread = threading.Thread(target=self._play_loop, name="urctl-replay", daemon=True)
@@ -215,7 +237,13 @@ class Replayer:
                         t = float(self.log.t[-1])
                         self.pause()
                 self.seek(t)
-                v = float(np.clip(round(t / self.slider.step) * self.slider.step, self.slider.min, self.slider.max))
+                v = float(
+                    np.clip(
+                        round(t / self.slider.step) * self.slider.step,
+                        self.slider.min,
+                        self.slider.max,
+                    )
+                )
                 if self.slider.value != v:
                     self.slider.value = v
             last = now

@@ -10,7 +10,7 @@ __all__ = ["run_view"]
 
 
 def run_view(
-    model_name: str = "ur5",
+    model_name: str | None = "ur5",
     port: int = 8080,
     no_browser: bool = False,
     run_dir: str | None = None,
@@ -18,27 +18,34 @@ def run_view(
 ) -> int:
     """Serve the 3D viewer for ``model_name`` on ``host:port`` until Ctrl-C; returns 0.
 
-    With ``run_dir``, replays that run's ``log.jsonl`` with a time slider instead.
+    With ``run_dir``, replays that run's ``log.jsonl`` with a time slider instead; then
+    ``model_name=None`` takes the model the run's log names (else UR5).
     Raises :class:`~urctl.errors.UrctlError` subclasses for bad input: an unknown model,
     a port in use (``"port 8080 is in use; pass --port N"``), a missing or empty log, or
     viser not installed.
     """
-    from urctl.viewer._viewer import Viewer, check_port_free
     from urctl.viewer._replay import read_run_log, replay
+    from urctl.viewer._viewer import Viewer, check_port_free
 
     check_port_free(host, port)
-    m = get_model(model_name)
+    log_model = None
     if run_dir is not None:
-        read_run_log(run_dir)  # fail fast, before the server starts
+        log_model = read_run_log(run_dir).model_name  # fail fast, before the server starts
+    m = get_model(model_name or log_model or "ur5")
     viewer = None
     try:
         if run_dir is not None:
-            print(f"urctl viewer: replaying {run_dir} at http://{host}:{port} (Ctrl-C to stop)",
-                  file=sys.stderr, flush=True)
+            print(
+                f"urctl viewer: replaying {run_dir} at http://{host}:{port} (Ctrl-C to stop)",
+                file=sys.stderr,
+                flush=True,
+            )
             replay(run_dir, port, model=m, host=host, open_browser=not no_browser, block=True)
             return 0
         viewer = Viewer(m, port=port, host=host, open_browser=not no_browser)
-        print(f"urctl viewer: {m.name} at {viewer.url} (Ctrl-C to stop)", file=sys.stderr, flush=True)
+        print(
+            f"urctl viewer: {m.name} at {viewer.url} (Ctrl-C to stop)", file=sys.stderr, flush=True
+        )
         viewer.wait_closed()
     except KeyboardInterrupt:  # Ctrl-C, also while the server is still starting
         pass

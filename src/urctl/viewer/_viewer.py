@@ -55,6 +55,7 @@ _PATH_COLOR = (230, 120, 20)
 _TRACE_COLOR = (30, 30, 30)
 _WAYPOINT_AXES = 0.06
 _TABLE_COLOR = (222, 206, 180)
+_ENV_INTENSITY = 0.6  # the default 1.0 washes the light-grey arm out
 _SLIDER_PERIOD = 0.1  # s between slider refreshes while the robot moves
 
 
@@ -148,9 +149,9 @@ def _ik_solutions(model: URModel, T_base_tool0: Array, q_ref: Array) -> Array:
     """All IK solutions ``(8, 6)`` (NaN rows for missing branches); lazy, degrades to one."""
     try:
         from urctl.kinematics.ik import ik
-    except ImportError:
-        ik = None
-    if ik is not None:
+    except ImportError:  # IK not available (yet): one numerical solution
+        pass
+    else:
         return np.asarray(ik(model, T_base_tool0, q_ref), dtype=np.float64).reshape(-1, 6)
     sol = _dls_ik(model, T_base_tool0, q_ref)
     return sol[None, :] if sol is not None else np.full((1, 6), np.nan)
@@ -274,7 +275,9 @@ class Viewer:
         self._time_shown: float | None = None
 
         with _quiet_stdout():  # viser prints a banner; stdout may carry a --json report
-            self.server = viser.ViserServer(host=host, port=self.port, label=label or "urctl", verbose=False)
+            self.server = viser.ViserServer(
+                host=host, port=self.port, label=label or "urctl", verbose=False
+            )
         if self.server.get_port() != self.port:  # viser moved to another port: a race lost
             self._stop_server()
             raise PortInUseError(host, self.port)
@@ -367,7 +370,9 @@ class Viewer:
         """
         if method is not None:
             if method not in METHODS:
-                raise InvalidInputError(f"unknown scheme {method!r}; choose one of {', '.join(METHODS)}")
+                raise InvalidInputError(
+                    f"unknown scheme {method!r}; choose one of {', '.join(METHODS)}"
+                )
             self._method.value = method
         return self._on_move_click(None)
 
@@ -430,7 +435,9 @@ class Viewer:
         sc = self.server.scene
         sc.set_up_direction("+z")
         sc.configure_default_lights(enabled=True, cast_shadow=self._shadows)
-        if not self._environment_map:
+        if self._environment_map:
+            sc.configure_environment_map("warehouse", environment_intensity=_ENV_INTENSITY)
+        else:
             sc.configure_environment_map(None)
         reach = self.model.reach
         p_base = self.T_world_base[:3, 3]
@@ -454,11 +461,15 @@ class Viewer:
             position=(float(p_base[0]), float(p_base[1]), 0.0005),
             shadow_opacity=0.2,
         )
-        sc.add_light_directional("/sun", color=(255, 255, 255), intensity=1.2, position=(1.0, -1.5, 3.0))
+        sc.add_light_directional(
+            "/sun", color=(255, 255, 255), intensity=1.2, position=(1.0, -1.5, 3.0)
+        )
         axes = 0.12 * max(reach, 0.5)
         self._base_frame = sc.add_frame("/frames/base", axes_length=axes, axes_radius=axes * 0.05)
         self._set_pose(self._base_frame, self.T_world_base)
-        self._tool0_frame = sc.add_frame("/frames/tool0", axes_length=axes * 0.8, axes_radius=axes * 0.035)
+        self._tool0_frame = sc.add_frame(
+            "/frames/tool0", axes_length=axes * 0.8, axes_radius=axes * 0.035
+        )
         self._tcp_frame = sc.add_frame(
             "/frames/tcp",
             axes_length=axes * 0.6,
@@ -485,7 +496,9 @@ class Viewer:
         self._trace_handles: list[Any] = []
         # Goal gizmo, starting at the TCP of the initial pose.
         T_world_goal = self._world(fk(self.model, self._latest[0]) @ self.T_tool0_tcp)
-        self._goal = sc.add_transform_controls("/goal", scale=0.22 * max(reach, 0.5), depth_test=False)
+        self._goal = sc.add_transform_controls(
+            "/goal", scale=0.22 * max(reach, 0.5), depth_test=False
+        )
         self._set_pose(self._goal, T_world_goal)
         # Camera: in front of the robot, looking between its base and its tool.
         cam = self.server.initial_camera
@@ -573,7 +586,7 @@ class Viewer:
                 visible = show and k < len(valid)
                 if visible:
                     poses = self.T_world_base @ self.geometry.link_poses(valid[k])
-                    for h, T in zip(handles, poses):
+                    for h, T in zip(handles, poses, strict=True):
                         self._set_pose(h, T)
                 for h in handles:
                     h.visible = visible
@@ -642,7 +655,11 @@ class Viewer:
                     self._push_robot(q, t)
                     self._frames_pushed += 1
                 now = time.monotonic()
-                if t is not None and t != self._time_shown and now - self._time_text_at >= _SLIDER_PERIOD:
+                if (
+                    t is not None
+                    and t != self._time_shown
+                    and now - self._time_text_at >= _SLIDER_PERIOD
+                ):
                     self._time_text.content = f"t = {t:.3f} s"  # robot time, at ~10 Hz
                     self._time_shown, self._time_text_at = t, now
                 if seq != slider_seq and now - slider_time >= _SLIDER_PERIOD:
@@ -663,7 +680,7 @@ class Viewer:
 
     def _sync_sliders(self, q: Array) -> None:
         deg = np.degrees(q)
-        for s, v in zip(self._sliders, deg):
+        for s, v in zip(self._sliders, deg, strict=True):
             v = float(np.clip(round(v * 2) / 2, s.min, s.max))
             if s.value != v:
                 s.value = v
@@ -677,7 +694,7 @@ class Viewer:
         pos = poses[:, :3, 3].tolist()
         handles = [*self._link_handles, self._tool0_frame, self._tcp_frame]
         with self.server.atomic():
-            for h, p, r in zip(handles, pos, wxyz):
+            for h, p, r in zip(handles, pos, wxyz, strict=True):
                 h.position = tuple(p)
                 h.wxyz = tuple(r)
         self._q_shown = q

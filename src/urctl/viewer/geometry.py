@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,14 +75,28 @@ class RobotGeometry:
     (built from the DH table).
     """
 
-    def __init__(self, model: URModel, links: list[LinkMesh], source: str, poses_fn) -> None:
+    def __init__(
+        self,
+        model: URModel,
+        links: list[LinkMesh],
+        source: str,
+        poses_fn: Callable[[Array], Array],
+        urdf_poses_fn: Callable[[Array], dict[str, Array]] | None = None,
+    ) -> None:
         self.model = model
         self.links = links
         self.source = source
         self._poses_fn = poses_fn
+        self._urdf_poses_fn = urdf_poses_fn
+
+    def urdf_link_poses(self, q: ArrayLike) -> dict[str, Array]:
+        """``T_base_<link>`` of every URDF link (meshes only), ``{name: (..., 4, 4)}``."""
+        if self._urdf_poses_fn is None:
+            raise InvalidInputError("capsule geometry has no URDF links")
+        return self._urdf_poses_fn(as_joints(q))
 
     def link_poses(self, q: ArrayLike) -> Array:
-        """``T_base_<link>`` for every part at joint angles ``q`` (rad): ``(..., n_links, 4, 4)``."""
+        """``T_base_<link>`` of every part at joint angles ``q`` (rad): ``(..., n_links, 4, 4)``."""
         return self._poses_fn(as_joints(q))
 
 
@@ -148,7 +163,14 @@ def example_robot_data_dir() -> Path | None:
 
 
 def _rpy(r: float, p: float, y: float) -> Array:
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     return np.array(
         [
             [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -196,7 +218,9 @@ def _read_urdf_chain(urdf: Path) -> tuple[str, list[_UrdfJoint], dict[str, tuple
     meshes: dict[str, tuple[str, Array]] = {}
     for link in root.findall("link"):
         coll = link.find("collision")
-        geom = None if coll is None else coll.find("geometry/mesh")
+        if coll is None:
+            continue
+        geom = coll.find("geometry/mesh")
         if geom is None:
             continue
         fname = geom.get("filename", "")
@@ -207,15 +231,19 @@ def _read_urdf_chain(urdf: Path) -> tuple[str, list[_UrdfJoint], dict[str, tuple
             path = (urdf.parent / fname).resolve()
         meshes[link.get("name", "")] = (str(path), _origin(coll.find("origin")))
     joints: list[_UrdfJoint] = []
-    for j in root.findall("joint"):
-        name = j.get("name", "")
-        axis = np.array([float(v) for v in j.find("axis").get("xyz").split()]) if j.find("axis") is not None else np.array([0.0, 0.0, 1.0])
+    for el in root.findall("joint"):
+        name = el.get("name", "")
+        axis_el, parent_el, child_el = el.find("axis"), el.find("parent"), el.find("child")
+        if parent_el is None or child_el is None:
+            raise InvalidInputError(f"{urdf}: joint {name!r} lacks a parent or child link")
+        xyz = "0 0 1" if axis_el is None else axis_el.get("xyz", "0 0 1")
+        axis = np.array([float(v) for v in xyz.split()])
         joints.append(
             _UrdfJoint(
                 name=name,
-                parent=j.find("parent").get("link"),  # type: ignore[union-attr]
-                child=j.find("child").get("link"),  # type: ignore[union-attr]
-                T_parent_joint=_origin(j.find("origin")),
+                parent=parent_el.get("link", ""),
+                child=child_el.get("link", ""),
+                T_parent_joint=_origin(el.find("origin")),
                 axis=axis / np.linalg.norm(axis),
                 index=_URDF_JOINTS.index(name) if name in _URDF_JOINTS else None,
             )
@@ -225,7 +253,8 @@ def _read_urdf_chain(urdf: Path) -> tuple[str, list[_UrdfJoint], dict[str, tuple
     if not roots:
         raise InvalidInputError(f"{urdf}: no root link")
     # order joints parent-first
-    ordered, known = [], {roots[0]}
+    ordered: list[_UrdfJoint] = []
+    known = {roots[0]}
     pending = list(joints)
     while pending:
         progressed = False
@@ -266,21 +295,17 @@ def _mesh_geometry(model: URModel) -> RobotGeometry | None:
     T_base_root = np.linalg.inv(T_BASE_LINK_BASE)  # base_link pose in base: Rz(pi)
 
     def poses(q: Array) -> Array:
-        batch = q.shape[:-1]
-        T_of: dict[str, Array] = {root: np.broadcast_to(T_base_root, (*batch, 4, 4))}
-        for j in joints:
-            T = T_of[j.parent] @ j.T_parent_joint
-            if j.index is not None:
-                T = T @ _axis_rotation(j.axis, q[..., j.index])
-            T_of[j.child] = T
+        T_of = _urdf_all(joints, root, T_base_root, q)
         return np.stack([T_of[n] for n in mesh_links], axis=-3) @ T_link_mesh_arr
 
-    geo = RobotGeometry(model, links, "meshes", poses)
-    geo.urdf_link_poses = lambda q: _urdf_all(joints, root, T_base_root, as_joints(q))  # type: ignore[attr-defined]
-    return geo
+    return RobotGeometry(
+        model, links, "meshes", poses, lambda q: _urdf_all(joints, root, T_base_root, q)
+    )
 
 
-def _urdf_all(joints: list[_UrdfJoint], root: str, T_base_root: Array, q: Array) -> dict[str, Array]:
+def _urdf_all(
+    joints: list[_UrdfJoint], root: str, T_base_root: Array, q: Array
+) -> dict[str, Array]:
     T_of: dict[str, Array] = {root: np.broadcast_to(T_base_root, (*q.shape[:-1], 4, 4))}
     for j in joints:
         T = T_of[j.parent] @ j.T_parent_joint
@@ -347,7 +372,8 @@ def _capsule_geometry(model: URModel) -> RobotGeometry:
     links: list[LinkMesh] = []
     # base pedestal (frame 0)
     h = max(0.35 * abs(model.d[0]), r)
-    links.append(LinkMesh("base", *capsule_mesh((0, 0, 0.0), (0, 0, h), 1.25 * r), LINK_COLOR))
+    v, f = capsule_mesh((0, 0, 0.0), (0, 0, h), 1.25 * r)
+    links.append(LinkMesh("base", v, f, LINK_COLOR))
     A0 = dh_transforms(model, np.zeros(6))  # link geometry in frame i is independent of q_i
     for i in range(6):
         A_inv = np.linalg.inv(A0[i])
@@ -363,10 +389,11 @@ def _capsule_geometry(model: URModel) -> RobotGeometry:
         if np.linalg.norm(o_i - p_mid) > 1e-6:
             parts.append(capsule_mesh(p_mid, o_i, 0.8 * rad))
         if parts:
-            links.append(LinkMesh(f"dh{i + 1}_link", *_merge(parts), LINK_COLOR))
+            v, f = _merge(parts)
+            links.append(LinkMesh(f"dh{i + 1}_link", v, f, LINK_COLOR))
         # joint housing around joint i's axis, at frame i-1's origin, rigid with link i
-        jh = capsule_mesh(o_prev - 0.9 * rad * z_prev, o_prev + 0.9 * rad * z_prev, 1.05 * rad)
-        links.append(LinkMesh(f"dh{i + 1}_joint", *jh, JOINT_COLOR))
+        v, f = capsule_mesh(o_prev - 0.9 * rad * z_prev, o_prev + 0.9 * rad * z_prev, 1.05 * rad)
+        links.append(LinkMesh(f"dh{i + 1}_joint", v, f, JOINT_COLOR))
     frame_of = [0] + [int(l.name[2]) for l in links[1:]]
 
     def poses(q: Array) -> Array:

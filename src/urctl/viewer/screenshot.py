@@ -4,14 +4,16 @@ No browser is downloaded: playwright (PyPI, the ``dev`` extra) drives the system
 at :data:`CHROMIUM` (``scripts/install_browser.sh`` installs it), rendering WebGL in
 software (SwiftShader).
 
-Command line (the viewer must be serving already)::
+Command line::
 
-    python -m urctl.viewer.screenshot http://127.0.0.1:8080 docs/viewer.png
+    python -m urctl.viewer.screenshot http://127.0.0.1:8080 shot.png   # a running viewer
+    python -m urctl.viewer.screenshot --demo docs/viewer.png            # the README picture
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import shutil
 import time
 from collections.abc import Iterator
@@ -122,13 +124,61 @@ def screenshot(
     return out
 
 
+def demo_scene(viewer: Any) -> None:
+    """Fill ``viewer`` (a UR5) with the README's scene: a pose, a square path on the table
+    with its waypoint frames, half of it traced by the pen, and a goal frame."""
+    import numpy as np
+
+    viewer.update([0.35, -1.75, 1.9, -1.75, -1.57, 0.0], t=2.48)
+    corner = np.array([-0.45, -0.25, 0.002])  # metres, in base
+    square = np.array([[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2], [0, 0]])
+    path = np.array(
+        [
+            corner + np.r_[a + (b - a) * s, 0.0]
+            for a, b in itertools.pairwise(square)
+            for s in np.linspace(0, 1, 20)
+        ]
+    )
+    viewer.show_path(path)
+    viewer.add_trace_points(path[:50], new_stroke=True)
+    down = np.diag([1.0, -1.0, -1.0])  # tool z pointing down at the table
+    waypoints = []
+    for p in path[::20]:
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = down, [*p, 0.0, 0.0, 0.05]
+        waypoints.append(T)
+    viewer.show_waypoints(waypoints)
+    T_goal = np.eye(4)
+    T_goal[:3, :3], T_goal[:3, 3] = down, [-0.15, 0.5, 0.3]
+    viewer.set_goal(T_goal)
+
+
 def _main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("url")
-    ap.add_argument("path")
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("url", nargs="?", help="a running viewer's address")
+    ap.add_argument("path", help="where to write the PNG")
+    ap.add_argument("--demo", action="store_true", help="start a UR5 viewer with the README scene")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=720)
     args = ap.parse_args(argv)
+    if args.demo:
+        import socket
+        import time
+
+        from urctl.models import model
+        from urctl.viewer import Viewer
+
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        with Viewer(model("ur5"), port=port) as viewer:
+            demo_scene(viewer)
+            time.sleep(0.5)  # let the display thread push the scene
+            # full quality (shadows, environment map) takes ~20-40 s in software WebGL
+            print(screenshot(viewer.url, args.path, args.width, args.height, timeout_s=120))
+        return 0
+    if args.url is None:
+        ap.error("give a viewer URL, or --demo")
     print(screenshot(args.url, args.path, args.width, args.height))
     return 0
 

@@ -55,7 +55,7 @@ def ik_numeric(
 def quintic_path(q_a: ArrayLike, q_b: ArrayLike, duration: float, period: float) -> Array:
     """Joint references from ``q_a`` to ``q_b`` (rad) with zero end velocity and
     acceleration, one row per control period, last row ``q_b``; ``(n, 6)``."""
-    n = max(1, int(round(duration / period)))
+    n = max(1, round(duration / period))
     s = np.arange(1, n + 1) / n
     blend = 10 * s**3 - 15 * s**4 + 6 * s**5
     qa, qb = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
@@ -64,8 +64,8 @@ def quintic_path(q_a: ArrayLike, q_b: ArrayLike, duration: float, period: float)
 
 def move(robot, q_goal: ArrayLike, duration: float, settle: float = 0.0) -> None:
     """Stream a quintic path from the robot's last reference to ``q_goal``, then hold."""
-    q_from = robot._q_ref  # noqa: SLF001 - test helper
+    q_from = robot._q_ref
     for q in quintic_path(q_from, q_goal, duration, robot.control_period):
         robot.servo(q)
-    for _ in range(int(round(settle / robot.control_period))):
+    for _ in range(round(settle / robot.control_period)):
         robot.servo(np.asarray(q_goal, dtype=float))

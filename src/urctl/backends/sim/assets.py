@@ -33,8 +33,8 @@ __all__ = [
     "example_robot_data_dir",
     "load_urdf_model",
     "ur5_mesh_dir",
-    "ur5_urdf_path",
     "ur5_urdf_mjcf",
+    "ur5_urdf_path",
 ]
 
 #: Moving links of the UR5 URDF, in joint order (each is the child of one joint).
@@ -64,7 +64,7 @@ def example_robot_data_dir() -> Path:
 
         dist = metadata.distribution("example-robot-data")
         candidates.append(Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data"))))
-    except Exception:  # noqa: BLE001 - any metadata failure means "look elsewhere"
+    except Exception:
         pass
     for entry in sys.path:
         candidates.append(Path(entry) / "cmeel.prefix" / "share" / "example-robot-data")
@@ -93,9 +93,10 @@ def _urdf_for_mujoco(path: Path, mesh_dir: Path) -> str:
     """
     text = path.read_text()
     ext = (
-        '<mujoco><compiler meshdir="{}" discardvisual="true" fusestatic="false" '
+        f'<mujoco><compiler meshdir="{mesh_dir.as_posix()}" discardvisual="true" '
+        'fusestatic="false" '
         'strippath="true"/></mujoco>'
-    ).format(mesh_dir.as_posix())
+    )
     return re.sub(r"(<robot\b[^>]*>)", r"\1" + ext, text, count=1)
 
 

@@ -174,7 +174,9 @@ class SimRobot:
     ) -> None:
         self.model: URModel = get_model("ur5") if model is None else model
         if not (isinstance(control_rate_hz, (int, float)) and 1.0 <= control_rate_hz <= 10000.0):
-            raise InvalidInputError(f"control_rate_hz must be in [1, 10000] Hz, got {control_rate_hz}")
+            raise InvalidInputError(
+                f"control_rate_hz must be in [1, 10000] Hz, got {control_rate_hz}"
+            )
         if not (isinstance(physics_dt, (int, float)) and 1e-5 <= physics_dt <= 0.01):
             raise InvalidInputError(f"physics_dt must be in [1e-5, 0.01] s, got {physics_dt}")
         #: Seconds per :meth:`servo` call.
@@ -203,11 +205,10 @@ class SimRobot:
         self._trace_name: list[str] = []
         self._pen_down = False
         self._pen_off = 0
+        self._contact_state = False
         self._collisions = {"robot_table": 0, "robot_self": 0, "robot_object": 0}
         self._in_contact = {"robot_table": False, "robot_self": False, "robot_object": False}
-        self._contact_pairs: dict[str, set[tuple[str, str]]] = {
-            k: set() for k in self._collisions
-        }
+        self._contact_pairs: dict[str, set[tuple[str, str]]] = {k: set() for k in self._collisions}
         self._video: Any = None
         self._gripper_closed = False
         self._build(first=True)
@@ -234,7 +235,7 @@ class SimRobot:
         xml = build_scene_xml(self._scene_spec())
         try:
             m = mujoco.MjModel.from_xml_string(xml)
-        except Exception as exc:  # noqa: BLE001 - MuJoCo raises ValueError/Exception
+        except Exception as exc:
             raise BackendError(f"MuJoCo could not compile the scene: {exc}") from exc
         d = mujoco.MjData(m)
         if not first:
@@ -299,10 +300,13 @@ class SimRobot:
                 cat[g] = _PAPER
                 self._paper_of_geom[g] = name[6:]
         self._gcat = cat
+        self._gname = [m.geom(g).name for g in range(m.ngeom)]
+        self._is_robot = (cat == _ROBOT) | (cat == _PAD) | (cat == _PEN)
         self._pen_geom = int(np.flatnonzero(cat == _PEN)[0]) if np.any(cat == _PEN) else -1
         # with sheets on the table the pen body does not collide with the table (scene.py);
         # its tip is checked against the table plane instead
         self._pen_table_check = self._pen_geom >= 0 and bool(self._papers)
+        self._scan_always = self._pen_table_check
         if self._pen_geom >= 0:
             self._pen_half_len = float(m.geom_size[self._pen_geom, 1])
             self._pen_radius = float(m.geom_size[self._pen_geom, 0])
@@ -356,16 +360,23 @@ class SimRobot:
         The reference is held for the period (zero-order hold) with a velocity feed-forward
         ``(q_target - previous q_target) / control_period``.
         """
-        self._check_open()
-        q_t = as_joints(q_target, "q_target")
+        if self._closed:
+            raise BackendError("this SimRobot is closed; create a new one")
+        try:
+            q_t = np.array(q_target, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidInputError("q_target must be 6 joint angles (rad)") from None
         if q_t.shape != (6,):
             raise InvalidInputError(f"q_target must have shape (6,), got {q_t.shape}")
         lo, hi = self.model.q_min, self.model.q_max
-        if np.any(q_t < lo) or np.any(q_t > hi):
-            j = int(np.flatnonzero((q_t < lo) | (q_t > hi))[0])
+        ok = (q_t >= lo) & (q_t <= hi)  # False for NaN too
+        if not ok.all():
+            if not np.isfinite(q_t).all():
+                raise InvalidInputError("q_target contains NaN or infinity")
+            j = int(np.flatnonzero(~ok)[0])
             raise JointLimitError(j, float(q_t[j]), float(lo[j]), float(hi[j]))
         qd_ff = (q_t - self._q_ref) / self.control_period
-        self._q_ref = q_t.copy()
+        self._q_ref = q_t
         self._advance(q_t, qd_ff)
 
     def _advance(self, q_ref: Array, qd_ff: Array) -> None:
@@ -373,17 +384,20 @@ class SimRobot:
         d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff
         mujoco.mj_step(m, d, self.n_substeps)
         self._k += 1
-        if not np.all(np.isfinite(d.qpos)):
+        q = d.qpos[self._qadr]
+        if not math.isfinite(q.sum()):
             raise BackendError(
                 "the simulation diverged (non-finite state); lower physics_dt or the command rate"
             )
-        t = self.time
+        t = self._k * self.control_period
         self._log_t.append(t)
         self._log_qcmd.append(q_ref)
-        self._log_q.append(d.qpos[self._qadr].copy())
-        self._log_qd.append(d.qvel[self._dadr].copy())
-        self._log_eff.append(d.qfrc_actuator[self._dadr].copy())
-        if d.ncon or self._pen_down or self._pen_table_check or any(self._in_contact.values()):
+        self._log_q.append(q)
+        self._log_qd.append(d.qvel[self._dadr])
+        self._log_eff.append(d.qfrc_actuator[self._dadr])
+        if self._scan_always or self._contact_state:
+            self._scan_contacts(t)
+        elif d.ncon and self._is_robot[d.contact.geom].any():
             self._scan_contacts(t)
         if self._video is not None and t + 1e-12 >= self._video.next_time:
             self._video.capture(d, t)
@@ -400,7 +414,7 @@ class SimRobot:
         self._check_open()
         q_hold = self.q()
         self._q_ref = q_hold
-        n_max = int(round(_STOP_TIMEOUT_S / self.control_period))
+        n_max = round(_STOP_TIMEOUT_S / self.control_period)
         for _ in range(n_max):
             if np.abs(self.qd()).max() < 1e-3:
                 break
@@ -431,8 +445,8 @@ class SimRobot:
         g = gripper_geometry(self._tool)
         self._gripper_closed = bool(closed)
         self._d.ctrl[self._fingers] = 0.0 if closed else g["max_opening"] / 2
-        n_max = int(round(_GRIP_TIMEOUT_S / self.control_period))
-        n_min = int(round(0.05 / self.control_period))
+        n_max = round(_GRIP_TIMEOUT_S / self.control_period)
+        n_min = round(0.05 / self.control_period)
         for i in range(n_max):
             self._advance(self._q_ref, np.zeros(6))
             if i >= n_min and np.abs(self._d.qvel[self._finger_dof]).max() < _SETTLE_SPEED:
@@ -508,7 +522,9 @@ class SimRobot:
         self._check_open()
         T = _as_pose(T_base_cube, "T_base_cube")
         if not (0.01 <= size <= 0.2) or not (0.001 <= mass <= 10.0):
-            raise InvalidInputError(f"cube size must be 0.01-0.2 m and mass 0.001-10 kg; got {size}, {mass}")
+            raise InvalidInputError(
+                f"cube size must be 0.01-0.2 m and mass 0.001-10 kg; got {size}, {mass}"
+            )
         if name in self._cubes or "/" in name:
             raise InvalidInputError(f"cube name {name!r} is taken or contains '/'")
         T_world = self.T_world_base @ T
@@ -607,7 +623,7 @@ class SimRobot:
 
     # ------------------------------------------------------------------ contacts
     def _scan_contacts(self, t: float) -> None:
-        m, d = self._m, self._d
+        d = self._d
         n = d.ncon
         found = {"robot_table": False, "robot_self": False, "robot_object": False}
         pen_rows: list[tuple[Array, float, str]] = []
@@ -646,7 +662,7 @@ class SimRobot:
                     else:
                         continue
                 found[kind] = True
-                pair = tuple(sorted((m.geom(g0).name, m.geom(g1).name)))
+                pair = tuple(sorted((self._gname[g0], self._gname[g1])))
                 self._contact_pairs[kind].add(pair)  # type: ignore[arg-type]
         if self._pen_table_check and self._pen_into_table():
             found["robot_table"] = True
@@ -675,14 +691,16 @@ class SimRobot:
                     RobotEvent(t - (_PEN_UP_PERIODS - 1) * self.control_period, "pen_up", {})
                 )
                 self._pen_down = False
+        self._contact_state = self._pen_down or any(self._in_contact.values())
 
     def _pen_into_table(self) -> bool:
         """True when the pen tip is below the table top (world z = 0) over the table and
         outside every sheet's outline."""
         d = self._d
         g = self._pen_geom
-        end = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3)[:, 2] * self._pen_half_len
-        low = end - np.array([0.0, 0.0, self._pen_radius])
+        axis = d.geom_xmat[g].reshape(3, 3)[:, 2] * self._pen_half_len
+        ends = (d.geom_xpos[g] + axis, d.geom_xpos[g] - axis)
+        low = min(ends, key=lambda p: p[2]) - np.array([0.0, 0.0, self._pen_radius])
         if low[2] >= 0.0:
             return False
         p_table = d.geom_xpos[self._table_id]
@@ -701,7 +719,9 @@ class SimRobot:
         force N, sheet name)."""
         p_world = self._d.contact.pos[i]
         names = (
-            [self._paper_of_geom[other_geom]] if other_geom in self._paper_of_geom else list(self._papers)
+            [self._paper_of_geom[other_geom]]
+            if other_geom in self._paper_of_geom
+            else list(self._papers)
         )
         for name in names:
             sheet = self._papers[name]
@@ -747,7 +767,9 @@ class SimRobot:
         self._video = None
         return path
 
-    def render(self, width: int = 640, height: int = 480, camera: str = "overview") -> NDArray[np.uint8]:
+    def render(
+        self, width: int = 640, height: int = 480, camera: str = "overview"
+    ) -> NDArray[np.uint8]:
         """One RGB frame of the current state, ``(height, width, 3)`` uint8."""
         self._check_open()
         from urctl.backends.sim.video import render_frame

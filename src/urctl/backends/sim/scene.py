@@ -80,8 +80,17 @@ _EFFORT = {
     "ur30": (700.0, 700.0, 350.0, 100.0, 100.0, 100.0),
 }
 #: Arm masses (kg, UR data sheets) for the capsule models.
-_MASS = {"ur3": 11.2, "ur5": 18.4, "ur10": 28.9, "ur3e": 11.2, "ur5e": 20.6, "ur10e": 33.5,
-         "ur16e": 33.1, "ur20": 64.0, "ur30": 63.5}
+_MASS = {
+    "ur3": 11.2,
+    "ur5": 18.4,
+    "ur10": 28.9,
+    "ur3e": 11.2,
+    "ur5e": 20.6,
+    "ur10e": 33.5,
+    "ur16e": 33.1,
+    "ur20": 64.0,
+    "ur30": 63.5,
+}
 _MASS_SHARE = (0.2, 0.3, 0.2, 0.1, 0.1, 0.1)
 #: Joint-servo stiffness: the effort limit is reached at this position error (rad).
 SATURATION_ERROR_RAD = 0.01
@@ -128,7 +137,9 @@ class SceneSpec:
 
 def uses_urdf_meshes(model: URModel) -> bool:
     """True when ``model`` is simulated from the published URDF and meshes (nominal UR5)."""
-    return model.name == "ur5" and model.mesh_source == "example-robot-data" and not model.calibrated
+    return (
+        model.name == "ur5" and model.mesh_source == "example-robot-data" and not model.calibrated
+    )
 
 
 def effort_limits(model: URModel) -> Array:
@@ -369,7 +380,8 @@ def _tool_xml(tool: Tool) -> str:
         holder_end = -0.045
         stiffness = float(tool.params.get("spring_n_per_m", 500.0))
         return (
-            f'<body name="pen_holder" {_pose_attrs(T)} gravcomp="1">{tcp.replace(_pose_attrs(T), "")}'
+            f'<body name="pen_holder" {_pose_attrs(T)} gravcomp="1">'
+            f"{tcp.replace(_pose_attrs(T), '')}"
             f'<geom name="robot/pen_holder" class="robot" type="cylinder" material="gripper" '
             f'size="0.016" fromto="{_v(p_tcp_tool0)} 0 0 {_f(holder_end)}" mass="0.2"/>'
             f'<body name="pen" gravcomp="1">'
@@ -410,7 +422,8 @@ def _camera_xml(spec: SceneSpec) -> str:
     return (
         f'<camera name="overview" pos="{_v(eye)}" xyaxes="{_look_at(eye, target)}" fovy="45"/>'
         f'<camera name="top" pos="{_v(top_eye)}" '
-        f'xyaxes="{_v(Tb[:3, :3] @ [0.0, 1.0, 0.0])} {_v(Tb[:3, :3] @ [-1.0, 0.0, 0.0])}" fovy="45"/>'
+        f'xyaxes="{_v(Tb[:3, :3] @ [0.0, 1.0, 0.0])} {_v(Tb[:3, :3] @ [-1.0, 0.0, 0.0])}" '
+        'fovy="45"/>'
     )
 
 
@@ -433,7 +446,10 @@ def build_scene_xml(spec: SceneSpec) -> str:
         f'<position name="{j}" joint="{j}" kp="{_f(kp[i])}" dampratio="1"/>'
         for i, j in enumerate(ARM_JOINTS)
     ]
-    excludes = []
+    # the shoulder turns about the vertical axis above the base and cannot reach the table;
+    # excluding the pair saves a mesh-box test every step. The floor (contype 2) collides
+    # with objects only (contype 3): the arm cannot reach it through the table.
+    excludes = ['<exclude body1="shoulder_link" body2="table"/>']
     if tool.kind == "gripper":
         g = gripper_geometry(tool)
         for side in ("left", "right"):
@@ -486,7 +502,8 @@ def build_scene_xml(spec: SceneSpec) -> str:
             f'<body name="cube/{c.name}" {_pose_attrs(c.T_world_cube)}>'
             f'<freejoint name="cube/{c.name}"/>'
             f'<geom name="cube/{c.name}" type="box" size="{_f(h)} {_f(h)} {_f(h)}" '
-            f'mass="{_f(c.mass)}" rgba="{_v(c.rgba)}" friction="1 0.01 0.001" condim="4"/>'
+            f'mass="{_f(c.mass)}" rgba="{_v(c.rgba)}" friction="1 0.01 0.001" condim="4" '
+            'contype="3" conaffinity="3"/>'
             "</body>"
         )
     for p in spec.papers:
@@ -497,6 +514,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
             'material="paper" friction="0.3 0.005 0.0001"/>'
         )
 
+    key, fill = np.array([1.2, -1.0, 2.8]), np.array([-1.5, 1.5, 2.0])  # light directions
     return f"""<mujoco model="urctl_{model.name}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{_f(spec.physics_dt)}" integrator="implicitfast" cone="elliptic"
@@ -504,7 +522,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
   <size memory="20M"/>
   <visual>
     <global offwidth="1920" offheight="1080" azimuth="150" elevation="-25"/>
-    <quality shadowsize="4096" offsamples="4"/>
+    <quality shadowsize="2048" offsamples="0"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.35 0.35 0.35" specular="0.1 0.1 0.1"/>
     <map znear="0.01" zfar="50" haze="0.2"/>
     <rgba haze="0.9 0.92 0.95 1"/>
@@ -527,7 +545,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
     <texture name="floor" type="2d" builtin="checker" rgb1="0.42 0.44 0.47"
              rgb2="0.36 0.38 0.41" width="512" height="512" mark="edge" markrgb="0.5 0.5 0.52"/>
     <material name="floor" texture="floor" texrepeat="8 8" reflectance="0.05"/>
-    <material name="table" rgba="0.52 0.42 0.33 1" specular="0.15" shininess="0.2"/>
+    <material name="table" rgba="0.66 0.58 0.49 1" specular="0.15" shininess="0.2"/>
     <material name="leg" rgba="0.3 0.3 0.32 1"/>
     <material name="ur_link" rgba="0.82 0.84 0.86 1" specular="0.6" shininess="0.6"/>
     <material name="ur_joint" rgba="0.35 0.6 0.8 1" specular="0.5" shininess="0.5"/>
@@ -539,12 +557,12 @@ def build_scene_xml(spec: SceneSpec) -> str:
     {mesh_assets}
   </asset>
   <worldbody>
-    <light name="key" pos="{_v(tc + [1.2, -1.0, 2.8])}" dir="{_v(-np.array([1.2, -1.0, 2.8]))}"
+    <light name="key" pos="{_v(tc + key)}" dir="{_v(-key)}"
            directional="true" castshadow="true" diffuse="0.6 0.6 0.6" specular="0.2 0.2 0.2"/>
-    <light name="fill" pos="{_v(tc + [-1.5, 1.5, 2.0])}" dir="{_v(-np.array([-1.5, 1.5, 2.0]))}"
+    <light name="fill" pos="{_v(tc + fill)}" dir="{_v(-fill)}"
            directional="true" castshadow="false" diffuse="0.25 0.25 0.27"/>
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 {_f(-_TABLE_HEIGHT)}"
-          material="floor"/>
+          material="floor" contype="2" conaffinity="2"/>
     {_camera_xml(spec)}
     {table}
     {robot_xml}

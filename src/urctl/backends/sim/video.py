@@ -37,10 +37,34 @@ def _check_size(width: int, height: int) -> None:
         )
 
 
+def _use_egl_if_headless() -> bool:
+    """Switch MuJoCo's offscreen context to EGL when MuJoCo was imported (by other code)
+    before ``MUJOCO_GL`` was set, picked GLFW, and there is no display. True if switched."""
+    import os
+
+    try:
+        from mujoco.rendering.classic import gl_context
+    except ImportError:  # pragma: no cover - layout of other MuJoCo versions
+        return False
+    chosen = str(getattr(gl_context, "_MUJOCO_GL", "egl"))
+    default_choice = ("", "glfw", "enable", "enabled", "on", "true", "1")
+    if chosen not in default_choice or os.environ.get("DISPLAY"):
+        return False
+    try:
+        from mujoco.egl import GLContext
+    except Exception:
+        return False
+    gl_context.GLContext = GLContext
+    gl_context._MUJOCO_GL = "egl"
+    return True
+
+
 def _renderer(model: Any, width: int, height: int) -> Any:
+    # before the first attempt: a failed GLFW context leaves MuJoCo unable to render at all
+    _use_egl_if_headless()
     try:
         return mujoco.Renderer(model, height=int(height), width=int(width))
-    except Exception as exc:  # noqa: BLE001 - GL context failures come as various types
+    except Exception as exc:
         raise BackendError(
             f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl (or osmesa) and check "
             "that the EGL/Mesa libraries are installed"
@@ -111,7 +135,7 @@ class VideoRecorder:
                 macro_block_size=16,
                 ffmpeg_log_level="error",
             )
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             self._renderer.close()
             raise OptionalDependencyError("MP4 video", "sim", "imageio-ffmpeg") from exc
 
@@ -130,7 +154,10 @@ class VideoRecorder:
         self._writer.append_data(self._renderer.render())
         self.render_seconds += time.perf_counter() - t0
         self.frames += 1
-        self.next_time = t + 1.0 / self.fps - 1e-9 if self.frames == 1 else self.next_time + 1.0 / self.fps
+        if self.frames == 1:
+            self.next_time = t + 1.0 / self.fps - 1e-9
+        else:
+            self.next_time += 1.0 / self.fps
 
     def close(self) -> Path:
         """Finish the file; returns its path."""

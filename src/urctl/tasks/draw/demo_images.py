@@ -7,6 +7,7 @@ grayscale ``(size, size)`` uint8 images (0 = black ink, 255 = white paper).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,7 @@ def logo(size: int = 512) -> Image:
     img = np.full((size, size), 255, np.uint8)
     s = size / 512.0
 
-    def pts(a: list[tuple[float, float]]) -> NDArray[np.int32]:
+    def pts(a: Sequence[tuple[float, float]]) -> NDArray[np.int32]:
         return (np.array(a) * s).round().astype(np.int32).reshape(-1, 1, 2)
 
     shield = [(96, 60), (416, 60), (416, 250), (380, 340), (256, 440), (132, 340), (96, 250)]
@@ -56,7 +57,7 @@ def logo(size: int = 512) -> Image:
     cv2.circle(img, (round(305 * s), round(178 * s)), max(1, round(6 * s)), 255, -1, cv2.LINE_AA)
     ang = np.linspace(-np.pi / 2, 1.5 * np.pi, 11)[:-1]
     rad = np.where(np.arange(10) % 2 == 0, 28, 11)
-    star = [(180 + r * np.cos(a), 140 + r * np.sin(a)) for a, r in zip(ang, rad)]
+    star = [(180 + r * np.cos(a), 140 + r * np.sin(a)) for a, r in zip(ang, rad, strict=True)]
     cv2.fillPoly(img, [pts(star)], 0, cv2.LINE_AA)
     cv2.putText(img, "URCTL", (round(130 * s), round(495 * s)), cv2.FONT_HERSHEY_DUPLEX,
                 2.0 * s, 0, max(1, round(5 * s)), cv2.LINE_AA)

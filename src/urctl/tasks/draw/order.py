@@ -60,7 +60,7 @@ class StrokeOrder:
     def apply(self, strokes: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
         """The strokes in this order, reversed where flagged (new arrays)."""
         out = []
-        for i, r in zip(self.index.tolist(), self.reversed.tolist()):
+        for i, r in zip(self.index.tolist(), self.reversed.tolist(), strict=True):
             s = np.asarray(strokes[i], dtype=np.float64)
             out.append(s[::-1].copy() if r else s.copy())
         return out
@@ -155,7 +155,7 @@ class _Tour:
         self.m = len(self.tour)
         self.flip = [0] * self.m
         self.pos = [0] * self.m
-        for k, (s, r) in enumerate(zip(self.tour, order.reversed.tolist())):
+        for k, (s, r) in enumerate(zip(self.tour, order.reversed.tolist(), strict=True)):
             self.pos[s] = k
             self.flip[s] = int(r)
 
@@ -440,7 +440,7 @@ def _full_two_opt(t: _Tour, deadline: float) -> bool:
             improved = True
     if improved:
         t.tour = ids.tolist()
-        for k, (s, f) in enumerate(zip(t.tour, fl.tolist())):
+        for k, (s, f) in enumerate(zip(t.tour, fl.tolist(), strict=True)):
             t.pos[s] = k
             t.flip[s] = f
     return improved
@@ -474,8 +474,8 @@ def improve_order(
     k = min(neighbours + 2, 2 * m)
     dist, hits = cKDTree(P).query(P, k=k)
     nbrs = [
-        [(w, dw) for w, dw in zip(hrow, drow) if w != u and (w >> 1) != (u >> 1)]
-        for u, (hrow, drow) in enumerate(zip(hits.tolist(), dist.tolist()))
+        [(w, dw) for w, dw in zip(hrow, drow, strict=True) if w != u and (w >> 1) != (u >> 1)]
+        for u, (hrow, drow) in enumerate(zip(hits.tolist(), dist.tolist(), strict=True))
     ]
     t = _Tour(P, order)
     start = _travel_of(P, order)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -28,13 +29,13 @@ __all__ = [
     "PAPER_SIZES_MM",
     "R_PAPER_TCP_DOWN",
     "PenWaypoint",
+    "T_base_paper_from_corner",
+    "T_base_paper_from_tcp",
     "base_to_paper",
     "drawing_waypoints",
     "paper_size_mm",
     "paper_to_base",
     "stroke_tcp_poses",
-    "T_base_paper_from_corner",
-    "T_base_paper_from_tcp",
 ]
 
 Array = NDArray[np.float64]
@@ -102,7 +103,7 @@ def check_margin(paper_mm: tuple[float, float], margin_mm: float) -> float:
     return margin
 
 
-def T_base_paper_from_corner(corner: ArrayLike) -> Array:  # noqa: N802 (frame naming)
+def T_base_paper_from_corner(corner: ArrayLike) -> Array:
     """Pose ``T_base_paper`` (4x4, metres) of the paper frame from its UR pose vector or matrix.
 
     ``corner`` is ``[x, y, z, rx, ry, rz]`` of the *paper* frame (z up out of the paper) in the
@@ -112,7 +113,7 @@ def T_base_paper_from_corner(corner: ArrayLike) -> Array:  # noqa: N802 (frame n
     return as_pose(corner, "paper corner pose")
 
 
-def T_base_paper_from_tcp(T_base_tcp_at_corner: ArrayLike) -> Array:  # noqa: N802
+def T_base_paper_from_tcp(T_base_tcp_at_corner: ArrayLike) -> Array:
     """Paper frame from the TCP pose recorded with the pen on the paper's corner.
 
     The recorded TCP has z into the paper and x along the paper's width; the paper frame is
@@ -151,7 +152,7 @@ def base_to_paper(points_base_m: ArrayLike, T_base_paper: ArrayLike) -> Array:
     return (p @ T_paper_base[:3, :3].T + T_paper_base[:3, 3]) * 1e3
 
 
-def _R_paper_tcp(yaw_rad: float) -> Array:  # noqa: N802
+def _R_paper_tcp(yaw_rad: float) -> Array:
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return R_PAPER_TCP_DOWN @ Rz
@@ -192,7 +193,7 @@ class PenWaypoint:
 
 
 def drawing_waypoints(
-    strokes_mm: list[ArrayLike],
+    strokes_mm: Sequence[ArrayLike],
     T_base_paper: ArrayLike,
     lift_m: float = 0.01,
     tool_yaw_rad: float = 0.0,

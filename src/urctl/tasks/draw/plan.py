@@ -256,8 +256,9 @@ def plan_drawing(
     ``canny_low``/``canny_high`` override the automatic edge thresholds. Lengths ``*_mm`` are
     on the paper. ``optimize`` orders the strokes (greedy + 2-opt/Or-opt + iterated local
     search); ``reloop`` also restarts closed strokes where cheapest. ``order_time_limit_s``
-    caps the ordering search (None: no cap). Raises a :class:`~urctl.tasks.draw.errors.DrawingInputError` subclass for
-    a missing, corrupt, blank, edge-less or huge input or a bad paper spec.
+    caps the ordering search (None: no cap). Raises a
+    :class:`~urctl.tasks.draw.errors.DrawingInputError` subclass for a missing, corrupt,
+    blank, edge-less or huge input or a bad paper spec.
     """
     t0 = time.perf_counter()
     times: dict[str, float] = {}

@@ -125,7 +125,7 @@ def side_by_side(
     out = np.vstack([np.full((band, out.shape[1]), 255, np.uint8), out])
     scale = band / 40.0
     x0 = 0
-    for img, text in zip(scaled, labels):
+    for img, text in zip(scaled, labels, strict=True):
         cv2.putText(out, text, (x0 + 8, int(band * 0.75)), cv2.FONT_HERSHEY_SIMPLEX, scale, 0,
                     max(1, round(scale * 2)), cv2.LINE_AA)
         x0 += img.shape[1] + gap.shape[1]

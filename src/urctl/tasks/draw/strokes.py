@@ -8,6 +8,7 @@ their tolerances in the units of the points (mm once mapped to the paper).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,9 +71,9 @@ def trace_edges(edges: NDArray[np.bool_]) -> list[Stroke]:
             best_score = -3.0
             if len(path) >= 2:
                 ref = path[-3] if len(path) >= 3 else path[-2]
-                dx, dy = xs[cur] - xs[ref], ys[cur] - ys[ref]
-                norm = math.hypot(dx, dy) or 1.0
-                dx, dy = dx / norm, dy / norm
+                norm = math.hypot(xs[cur] - xs[ref], ys[cur] - ys[ref]) or 1.0
+                dx = (xs[cur] - xs[ref]) / norm
+                dy = (ys[cur] - ys[ref]) / norm
             else:
                 dx = dy = 0.0
             for m in nbl[cur]:
@@ -144,7 +145,7 @@ def simplify_polyline(points: ArrayLike, tolerance: float) -> Stroke:
     return p[keep]
 
 
-def simplify_strokes(strokes: list[ArrayLike], tolerance: float) -> list[Stroke]:
+def simplify_strokes(strokes: Sequence[ArrayLike], tolerance: float) -> list[Stroke]:
     """:func:`simplify_polyline` on every stroke."""
     return [simplify_polyline(s, tolerance) for s in strokes]
 
@@ -164,19 +165,20 @@ def max_deviation(original: ArrayLike, simplified: ArrayLike) -> float:
     return float(np.max(np.min(d, axis=1)))
 
 
-def drop_short_strokes(strokes: list[ArrayLike], min_length: float) -> list[Stroke]:
+def drop_short_strokes(strokes: Sequence[ArrayLike], min_length: float) -> list[Stroke]:
     """Strokes whose polyline length is at least ``min_length`` (units of the points)."""
     return [np.asarray(s, dtype=np.float64) for s in strokes if polyline_length(s) >= min_length]
 
 
-def merge_strokes(strokes: list[ArrayLike], tolerance: float) -> list[Stroke]:
+def merge_strokes(strokes: Sequence[ArrayLike], tolerance: float) -> list[Stroke]:
     """Join strokes whose ends lie within ``tolerance`` of each other, reversing as needed.
 
     Pairs of free ends are joined nearest first; a chain whose two free ends meet is closed.
     Joined points closer than 1e-9 are deduplicated, otherwise the short gap becomes a drawn
     segment. Input strokes are ``(n, 2)`` arrays; units are those of the points.
     """
-    items = [np.asarray(s, dtype=np.float64) for s in strokes if len(s) > 0]
+    arrays = [np.asarray(s, dtype=np.float64) for s in strokes]
+    items = [a for a in arrays if len(a) > 0]
     n = len(items)
     if n == 0 or tolerance <= 0:
         return items
@@ -231,7 +233,7 @@ def merge_strokes(strokes: list[ArrayLike], tolerance: float) -> list[Stroke]:
                 break
             if nxt == entry:  # closed chain: come back to the first point
                 first = parts[0][0]
-                if not np.array_equal(last, first):
+                if last is not None and not np.array_equal(last, first):
                     parts.append(first[None, :])
                 break
             e = nxt

@@ -13,6 +13,7 @@ from the polyline (Wang's bound for Bezier curves; arcs are first turned into cu
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import re
@@ -61,7 +62,8 @@ class _Scanner:
         self.i = 0
 
     def skip(self) -> None:
-        self.i = self._ws.match(self.d, self.i).end()
+        m = self._ws.match(self.d, self.i)
+        self.i = m.end() if m else self.i
 
     def done(self) -> bool:
         self.skip()
@@ -186,6 +188,8 @@ def parse_path_d(d: str) -> list[list[Segment]]:
                     f"path data must start with a command (M, L, C, ...), got {d[:30]!r}"
                 )
             c = "l" if cmd == "m" else "L" if cmd == "M" else cmd
+        if cmd is None and c not in "Mm":
+            raise SvgParseError(f"path data must start with M (moveto), got {d[:30]!r}")
         cmd = c
         up = c.upper()
         rel = c != up
@@ -240,7 +244,8 @@ def parse_path_d(d: str) -> list[list[Segment]]:
                 c1 = base + args[0:2]
                 c2, p = base + args[2:4], base + args[4:6]
             else:
-                c1 = 2 * cur - last_ctrl if last_cmd in ("C", "S") and last_ctrl is not None else cur.copy()
+                smooth = last_cmd in ("C", "S") and last_ctrl is not None
+                c1 = 2 * cur - last_ctrl if smooth and last_ctrl is not None else cur.copy()
                 c2, p = base + args[0:2], base + args[2:4]
             segs.append(("C", cur.copy(), c1, c2, p))
             cur, last_ctrl = p, c2
@@ -248,7 +253,8 @@ def parse_path_d(d: str) -> list[list[Segment]]:
             if up == "Q":
                 c1, p = base + args[0:2], base + args[2:4]
             else:
-                c1 = 2 * cur - last_ctrl if last_cmd in ("Q", "T") and last_ctrl is not None else cur.copy()
+                smooth = last_cmd in ("Q", "T") and last_ctrl is not None
+                c1 = 2 * cur - last_ctrl if smooth and last_ctrl is not None else cur.copy()
                 p = base + args[0:2]
             segs.append(("Q", cur.copy(), c1, p))
             cur, last_ctrl = p, c1
@@ -446,7 +452,7 @@ def _walk(el: ET.Element, M: Array, out: list[tuple[list[list[Segment]], Array]]
     if "display:none" in (el.get("style") or "").replace(" ", ""):
         return
     M = M @ parse_transform(el.get("transform"))
-    if tag in ("svg", "g", "a", "switch") or el is None:
+    if tag in ("svg", "g", "a", "switch"):
         for child in el:
             _walk(child, M, out)
         return
@@ -510,7 +516,7 @@ def plan_svg_text(
     if show_travel and len(arrs) > 1:
         lines.append('  <g id="pen-up" fill="none" stroke="#ff9e9e" stroke-width="0.25" '
                      'stroke-dasharray="1,1">')
-        for a, b in zip(arrs[:-1], arrs[1:]):
+        for a, b in itertools.pairwise(arrs):
             lines.append(f'    <polyline points="{fmt(np.array([a[-1], b[0]]))}"/>')
         lines.append("  </g>")
     lines.append(f'  <g id="strokes" fill="none" stroke="#1a1a1a" stroke-width="{pen_width_mm:g}" '
