@@ -32,6 +32,11 @@ Array = NDArray[np.float64]
 
 __all__ = ["Controller", "MoveLog", "MoveResult"]
 
+#: Joint acceleration bound (rad/s^2) on streamed steps of rr/tj/dls: removes the velocity
+#: jump of a saturated twist at the start of a move, yet lets pen strokes turn corners with
+#: ~0.1 mm of lag (UR arms accept far more; ur_rtde caps moveJ at 40 rad/s^2).
+STREAM_ACCEL_LIMIT = 20.0
+
 #: Observer signature: (robot_time_s, q_measured, q_commanded, position_error_m, rotation_error).
 Observer = Callable[[float, Array, Array, float, float], None]
 
@@ -74,6 +79,8 @@ class MoveResult:
     wall_time_s: float
     message: str = ""
     log: MoveLog = field(default_factory=MoveLog, repr=False)
+    #: Largest TCP distance (m) from the moving goal while a path was being followed.
+    max_tracking_error_m: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -90,6 +97,7 @@ class MoveResult:
             "min_singularity": self.min_singularity,
             "wall_time_s": self.wall_time_s,
             "message": self.message,
+            "max_tracking_error_m": self.max_tracking_error_m,
         }
 
 
@@ -200,6 +208,14 @@ class Controller:
             planned = 0.0
         return self._run(T_goal, name, path=path, traj=traj, planned=planned, settle=settle)
 
+    def follow(self, path: Any, *, name: str = "path", settle: bool = True) -> MoveResult:
+        """Follow a time-parametrised TCP path (anything with ``duration``, ``T_end`` and
+        ``sample(t) -> (T_base_tcp, body twist)``, e.g. a pen stroke), then converge at its
+        end when ``settle``. The path should start at the current TCP pose."""
+        T_end = se3.validate_pose(path.T_end, f"{name} end")
+        self.check_goal(T_end, f"{name} end")
+        return self._run(T_end, name, path=path, traj=None, planned=path.duration, settle=settle)
+
     def hold(self, duration_s: float, name: str = "hold") -> MoveResult:
         """Keep streaming the current command for ``duration_s`` (e.g. while a gripper closes)."""
         T_goal = self.tcp_pose(self.q_cmd)
@@ -240,7 +256,7 @@ class Controller:
         T_goal: Array,
         name: str,
         *,
-        path: CartesianPath | None,
+        path: Any,
         traj: JointTrajectory | None,
         planned: float,
         settle: bool,
@@ -259,6 +275,7 @@ class Controller:
         min_manip = np.inf
         min_sing = np.inf
         converged = False
+        max_track = 0.0
         pe = re = np.inf
         steps = 0
         q_ik_prev = self.q_cmd.copy()
@@ -276,6 +293,9 @@ class Controller:
                     Tg, ff_goal = T_goal, None
                     moving = traj is not None and t_rel < traj.duration
                 pe, re = self.kin.errors(st, T_goal)
+                if path is not None and moving:
+                    dx = st.T_tcp[:3, 3] - Tg[:3, 3]
+                    max_track = max(max_track, float(np.sqrt(dx @ dx)))
                 min_manip = min(min_manip, st.manipulability)
                 min_sing = min(min_sing, st.singularity)
                 min_clear = min(min_clear, st.height)
@@ -338,13 +358,14 @@ class Controller:
             min_table_clearance_m=float(min_clear),
             min_manipulability=float(min_manip), min_singularity=float(min_sing),
             wall_time_s=time.perf_counter() - wall0, message=msg, log=log,
+            max_tracking_error_m=max_track,
         )
 
     def _accel_limited(self, dq: Array) -> Array:
         """Limit the change of the joint step to the joint acceleration limits (scaled
         uniformly, direction of the change kept), so streamed commands are smooth."""
         ddq = dq - self._dq_prev
-        lim = self.model.qdd_max * (self.dt * self.dt)
+        lim = STREAM_ACCEL_LIMIT * (self.dt * self.dt)
         r = float(np.max(np.abs(ddq) / lim))
         if r <= 1.0:
             return dq

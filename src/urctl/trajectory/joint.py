@@ -45,9 +45,10 @@ class JointTrajectory:
         with np.errstate(divide="ignore"):
             s_speed = float(np.min(np.where(mag > 0, qd / mag, np.inf)))
             s_accel = float(np.min(np.where(mag > 0, qdd / mag, np.inf)))
-        if not np.isfinite(s_speed):
-            s_speed = s_accel = 1.0
-        self.profile = Trapezoid(1.0, s_speed, s_accel)
+        if not np.isfinite(s_speed):  # no motion: duration 0 (it used to take 2 s)
+            self.profile = Trapezoid(0.0, 1.0, 1.0)
+        else:
+            self.profile = Trapezoid(1.0, s_speed, s_accel)
         self.qd_max = qd
         self.qdd_max = qdd
 
@@ -59,4 +60,6 @@ class JointTrajectory:
     def sample(self, t: float) -> tuple[Array, Array]:
         """Joint positions (rad) and velocities (rad/s) at time ``t`` (s)."""
         s, sd = self.profile.at(t)
+        if s >= 1.0:  # exactly the goal (q_start + delta can differ from it by an ulp)
+            return self.q_goal.copy(), np.zeros(6)
         return self.q_start + s * self.delta, sd * self.delta

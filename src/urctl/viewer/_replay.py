@@ -163,10 +163,15 @@ class Replayer:
             lines = [f"{len(log.t)} samples, {t1 - t0:.2f} s"]
             if log.skipped_lines:
                 lines.append(f"({log.skipped_lines} truncated line skipped)")
-            for ev in log.events[:30]:
+            listed = [
+                ev
+                for ev in log.events
+                if isinstance(ev.get("t"), (int, float)) and ev.get("event") != "log_start"
+            ]
+            for ev in listed[:30]:
                 lines.append(f"- {_event_time(ev, t0):.3f} s: {ev.get('event')}")
-            if len(log.events) > 30:
-                lines.append(f"- ... {len(log.events) - 30} more events")
+            if len(listed) > 30:
+                lines.append(f"- ... {len(listed) - 30} more events")
             gui.add_markdown("  \n".join(lines))
         self.slider.on_update(self._on_slider)
         self.play_button.on_click(lambda _e: self.toggle())
@@ -197,9 +202,13 @@ class Replayer:
         return self._t
 
     def seek(self, t: float) -> None:
-        """Show the robot at log time ``t`` (s)."""
+        """Show the robot at log time ``t`` (s) and move the time slider there."""
         self._t = float(np.clip(t, self.log.t[0], self.log.t[-1]))
         self.viewer.update(self.log.q_at(self._t), self._t)
+        step = self.slider.step
+        v = float(np.clip(round(self._t / step) * step, self.slider.min, self.slider.max))
+        if self.slider.value != v:
+            self.slider.value = v  # its callback ignores server-side changes
 
     def play(self) -> None:
         """Start playback from the current time (from the start if at the end)."""
@@ -237,15 +246,6 @@ class Replayer:
                         t = float(self.log.t[-1])
                         self.pause()
                 self.seek(t)
-                v = float(
-                    np.clip(
-                        round(t / self.slider.step) * self.slider.step,
-                        self.slider.min,
-                        self.slider.max,
-                    )
-                )
-                if self.slider.value != v:
-                    self.slider.value = v
             last = now
             self.viewer._closed.wait(period)
 
@@ -278,7 +278,9 @@ def replay(
     if model is None:
         model = log.model_name or "ur5"
     m = get_model(model) if isinstance(model, str) else model
-    viewer = Viewer(m, port=port, host=host, open_browser=open_browser, q=log.q[0])
+    viewer = Viewer(
+        m, port=port, host=host, open_browser=open_browser, q=log.q[0], goal_controls=False
+    )
     try:
         rep = Replayer(viewer, log)
         if autoplay:

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import math
 import socket
+import sys
 import threading
 import time
 import webbrowser
@@ -220,6 +222,7 @@ class Viewer:
             (otherwise capsules along the DH links).
         shadows, environment_map: rendering quality; turn both off for software-rendered
             (headless) browsers, where they cost seconds per first frame.
+        goal_controls: show the goal gizmo and its "Goal" panel (off for replays).
 
     Raises:
         PortInUseError: ``port`` is taken (checked before viser starts).
@@ -241,6 +244,7 @@ class Viewer:
         prefer_meshes: bool = True,
         shadows: bool = True,
         environment_map: bool = True,
+        goal_controls: bool = True,
         label: str | None = None,
     ) -> None:
         viser = _import_viser()
@@ -257,9 +261,11 @@ class Viewer:
         self._period = 1.0 / display_hz
         self._shadows = bool(shadows)
         self._environment_map = bool(environment_map)
+        self._goal_controls = bool(goal_controls)
         q0 = HOME_Q.copy() if q is None else as_joints(q).astype(float).copy()
 
         # Latest state: a tuple swapped atomically by update(), read by the display thread.
+        self._seq = itertools.count(2)
         self._latest: tuple[Array, float | None, int] = (q0, None, 1)
         self._shown_seq = 0
         self._q_shown = q0.copy()
@@ -322,7 +328,9 @@ class Viewer:
         arr = np.array(q, dtype=np.float64).reshape(-1)
         if arr.shape != (6,) or not np.all(np.isfinite(arr)):
             raise InvalidInputError(f"q must be 6 finite joint angles (rad), got {np.shape(q)}")
-        self._latest = (arr, None if t is None else float(t), self._latest[2] + 1)
+        # next() on itertools.count is atomic under the GIL: concurrent writers (a run and
+        # the GUI sliders) never reuse a sequence number, so the newest state always shows.
+        self._latest = (arr, None if t is None else float(t), next(self._seq))
 
     def show_waypoints(self, T_base_waypoints: Sequence[ArrayLike] | ArrayLike) -> None:
         """Draw waypoint frames (poses in ``base``, each 4x4, metres); replaces earlier ones."""
@@ -497,7 +505,7 @@ class Viewer:
         # Goal gizmo, starting at the TCP of the initial pose.
         T_world_goal = self._world(fk(self.model, self._latest[0]) @ self.T_tool0_tcp)
         self._goal = sc.add_transform_controls(
-            "/goal", scale=0.22 * max(reach, 0.5), depth_test=False
+            "/goal", scale=0.22 * max(reach, 0.5), depth_test=False, visible=self._goal_controls
         )
         self._set_pose(self._goal, T_world_goal)
         # Camera: in front of the robot, looking between its base and its tool.
@@ -523,7 +531,7 @@ class Viewer:
                 s = gui.add_slider(name, min=lo, max=hi, step=0.5, initial_value=0.0)
                 s.on_update(self._on_slider)
                 self._sliders.append(s)
-        with gui.add_folder("Goal"):
+        with gui.add_folder("Goal", visible=self._goal_controls) as self._goal_folder:
             self._method = gui.add_dropdown("scheme", METHODS, initial_value="ik")
             self._move_button = gui.add_button("Move")
             self._move_button.on_click(self._on_move_click)
@@ -646,6 +654,7 @@ class Viewer:
     def _display_loop(self) -> None:
         next_t = time.monotonic()
         slider_seq, slider_time = 0, 0.0
+        reported: set[str] = set()
         while not self._closed.is_set():
             try:
                 self._flush_pending()
@@ -668,9 +677,9 @@ class Viewer:
             except Exception as exc:  # never die silently: the run keeps going without display
                 if self._closed.is_set():
                     break
-                import sys
-
-                print(f"urctl viewer: display error: {exc!r}", file=sys.stderr)
+                if repr(exc) not in reported:  # once per distinct error, not at 30 Hz
+                    reported.add(repr(exc))
+                    print(f"urctl viewer: display error: {exc!r}", file=sys.stderr)
             next_t += self._period
             delay = next_t - time.monotonic()
             if delay < 0:

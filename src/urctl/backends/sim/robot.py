@@ -64,6 +64,8 @@ _SETTLE_SPEED = 2e-3  # m/s: fingers count as settled below this
 _STOP_TIMEOUT_S = 1.0
 #: The pen marks the paper when its tip touches the sheet (contact distance below this, m).
 PEN_TOUCH_TOL = 0.0
+_INK_LIFT_M = 0.0008  # ink drawn just above the visible sheet (scene.py lifts it 0.5 mm)
+_INK_STEP_M = 0.001
 #: A pen_up event needs the pen off the paper for this many control periods (debounce:
 #: a stiff contact loses touch for single periods under micrometre vibrations).
 _PEN_UP_PERIODS = 5
@@ -203,6 +205,9 @@ class SimRobot:
         self._trace_p: list[Array] = []
         self._trace_f: list[float] = []
         self._trace_name: list[str] = []
+        self._ink: list[tuple[Array, Array]] = []
+        self._ink_used = 0
+        self._ink_last: tuple[Array, float, str] | None = None
         self._pen_down = False
         self._pen_off = 0
         self._contact_state = False
@@ -400,7 +405,7 @@ class SimRobot:
         elif d.ncon and self._is_robot[d.contact.geom].any():
             self._scan_contacts(t)
         if self._video is not None and t + 1e-12 >= self._video.next_time:
-            self._video.capture(d, t)
+            self._video.capture(d, t, self._ink_segments())
 
     def move_joints(self, path: ArrayLike, speed: float, accel: float) -> None:
         """Not provided: the controller streams its own trajectory through :meth:`servo`."""
@@ -693,6 +698,26 @@ class SimRobot:
                 self._pen_down = False
         self._contact_state = self._pen_down or any(self._in_contact.values())
 
+    def _ink_segments(self) -> list[tuple[Array, Array]]:
+        """World-frame line segments of the pen trace (for drawing the ink in pictures):
+        consecutive contacts closer than the pen_up debounce form strokes, thinned to 1 mm."""
+        gap = (_PEN_UP_PERIODS + 1) * self.control_period
+        for i in range(self._ink_used, len(self._trace_t)):
+            t, name = self._trace_t[i], self._trace_name[i]
+            px, py = self._trace_p[i][:2]
+            p = (self._papers[name].T_world_corner @ np.array([px, py, _INK_LIFT_M, 1.0]))[:3]
+            last = self._ink_last
+            if last is not None and last[2] == name and t - last[1] <= gap:
+                if np.linalg.norm(p - last[0]) >= _INK_STEP_M:
+                    self._ink.append((last[0], p))
+                    self._ink_last = (p, t, name)
+                else:
+                    self._ink_last = (last[0], t, name)
+            else:
+                self._ink_last = (p, t, name)
+        self._ink_used = len(self._trace_t)
+        return self._ink
+
     def _pen_into_table(self) -> bool:
         """True when the pen tip is below the table top (world z = 0) over the table and
         outside every sheet's outline."""
@@ -757,7 +782,7 @@ class SimRobot:
         if self._video is not None:
             raise BackendError("a video is already recording; call stop_video() first")
         self._video = VideoRecorder(self._m, Path(path), fps, width, height, camera)
-        self._video.capture(self._d, self.time)
+        self._video.capture(self._d, self.time, self._ink_segments())
 
     def stop_video(self) -> Path | None:
         """Finish the video being recorded; returns its path (``None`` if none)."""
@@ -774,7 +799,7 @@ class SimRobot:
         self._check_open()
         from urctl.backends.sim.video import render_frame
 
-        return render_frame(self._m, self._d, width, height, camera)
+        return render_frame(self._m, self._d, width, height, camera, self._ink_segments())
 
     def render_png(
         self, path: str | Path, width: int = 640, height: int = 480, camera: str = "overview"

@@ -416,14 +416,14 @@ def _camera_xml(spec: SceneSpec) -> str:
     fwd = Tb[:3, :3] @ np.array([-1.0, 0.0, 0.0])
     side = Tb[:3, :3] @ np.array([0.0, -1.0, 0.0])
     eye = target + 1.05 * reach * fwd + 0.95 * reach * side + np.array([0, 0, 0.7 * reach])
-    top_eye = work + np.array([0.0, 0.0, 1.4 * reach])
+    # "top": steeply down on the work area from the side facing the robot, under the wrist
     top_target = work.copy()
     top_target[2] = 0.0
+    top_eye = top_target + 0.45 * reach * fwd + np.array([0.0, 0.0, 0.85 * reach])
     return (
         f'<camera name="overview" pos="{_v(eye)}" xyaxes="{_look_at(eye, target)}" fovy="45"/>'
-        f'<camera name="top" pos="{_v(top_eye)}" '
-        f'xyaxes="{_v(Tb[:3, :3] @ [0.0, 1.0, 0.0])} {_v(Tb[:3, :3] @ [-1.0, 0.0, 0.0])}" '
-        'fovy="45"/>'
+        f'<camera name="top" pos="{_v(top_eye)}" xyaxes="{_look_at(top_eye, top_target)}" '
+        'fovy="40"/>'
     )
 
 
@@ -511,7 +511,14 @@ def build_scene_xml(spec: SceneSpec) -> str:
         objects.append(
             f'<geom name="paper/{p.name}" type="box" {_pose_attrs(T_c)} '
             f'size="{_f(p.width_m / 2)} {_f(p.height_m / 2)} {_f(_PAPER_THICKNESS / 2)}" '
-            'material="paper" friction="0.3 0.005 0.0001"/>'
+            'material="paper" friction="0.3 0.005 0.0001" group="3"/>'
+        )
+        # what the camera sees: lifted 0.5 mm so it does not z-fight with the table top
+        T_vis = p.T_world_corner @ _translation(p.width_m / 2, p.height_m / 2, 0.0005)
+        objects.append(
+            f'<geom name="paper_visual/{p.name}" type="box" {_pose_attrs(T_vis)} '
+            f'size="{_f(p.width_m / 2)} {_f(p.height_m / 2)} 0.0001" material="paper" '
+            'contype="0" conaffinity="0"/>'
         )
 
     key, fill = np.array([1.2, -1.0, 2.8]), np.array([-1.5, 1.5, 2.0])  # light directions

@@ -79,13 +79,41 @@ def _camera_id(model: Any, camera: str) -> int:
         raise InvalidInputError(f"unknown camera {camera!r}; choose one of {names}") from None
 
 
-def render_frame(model: Any, data: Any, width: int, height: int, camera: str) -> NDArray[np.uint8]:
-    """One RGB frame ``(height, width, 3)`` of ``data`` from the scene camera ``camera``."""
+_INK_RGBA = np.array([0.05, 0.08, 0.35, 1.0], dtype=np.float32)
+_INK_RADIUS_M = 0.0015
+
+
+def _add_ink(scene: Any, segments: list[tuple[Any, Any]] | None) -> None:
+    """Append the pen's ink strokes (world-frame segments) to a ``MjvScene`` as capsules."""
+    if not segments:
+        return
+    eye3 = np.eye(3).ravel()
+    zero = np.zeros(3)
+    for a, b in segments:
+        if scene.ngeom >= scene.maxgeom:
+            break
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, zero, zero, eye3, _INK_RGBA)
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, _INK_RADIUS_M, a, b)
+        scene.ngeom += 1
+
+
+def render_frame(
+    model: Any,
+    data: Any,
+    width: int,
+    height: int,
+    camera: str,
+    ink: list[tuple[Any, Any]] | None = None,
+) -> NDArray[np.uint8]:
+    """One RGB frame ``(height, width, 3)`` of ``data`` from the scene camera ``camera``,
+    with optional ink segments (pairs of world points, m) drawn on top."""
     _check_size(width, height)
     cam = _camera_id(model, camera)
     r = _renderer(model, width, height)
     try:
         r.update_scene(data, camera=cam)
+        _add_ink(r.scene, ink)
         return r.render().copy()
     finally:
         r.close()
@@ -145,12 +173,13 @@ class VideoRecorder:
         self._cam = _camera_id(model, self.camera)
         self._renderer = _renderer(model, self.width, self.height)
 
-    def capture(self, data: Any, t: float) -> None:
+    def capture(self, data: Any, t: float, ink: list[tuple[Any, Any]] | None = None) -> None:
         """Render the state ``data`` at robot time ``t`` (s) and append it as a frame."""
         import time
 
         t0 = time.perf_counter()
         self._renderer.update_scene(data, camera=self._cam)
+        _add_ink(self._renderer.scene, ink)
         self._writer.append_data(self._renderer.render())
         self.render_seconds += time.perf_counter() - t0
         self.frames += 1

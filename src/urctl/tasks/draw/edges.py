@@ -130,3 +130,31 @@ def detect_edges(
             "higher-contrast image"
         )
     return e
+
+
+def centerlines(gray: NDArray[np.uint8], threshold: float | None = None) -> NDArray[np.bool_]:
+    """One-pixel-wide centre lines of the dark strokes of line art (instead of their edges).
+
+    Pixels darker than ``threshold`` (default: Otsu's level) are ink; the ink is thinned to
+    its 8-connected skeleton by :func:`thin_edges`, so a pen line in the image is drawn once
+    rather than as the two Canny edges along its sides. Filled areas become their medial
+    lines, so use this mode for line art, not silhouettes. Raises :class:`NoEdgesError` for a
+    blank image or one with no ink.
+    """
+    cv2 = _cv2()
+    g = np.asarray(gray)
+    if g.ndim != 2 or g.dtype != np.uint8:
+        raise NoEdgesError(f"centre lines need a 2-D uint8 grayscale image, got {g.dtype} {g.shape}")
+    if int(g.max()) - int(g.min()) < BLANK_RANGE:
+        raise NoEdgesError(
+            "the image is blank (one flat gray level); give an image with visible lines or shapes"
+        )
+    if threshold is None:
+        threshold, _ = cv2.threshold(g, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    ink = g < float(threshold)
+    lines = thin_edges(ink)
+    if not lines.any():
+        raise NoEdgesError(
+            f"no ink darker than {float(threshold):.0f} found; give a darker threshold or image"
+        )
+    return lines

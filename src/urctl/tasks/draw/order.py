@@ -41,7 +41,7 @@ __all__ = [
 #: Gains smaller than this (units of the points) are rounding noise, not improvements.
 _EPS = 1e-9
 #: Nearest endpoints examined per endpoint by the neighbour-list local search.
-DEFAULT_NEIGHBOURS = 10
+DEFAULT_NEIGHBOURS = 6
 #: Longest run of strokes moved by one Or-opt move.
 OR_OPT_MAX_RUN = 3
 #: Iterated-local-search kicks per stroke (each a local double-bridge + re-descent).

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.tasks.draw.edges import DEFAULT_BLUR_SIGMA_PX, detect_edges
+from urctl.tasks.draw.edges import DEFAULT_BLUR_SIGMA_PX, centerlines, detect_edges
 from urctl.tasks.draw.errors import DrawingInputError, ImageDecodeError, NoEdgesError
 from urctl.tasks.draw.image import (
     DEFAULT_MAX_SIDE_PX,
@@ -63,7 +63,7 @@ DEFAULT_MIN_STROKE_MM = 1.0
 DEFAULT_MARGIN_MM = 10.0
 #: Cap on the ordering's search (s): its iterated local search stops there (the order found
 #: so far is kept), so a huge drawing still plans in bounded time.
-DEFAULT_ORDER_TIME_LIMIT_S = 2.0
+DEFAULT_ORDER_TIME_LIMIT_S = 0.5
 #: Flattening tolerance for SVG curves (mm on the paper).
 DEFAULT_CURVE_TOL_MM = 0.05
 
@@ -236,6 +236,7 @@ def plan_drawing(
     *,
     paper: str | tuple[float, float] = "a4",
     margin_mm: float = DEFAULT_MARGIN_MM,
+    mode: str = "edges",
     canny_low: float | None = None,
     canny_high: float | None = None,
     blur_sigma_px: float = DEFAULT_BLUR_SIGMA_PX,
@@ -253,7 +254,9 @@ def plan_drawing(
     an image array, fitted inside ``margin_mm`` of the paper keeping the aspect ratio.
 
     ``paper`` is a name (``a4``, ``letter``, ...), ``"WxH"`` in mm or a (w, h) pair in mm.
-    ``canny_low``/``canny_high`` override the automatic edge thresholds. Lengths ``*_mm`` are
+    ``mode`` is ``"edges"`` (Canny outlines, for photos and silhouettes) or ``"centerline"``
+    (skeletons of dark lines, for line art: each line drawn once). ``canny_low``/``canny_high``
+    override the automatic edge thresholds. Lengths ``*_mm`` are
     on the paper. ``optimize`` orders the strokes (greedy + 2-opt/Or-opt + iterated local
     search); ``reloop`` also restarts closed strokes where cheapest. ``order_time_limit_s``
     caps the ordering search (None: no cap). Raises a
@@ -266,6 +269,8 @@ def plan_drawing(
 
     paper_mm = paper_size_mm(paper)
     check_margin(paper_mm, margin_mm)
+    if mode not in ("edges", "centerline"):
+        raise DrawingInputError(f"unknown mode {mode!r}; use 'edges' or 'centerline'")
     opts = dict(simplify_tol_mm=simplify_tol_mm, merge_tol_mm=merge_tol_mm,
                 min_stroke_mm=min_stroke_mm, optimize=optimize, reloop=reloop,
                 order_time_limit_s=order_time_limit_s)
@@ -306,7 +311,10 @@ def plan_drawing(
     times["load_s"] = time.perf_counter() - t
     fit = fit_to_paper((gray.shape[1], gray.shape[0]), paper_mm, margin_mm)
     t = time.perf_counter()
-    edges = detect_edges(gray, canny_low, canny_high, blur_sigma_px)
+    if mode == "centerline":
+        edges = centerlines(gray)
+    else:
+        edges = detect_edges(gray, canny_low, canny_high, blur_sigma_px)
     times["edges_s"] = time.perf_counter() - t
     t = time.perf_counter()
     strokes_px = trace_edges(edges)

@@ -116,38 +116,50 @@ def simplify_polyline(points: ArrayLike, tolerance: float) -> Stroke:
     largest deviation from the input (see :func:`max_deviation`) is at most ``tolerance``
     (same units as ``points``). The first and last points are kept; closed curves stay closed.
     """
-    p = np.asarray(points, dtype=np.float64)
-    n = len(p)
-    if n <= 2 or tolerance <= 0:
-        return p.copy()
-    keep = np.zeros(n, dtype=bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j <= i + 1:
-            continue
-        seg = p[i + 1 : j]
-        a = p[i]
-        ab = p[j] - a
-        L2 = float(ab @ ab)
-        if L2 == 0.0:
-            d = np.hypot(*(seg - a).T)
-        else:
-            t = np.clip((seg - a) @ ab / L2, 0.0, 1.0)
-            d = np.hypot(*(seg - a - t[:, None] * ab).T)
-        k = int(np.argmax(d))
-        if d[k] > tolerance:
-            m = i + 1 + k
-            keep[m] = True
-            stack.append((i, m))
-            stack.append((m, j))
-    return p[keep]
+    return simplify_strokes([points], tolerance)[0]
 
 
 def simplify_strokes(strokes: Sequence[ArrayLike], tolerance: float) -> list[Stroke]:
-    """:func:`simplify_polyline` on every stroke."""
-    return [simplify_polyline(s, tolerance) for s in strokes]
+    """:func:`simplify_polyline` on every stroke, batched: each round of the Douglas-Peucker
+    recursion splits every open interval of every stroke in one vectorised pass."""
+    arrays = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in strokes]
+    if not arrays:
+        return []
+    if not tolerance > 0:
+        return [a.copy() for a in arrays]
+    lengths = np.array([len(a) for a in arrays])
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    P = np.concatenate(arrays, axis=0)
+    keep = np.zeros(len(P), dtype=bool)
+    nonempty = lengths > 0
+    keep[offsets[:-1][nonempty]] = True
+    keep[offsets[1:][nonempty] - 1] = True
+    long_ = lengths > 2
+    I = offsets[:-1][long_]
+    J = offsets[1:][long_] - 1
+    while len(I):
+        counts = J - I - 1
+        # interior point indices of every interval, and the interval each belongs to
+        grp = np.repeat(np.arange(len(I)), counts)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        idx = np.arange(int(counts.sum())) - np.repeat(starts, counts) + np.repeat(I + 1, counts)
+        a = P[I][grp]
+        ab = (P[J] - P[I])[grp]
+        ap = P[idx] - a
+        L2 = np.einsum("ij,ij->i", ab, ab)
+        t = np.clip(np.einsum("ij,ij->i", ap, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+        r = ap - t[:, None] * ab
+        d = np.hypot(r[:, 0], r[:, 1])
+        dmax = np.maximum.reduceat(d, starts)
+        first = np.minimum.reduceat(np.where(d == dmax[grp], idx, len(P)), starts)
+        split = dmax > tolerance
+        m = first[split]
+        keep[m] = True
+        I, J = np.concatenate([I[split], m]), np.concatenate([m, J[split]])
+        wide = J - I > 1
+        I, J = I[wide], J[wide]
+    return [P[offsets[k] : offsets[k + 1]][keep[offsets[k] : offsets[k + 1]]]
+            for k in range(len(arrays))]
 
 
 def max_deviation(original: ArrayLike, simplified: ArrayLike) -> float:
