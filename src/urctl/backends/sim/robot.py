@@ -215,6 +215,9 @@ class SimRobot:
         self._in_contact = {"robot_table": False, "robot_self": False, "robot_object": False}
         self._contact_pairs: dict[str, set[tuple[str, str]]] = {k: set() for k in self._collisions}
         self._video: Any = None
+        self._m: Any = None  # mujoco.MjModel, set by _build
+        self._d: Any = None  # mujoco.MjData
+        self._q_ref: Array = np.zeros(6)
         self._gripper_closed = False
         self._build(first=True)
         q_init = DEFAULT_Q0 if q0 is None else q0
@@ -279,8 +282,8 @@ class SimRobot:
             self._fingers = [m.actuator(f"finger_{s}").id for s in ("left", "right")]
             self._finger_dof = [m.joint(f"finger_{s}").dofadr[0] for s in ("left", "right")]
             self._finger_qadr = [m.joint(f"finger_{s}").qposadr[0] for s in ("left", "right")]
-            g = gripper_geometry(self._tool)
-            target = 0.0 if self._gripper_closed else g["max_opening"] / 2
+            grip = gripper_geometry(self._tool)
+            target = 0.0 if self._gripper_closed else grip["max_opening"] / 2
             if first or new_tool:
                 d.ctrl[self._fingers] = target
                 d.qpos[self._finger_qadr] = target
@@ -657,7 +660,7 @@ class SimRobot:
                         kind = "robot_object"
                     elif oc in (_WORLD, _PAPER):
                         if rc == _PEN:
-                            hit = self._pen_on_paper(i, og)
+                            hit = self._pen_on_paper(int(i), og)
                             if hit is not None:
                                 pen_rows.append(hit)
                                 continue

@@ -108,7 +108,7 @@ class CubeSpec:
     T_world_cube: Array
     size: float = 0.04
     mass: float = 0.06
-    rgba: tuple[float, float, float, float] = (0.85, 0.2, 0.15, 1.0)
+    rgba: tuple[float, ...] = (0.85, 0.2, 0.15, 1.0)
 
 
 @dataclass(frozen=True)

@@ -95,6 +95,35 @@ def thin_edges(edges: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return img[1:-1, 1:-1].astype(bool)
 
 
+def zhang_suen_thin(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Zhang-Suen thinning of a binary mask (thick shapes -> roughly one-pixel skeletons).
+
+    Its two alternating sub-iterations peel the boundary evenly from all sides, so thick
+    strokes thin to their middle with few spurs; :func:`thin_edges` then removes the
+    staircase pixels it leaves.
+    """
+    img = np.pad(np.asarray(mask, dtype=bool), 1).astype(np.uint8)
+    changed = True
+    while changed:
+        changed = False
+        for step in (0, 1):
+            # P2..P9: N, NE, E, SE, S, SW, W, NW (clockwise from north)
+            P = [img[:-2, 1:-1], img[:-2, 2:], img[1:-1, 2:], img[2:, 2:],
+                 img[2:, 1:-1], img[2:, :-2], img[1:-1, :-2], img[:-2, :-2]]
+            c = img[1:-1, 1:-1]
+            B = sum(p.astype(np.int16) for p in P)
+            A = sum(((P[i] == 0) & (P[(i + 1) % 8] == 1)).astype(np.int16) for i in range(8))
+            if step == 0:
+                m = (P[0] * P[2] * P[4] == 0) & (P[2] * P[4] * P[6] == 0)
+            else:
+                m = (P[0] * P[2] * P[6] == 0) & (P[0] * P[4] * P[6] == 0)
+            remove = (c == 1) & (B >= 2) & (B <= 6) & (A == 1) & m
+            if remove.any():
+                c[remove] = 0
+                changed = True
+    return img[1:-1, 1:-1].astype(bool)
+
+
 def detect_edges(
     gray: NDArray[np.uint8],
     low: float | None = None,
@@ -135,24 +164,30 @@ def detect_edges(
 def centerlines(gray: NDArray[np.uint8], threshold: float | None = None) -> NDArray[np.bool_]:
     """One-pixel-wide centre lines of the dark strokes of line art (instead of their edges).
 
-    Pixels darker than ``threshold`` (default: Otsu's level) are ink; the ink is thinned to
-    its 8-connected skeleton by :func:`thin_edges`, so a pen line in the image is drawn once
-    rather than as the two Canny edges along its sides. Filled areas become their medial
+    Pixels darker than ``threshold`` (default: Otsu's level, after a light blur) are ink; the
+    ink is thinned to its 8-connected skeleton (:func:`zhang_suen_thin`, then
+    :func:`thin_edges`), so a pen line in the image is drawn once rather than as the two Canny
+    edges along its sides. Filled areas become their medial
     lines, so use this mode for line art, not silhouettes. Raises :class:`NoEdgesError` for a
     blank image or one with no ink.
     """
     cv2 = _cv2()
     g = np.asarray(gray)
     if g.ndim != 2 or g.dtype != np.uint8:
-        raise NoEdgesError(f"centre lines need a 2-D uint8 grayscale image, got {g.dtype} {g.shape}")
+        raise NoEdgesError(
+            f"centre lines need a 2-D uint8 grayscale image, got {g.dtype} {g.shape}"
+        )
     if int(g.max()) - int(g.min()) < BLANK_RANGE:
         raise NoEdgesError(
             "the image is blank (one flat gray level); give an image with visible lines or shapes"
         )
+    # A light blur first: the thresholded outline of anti-aliased lines is then smooth, so its
+    # skeleton has no one-pixel spurs along diagonal lines.
+    g = cv2.GaussianBlur(g, (0, 0), DEFAULT_BLUR_SIGMA_PX)
     if threshold is None:
         threshold, _ = cv2.threshold(g, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
     ink = g < float(threshold)
-    lines = thin_edges(ink)
+    lines = thin_edges(zhang_suen_thin(ink))
     if not lines.any():
         raise NoEdgesError(
             f"no ink darker than {float(threshold):.0f} found; give a darker threshold or image"
