@@ -46,6 +46,9 @@ def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHO
                    help="fraction of the joint speed limits to use, in (0, 1] (default 0.5)")
     p.add_argument("--video", nargs="?", const="", default=None, metavar="PATH",
                    help="record an MP4 of the simulated run (sim backend)")
+    p.add_argument("--inject", default=None, metavar="KIND@T",
+                   help="inject a fault in the simulated backends: protective-stop|emergency-stop|"
+                        "disconnect|stall @12.5s or @step:3000 (tests and drills)")
     p.add_argument("--viewer", action="store_true", help="show the run live in the browser viewer")
     p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
     add_model(p)
@@ -65,6 +68,8 @@ def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, 
     name = args.backend or default_backend()
     check_choice(name, BACKEND_NAMES, "backend")
     args.backend = name
+    if getattr(args, "inject", None) and name == "rtde":
+        raise InvalidInputError("--inject works with the simulated backends only (sim, kinematic)")
     if name == "rtde":
         if not args.host:
             raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
@@ -74,7 +79,27 @@ def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, 
             import mujoco  # noqa: F401
         except ImportError:
             raise OptionalDependencyError("the simulation backend", "sim", "mujoco") from None
-    return make_backend(name, model, q0=q0, tool=tool, **extra)
+    spec = None
+    if getattr(args, "inject", None):
+        from urctl.backends.faults import parse_inject
+
+        spec = parse_inject(args.inject)
+    robot = make_backend(name, model, q0=q0, tool=tool, **extra)
+    if spec is not None:
+        from urctl.backends.faults import FaultInjectingRobot
+
+        return FaultInjectingRobot(robot, spec)
+    return robot
+
+
+def fault_exit(report: dict[str, Any], resume_hint: str) -> None:
+    """Raise the CLI error for a run stopped by a robot fault (exit 3), saying how to go on."""
+    f = report.get("fault")
+    if f:
+        from urctl.errors import RobotFaultError
+
+        raise RobotFaultError(f["kind"], f"{f['message']}; the robot was stopped and the log kept. {resume_hint}",
+                              f.get("time_s"))
 
 
 @contextlib.contextmanager

@@ -250,6 +250,9 @@ def _finish(report: dict[str, Any], args: argparse.Namespace, out: Path) -> int:
         c.print(f"report: {out}/report.json, plan: {out}/plan.svg"
                 + (f", drawn: {report['drawn_png']}" if report.get("drawn_png") else ""))
     if not report["success"]:
+        from urctl.cli.common import fault_exit
+
+        fault_exit(report, f"Continue the drawing with: urctl draw --resume {out}")
         raise DrawFailed(
             f"drawing stopped: {report['message']}; continue with: urctl draw --resume {out}"
         )

@@ -1,13 +1,14 @@
 """``urctl`` entry point: subcommands, one-line errors, exit codes.
 
 Exit codes: 0 success; 1 the task ran but failed (did not converge, unreachable goal);
-2 bad input; 3 backend or robot fault; 130 interrupted (Ctrl-C).
+2 bad input; 3 backend or robot fault; 4 internal error; 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from urctl.cli.parse import protect_negative_numbers
@@ -69,6 +70,14 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as exc:  # a bug, not bad input: one line unless URCTL_DEBUG is set
+        if os.environ.get("URCTL_DEBUG"):
+            raise
+        sys.stderr.write(
+            f"urctl: internal error: {type(exc).__name__}: {exc} "
+            "(set URCTL_DEBUG=1 for the traceback and please report it)\n"
+        )
+        return 4
 
 
 if __name__ == "__main__":

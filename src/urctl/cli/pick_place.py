@@ -146,6 +146,9 @@ def cmd_pick_place(args: argparse.Namespace) -> int:
     else:
         print_report(report)
     if not report["success"]:
+        from urctl.cli.common import fault_exit
+
+        fault_exit(report, f"Check the robot, then run the task again (report in {out}).")
         raise TaskFailed(f"pick-place failed: {report['message']} (report in {out})")
     return 0
 

@@ -204,6 +204,11 @@ class Controller:
         elif self.method == "ik":
             traj = JointTrajectory(self.model, self.q_cmd, q_goal, speed=self.params.speed_fraction)
             planned = traj.duration
+            if getattr(self.robot, "native_joint_moves", False):
+                # A real controller runs its own joint move (UR moveJ) with the same limits:
+                # speed/acceleration of the fastest joint from our trajectory's bounds.
+                self._native_joint_move(traj, q_goal)
+                traj = None
         else:
             planned = 0.0
         return self._run(T_goal, name, path=path, traj=traj, planned=planned, settle=settle)
@@ -360,6 +365,26 @@ class Controller:
             wall_time_s=time.perf_counter() - wall0, message=msg, log=log,
             max_tracking_error_m=max_track,
         )
+
+    def _native_joint_move(self, traj: JointTrajectory, q_goal: Array) -> None:
+        """Hand an ``ik`` joint move to the backend's own joint motion (RTDE ``moveJ``)
+        after checking every sample of the equivalent trajectory against the safety filter."""
+        n = max(2, int(np.ceil(traj.duration / self.dt)))
+        q_prev = self.q_cmd
+        for t in np.linspace(0.0, traj.duration, n):
+            q_t, _ = traj.sample(float(t))
+            q_safe = self.filter.filter(q_prev, q_t)
+            if not np.allclose(q_safe, q_t, atol=1e-9):
+                raise ControlError(
+                    "the joint move to the goal would break a safety limit (table plane or speed); "
+                    "use a straight-line move or another goal"
+                )
+            q_prev = q_safe
+        speed = float(np.max(traj.qd_max))
+        accel = float(np.max(traj.qdd_max))
+        self.robot.move_joints(np.asarray([q_goal]), speed, accel)
+        self.q_cmd = np.asarray(self.robot.q(), float).copy()
+        self._dq_prev = np.zeros(6)
 
     def _accel_limited(self, dq: Array) -> Array:
         """Limit the change of the joint step to the joint acceleration limits (scaled

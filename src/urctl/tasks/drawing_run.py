@@ -27,7 +27,7 @@ from urctl import se3
 from urctl.backends.base import PEN, Robot, Tool
 from urctl.control.loop import Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
-from urctl.errors import InvalidInputError, UrctlError
+from urctl.errors import RobotFaultError, InvalidInputError, UrctlError
 from urctl.trajectory.cartesian import CartesianPath, PolylinePath
 
 Array = NDArray[np.float64]
@@ -79,6 +79,7 @@ class DrawReport:
     collisions: int
     message: str = ""
     collision_detail: dict[str, int] | None = None
+    fault: dict[str, Any] | None = None
     stroke_windows: list[tuple[int, float, float]] = field(default_factory=list)
     moves: list[MoveResult] = field(default_factory=list, repr=False)
 
@@ -105,6 +106,7 @@ class DrawReport:
             "collisions": self.collisions,
             "collision_detail": self.collision_detail,
             "message": self.message,
+            "fault": self.fault,
         }
 
 
@@ -207,6 +209,7 @@ def run_drawing(
     success = True
     done = first_stroke
     travel = 0.0
+    fault: dict[str, Any] | None = None
 
     def emit(kind: str, **data: Any) -> None:
         if on_event:
@@ -246,6 +249,10 @@ def run_drawing(
     except UrctlError as exc:
         success = False
         message = f"stroke {done}: {exc}"
+        if isinstance(exc, RobotFaultError):
+            fault = {"kind": exc.kind, "time_s": exc.time_s, "message": str(exc)}
+            if on_event:
+                on_event("fault", {"t": robot.time, "fault": exc.kind, "message": str(exc)})
     collisions = robot.collisions() if hasattr(robot, "collisions") else None  # type: ignore[attr-defined]
     deviation = None
     if hasattr(robot, "pen_trace"):
@@ -271,7 +278,7 @@ def run_drawing(
         max_joint_speed_ratio=max((r.max_joint_speed_ratio for r in results), default=0.0),
         min_table_clearance_m=min((r.min_table_clearance_m for r in results), default=float("nan")),
         collisions=int(collisions["total"]) if collisions else 0, collision_detail=collisions,
-        message=message, stroke_windows=windows, moves=results,
+        message=message, stroke_windows=windows, moves=results, fault=fault,
     )
 
 

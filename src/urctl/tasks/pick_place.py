@@ -32,7 +32,7 @@ from urctl import se3
 from urctl.backends.base import GRIPPER, Robot, Tool
 from urctl.control.loop import Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
-from urctl.errors import SafetyError, UnreachablePoseError, UrctlError
+from urctl.errors import RobotFaultError, SafetyError, UnreachablePoseError, UrctlError
 from urctl.kinematics.fk import fk
 
 Array = NDArray[np.float64]
@@ -83,6 +83,7 @@ class PickPlaceReport:
     waypoints: list[dict[str, Any]]
     message: str = ""
     collision_detail: dict[str, int] | None = None
+    fault: dict[str, Any] | None = None
     moves: list[MoveResult] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -101,6 +102,7 @@ class PickPlaceReport:
             "object_final_error_m": self.object_final_error_m,
             "waypoints": self.waypoints,
             "message": self.message,
+            "fault": self.fault,
         }
 
 
@@ -181,6 +183,7 @@ def run_pick_place(
     t0 = robot.time
     message = ""
     success = True
+    fault: dict[str, Any] | None = None
     for i, wp in enumerate(wps):
         if on_waypoint:
             on_waypoint(i, len(wps), wp.name)
@@ -196,6 +199,10 @@ def run_pick_place(
         except UrctlError as exc:
             success = False
             message = f"{wp.name}: {exc}"
+            if isinstance(exc, RobotFaultError):
+                fault = {"kind": exc.kind, "time_s": exc.time_s, "message": str(exc)}
+                if on_event:
+                    on_event("fault", {"t": robot.time, "fault": exc.kind, "message": str(exc)})
             break
         results.append(res)
         rows.append({
@@ -234,4 +241,5 @@ def run_pick_place(
         waypoints=rows,
         message=message,
         moves=results,
+        fault=fault,
     )

@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from urctl.errors import InvalidInputError, OptionalDependencyError, UrctlError
 from urctl.kinematics.fk import as_joints, fk
 from urctl.models import URModel
+from urctl.se3 import validate_pose
 from urctl.viewer.geometry import RobotGeometry, robot_geometry
 
 __all__ = [
@@ -58,6 +59,7 @@ _TRACE_COLOR = (30, 30, 30)
 _WAYPOINT_AXES = 0.06
 _TABLE_COLOR = (222, 206, 180)
 _ENV_INTENSITY = 0.6  # the default 1.0 washes the light-grey arm out
+_TRACE_MAX_NODES = 32  # pen-trace scene nodes before they are merged into one
 _SLIDER_PERIOD = 0.1  # s between slider refreshes while the robot moves
 
 
@@ -255,8 +257,14 @@ class Viewer:
         self.host = host
         self.port = int(port)
         self.on_move = on_move
-        self.T_tool0_tcp = np.eye(4) if T_tool0_tcp is None else np.array(T_tool0_tcp, float)
-        self.T_world_base = np.eye(4) if T_world_base is None else np.array(T_world_base, float)
+        self.T_tool0_tcp = (
+            np.eye(4) if T_tool0_tcp is None else validate_pose(T_tool0_tcp, "T_tool0_tcp").copy()
+        )
+        self.T_world_base = (
+            np.eye(4)
+            if T_world_base is None
+            else validate_pose(T_world_base, "T_world_base").copy()
+        )
         self.geometry: RobotGeometry = robot_geometry(model, prefer_meshes=prefer_meshes)
         self._period = 1.0 / display_hz
         self._shadows = bool(shadows)
@@ -275,7 +283,6 @@ class Viewer:
         self._trace_last: Array | None = None
         self._closed = threading.Event()
         self._moving = threading.Event()
-        self._status_text = ""
         self._frames_pushed = 0
         self._time_text_at = 0.0
         self._time_shown: float | None = None
@@ -305,6 +312,8 @@ class Viewer:
     def url(self) -> str:
         """The page's address, e.g. ``http://127.0.0.1:8080``."""
         host = "localhost" if self.host in ("0.0.0.0", "::") else self.host
+        if ":" in host:
+            host = f"[{host}]"  # an IPv6 literal
         return f"http://{host}:{self.port}"
 
     @property
@@ -502,6 +511,7 @@ class Viewer:
         self._waypoint_handle: Any = None
         self._path_handle: Any = None
         self._trace_handles: list[Any] = []
+        self._trace_segments: list[Array] = []
         # Goal gizmo, starting at the TCP of the initial pose.
         T_world_goal = self._world(fk(self.model, self._latest[0]) @ self.T_tool0_tcp)
         self._goal = sc.add_transform_controls(
@@ -712,6 +722,7 @@ class Viewer:
         with self._pending_lock:
             pending, self._pending = self._pending, []
         sc = self.server.scene
+        new_segments: list[Array] = []
         for kind, data in pending:
             if kind == "waypoints":
                 T = self.T_world_base @ data
@@ -749,23 +760,40 @@ class Viewer:
                     self._trace_last = P[-1]
                 if len(P) >= 2:
                     W = self._points_world(P)
-                    self._trace_handles.append(
-                        sc.add_line_segments(
-                            f"/plan/trace/{self._trace_chunks}",
-                            points=np.stack([W[:-1], W[1:]], axis=1),
-                            colors=_TRACE_COLOR,
-                            thickness=3.0,
-                            thickness_units="screen",
-                        )
-                    )
-                    self._trace_chunks += 1
+                    new_segments.append(np.stack([W[:-1], W[1:]], axis=1))
             elif kind == "clear_trace":
                 for h in self._trace_handles:
                     h.remove()
                 self._trace_handles = []
+                self._trace_segments = []
                 self._trace_last = None
+                new_segments = []
             elif kind == "status":
                 self._status.content = f"**urctl** · {self.model.name} · {data}"
+        if new_segments:
+            self._add_trace_segments(np.concatenate(new_segments))
+
+    def _add_trace_segments(self, segments: Array) -> None:
+        """Draw new pen-trace segments ``(n, 2, 3)`` (world) as one scene node per frame;
+        past :data:`_TRACE_MAX_NODES` nodes they are merged into one."""
+        sc = self.server.scene
+        self._trace_segments.append(segments)
+        if len(self._trace_handles) >= _TRACE_MAX_NODES:
+            for h in self._trace_handles:
+                h.remove()
+            self._trace_handles = []
+            segments = np.concatenate(self._trace_segments)
+            self._trace_segments = [segments]
+        self._trace_handles.append(
+            sc.add_line_segments(
+                f"/plan/trace/{self._trace_chunks}",
+                points=segments,
+                colors=_TRACE_COLOR,
+                thickness=3.0,
+                thickness_units="screen",
+            )
+        )
+        self._trace_chunks += 1
 
     def _points_world(self, P_base: Array) -> Array:
         return P_base @ self.T_world_base[:3, :3].T + self.T_world_base[:3, 3]

@@ -6,23 +6,35 @@ for one control period (``control_period / physics_dt`` substeps, default 2 x 1 
 a video frame (at video rate, not every step). Robot time is ``periods * control_period``
 exactly. The same calls give the same trajectory (MuJoCo is deterministic on one thread).
 
-Grasp: **friction**. The gripper is a parallel jaw with two slide-jointed fingers driven by
-force-limited position actuators (30 N per finger by default, ``Tool.params["grip_force"]``)
-and rubber-like pads (friction 1.2, torsional friction, elliptic cones with
-``impratio=10``). A 4 cm, 60 g cube is held by the squeeze alone, no weld or attachment,
-so a poor grasp (off-centre, too little overlap) really slips or drops. In the tests it
-lifts 10 cm and releases with well under a millimetre of slip.
+Joint servo: see :mod:`urctl.backends.sim.scene` (PD position actuators with velocity
+feed-forward, model-based gravity compensation, torques clipped at the effort limits).
+The reference is held for the period, so while moving at ``v`` rad/s the measured joint
+trails the last reference by about ``v * control_period`` (2 mrad at 1 rad/s, 500 Hz);
+at rest it converges to the reference to ~1e-10 rad.
 
-Pen: a spring-loaded pen (500 N/m, 15 mm travel) in a holder at ``tool0``; the TCP is the
-tip. Contacts between the tip and a paper sheet are recorded once per control period as
-points in the paper's corner frame (:meth:`SimRobot.pen_trace`).
+Grasp: **friction**, no weld or attachment. The gripper is a parallel jaw with two
+slide-jointed fingers driven by force-limited position actuators (30 N per finger by
+default, ``Tool.params["grip_force"]``; closing speed limited to ~0.1 m/s by damping, as a
+real electric gripper) and rubber-like pads (friction 1.2, torsional friction, elliptic
+friction cones with ``impratio=10``, stiff pad contacts). A 4 cm, 60 g cube is held by the
+squeeze alone, so a poor grasp (off-centre, too little overlap, too fast) can really slip
+or drop the cube. Measured in ``tests/test_sim_tools.py``: a 10 cm lift moves the cube
+by 99.88 mm (0.12 mm of slip and arm sag), and the release puts it down where placed.
+
+Pen: a spring-loaded pen (500 N/m, 15 mm travel, well damped) in a holder at ``tool0``;
+the TCP is the pen tip at rest. Contacts between the tip and a sheet are recorded once
+per control period as points in the sheet's corner frame (:meth:`SimRobot.pen_trace`).
+A sheet's surface coincides with the table top, and two stacked contacts make a stiff
+pen chatter, so with sheets in the scene the pen does not collide with the table; its tip
+below the table plane outside every sheet is counted as a ``robot_table`` contact.
 
 Contacts are classified once per control period (:meth:`SimRobot.collisions`):
-``robot_table`` (arm or tool against the table, floor or a sheet, except the pen tip on a
-sheet), ``robot_self`` (arm or tool against itself, MuJoCo's adjacent-link filter and the
-scene's excludes aside), ``robot_object`` (anything but the finger pads against a cube).
-Counts are control periods in which at least one such contact existed; the onset of each
-kind is also recorded as a ``collision`` event.
+``robot_table`` (arm or tool against the table or a sheet, except the pen tip on a
+sheet), ``robot_self`` (arm or tool against itself, apart from MuJoCo's parent-child
+filter and the scene's excludes: finger-finger, shoulder-table), ``robot_object``
+(anything but the finger pads against a cube). Counts are control periods in which at
+least one such contact existed; the onset of each kind is also recorded as a
+``collision`` event, and :meth:`SimRobot.collision_pairs` names the geoms.
 """
 
 from __future__ import annotations
@@ -196,11 +208,9 @@ class SimRobot:
         self._k = 0  # control periods elapsed
         self._closed = False
         self._events: list[RobotEvent] = []
-        self._log_t: list[float] = []
-        self._log_qcmd: list[Array] = []
-        self._log_q: list[Array] = []
-        self._log_qd: list[Array] = []
-        self._log_eff: list[Array] = []
+        # one row per period: time, q_cmd (6), q (6), qd (6), effort (6); grown by doubling
+        self._log = np.empty((4096, 25))
+        self._n_log = 0
         self._trace_t: list[float] = []
         self._trace_p: list[Array] = []
         self._trace_f: list[float] = []
@@ -398,11 +408,16 @@ class SimRobot:
                 "the simulation diverged (non-finite state); lower physics_dt or the command rate"
             )
         t = self._k * self.control_period
-        self._log_t.append(t)
-        self._log_qcmd.append(q_ref)
-        self._log_q.append(q)
-        self._log_qd.append(d.qvel[self._dadr])
-        self._log_eff.append(d.qfrc_actuator[self._dadr])
+        n = self._n_log
+        if n == self._log.shape[0]:
+            self._log = np.concatenate([self._log, np.empty_like(self._log)])
+        row = self._log[n]
+        row[0] = t
+        row[1:7] = q_ref
+        row[7:13] = q
+        row[13:19] = d.qvel[self._dadr]
+        row[19:25] = d.qfrc_actuator[self._dadr]
+        self._n_log = n + 1
         if self._scan_always or self._contact_state:
             self._scan_contacts(t)
         elif d.ncon and self._is_robot[d.contact.geom].any():
@@ -595,17 +610,13 @@ class SimRobot:
 
     def tracking_log(self) -> TrackingLog:
         """Commanded vs measured joints and effort, one row per control period."""
-        n = len(self._log_t)
-
-        def stack(rows: list[Array]) -> Array:
-            return np.array(rows, dtype=float).reshape(n, 6)
-
+        log = self._log[: self._n_log].copy()
         return TrackingLog(
-            time_s=np.array(self._log_t, dtype=float),
-            q_cmd=stack(self._log_qcmd),
-            q=stack(self._log_q),
-            qd=stack(self._log_qd),
-            effort=stack(self._log_eff),
+            time_s=log[:, 0],
+            q_cmd=log[:, 1:7],
+            q=log[:, 7:13],
+            qd=log[:, 13:19],
+            effort=log[:, 19:25],
         )
 
     def gripper_width(self) -> float | None:
@@ -708,7 +719,9 @@ class SimRobot:
         for i in range(self._ink_used, len(self._trace_t)):
             t, name = self._trace_t[i], self._trace_name[i]
             px, py = self._trace_p[i][:2]
-            p = (self._papers[name].T_world_corner @ np.array([px, py, _INK_LIFT_M, 1.0]))[:3]
+            T = self._papers[name].T_world_corner
+            lift = _INK_LIFT_M if T[2, 2] >= 0.0 else -_INK_LIFT_M
+            p = (T @ np.array([px, py, lift, 1.0]))[:3]
             last = self._ink_last
             if last is not None and last[2] == name and t - last[1] <= gap:
                 if np.linalg.norm(p - last[0]) >= _INK_STEP_M:

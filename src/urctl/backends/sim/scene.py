@@ -9,18 +9,26 @@ generated from its DH table, so every model can be simulated and its kinematics 
 
 Joint servo ("realistic position actuators"): each arm joint has a MuJoCo position
 actuator ``tau = kp (ctrl - q) - kv qd`` with ``kp = effort_limit / 0.01 rad`` (torque
-saturates at 10 mrad error) and ``kv`` from a damping ratio of 1 at the reference pose,
+saturates at 10 mrad error) and ``kv`` from a damping ratio of 1 (MuJoCo's ``dampratio``,
+evaluated at zero joint angles, the stretched arm, so bent poses are overdamped),
 plus model-based gravity compensation routed through the actuators (MuJoCo ``gravcomp``
 with ``actuatorgravcomp``), as UR's controller compensates gravity with its dynamic model.
 The *total* joint torque is clipped at the URDF's effort limits (UR5: 150 N m for the
 shoulder and elbow joints, 28 N m for the wrists). Joint armature (reflected rotor
 inertia, ``effort / 500`` kg m^2) and a little viscous damping keep it stable. The backend
 adds a velocity feed-forward through the position reference (``ctrl = q_ref + kv/kp *
-qd_ref``), which makes the law ``kp (q_ref - q) + kv (qd_ref - qd)``.
+qd_ref``), which makes the law ``kp (q_ref - q) + kv (qd_ref - qd)``. Joint ranges are the
+model's limits (``q_min``/``q_max``; the URDF's own elbow range of +-pi is replaced, as
+urctl's models are the source of truth for limits).
+
+The floor collides with objects only (the arm cannot reach it through the table). A
+sheet of paper is an invisible collision box whose top is the sheet's corner plane, plus a
+visible sheet 0.5 mm above it (so it does not flicker against the table top in pictures).
 
 Geom names say what a geom is (contact classes, see :mod:`urctl.backends.sim.robot`):
 ``robot/...`` arm links and tool bodies, ``robot/pad_left|right`` gripper finger pads,
-``robot/pen_tip``, ``table``, ``floor``, ``cube/<name>``, ``paper/<name>``.
+``robot/pen_tip``, ``table``, ``floor``, ``cube/<name>``, ``paper/<name>`` (and the
+visual-only ``paper_visual/<name>``).
 """
 
 from __future__ import annotations
@@ -464,12 +472,8 @@ def build_scene_xml(spec: SceneSpec) -> str:
         # sprung pen chatter: the pen touches only the sheet; the backend checks the pen tip
         # against the table plane geometrically instead (robot.py, _pen_into_table)
         excludes.append('<exclude body1="pen" body2="table"/>')
-    if uses_urdf_meshes(model):
-        # the convex hulls of wrist 1 and wrist 3 overlap at every pose (they share wrist 2's
-        # housing): a mesh-hull artefact, not a real collision
-        excludes.append('<exclude body1="wrist_1_link" body2="wrist_3_link"/>')
-    else:
-        excludes.append('<exclude body1="wrist_1_link" body2="wrist_3_link"/>')
+    if not uses_urdf_meshes(model):
+        # the capsule arm's base cylinder holds joint 1's housing, which turns inside it
         excludes.append('<exclude body1="base" body2="shoulder_link"/>')
 
     reach = model.reach
@@ -507,14 +511,19 @@ def build_scene_xml(spec: SceneSpec) -> str:
             "</body>"
         )
     for p in spec.papers:
-        T_c = p.T_world_corner @ _translation(p.width_m / 2, p.height_m / 2, -_PAPER_THICKNESS / 2)
+        # thickness below and the visible sheet above the surface, whichever way the corner
+        # frame's z points (a corner taught as a pen-down TCP pose has z into the table)
+        up = 1.0 if p.T_world_corner[2, 2] >= 0.0 else -1.0
+        T_c = p.T_world_corner @ _translation(
+            p.width_m / 2, p.height_m / 2, -up * _PAPER_THICKNESS / 2
+        )
         objects.append(
             f'<geom name="paper/{p.name}" type="box" {_pose_attrs(T_c)} '
             f'size="{_f(p.width_m / 2)} {_f(p.height_m / 2)} {_f(_PAPER_THICKNESS / 2)}" '
             'material="paper" friction="0.3 0.005 0.0001" group="3"/>'
         )
         # what the camera sees: lifted 0.5 mm so it does not z-fight with the table top
-        T_vis = p.T_world_corner @ _translation(p.width_m / 2, p.height_m / 2, 0.0005)
+        T_vis = p.T_world_corner @ _translation(p.width_m / 2, p.height_m / 2, up * 0.0005)
         objects.append(
             f'<geom name="paper_visual/{p.name}" type="box" {_pose_attrs(T_vis)} '
             f'size="{_f(p.width_m / 2)} {_f(p.height_m / 2)} 0.0001" material="paper" '

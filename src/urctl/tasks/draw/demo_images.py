@@ -20,8 +20,6 @@ __all__ = ["ASSET_NAMES", "line_art", "logo", "photo", "smiley", "write_assets"]
 Image = NDArray[np.uint8]
 
 
-
-
 def smiley(size: int = 256) -> Image:
     """A smiley: face circle, two eyes, a smile arc (black lines on white)."""
     cv2 = _cv2()
@@ -30,10 +28,28 @@ def smiley(size: int = 256) -> Image:
     t = max(2, size // 64)
     cv2.circle(img, (c, c), int(0.42 * size), 0, t, cv2.LINE_AA)
     for ex in (-1, 1):
-        cv2.ellipse(img, (c + ex * size // 6, int(0.38 * size)), (size // 22, size // 14), 0, 0,
-                    360, 0, -1, cv2.LINE_AA)
-    cv2.ellipse(img, (c, int(0.55 * size)), (int(0.24 * size), int(0.18 * size)), 0, 15, 165, 0,
-                t, cv2.LINE_AA)
+        cv2.ellipse(
+            img,
+            (c + ex * size // 6, int(0.38 * size)),
+            (size // 22, size // 14),
+            0,
+            0,
+            360,
+            0,
+            -1,
+            cv2.LINE_AA,
+        )
+    cv2.ellipse(
+        img,
+        (c, int(0.55 * size)),
+        (int(0.24 * size), int(0.18 * size)),
+        0,
+        15,
+        165,
+        0,
+        t,
+        cv2.LINE_AA,
+    )
     return img
 
 
@@ -50,17 +66,40 @@ def logo(size: int = 512) -> Image:
     cv2.fillPoly(img, [pts(shield)], 0, cv2.LINE_AA)
     inner = [(116, 80), (396, 80), (396, 246), (364, 330), (256, 416), (148, 330), (116, 246)]
     cv2.fillPoly(img, [pts(inner)], 255, cv2.LINE_AA)
-    bird = [(150, 300), (210, 230), (250, 215), (265, 175), (300, 160), (330, 170), (350, 160),
-            (335, 185), (320, 190), (310, 225), (360, 215), (330, 260), (270, 285), (230, 330),
-            (215, 300), (180, 315)]
+    bird = [
+        (150, 300),
+        (210, 230),
+        (250, 215),
+        (265, 175),
+        (300, 160),
+        (330, 170),
+        (350, 160),
+        (335, 185),
+        (320, 190),
+        (310, 225),
+        (360, 215),
+        (330, 260),
+        (270, 285),
+        (230, 330),
+        (215, 300),
+        (180, 315),
+    ]
     cv2.fillPoly(img, [pts(bird)], 0, cv2.LINE_AA)
     cv2.circle(img, (round(305 * s), round(178 * s)), max(1, round(6 * s)), 255, -1, cv2.LINE_AA)
     ang = np.linspace(-np.pi / 2, 1.5 * np.pi, 11)[:-1]
     rad = np.where(np.arange(10) % 2 == 0, 28, 11)
     star = [(180 + r * np.cos(a), 140 + r * np.sin(a)) for a, r in zip(ang, rad, strict=True)]
     cv2.fillPoly(img, [pts(star)], 0, cv2.LINE_AA)
-    cv2.putText(img, "URCTL", (round(130 * s), round(495 * s)), cv2.FONT_HERSHEY_DUPLEX,
-                2.0 * s, 0, max(1, round(5 * s)), cv2.LINE_AA)
+    cv2.putText(
+        img,
+        "URCTL",
+        (round(130 * s), round(495 * s)),
+        cv2.FONT_HERSHEY_DUPLEX,
+        2.0 * s,
+        0,
+        max(1, round(5 * s)),
+        cv2.LINE_AA,
+    )
     return img
 
 
@@ -75,16 +114,23 @@ def line_art(size: int = 512) -> Image:
         return (round(x * s), round(y * s))
 
     cv2.rectangle(img, P(80, 250), P(260, 420), 0, t, cv2.LINE_AA)
-    cv2.polylines(img, [np.array([P(60, 260), P(170, 160), P(280, 260)], np.int32)], False, 0,
-                  t, cv2.LINE_AA)
+    cv2.polylines(
+        img, [np.array([P(60, 260), P(170, 160), P(280, 260)], np.int32)], False, 0, t, cv2.LINE_AA
+    )
     cv2.rectangle(img, P(150, 330), P(195, 420), 0, t, cv2.LINE_AA)
     for x0 in (100, 210):
         cv2.rectangle(img, P(x0, 280), P(x0 + 35, 315), 0, t, cv2.LINE_AA)
         cv2.line(img, P(x0 + 17.5, 280), P(x0 + 17.5, 315), 0, t, cv2.LINE_AA)
     cv2.circle(img, P(400, 100), round(40 * s), 0, t, cv2.LINE_AA)
     for a in np.linspace(0, 2 * np.pi, 13)[:-1]:
-        cv2.line(img, P(400 + 52 * np.cos(a), 100 + 52 * np.sin(a)),
-                 P(400 + 75 * np.cos(a), 100 + 75 * np.sin(a)), 0, t, cv2.LINE_AA)
+        cv2.line(
+            img,
+            P(400 + 52 * np.cos(a), 100 + 52 * np.sin(a)),
+            P(400 + 75 * np.cos(a), 100 + 75 * np.sin(a)),
+            0,
+            t,
+            cv2.LINE_AA,
+        )
     th = np.linspace(0, 6 * np.pi, 400)
     spiral = np.stack([380 + 3.2 * th * np.cos(th), 320 + 3.2 * th * np.sin(th)], 1) * s
     cv2.polylines(img, [spiral.round().astype(np.int32)], False, 0, t, cv2.LINE_AA)

@@ -25,8 +25,6 @@ MIN_AUTO_HIGH = 30.0
 BLANK_RANGE = 8
 
 
-
-
 def auto_canny_thresholds(gray: NDArray[np.uint8]) -> tuple[float, float]:
     """(low, high) Canny thresholds from the image: Otsu's split of its gradient magnitudes.
 
@@ -82,8 +80,16 @@ def thin_edges(edges: NDArray[np.bool_]) -> NDArray[np.bool_]:
     while changed:
         changed = False
         for field_id in range(4):
-            nb = (img[1:-1, 2:], img[:-2, 2:], img[:-2, 1:-1], img[:-2, :-2],
-                  img[1:-1, :-2], img[2:, :-2], img[2:, 1:-1], img[2:, 2:])
+            nb = (
+                img[1:-1, 2:],
+                img[:-2, 2:],
+                img[:-2, 1:-1],
+                img[:-2, :-2],
+                img[1:-1, :-2],
+                img[2:, :-2],
+                img[2:, 1:-1],
+                img[2:, 2:],
+            )
             code = np.zeros((h, w), dtype=np.uint8)
             for k, v in enumerate(nb):
                 code |= v << k
@@ -108,8 +114,16 @@ def zhang_suen_thin(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
         changed = False
         for step in (0, 1):
             # P2..P9: N, NE, E, SE, S, SW, W, NW (clockwise from north)
-            P = [img[:-2, 1:-1], img[:-2, 2:], img[1:-1, 2:], img[2:, 2:],
-                 img[2:, 1:-1], img[2:, :-2], img[1:-1, :-2], img[:-2, :-2]]
+            P = [
+                img[:-2, 1:-1],
+                img[:-2, 2:],
+                img[1:-1, 2:],
+                img[2:, 2:],
+                img[2:, 1:-1],
+                img[2:, :-2],
+                img[1:-1, :-2],
+                img[:-2, :-2],
+            ]
             c = img[1:-1, 1:-1]
             B = sum(p.astype(np.int16) for p in P)
             A = sum(((P[i] == 0) & (P[(i + 1) % 8] == 1)).astype(np.int16) for i in range(8))

@@ -27,9 +27,7 @@ class ImageDecodeError(DrawingInputError):
     def __init__(self, path: str, detail: str = ""):
         self.path = path
         extra = f" ({detail})" if detail else ""
-        super().__init__(
-            f"cannot decode image {path!r}{extra}; give a valid PNG, JPEG or SVG file"
-        )
+        super().__init__(f"cannot decode image {path!r}{extra}; give a valid PNG, JPEG or SVG file")
 
 
 class ImageTooLargeError(DrawingInputError):

@@ -44,8 +44,6 @@ MAX_FILE_BYTES = 200 * 1024 * 1024
 DEFAULT_MAX_SIDE_PX = 1024
 
 
-
-
 def image_size_from_header(data: bytes) -> tuple[int, int] | None:
     """(width, height) in pixels read from a PNG, JPEG, GIF, BMP or WebP header, else None.
 
@@ -90,8 +88,21 @@ def image_size_from_header(data: bytes) -> tuple[int, int] | None:
                 i += 2
                 continue
             seg_len = struct.unpack(">H", data[i + 2 : i + 4])[0]
-            if marker in (0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD,
-                          0xCE, 0xCF):
+            if marker in (
+                0xC0,
+                0xC1,
+                0xC2,
+                0xC3,
+                0xC5,
+                0xC6,
+                0xC7,
+                0xC9,
+                0xCA,
+                0xCB,
+                0xCD,
+                0xCE,
+                0xCF,
+            ):
                 if i + 9 > n:
                     return None
                 h, w = struct.unpack(">HH", data[i + 5 : i + 9])

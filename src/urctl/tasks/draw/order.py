@@ -66,8 +66,6 @@ class StrokeOrder:
         return out
 
 
-
-
 def _endpoints(strokes: Sequence[ArrayLike]) -> NDArray[np.float64]:
     """``(2n, 2)`` array: row 2k is stroke k's first point, row 2k+1 its last."""
     P = np.empty((2 * len(strokes), 2))
@@ -96,9 +94,7 @@ def _travel_of(P: NDArray[np.float64], order: StrokeOrder) -> float:
     return float(np.sum(np.hypot(d[:, 0], d[:, 1])))
 
 
-def greedy_order(
-    strokes: Sequence[ArrayLike], start_point: ArrayLike = (0.0, 0.0)
-) -> StrokeOrder:
+def greedy_order(strokes: Sequence[ArrayLike], start_point: ArrayLike = (0.0, 0.0)) -> StrokeOrder:
     """Nearest-end greedy order: from ``start_point`` go to the nearest free stroke end, draw
     that stroke to its other end, repeat. Uses a k-d tree, rebuilt on the remaining ends as
     they run out, so it is ~O(n log n) rather than the O(n^2) of comparing every pair."""
@@ -158,6 +154,8 @@ class _Tour:
         for k, (s, r) in enumerate(zip(self.tour, order.reversed.tolist(), strict=True)):
             self.pos[s] = k
             self.flip[s] = int(r)
+        #: When a list, every change is recorded so :meth:`undo` can revert it cheaply.
+        self.log: list[tuple] | None = None
 
     def dist(self, a: int, b: int) -> float:
         if a < 0 or b < 0:
@@ -187,6 +185,8 @@ class _Tour:
         return d(L, Ni) + d(Xj, R) - d(L, Xj) - d(Ni, R)
 
     def reverse(self, i: int, j: int) -> None:
+        if self.log is not None:
+            self.log.append(("rev", i, j))
         tour, pos, flip = self.tour, self.pos, self.flip
         tour[i : j + 1] = tour[i : j + 1][::-1]
         for k in range(i, j + 1):
@@ -205,6 +205,8 @@ class _Tour:
         return removed - (added - d(P_, Q))
 
     def move(self, i: int, j: int, p: int, rev: bool) -> None:
+        if self.log is not None:
+            self.log.append(("move", i, j, p, rev))
         tour = self.tour
         seg = tour[i : j + 1]
         if rev:
@@ -231,11 +233,31 @@ class _Tour:
         a_end, b_first, b_last = self.exit_at(p1 - 1), self.entry_at(p1), self.exit_at(p2 - 1)
         c_first, c_last, d_first = self.entry_at(p2), self.exit_at(p3 - 1), self.entry_at(p3)
         new = d(a_end, c_first) + d(c_last, b_first) + d(b_last, d_first)
+        if self.log is not None:
+            self.log.append(("db", p1, p2, p3))
         tour = self.tour
         tour[p1:p3] = tour[p2:p3] + tour[p1:p2]
         for k in range(p1, p3):
             self.pos[tour[k]] = k
         return new - old
+
+    def undo(self, log: list[tuple]) -> None:
+        """Revert the changes recorded in ``log`` (newest first), without recording them."""
+        saved, self.log = self.log, None
+        for op in reversed(log):
+            if op[0] == "rev":
+                self.reverse(op[1], op[2])
+            elif op[0] == "move":
+                _, i, j, p, rev = op
+                n = j - i + 1
+                if p > j:
+                    self.move(p - n + 1, p, i - 1, rev)
+                else:
+                    self.move(p + 1, p + n, j, rev)
+            else:
+                _, p1, p2, p3 = op
+                self.double_bridge(p1, p1 + (p3 - p2), p3)
+        self.log = saved
 
     def snapshot(self) -> tuple[list[int], list[int]]:
         return self.tour[:], self.flip[:]
@@ -494,7 +516,6 @@ def improve_order(
     if m >= 8 and kicks > 0:
         rng = np.random.default_rng(seed)
         cost = t.cost()
-        best = t.snapshot()
         span = min(KICK_MAX_RUN, (m - 1) // 3)
         draws = rng.integers(0, 1 << 30, size=(kicks, 3)).tolist()
         for it, (r1, r2, r3) in enumerate(draws):
@@ -505,14 +526,14 @@ def improve_order(
             p1 = 1 + r1 % (m - l1 - l2)
             p2, p3 = p1 + l1, p1 + l1 + l2
             touched = [t.tour[k] for k in (p1 - 1, p1, p2 - 1, p2, p3 - 1, p3) if k < m]
+            t.log = []
             added = t.double_bridge(p1, p2, p3)
             saved = _neighbour_search(t, nbrs, or_opt, deadline, touched)
             if added - saved < -_EPS * max(1.0, cost):
                 cost += added - saved
-                best = t.snapshot()
             else:
-                t.restore(best)
-        t.restore(best)
+                t.undo(t.log)
+            t.log = None
         if full_two_opt:
             descend()
     result = t.order()
@@ -539,8 +560,9 @@ def _is_closed(s: NDArray[np.float64], tol: float) -> bool:
     return len(s) >= 4 and float(np.hypot(*(s[0] - s[-1]))) <= tol
 
 
-def _best_entry(s: NDArray[np.float64], prev: NDArray[np.float64] | None,
-                nxt: NDArray[np.float64] | None) -> NDArray[np.float64]:
+def _best_entry(
+    s: NDArray[np.float64], prev: NDArray[np.float64] | None, nxt: NDArray[np.float64] | None
+) -> NDArray[np.float64]:
     """Closed polyline ``s`` restarted at the point minimising |prev - p| + |p - nxt|.
 
     Candidates are its vertices and the feet of ``prev`` and ``nxt`` on each segment (a foot
@@ -564,7 +586,8 @@ def _best_entry(s: NDArray[np.float64], prev: NDArray[np.float64] | None,
             cost += np.hypot(*(pts - q).T)
     k = int(np.argmin(cost))
     cur = (0.0 if prev is None else float(np.hypot(*(s[0] - prev)))) + (
-        0.0 if nxt is None else float(np.hypot(*(s[0] - nxt))))
+        0.0 if nxt is None else float(np.hypot(*(s[0] - nxt)))
+    )
     if cost[k] >= cur - _EPS:
         return s
     i, t, p = int(seg[k]), float(c[k, 1]), pts[k]

@@ -21,7 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl.tasks.draw.edges import DEFAULT_BLUR_SIGMA_PX, centerlines, detect_edges
-from urctl.tasks.draw.errors import DrawingInputError, ImageDecodeError, NoEdgesError
+from urctl.tasks.draw.errors import (
+    DrawingInputError,
+    ImageDecodeError,
+    ImageTooLargeError,
+    NoEdgesError,
+)
 from urctl.tasks.draw.image import (
     DEFAULT_MAX_SIDE_PX,
     MAX_IMAGE_PIXELS,
@@ -38,7 +43,7 @@ from urctl.tasks.draw.order import (
     pen_up_travel,
     reloop_closed_strokes,
 )
-from urctl.tasks.draw.paper import PenWaypoint, drawing_waypoints
+from urctl.tasks.draw.paper import PenWaypoint, check_margin, drawing_waypoints, paper_size_mm
 from urctl.tasks.draw.render import edges_on_paper, render_strokes, render_strokes_png
 from urctl.tasks.draw.strokes import (
     drop_short_strokes,
@@ -76,8 +81,10 @@ class DrawingPlan:
     its drawing direction). ``pen_up_travel_mm`` is the sum of the distances from each stroke's
     end to the next stroke's start; ``pen_down_length_mm`` the total stroke length.
     ``input_order_travel_mm`` is the pen-up travel of the same strokes in the order tracing
-    produced them (before ordering). ``edges`` and ``fit`` (raster input only) let the input
-    edge map be drawn on the paper for comparison.
+    produced them (before ordering). ``plan_time_s`` is wall-clock seconds;
+    ``stage_times_s`` has each stage's wall time and ``cpu_s``, the process CPU time.
+    ``edges`` and ``fit`` (raster input only) let the input edge map be drawn on the paper
+    for comparison; ``input_strokes`` (SVG input only) are its flattened paths in paper mm.
     """
 
     strokes: list[Stroke]
@@ -90,6 +97,7 @@ class DrawingPlan:
     stage_times_s: dict[str, float] = field(default_factory=dict)
     fit: PaperFit | None = None
     edges: NDArray[np.bool_] | None = None
+    input_strokes: list[Stroke] | None = None
 
     @property
     def stroke_count(self) -> int:
@@ -146,7 +154,8 @@ class DrawingPlan:
         """The input edge map on the paper (raster input) or the unsimplified input paths."""
         if self.edges is not None and self.fit is not None:
             return edges_on_paper(self.edges, self.fit, px_per_mm)
-        return render_strokes(self.strokes, self.paper_mm, px_per_mm)
+        ref = self.input_strokes if self.input_strokes is not None else self.strokes
+        return render_strokes(ref, self.paper_mm, px_per_mm)
 
     def waypoints(
         self, T_base_paper: ArrayLike, lift_m: float = 0.01, tool_yaw_rad: float = 0.0
@@ -179,16 +188,19 @@ def plan_strokes(
     order_time_limit_s: float | None = None,
     source: str = "<strokes>",
     _t0: float | None = None,
+    _cpu0: float | None = None,
     _times: dict[str, float] | None = None,
 ) -> DrawingPlan:
     """Merge, filter, simplify and order strokes already in paper mm; return the plan."""
-    from urctl.tasks.draw.paper import paper_size_mm
-
     t0 = time.perf_counter() if _t0 is None else _t0
+    cpu0 = time.process_time() if _cpu0 is None else _cpu0
     times = {} if _times is None else _times
     paper_mm = paper_size_mm(paper)
-    for name, v in (("simplify_tol_mm", simplify_tol_mm), ("merge_tol_mm", merge_tol_mm),
-                    ("min_stroke_mm", min_stroke_mm)):
+    for name, v in (
+        ("simplify_tol_mm", simplify_tol_mm),
+        ("merge_tol_mm", merge_tol_mm),
+        ("min_stroke_mm", min_stroke_mm),
+    ):
         if not (np.isfinite(v) and v >= 0):
             raise DrawingInputError(f"{name}={v} must be a non-negative number of mm")
     strokes = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in strokes_mm]
@@ -219,6 +231,7 @@ def plan_strokes(
             strokes = reloop_closed_strokes(strokes)
     times["order_s"] = time.perf_counter() - t
     plan_time = time.perf_counter() - t0
+    times["cpu_s"] = time.process_time() - cpu0
     return DrawingPlan(
         strokes=strokes,
         paper_mm=paper_mm,
@@ -264,16 +277,29 @@ def plan_drawing(
     blank, edge-less or huge input or a bad paper spec.
     """
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     times: dict[str, float] = {}
-    from urctl.tasks.draw.paper import check_margin, paper_size_mm
-
     paper_mm = paper_size_mm(paper)
     check_margin(paper_mm, margin_mm)
     if mode not in ("edges", "centerline"):
         raise DrawingInputError(f"unknown mode {mode!r}; use 'edges' or 'centerline'")
-    opts = dict(simplify_tol_mm=simplify_tol_mm, merge_tol_mm=merge_tol_mm,
-                min_stroke_mm=min_stroke_mm, optimize=optimize, reloop=reloop,
-                order_time_limit_s=order_time_limit_s)
+
+    def finish(strokes: list[Stroke], name: str) -> DrawingPlan:
+        return plan_strokes(
+            strokes,
+            paper_mm,
+            simplify_tol_mm=simplify_tol_mm,
+            merge_tol_mm=merge_tol_mm,
+            min_stroke_mm=min_stroke_mm,
+            optimize=optimize,
+            reloop=reloop,
+            order_time_limit_s=order_time_limit_s,
+            source=name,
+            _t0=t0,
+            _cpu0=cpu0,
+            _times=times,
+        )
+
     if isinstance(source, (str, os.PathLike)) and _is_svg(source):
         t = time.perf_counter()
         raw = parse_svg(source, None)
@@ -286,12 +312,16 @@ def plan_drawing(
         # parse again with the curve tolerance expressed in user units
         raw = parse_svg(source, curve_tol_mm / fit.scale_mm_per_px)
         s = fit.scale_mm_per_px
-        strokes = [np.column_stack([fit.offset_x_mm + s * (r[:, 0] - lo[0]),
-                                    fit.offset_y_mm + s * (hi[1] - r[:, 1])]) for r in raw]
+        strokes = [
+            np.column_stack(
+                [fit.offset_x_mm + s * (r[:, 0] - lo[0]), fit.offset_y_mm + s * (hi[1] - r[:, 1])]
+            )
+            for r in raw
+        ]
         times["load_s"] = time.perf_counter() - t
-        plan = plan_strokes(strokes, paper_mm, source=str(source), _t0=t0, _times=times,
-                            **opts)  # type: ignore[arg-type]
+        plan = finish(strokes, str(source))
         plan.fit = None
+        plan.input_strokes = strokes
         return plan
     t = time.perf_counter()
     if isinstance(source, (str, os.PathLike)):
@@ -302,8 +332,6 @@ def plan_drawing(
         if arr.dtype == object:
             raise ImageDecodeError("<array>", "not a numeric image array")
         if arr.ndim >= 2 and arr.shape[0] * arr.shape[1] > max_pixels:
-            from urctl.tasks.draw.errors import ImageTooLargeError
-
             raise ImageTooLargeError("<array>", arr.shape[1], arr.shape[0], max_pixels)
         gray = to_grayscale(arr)
         name = "<array>"
@@ -320,8 +348,7 @@ def plan_drawing(
     strokes_px = trace_edges(edges)
     strokes = [fit.to_paper(s) for s in strokes_px]
     times["trace_s"] = time.perf_counter() - t
-    plan = plan_strokes(strokes, paper_mm, source=name, _t0=t0, _times=times,
-                        **opts)  # type: ignore[arg-type]
+    plan = finish(strokes, name)
     plan.fit = fit
     plan.edges = edges
     return plan
@@ -337,6 +364,7 @@ def load_strokes_json(path: str | os.PathLike[str]) -> tuple[list[Stroke], tuple
         strokes = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in doc["strokes"]]
         paper = (float(doc["paper"][0]), float(doc["paper"][1]))
     except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
-        raise DrawingInputError(f"cannot read strokes file {str(path)!r} ({exc}); write it with "
-                                "--strokes-out") from None
+        raise DrawingInputError(
+            f"cannot read strokes file {str(path)!r} ({exc}); write it with --strokes-out"
+        ) from None
     return strokes, paper

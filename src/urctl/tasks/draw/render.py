@@ -24,8 +24,6 @@ Image = NDArray[np.uint8]
 MAX_RENDER_SIDE_PX = 8000
 
 
-
-
 def _canvas(paper_mm: tuple[float, float], px_per_mm: float) -> Image:
     w = round(paper_mm[0] * px_per_mm)
     h = round(paper_mm[1] * px_per_mm)
@@ -75,9 +73,7 @@ def render_strokes_png(
     return img
 
 
-def edges_on_paper(
-    edges: NDArray[np.bool_], fit: PaperFit, px_per_mm: float = 4.0
-) -> Image:
+def edges_on_paper(edges: NDArray[np.bool_], fit: PaperFit, px_per_mm: float = 4.0) -> Image:
     """An edge map (pixel coordinates of the fitted image) placed on a paper raster.
 
     Edge pixels are black on white; the placement is the :class:`PaperFit` used for the
@@ -88,13 +84,20 @@ def edges_on_paper(
     H = canvas.shape[0]
     s = fit.scale_mm_per_px * px_per_mm
     # col = (ox + s_mm (x + 0.5)) ppm ; row = H - (oy + s_mm (h - 0.5 - y)) ppm  (pixel edges)
-    A = np.array([
-        [s, 0.0, fit.offset_x_mm * px_per_mm],
-        [0.0, s, H - (fit.offset_y_mm + fit.scale_mm_per_px * fit.height_px) * px_per_mm],
-    ])
+    A = np.array(
+        [
+            [s, 0.0, fit.offset_x_mm * px_per_mm],
+            [0.0, s, H - (fit.offset_y_mm + fit.scale_mm_per_px * fit.height_px) * px_per_mm],
+        ]
+    )
     src = np.where(np.asarray(edges, dtype=bool), 255, 0).astype(np.uint8)
-    warped = cv2.warpAffine(src, A, (canvas.shape[1], canvas.shape[0]), flags=cv2.INTER_AREA
-                            if s < 1 else cv2.INTER_NEAREST, borderValue=0)
+    warped = cv2.warpAffine(
+        src,
+        A,
+        (canvas.shape[1], canvas.shape[0]),
+        flags=cv2.INTER_AREA if s < 1 else cv2.INTER_NEAREST,
+        borderValue=0,
+    )
     if s < 1:
         warped = np.where(warped > 0, 255, 0).astype(np.uint8)
     return np.minimum(canvas, 255 - warped)
@@ -117,8 +120,12 @@ def side_by_side(
             x = cv2.cvtColor(x, cv2.COLOR_BGR2GRAY)
         imgs.append(x.astype(np.uint8))
     h = max(i.shape[0] for i in imgs)
-    scaled = [cv2.resize(i, (round(i.shape[1] * h / i.shape[0]), h),
-                         interpolation=cv2.INTER_AREA) if i.shape[0] != h else i for i in imgs]
+    scaled = [
+        cv2.resize(i, (round(i.shape[1] * h / i.shape[0]), h), interpolation=cv2.INTER_AREA)
+        if i.shape[0] != h
+        else i
+        for i in imgs
+    ]
     gap = np.full((h, max(4, h // 100)), 128, np.uint8)
     out = np.hstack([scaled[0], gap, scaled[1]])
     band = max(24, h // 25)
@@ -126,8 +133,16 @@ def side_by_side(
     scale = band / 40.0
     x0 = 0
     for img, text in zip(scaled, labels, strict=True):
-        cv2.putText(out, text, (x0 + 8, int(band * 0.75)), cv2.FONT_HERSHEY_SIMPLEX, scale, 0,
-                    max(1, round(scale * 2)), cv2.LINE_AA)
+        cv2.putText(
+            out,
+            text,
+            (x0 + 8, int(band * 0.75)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            scale,
+            0,
+            max(1, round(scale * 2)),
+            cv2.LINE_AA,
+        )
         x0 += img.shape[1] + gap.shape[1]
     if path is not None and not cv2.imwrite(str(Path(path)), out):
         raise DrawingInputError(f"cannot write PNG {str(path)!r}; check the folder exists")

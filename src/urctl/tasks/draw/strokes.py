@@ -158,8 +158,10 @@ def simplify_strokes(strokes: Sequence[ArrayLike], tolerance: float) -> list[Str
         I, J = np.concatenate([I[split], m]), np.concatenate([m, J[split]])
         wide = J - I > 1
         I, J = I[wide], J[wide]
-    return [P[offsets[k] : offsets[k + 1]][keep[offsets[k] : offsets[k + 1]]]
-            for k in range(len(arrays))]
+    return [
+        P[offsets[k] : offsets[k + 1]][keep[offsets[k] : offsets[k + 1]]]
+        for k in range(len(arrays))
+    ]
 
 
 def max_deviation(original: ArrayLike, simplified: ArrayLike) -> float:

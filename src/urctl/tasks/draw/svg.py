@@ -48,8 +48,22 @@ _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _NUM_RE = re.compile(_NUM)
 _CMD_RE = re.compile(r"[MmLlHhVvCcSsQqTtAaZz]")
 _ARGS = {"M": 2, "L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7, "Z": 0}
-_SKIP_TAGS = {"defs", "clipPath", "mask", "symbol", "marker", "pattern", "text", "style",
-              "metadata", "title", "desc", "image", "linearGradient", "radialGradient"}
+_SKIP_TAGS = {
+    "defs",
+    "clipPath",
+    "mask",
+    "symbol",
+    "marker",
+    "pattern",
+    "text",
+    "style",
+    "metadata",
+    "title",
+    "desc",
+    "image",
+    "linearGradient",
+    "radialGradient",
+}
 
 
 class _Scanner:
@@ -280,8 +294,12 @@ def _bezier_points(ctrl: Array, tolerance: float) -> Array:
     t = np.linspace(0.0, 1.0, n + 1)[:, None]
     if deg == 2:
         return (1 - t) ** 2 * ctrl[0] + 2 * (1 - t) * t * ctrl[1] + t**2 * ctrl[2]
-    return ((1 - t) ** 3 * ctrl[0] + 3 * (1 - t) ** 2 * t * ctrl[1]
-            + 3 * (1 - t) * t**2 * ctrl[2] + t**3 * ctrl[3])
+    return (
+        (1 - t) ** 3 * ctrl[0]
+        + 3 * (1 - t) ** 2 * t * ctrl[1]
+        + 3 * (1 - t) * t**2 * ctrl[2]
+        + t**3 * ctrl[3]
+    )
 
 
 def flatten_path(
@@ -327,8 +345,9 @@ def parse_transform(text: str | None) -> Array:
                 T[1, 1] = v[1] if len(v) > 1 else v[0]
             elif name == "rotate":
                 a = math.radians(v[0])
-                R = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0],
-                              [0, 0, 1.0]])
+                R = np.array(
+                    [[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1.0]]
+                )
                 if len(v) == 3:
                     Tc = np.array([[1, 0, v[1]], [0, 1, v[2]], [0, 0, 1.0]])
                     Tm = np.array([[1, 0, -v[1]], [0, 1, -v[2]], [0, 0, 1.0]])
@@ -339,11 +358,14 @@ def parse_transform(text: str | None) -> Array:
             elif name == "skewY":
                 T[1, 0] = math.tan(math.radians(v[0]))
             else:
-                raise SvgParseError(f"unknown SVG transform {name!r}; use matrix, translate, "
-                                    "scale, rotate, skewX or skewY")
+                raise SvgParseError(
+                    f"unknown SVG transform {name!r}; use matrix, translate, "
+                    "scale, rotate, skewX or skewY"
+                )
         except (ValueError, IndexError):
-            raise SvgParseError(f"SVG transform {name}({args}) has the wrong number of "
-                                "arguments") from None
+            raise SvgParseError(
+                f"SVG transform {name}({args}) has the wrong number of arguments"
+            ) from None
         M = M @ T
     return M
 
@@ -370,8 +392,10 @@ def _tag(el: ET.Element) -> str:
 
 
 def _ellipse_path(cx: float, cy: float, rx: float, ry: float) -> list[list[Segment]]:
-    d = (f"M{cx + rx},{cy} A{rx},{ry} 0 0 1 {cx},{cy + ry} A{rx},{ry} 0 0 1 {cx - rx},{cy} "
-         f"A{rx},{ry} 0 0 1 {cx},{cy - ry} A{rx},{ry} 0 0 1 {cx + rx},{cy} Z")
+    d = (
+        f"M{cx + rx},{cy} A{rx},{ry} 0 0 1 {cx},{cy + ry} A{rx},{ry} 0 0 1 {cx - rx},{cy} "
+        f"A{rx},{ry} 0 0 1 {cx},{cy - ry} A{rx},{ry} 0 0 1 {cx + rx},{cy} Z"
+    )
     return parse_path_d(d)
 
 
@@ -409,8 +433,9 @@ def _element_subpaths(el: ET.Element) -> list[list[Segment]]:
         w, h = _num(el, "width"), _num(el, "height")
         if w <= 0 or h <= 0:
             return []
-        return _rect_path(_num(el, "x"), _num(el, "y"), w, h, _num(el, "rx", -1.0),
-                          _num(el, "ry", -1.0))
+        return _rect_path(
+            _num(el, "x"), _num(el, "y"), w, h, _num(el, "rx", -1.0), _num(el, "ry", -1.0)
+        )
     if tag == "circle":
         r = _num(el, "r")
         return _ellipse_path(_num(el, "cx"), _num(el, "cy"), r, r) if r > 0 else []
@@ -475,8 +500,12 @@ def parse_svg(
     items: list[tuple[list[list[Segment]], Array]] = []
     _walk(root, np.eye(3), items)
     if tolerance is None:
-        ctrl = [np.array(seg[1:]) @ M[:2, :2].T + M[:2, 2]
-                for sub, M in items for segs in sub for seg in segs]
+        ctrl = [
+            np.array(seg[1:]) @ M[:2, :2].T + M[:2, 2]
+            for sub, M in items
+            for segs in sub
+            for seg in segs
+        ]
         if not ctrl:
             return []
         allc = np.concatenate(ctrl, axis=0)
@@ -514,13 +543,17 @@ def plan_svg_text(
     ]
     arrs = [np.asarray(s, dtype=np.float64) for s in strokes_mm]
     if show_travel and len(arrs) > 1:
-        lines.append('  <g id="pen-up" fill="none" stroke="#ff9e9e" stroke-width="0.25" '
-                     'stroke-dasharray="1,1">')
+        lines.append(
+            '  <g id="pen-up" fill="none" stroke="#ff9e9e" stroke-width="0.25" '
+            'stroke-dasharray="1,1">'
+        )
         for a, b in itertools.pairwise(arrs):
             lines.append(f'    <polyline points="{fmt(np.array([a[-1], b[0]]))}"/>')
         lines.append("  </g>")
-    lines.append(f'  <g id="strokes" fill="none" stroke="#1a1a1a" stroke-width="{pen_width_mm:g}" '
-                 'stroke-linecap="round" stroke-linejoin="round">')
+    lines.append(
+        f'  <g id="strokes" fill="none" stroke="#1a1a1a" stroke-width="{pen_width_mm:g}" '
+        'stroke-linecap="round" stroke-linejoin="round">'
+    )
     for s in arrs:
         pts = s if len(s) > 1 else np.vstack([s, s])
         lines.append(f'    <polyline points="{fmt(pts)}"/>')

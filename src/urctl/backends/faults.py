@@ -1,0 +1,107 @@
+"""Fault injection for the simulated backends (tests and drills): a wrapper that makes any
+backend fail the way a real robot can, at a chosen robot time or control step.
+
+Spec strings (``--inject``): ``KIND@12.5s`` (robot time in seconds) or ``KIND@step:3000``
+(the N-th servo command), with KIND one of ``protective-stop``, ``emergency-stop``,
+``disconnect``, ``stall``. At the trigger the wrapped robot is stopped, a ``fault`` event is
+recorded and :class:`~urctl.errors.RobotFaultError` is raised from that ``servo`` call, so
+the controller issues no further command (any later ``servo`` call is counted in
+``commands_after_fault`` and refused).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl.backends.base import RobotEvent
+from urctl.errors import InvalidInputError, RobotFaultError
+
+__all__ = ["FAULT_KINDS", "FaultInjectingRobot", "FaultSpec", "parse_inject"]
+
+FAULT_KINDS = ("protective-stop", "emergency-stop", "disconnect", "stall")
+
+_MESSAGES = {
+    "protective-stop": "the robot entered a protective stop (a collision or a limit was detected)",
+    "emergency-stop": "the emergency stop was pressed",
+    "disconnect": "the connection to the robot was lost",
+    "stall": "the servo stream stalled (the robot stopped following the commands)",
+}
+
+_SPEC = re.compile(r"^\s*([a-z-]+)\s*@\s*(?:step:\s*(\d+)|(\d+(?:\.\d*)?|\.\d+)\s*s)\s*$")
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """A fault of ``kind`` at robot time ``at_time_s`` or at servo command ``at_step``."""
+
+    kind: str
+    at_time_s: float | None = None
+    at_step: int | None = None
+
+    def due(self, time_s: float, step: int) -> bool:
+        if self.at_step is not None:
+            return step >= self.at_step
+        return self.at_time_s is not None and time_s >= self.at_time_s - 1e-12
+
+
+def parse_inject(text: str) -> FaultSpec:
+    """Parse ``KIND@12.5s`` or ``KIND@step:3000``; one-line error otherwise."""
+    m = _SPEC.match(text or "")
+    if not m:
+        raise InvalidInputError(
+            f"--inject {text!r} is not KIND@SECONDSs or KIND@step:N, e.g. protective-stop@12.5s; "
+            f"KIND is one of {', '.join(FAULT_KINDS)}"
+        )
+    kind, step, secs = m.group(1), m.group(2), m.group(3)
+    if kind not in FAULT_KINDS:
+        raise InvalidInputError(f"--inject: unknown fault {kind!r}; choose one of {', '.join(FAULT_KINDS)}")
+    return FaultSpec(kind, at_time_s=float(secs) if secs is not None else None,
+                     at_step=int(step) if step is not None else None)
+
+
+class FaultInjectingRobot:
+    """Wraps a backend; everything not overridden is passed through unchanged."""
+
+    def __init__(self, robot: Any, spec: FaultSpec) -> None:
+        self._robot = robot
+        self.spec = spec
+        self.steps = 0
+        self.faulted_at: float | None = None
+        self.fault_step: int | None = None
+        self.commands_after_fault = 0
+        self._events: list[RobotEvent] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._robot, name)
+
+    def servo(self, q_target: NDArray[np.float64]) -> None:
+        if self.faulted_at is not None:
+            self.commands_after_fault += 1
+            raise RobotFaultError(self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted",
+                                  self.faulted_at)
+        if self.spec.due(self._robot.time, self.steps + 1):
+            self.faulted_at = float(self._robot.time)
+            self.fault_step = self.steps + 1
+            self._robot.stop()
+            self._events.append(RobotEvent(self.faulted_at, "fault", {"kind": self.spec.kind}))
+            raise RobotFaultError(
+                self.spec.kind,
+                f"{_MESSAGES[self.spec.kind]} at t = {self.faulted_at:.3f} s (injected: {self.spec.kind})",
+                self.faulted_at,
+            )
+        self._robot.servo(q_target)
+        self.steps += 1
+
+    def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
+        if self.faulted_at is not None:
+            self.commands_after_fault += 1
+            raise RobotFaultError(self.spec.kind, _MESSAGES[self.spec.kind], self.faulted_at)
+        self._robot.move_joints(path, speed, accel)
+
+    def events(self) -> list[RobotEvent]:
+        return list(self._robot.events()) + list(self._events)
