@@ -150,9 +150,9 @@ def model(name: str) -> URModel:
         (d1, a2, a3, d4, d5, d6), speeds, series = _TABLE[key]
         _CACHE[key] = URModel(
             name=key,
-            d=(d1, 0.0, 0.0, d4, d5, d6),
-            a=(0.0, a2, a3, 0.0, 0.0, 0.0),
-            alpha=_ALPHA,
+            d=np.array([d1, 0.0, 0.0, d4, d5, d6]),
+            a=np.array([0.0, a2, a3, 0.0, 0.0, 0.0]),
+            alpha=np.array(_ALPHA),
             q_offset=np.zeros(6),
             q_min=np.full(6, -_TWO_PI),
             q_max=np.full(6, _TWO_PI),
@@ -186,10 +186,10 @@ def from_dh(
     src = model(base) if isinstance(base, str) else base
     return URModel(
         name=name or f"{src.name}-calibrated",
-        d=src.d if d is None else d,
-        a=src.a if a is None else a,
-        alpha=src.alpha if alpha is None else alpha,
-        q_offset=src.q_offset if q_offset is None else q_offset,
+        d=src.d if d is None else np.asarray(d, dtype=np.float64),
+        a=src.a if a is None else np.asarray(a, dtype=np.float64),
+        alpha=src.alpha if alpha is None else np.asarray(alpha, dtype=np.float64),
+        q_offset=src.q_offset if q_offset is None else np.asarray(q_offset, dtype=np.float64),
         q_min=src.q_min,
         q_max=src.q_max,
         qd_max=src.qd_max,

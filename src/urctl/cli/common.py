@@ -115,3 +115,35 @@ def maybe_video(robot: Any, path: str | None) -> Iterator[str | None]:
         yield path
     finally:
         robot.stop_video()
+
+
+def start_viewer(args: argparse.Namespace, model: Any) -> Any:
+    """The live browser viewer when ``--viewer`` was given (``urctl[viewer]``), else None."""
+    if not getattr(args, "viewer", False):
+        return None
+    from urctl.viewer import Viewer, check_port_free
+
+    port = int(getattr(args, "viewer_port", 8080))
+    check_port_free("127.0.0.1", port)
+    return Viewer(model, port=port, open_browser=True)
+
+
+def chain_observers(*observers: Any) -> Any:
+    """One control-loop observer calling each non-None observer in turn."""
+    obs = [o for o in observers if o is not None]
+
+    def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+        for o in obs:
+            o(t, q, q_cmd, pe, re)
+
+    return observer
+
+
+def viewer_observer(viewer: Any) -> Any:
+    if viewer is None:
+        return None
+
+    def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+        viewer.update(q, t)
+
+    return observer

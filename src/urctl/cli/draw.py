@@ -148,6 +148,13 @@ def execute(
         robot.add_paper(T_base_paper, paper_mm[0] / 1000.0, paper_mm[1] / 1000.0)
     logger = RunLogger(out / "log.jsonl")
     traces: dict[int, list[list[float]]] = {}
+    from urctl.cli.common import chain_observers, start_viewer, viewer_observer
+
+    viewer = start_viewer(args, m)
+    if viewer is not None:
+        pts = [np.c_[s[:, :2] * 1e-3, np.zeros(len(s))] @ T_base_paper[:3, :3].T + T_base_paper[:3, 3]
+               for s in strokes]
+        viewer.show_path(np.concatenate(pts))
 
     def on_event(kind: str, data: dict[str, Any]) -> None:
         if kind == "stroke_done" and hasattr(robot, "pen_trace"):
@@ -158,6 +165,9 @@ def execute(
             pts = np.round(tr.points[sel][:, :2] * 1000.0, 3).tolist()
             traces[k] = pts
             logger.event(kind, t=data["t"], stroke=k, trace_mm=pts)
+            if viewer is not None and pts:
+                P = np.c_[np.asarray(pts) * 1e-3, np.zeros(len(pts))]
+                viewer.add_trace_points(P @ T_base_paper[:3, :3].T + T_base_paper[:3, 3], new_stroke=True)
             return
         if kind == "pen_down":
             windows_start[data["stroke"]] = data["t"]
@@ -172,15 +182,20 @@ def execute(
         with progress(show, len(strokes), f"draw {state['method']}") as cb, maybe_video(robot, video):
             rep = run_drawing(
                 robot, strokes, T_base_paper, state["method"], settings, params,
-                first_stroke=first_stroke, observer=logger,
+                first_stroke=first_stroke, observer=chain_observers(logger, viewer_observer(viewer)),
                 on_stroke=(lambda k, n: cb(k, n, f"stroke {k + 1}/{n}")) if cb else None,
                 on_event=on_event, plan_time_s=float(state["plan"]["plan_time_s"]),
             )
         logger.event("end", t=robot.time, success=rep.success, message=rep.message,
                      strokes_done=rep.strokes_done)
+    except KeyboardInterrupt:
+        logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
+        raise
     finally:
         robot.close()
         logger.close()
+        if viewer is not None:
+            viewer.close()
     report = rep.to_dict()
     report["plan"] = state["plan"]
     report["out"] = str(out)

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import os
 import sys
+from typing import NoReturn
 
 from urctl.cli.parse import protect_negative_numbers
 from urctl.errors import UrctlError
@@ -27,7 +28,7 @@ _COMMANDS = [
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         sys.stderr.write(f"urctl: error: {message} (see '{self.prog} --help')\n")
         raise SystemExit(2)
 

@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--tool-speed", type=float, default=0.25, metavar="M/S")
     p.add_argument("--tol-p", type=float, default=1e-4, metavar="M", help="position tolerance (m)")
     p.add_argument("--tol-r", type=float, default=1e-3, help="rotation tolerance (DESIGN.md metric)")
+    p.add_argument("--out", default=None, metavar="DIR", help="run folder for log.jsonl and report.json "
+                   "(default runs/move-<time>)")
     add_run_options(p)
     p.set_defaults(func=cmd_move)
 
@@ -40,21 +42,36 @@ def cmd_move(args: argparse.Namespace) -> int:
         speed_fraction=args.speed, cart_speed=args.tool_speed, tol_p=args.tol_p, tol_r=args.tol_r
     )
     from urctl.backends.base import NO_TOOL
+    from urctl.reports.rundir import RunLogger, make_run_dir, write_json_atomic
 
+    out = make_run_dir(args.out, "move")
     robot = make_robot(args, m, q0, NO_TOOL)
+    logger = RunLogger(out / "log.jsonl")
+    viewer = None
     try:
         viewer = _maybe_viewer(args, m)
-        observer = None
-        if viewer is not None:
-            def observer(t: float, q: np.ndarray, qc: np.ndarray, pe: float, re: float) -> None:
+
+        def observer(t: float, q: np.ndarray, qc: np.ndarray, pe: float, re: float) -> None:
+            logger(t, q, qc, pe, re)
+            if viewer is not None:
                 viewer.update(q, t)
+
+        logger.event("start", t=robot.time, task="move", method=method, goal=args.to.strip())
         ctl = Controller(robot, method, params, observer=observer)
         ctl.check_goal(goal, "--to")
         if viewer is not None:
             viewer.show_waypoints([goal])
-        video = None if args.video is None else (args.video or "move.mp4")
-        with maybe_video(robot, video):
-            res = ctl.move_to(goal, straight=args.straight, name="goal")
+        video = None if args.video is None else (args.video or str(out / "video.mp4"))
+        try:
+            with maybe_video(robot, video):
+                res = ctl.move_to(goal, straight=args.straight, name="goal")
+        except UrctlError as exc:
+            logger.event("fault" if hasattr(exc, "kind") else "error", t=robot.time, message=str(exc))
+            raise
+        except KeyboardInterrupt:
+            logger.event("interrupted", t=robot.time)
+            raise
+        logger.event("end", t=robot.time, converged=res.converged)
         report: dict[str, Any] = res.to_dict()
         report.update({"model": m.name, "backend": args.backend, "goal": args.to.strip()})
         collisions = robot.collisions() if hasattr(robot, "collisions") else None
@@ -64,6 +81,11 @@ def cmd_move(args: argparse.Namespace) -> int:
             report["video"] = video
     finally:
         robot.close()
+        logger.close()
+        if viewer is not None:
+            viewer.close()
+    report["out"] = str(out)
+    write_json_atomic(out / "report.json", report)
     if args.json:
         print_json(report)
     else:
@@ -78,11 +100,9 @@ class MoveFailed(UrctlError):
 
 
 def _maybe_viewer(args: argparse.Namespace, m: Any) -> Any:
-    if not getattr(args, "viewer", False):
-        return None
-    from urctl.viewer import Viewer
+    from urctl.cli.common import start_viewer
 
-    return Viewer(m, port=args.viewer_port, open_browser=True)
+    return start_viewer(args, m)
 
 
 def _print(r: dict[str, Any]) -> None:

@@ -97,22 +97,35 @@ def run_one(
                          z_offset=cfg["z_offset"], tool=tool)
     params = ControlParams(speed_fraction=args.speed, tol_p=1e-4, tol_r=1e-3)
     m = cfg["model"]
+    from urctl.cli.common import chain_observers, start_viewer, viewer_observer
+    from urctl.tasks.pick_place import plan_waypoints as _wps
+
     robot = make_robot(args, m, cfg["home"], tool)
     logger = RunLogger(out / "log.jsonl")
+    viewer = None
     try:
+        viewer = start_viewer(args, m)
+        if viewer is not None:
+            viewer.show_waypoints([w.T_base_tcp for w in _wps(task, m) if w.T_base_tcp is not None])
         logger.event("start", t=robot.time, task="pick-place", method=cfg["method"], model=m.name,
                      backend=args.backend)
         n = len(plan_waypoints(task, m))
         with progress(show_progress, n, f"pick-place {cfg['method']}") as cb, maybe_video(robot, video):
             rep = run_pick_place(
-                robot, task, cfg["method"], params, observer=logger,
+                robot, task, cfg["method"], params,
+                observer=chain_observers(logger, viewer_observer(viewer)),
                 on_waypoint=cb,
                 on_event=lambda kind, data: logger.event(kind, **data),
             )
         logger.event("end", t=robot.time, success=rep.success, message=rep.message)
+    except KeyboardInterrupt:
+        logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
+        raise
     finally:
         robot.close()
         logger.close()
+        if viewer is not None:
+            viewer.close()
     report = rep.to_dict()
     report["tol_p"] = params.tol_p
     report["tol_r"] = params.tol_r

@@ -7,6 +7,7 @@ Uses the compiled kernels of :mod:`urctl.control._kernels` when numba is install
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,12 +87,12 @@ class StepKinematics:
 
     @staticmethod
     def errors(st: StepState, T_goal: Array) -> tuple[float, float]:
-        T = st.T_tcp
-        dx = T[0, 3] - T_goal[0, 3]
-        dy = T[1, 3] - T_goal[1, 3]
-        dz = T[2, 3] - T_goal[2, 3]
-        D = T[:3, :3] - T_goal[:3, :3]
-        return float(np.sqrt(dx * dx + dy * dy + dz * dz)), float(np.sqrt(np.sum(D * D)))
+        """DESIGN.md position (m) and rotation errors of the TCP against ``T_goal``."""
+        D = st.T_tcp[:3] - T_goal[:3]
+        v = D.ravel()
+        rot = float(v[[0, 1, 2, 4, 5, 6, 8, 9, 10]] @ v[[0, 1, 2, 4, 5, 6, 8, 9, 10]])
+        pos = float(v[[3, 7, 11]] @ v[[3, 7, 11]])
+        return math.sqrt(pos), math.sqrt(rot)
 
     def error_twist(self, st: StepState, T_goal: Array) -> Array:
         """Body error twist ``log(T_tcp^-1 T_goal)`` in the TCP frame, ``[v; w]``."""

@@ -26,6 +26,7 @@ from urctl.tasks.draw.paper import (
 )
 from urctl.tasks.draw.plan import DrawingPlan, load_strokes_json, plan_drawing, plan_strokes
 from urctl.tasks.draw.render import render_strokes_png, side_by_side
+from urctl.tasks.draw.strokes import distance_to_strokes
 
 __all__ = [
     "DrawingInputError",
@@ -39,6 +40,7 @@ __all__ = [
     "SvgParseError",
     "T_base_paper_from_corner",
     "T_base_paper_from_tcp",
+    "distance_to_strokes",
     "drawing_waypoints",
     "load_strokes_json",
     "paper_size_mm",

@@ -149,8 +149,12 @@ def decode_image(
         if w * h > max_pixels:
             raise ImageTooLargeError(name, w, h, max_pixels)
     buf = np.frombuffer(data, dtype=np.uint8)
+    # Formats that can carry alpha are decoded unchanged (alpha composited over white below);
+    # others as grayscale, which also applies a JPEG's EXIF orientation.
+    has_alpha = data[:8] == b"\x89PNG\r\n\x1a\n" or data[8:12] == b"WEBP" or data[:3] == b"GIF"
+    flags = cv2.IMREAD_UNCHANGED if has_alpha else cv2.IMREAD_GRAYSCALE
     try:
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+        img = cv2.imdecode(buf, flags)
     except cv2.error as exc:  # OpenCV refuses some malformed headers by raising
         raise ImageDecodeError(name, str(exc).strip().splitlines()[-1][:80]) from None
     if img is None or img.size == 0:

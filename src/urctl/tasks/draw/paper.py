@@ -59,7 +59,8 @@ _WXH = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*[x×X*]\s*([0-9]*\.?[0-9]+)\s*(mm)?\
 
 
 def paper_size_mm(spec: str | tuple[float, float] | list[float]) -> tuple[float, float]:
-    """Paper (width, height) in mm from a name (``a4``, ``letter``, ...), ``"WxH"`` or a pair.
+    """Paper (width, height) in mm from a name (``a4``, ``letter``, ...; ``a4-landscape`` or
+    ``a4-l`` swaps the sides), ``"WxH"`` or a pair.
 
     Raises :class:`PaperSpecError` for unknown names, non-positive, non-finite or absurd sizes.
     """
@@ -67,11 +68,17 @@ def paper_size_mm(spec: str | tuple[float, float] | list[float]) -> tuple[float,
         key = spec.strip().lower()
         if key in PAPER_SIZES_MM:
             return PAPER_SIZES_MM[key]
+        for suffix in ("-landscape", " landscape", "-l"):
+            base = key.removesuffix(suffix)
+            if base != key and base in PAPER_SIZES_MM:
+                w0, h0 = PAPER_SIZES_MM[base]
+                return (h0, w0)
         m = _WXH.match(key)
         if not m:
             names = ", ".join(PAPER_SIZES_MM)
             raise PaperSpecError(
-                f"unknown paper {spec!r}; use one of {names} or a size in mm like 200x150"
+                f"unknown paper {spec!r}; use one of {names} (add -landscape to turn it) or a "
+                "size in mm like 200x150"
             )
         w, h = float(m.group(1)), float(m.group(2))
     else:

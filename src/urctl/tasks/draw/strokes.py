@@ -16,10 +16,12 @@ from numpy.typing import ArrayLike, NDArray
 from urctl.tasks.draw._deps import ckdtree
 
 __all__ = [
+    "distance_to_strokes",
     "drop_short_strokes",
     "max_deviation",
     "merge_strokes",
     "polyline_length",
+    "sample_strokes",
     "simplify_polyline",
     "simplify_strokes",
     "trace_edges",
@@ -260,3 +262,40 @@ def merge_strokes(strokes: Sequence[ArrayLike], tolerance: float) -> list[Stroke
         if not used[k]:
             out.append(assemble(2 * k))
     return out
+
+
+def sample_strokes(strokes: Sequence[ArrayLike], spacing: float) -> NDArray[np.float64]:
+    """Points along every stroke at most ``spacing`` apart (vertices included), ``(k, 2)``."""
+    if not spacing > 0:
+        raise ValueError(f"spacing {spacing} must be positive")
+    out = []
+    for s in strokes:
+        a = np.asarray(s, dtype=np.float64).reshape(-1, 2)
+        if len(a) == 0:
+            continue
+        out.append(a[:1])
+        if len(a) < 2:
+            continue
+        seg = np.diff(a, axis=0)
+        n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / spacing)).astype(np.intp)
+        k = np.repeat(np.arange(len(seg)), n)
+        t = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+        out.append(a[k] + t[:, None] * seg[k])
+    return np.concatenate(out, axis=0) if out else np.zeros((0, 2))
+
+
+def distance_to_strokes(
+    points: ArrayLike, strokes: Sequence[ArrayLike], spacing: float = 0.02
+) -> NDArray[np.float64]:
+    """Distance from each point ``(n, 2)`` to the nearest stroke (same units, e.g. mm).
+
+    The strokes are sampled every ``spacing`` and searched with a k-d tree, so each distance
+    is within ``spacing / 2`` above the exact point-to-polyline distance. Use it to compare a
+    recorded pen trace with the plan (the largest value is the path deviation).
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    samples = sample_strokes(strokes, spacing)
+    if len(samples) == 0:
+        raise ValueError("no strokes to measure against")
+    d, _ = ckdtree()(samples).query(p)
+    return np.asarray(d, dtype=np.float64)
