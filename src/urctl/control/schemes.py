@@ -141,8 +141,10 @@ def step_tj(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlPa
     Jw = W[:, None] * J
     # Per-joint scaling (Jacobi preconditioning): each joint's share of J^T e is divided by
     # the squared norm of its weighted Jacobian column, so the wrist joints (short lever
-    # arms) are not starved by the shoulder joints. Measured on 40 random same-branch moves
-    # (kinematic UR5, speed 0.5): median robot time 3.2 -> 2.7 s, worst 9.3 -> 6.5 s.
+    # arms) are not starved by the shoulder joints. Measured (kinematic UR5, speed 0.5,
+    # same-branch random moves turning the tool <= 90 deg): median robot time 2.9 -> 2.5 s
+    # and 3.5 -> 2.9 s, worst 9.3 -> 5.7 s and 9.3 -> 6.5 s on two sets of 20 moves;
+    # benchmarks/control.py's 0.5 m moves: median 2.32 -> 2.25 s, worst move 3.73 -> 2.81 s.
     g = (Jw.T @ e) / (np.einsum("ij,ij->j", Jw, Jw) + _TJ_COLUMN_EPS)
     JJe = Jw @ g
     den = float(JJe @ JJe)

@@ -22,6 +22,9 @@ from urctl.models import URModel
 try:  # pragma: no cover - exercised when numba is installed
     if os.environ.get("URCTL_NO_NUMBA"):
         raise ImportError
+    # The workqueue layer never spin-waits: OpenMP's busy threads made mid-size batches up
+    # to 100x slower on a loaded 2-core machine. A user's own setting wins.
+    os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
     import numba
 
     _njit = numba.njit
@@ -38,8 +41,9 @@ _CHECK_TOL_ROT = 1e-9
 _WRIST_SINGULAR_SIN = 1e-10
 _CLIP_SLACK = 1e-10
 _ORTHO_TOL = 1e-6
-#: Batches at least this big use the parallel kernels; smaller ones a plain loop.
-_PARALLEL_MIN = 256
+#: Batches at least this big use the parallel kernels; smaller ones a plain loop (thread
+#: start-up costs more than ~2k poses of work).
+_PARALLEL_MIN = 2048
 
 
 def available() -> bool:

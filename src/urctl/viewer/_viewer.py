@@ -283,6 +283,8 @@ class Viewer:
         self._trace_last: Array | None = None
         self._closed = threading.Event()
         self._moving = threading.Event()
+        self._ghost_lock = threading.Lock()
+        self._ghost_dirty = False
         self._frames_pushed = 0
         self._time_text_at = 0.0
         self._time_shown: float | None = None
@@ -571,8 +573,20 @@ class Viewer:
         self._refresh_ghosts()
 
     def _on_goal_update(self, _event: Any) -> None:
-        if self._ghost_box.value:
-            self._refresh_ghosts()
+        if not self._ghost_box.value:
+            return
+        # Drags fire many events: one refresh at a time, and one more after the last event.
+        self._ghost_dirty = True
+        if not self._ghost_lock.acquire(blocking=False):
+            return
+        try:
+            while self._ghost_dirty:
+                self._ghost_dirty = False
+                self._refresh_ghosts()
+        finally:
+            self._ghost_lock.release()
+        if self._ghost_dirty:  # an event arrived between the last check and the release
+            self._on_goal_update(_event)
 
     def goal_solutions(self) -> Array:
         """IK solutions ``(k, 6)`` (rad; NaN rows for missing branches) for the goal gizmo."""

@@ -1,7 +1,18 @@
 """Drawing an image with the robot: planning pen strokes on paper (mm) and their TCP goals.
 
-Needs the ``draw`` extra (OpenCV, SciPy); importing this package alone needs only numpy.
-Main entry: :func:`plan_drawing` -> :class:`DrawingPlan`.
+Pipeline (each stage a function of its own module)::
+
+    image.load_image / to_grayscale -> image.fit_to_paper -> edges.detect_edges (Canny) or
+    edges.centerlines -> strokes.trace_edges -> strokes.merge_strokes -> drop_short_strokes
+    -> strokes.simplify_strokes (Douglas-Peucker) -> order.order_strokes (k-d tree greedy,
+    2-opt, Or-opt, iterated local search) -> order.reloop_closed_strokes
+    svg.parse_svg replaces the first four stages for SVG input.
+
+:func:`plan_drawing` runs it and returns a :class:`DrawingPlan` (strokes in mm in the paper
+frame, in drawing order; writers for ``--strokes-out`` JSON, ``plan.svg`` and PNG renders).
+:mod:`.paper` maps paper mm to ``T_base_tcp`` goals in metres through ``T_base_paper``.
+
+Needs the ``draw`` extra (OpenCV, SciPy); ``import urctl`` alone stays numpy-only.
 """
 
 from __future__ import annotations

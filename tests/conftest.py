@@ -1,0 +1,20 @@
+"""Shared pytest configuration: one hypothesis profile for the whole suite.
+
+``HYPOTHESIS_PROFILE=thorough pytest`` runs many more examples locally; the default
+``urctl`` profile keeps the suite inside its time budget on the 2-core CI machine.
+"""
+
+import os
+
+from hypothesis import HealthCheck, settings
+
+# deadline=None: the first call of a numba kernel compiles it or loads it from the disk
+# cache, and on a busy shared machine per-example timings mean nothing.
+settings.register_profile(
+    "urctl",
+    max_examples=60,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile("thorough", parent=settings.get_profile("urctl"), max_examples=2000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "urctl"))

@@ -1,0 +1,220 @@
+"""Safety layer: the command filter (joint limits, joint speed, table plane), goal checks, and
+the table clearance it is built on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from urctl import se3
+from urctl.backends.kinematic import KinematicRobot
+from urctl.control import Controller, ControlParams, SafetyConfig, SafetyFilter, table_clearance
+from urctl.control.safety import check_goal
+from urctl.errors import InvalidInputError, InvalidPoseError, SafetyError, UnreachablePoseError
+from urctl.kinematics.fk import fk_all
+from urctl.models import model
+
+UR5 = model("ur5")
+DT = 0.002  # 500 Hz, the kinematic backend's default period
+HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+# The filter scales an over-fast step by (1 - 1e-12); a joint step then equals its limit to
+# ~1e-16 rad of round-off on an O(1) angle: 1e-12 relative slack on the limit is ample.
+SPEED_SLACK = 1e-12
+
+# Bases: on the table, 0.3 m above it on a pedestal, and tilted 10 deg about x on a wedge.
+_TILTED = se3.pose_from_vector([0.0, 0.0, 0.2, np.radians(10.0), 0.0, 0.0])
+BASES = [np.eye(4), se3.pose_from_vector([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]), _TILTED]
+
+inside_limits = arrays(np.float64, 6, elements=st.floats(-2 * np.pi, 2 * np.pi, allow_nan=False))
+wild = st.floats(allow_nan=True, allow_infinity=True)
+# A configuration that reaches down: shoulder lifted forward, elbow folded down (below table).
+below_table = st.tuples(
+    st.floats(-np.pi, np.pi),
+    st.floats(-0.6, 0.6),
+    st.floats(0.3, 2.0),
+    st.floats(-np.pi, np.pi),
+    st.floats(-np.pi, np.pi),
+    st.floats(-np.pi, np.pi),
+).map(np.array)
+
+
+@st.composite
+def proposals(draw, q_prev):
+    kind = draw(st.sampled_from(["small", "jump", "wild", "below", "limit"]))
+    if kind == "small":
+        return q_prev + draw(arrays(np.float64, 6, elements=st.floats(-0.01, 0.01)))
+    if kind == "jump":
+        return q_prev + draw(arrays(np.float64, 6, elements=st.floats(-50.0, 50.0)))
+    if kind == "wild":
+        return draw(arrays(np.float64, 6, elements=wild))
+    if kind == "below":
+        return draw(below_table)
+    return draw(arrays(np.float64, 6, elements=st.sampled_from([-1e9, -2 * np.pi, 2 * np.pi, 1e9])))
+
+
+@settings(max_examples=300)
+@given(
+    data=st.data(),
+    q_prev=st.one_of(inside_limits, below_table),
+    base=st.sampled_from(range(len(BASES))),
+    fraction=st.sampled_from([0.05, 0.5, 1.0]),
+    margin=st.sampled_from([0.0, 0.02, 0.1]),
+)
+def test_filter_never_breaks_a_limit_or_the_table(data, q_prev, base, fraction, margin):
+    cfg = SafetyConfig(speed_fraction=fraction, T_world_base=BASES[base], table_margin_m=margin)
+    f = SafetyFilter(UR5, cfg, DT)
+    q_cmd = data.draw(proposals(q_prev), label="q_cmd")
+    out = f.filter(q_prev, q_cmd)
+    assert out.shape == (6,) and np.all(np.isfinite(out))
+    assert np.all(out >= UR5.q_min) and np.all(out <= UR5.q_max)
+    assert np.all(np.abs(out - q_prev) <= fraction * UR5.qd_max * DT * (1 + SPEED_SLACK))
+    c_prev = float(table_clearance(UR5, q_prev, cfg))
+    c_out = float(table_clearance(UR5, out, cfg))
+    if c_prev >= 0.0:
+        assert c_out >= 0.0
+    else:  # already below (e.g. after a tool change): it may only climb out
+        assert c_out >= c_prev
+
+
+@settings(max_examples=60)
+# 0.99: exactly at the limit, |step| / (limit dt) may round to 1 + 2e-16 and be scaled.
+@given(dq=arrays(np.float64, 6, elements=st.floats(-0.99, 0.99)))
+def test_filter_passes_safe_commands_unchanged(dq):
+    f = SafetyFilter(UR5, SafetyConfig(speed_fraction=0.5), DT)
+    step = dq * 0.5 * UR5.qd_max * DT  # inside the speed limit
+    out = f.filter(HOME, HOME + step)
+    np.testing.assert_array_equal(out, HOME + step)
+    assert f.interventions == 0
+    assert f.last.speed_scale == 1.0 and f.last.table_scale == 1.0
+
+
+def test_filter_holds_position_on_garbage_and_counts_it():
+    f = SafetyFilter(UR5, SafetyConfig(), DT)
+    for bad in (np.full(6, np.nan), np.array([0.0, np.inf, 0, 0, 0, 0]), np.zeros(5)):
+        np.testing.assert_array_equal(f.filter(HOME, bad), HOME)
+    assert f.interventions == 3
+    assert f.last.speed_scale == 0.0
+
+
+def test_filter_scales_a_jump_keeping_its_direction():
+    f = SafetyFilter(UR5, SafetyConfig(speed_fraction=0.5), DT)
+    jump = np.array([1.0, 0.0, -0.5, 0.0, 0.25, 0.0])
+    out = f.filter(HOME, HOME + jump)
+    step = out - HOME
+    # Joint 1 is the fastest: it runs at exactly its limit (up to the 1e-12 shortening).
+    assert step[0] == pytest.approx(0.5 * UR5.qd_max[0] * DT, rel=1e-9)
+    # Same direction: the step is a positive multiple of the jump (round-off 1e-12).
+    np.testing.assert_allclose(step, jump * step[0], rtol=1e-12, atol=1e-15)
+    assert f.last.speed_scale < 1.0
+
+
+def test_filter_stops_at_the_table():
+    cfg = SafetyConfig(table_margin_m=0.02)
+    f = SafetyFilter(UR5, cfg, 1.0)  # a 1 s period: the speed limit does not bind
+    # Tool down at 5 cm above the table, then a command 10 cm lower.
+    q0 = check_goal(UR5, se3.pose_from_vector([0.4, 0.1, 0.05, np.pi, 0, 0]), cfg, HOME)
+    T_low = se3.pose_from_vector([0.4, 0.1, -0.05, np.pi, 0, 0])
+    q_low = check_goal(UR5, T_low, SafetyConfig(T_world_base=BASES[1]), HOME)
+    out = f.filter(q0, q_low)
+    c = float(table_clearance(UR5, out, cfg))
+    # Bisection with 12 halvings leaves at most 1/4096 of the step unused: the flange stops
+    # within about 0.1 m / 4096 ~ 25 um of the margin, never below it.
+    assert 0.0 <= c <= 1e-4
+    assert 0.0 < f.last.table_scale < 1.0
+
+
+# --- the table clearance itself ----------------------------------------------------------
+
+
+@settings(max_examples=60)
+@given(
+    q=arrays(np.float64, (3, 6), elements=st.floats(-np.pi, np.pi)),
+    base=st.sampled_from(range(len(BASES))),
+    tool_z=st.sampled_from([0.0, 0.12, 0.15]),
+)
+def test_table_clearance_matches_an_independent_computation(q, base, tool_z):
+    T_tool = se3.pose_from_vector([0.0, 0.0, tool_z, 0.0, 0.0, 0.0])
+    cfg = SafetyConfig(T_world_base=BASES[base], T_tool0_tcp=T_tool, table_margin_m=0.02)
+    want = []
+    for qi in q:
+        F = fk_all(UR5, qi)
+        heights = [(BASES[base] @ F[i])[2, 3] - 0.02 for i in (2, 3, 4, 5, 6)]
+        heights.append((BASES[base] @ F[6] @ T_tool)[2, 3])
+        want.append(min(heights))
+    got = table_clearance(UR5, q, cfg)
+    # Batched and one-at-a-time (regression: the batch once returned a min over the batch).
+    assert got.shape == (3,)
+    # The same products in a different order: round-off of ~1 m quantities, 1e-12 m.
+    np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+# --- goals are refused before any motion -----------------------------------------------------
+
+
+class CountingRobot(KinematicRobot):
+    """Counts the commands it receives."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.commands = 0
+
+    def servo(self, q_target):
+        self.commands += 1
+        super().servo(q_target)
+
+
+@pytest.mark.parametrize(
+    ("goal", "error", "message"),
+    [
+        ([0.4, 0.1, -0.05, np.pi, 0, 0], SafetyError, "below the table"),
+        ([0.4, 0.1, 0.01, np.pi, 0, 0], SafetyError, "table margin"),  # flange at 1 cm
+        ([1.5, 0.3, 0.2, np.pi, 0, 0], UnreachablePoseError, "beyond the ur5's reach"),
+        ([0.0, 0.02, 0.4, np.pi, 0, 0], UnreachablePoseError, "too close to the base"),
+    ],
+)
+@pytest.mark.parametrize("method", ["ik", "rr", "tj", "dls"])
+def test_bad_goals_are_refused_before_motion(goal, error, message, method):
+    robot = CountingRobot(UR5, q0=HOME)
+    ctl = Controller(robot, method, ControlParams())
+    with pytest.raises(error, match=message):
+        ctl.move_to(se3.pose_from_vector(goal))
+    assert robot.commands == 0 and robot.time == 0.0
+    np.testing.assert_array_equal(robot.q(), HOME)
+
+
+def test_out_of_reach_error_says_how_far():
+    with pytest.raises(UnreachablePoseError) as exc:
+        check_goal(UR5, se3.pose_from_vector([1.5, 0.3, 0.2, np.pi, 0, 0]), SafetyConfig(), HOME)
+    # The wrist centre is ~1.5 m out, the UR5's arm ~0.82 m + wrist offsets: ~0.5 m beyond.
+    assert 0.3 < exc.value.distance_out_of_reach_m < 0.8
+
+
+def test_goal_checks_use_the_world_table_and_the_tool():
+    low = se3.pose_from_vector([0.4, 0.1, -0.2, np.pi, 0, 0])  # 0.2 m below the base
+    with pytest.raises(SafetyError):
+        check_goal(UR5, low, SafetyConfig(), HOME)
+    # On a 0.3 m pedestal the same goal is 0.1 m above the table.
+    q = check_goal(UR5, low, SafetyConfig(T_world_base=BASES[1]), HOME)
+    T = fk_all(UR5, q)[6]
+    # IK solutions are FK-checked to ~1e-12 m; 1e-9 m leaves room for the refinement.
+    np.testing.assert_allclose(T, low, atol=1e-9)
+    # A pen 0.12 m long may touch the table while the flange stays 0.12 m above it.
+    touch = se3.pose_from_vector([0.4, 0.1, 0.0, np.pi, 0, 0])
+    pen = se3.pose_from_vector([0, 0, 0.12, 0, 0, 0])
+    check_goal(UR5, touch, SafetyConfig(T_tool0_tcp=pen), HOME)
+    with pytest.raises(SafetyError):
+        check_goal(UR5, touch, SafetyConfig(), HOME)
+
+
+def test_goal_must_be_a_pose():
+    with pytest.raises(InvalidPoseError):
+        check_goal(UR5, np.full((4, 4), np.nan), SafetyConfig(), HOME)
+
+
+@pytest.mark.parametrize("fraction", [0.0, -0.5, 1.01, float("nan")])
+def test_speed_fraction_is_validated(fraction):
+    with pytest.raises(InvalidInputError, match="speed fraction"):
+        SafetyConfig(speed_fraction=fraction)
