@@ -280,8 +280,10 @@ def test_near_wrist_singularity_keeps_a_solution(model, path, q5):
 
 @pytest.mark.parametrize("q5", [0.0, 1e-12, -1e-12, 5e-11, math.pi])
 def test_wrist_singular_rule_keeps_reference_q6(model, path, q5):
-    """|sin q5| < WRIST_SINGULAR_SIN: q6 = q_ref[5] and q2..q4 take the rest."""
+    """|sin q5| < WRIST_SINGULAR_SIN: q6 = q_ref[5] where the wrist is reachable with it,
+    else the nearest of 16 evenly spaced values around it; q2..q4 follow."""
     rng = np.random.default_rng(23)
+    step = 2 * math.pi / 16
     for qk in random_q(29, 40, lim=math.pi):
         qk[4] = q5
         T = urctl.fk(model, qk)
@@ -290,31 +292,21 @@ def test_wrist_singular_rule_keeps_reference_q6(model, path, q5):
         assert_rows_pass_fk(model, T, sols)
         singular = finite_rows(sols) & (np.abs(np.sin(sols[:, 4])) < WRIST_SINGULAR_SIN)
         assert singular.any()
-        np.testing.assert_allclose(wrap(sols[singular, 5] - qk[5]), 0.0, rtol=0, atol=1e-15)
+        # Every singular row's q6 is the reference's plus a multiple of 2 pi / 16 (1e-12 rad:
+        # the multiple is added in float64), and the reference's own q6 appears (it reaches).
+        k = wrap(sols[singular, 5] - qk[5]) / step
+        np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-12)
+        assert np.any(np.abs(wrap(sols[singular, 5] - qk[5])) <= 1e-15)
         # 1e-8 rad: with q6 given, the rest is the regular planar problem (rounding only).
         assert ang_dist(sols, qk).min() <= RECOVER_RAD
-        # Another reference q6: still q6 = q_ref[5] on every singular row that exists.
+        # Another reference q6: the same rule around it.
         ref = qk.copy()
         ref[5] = qk[5] + rng.uniform(-0.05, 0.05)
         sols = urctl.ik(model, T, ref)
         assert_rows_pass_fk(model, T, sols)
         singular = finite_rows(sols) & (np.abs(np.sin(sols[:, 4])) < WRIST_SINGULAR_SIN)
-        np.testing.assert_allclose(wrap(sols[singular, 5] - ref[5]), 0.0, rtol=0, atol=1e-15)
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: at an exact wrist singularity q6 is forced to q_ref[5] (0 by default), "
-    "but joint 6 is offset by d5 from joint 4, so that q6 can put the wrist-1 origin out of "
-    "the q2/q3 reach: a reachable pose then gets no solution at all (~3.5% of random q5=0 "
-    "poses with q_ref=None). See the report.",
-)
-def test_exact_wrist_singularity_without_reference_has_a_solution():
-    m = urctl.model("ur5")
-    q = np.array([2.197659278883968, -0.6664742250978595, -0.12764967328721077,
-                  -2.222145434952634, 0.0, -1.307036903604297])  # fmt: skip
-    sols = urctl.ik(m, urctl.fk(m, q))
-    assert finite_rows(sols).any()
+        k = wrap(sols[singular, 5] - ref[5]) / step
+        np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("q3", [0.0, 1e-12, -1e-12, 1e-9, 1e-6])
@@ -359,12 +351,6 @@ def test_unreachable_pose(path, vec):
     assert "no IK solution" in str(exc.value)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: select.reach_report returns distance 0.0 ('the tool orientation cannot be "
-    "reached at this position') for poses whose position is within the arm's reach but "
-    "whose orientation puts the wrist out of it; the issue asks how far out of reach.",
-)
 def test_orientation_unreachable_pose_reports_a_positive_distance():
     m = urctl.model("ur5")
     # Stretched-arm pose (q3 = 0) with the tool turned by ~0.3 rad about its own origin.

@@ -223,7 +223,24 @@ if _HAVE:
                 q5 = a5 if iw == 0 else -a5
                 s5 = sin_a5 if iw == 0 else -sin_a5
                 if abs(s5) < _WRIST_SINGULAR_SIN or h0 == 0.0:
+                    # Wrist singular: q6 is free. Keep the reference's q6 if the arm can
+                    # reach the wrist with it, else the nearest of 16 evenly spaced values
+                    # that it can (d5 offsets the wrist as q6 turns).
                     q6 = q6ref
+                    for kk in range(17):
+                        step = (kk + 1) // 2 * (1.0 if kk % 2 == 1 else -1.0)
+                        cand = q6ref + step * (2.0 * math.pi / 16.0)
+                        cc6 = math.cos(cand)
+                        ss6 = math.sin(cand)
+                        qx = px + d5 * (ss6 * T[0, 0] + cc6 * T[0, 1]) - d6 * T[0, 2]
+                        qy = py + d5 * (ss6 * T[1, 0] + cc6 * T[1, 1]) - d6 * T[1, 2]
+                        qz = pz + d5 * (ss6 * T[2, 0] + cc6 * T[2, 1]) - d6 * T[2, 2]
+                        xx = c1 * qx + s1 * qy
+                        yy = qz - d1
+                        cc3 = (xx * xx + yy * yy - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+                        if abs(cc3) <= 1.0:
+                            q6 = cand
+                            break
                     c6 = math.cos(q6)
                     s6 = math.sin(q6)
                 elif s5 < 0.0:

@@ -16,8 +16,11 @@ returned row is checked by forward kinematics; a row whose residual exceeds
 :data:`IK_CHECK_TOL_M` / :data:`IK_CHECK_TOL_ROT` is replaced by NaN.
 
 Wrist singularity rule: when ``|sin q5| < WRIST_SINGULAR_SIN`` joints 4 and 6 are
-parallel and only their sum is determined; ``q6`` is then set to the reference
-configuration's ``q6`` (``q_ref[5]``, or 0 without a reference) and ``q4`` takes the rest.
+parallel and ``q6`` is not determined by the pose; it is set to the reference
+configuration's ``q6`` (``q_ref[5]``, or 0 without a reference), and ``q2..q4`` follow from
+it. Because joint 6 sits ``d5`` off joint 4's axis, some ``q6`` put the wrist out of the
+arm's reach: then the nearest of 16 evenly spaced values around ``q_ref[5]`` that reaches is
+used instead (one solution per branch; the others differ only in ``q6``).
 
 Angles are returned in ``(-pi, pi]`` when that lies inside the joint limits, otherwise
 shifted by ``2 pi`` into them (NaN if no shift fits). Use
@@ -91,6 +94,33 @@ def _into_limits(q: Array, q_min: Array, q_max: Array) -> Array:
     return np.where(bad, np.nan, out)
 
 
+def _singular_q6(model: URModel, T: Array, s1: Array, c1: Array, q6: Array, singular: Array) -> Array:
+    """At the wrist singularity keep ``q6`` (the reference's) if the wrist is reachable with
+    it, else the nearest of 16 evenly spaced values that is (same rule as the compiled path)."""
+    d1, d5, d6 = model.d[0], model.d[4], model.d[5]
+    a2, a3 = model.a[1], model.a[2]
+    R = T[..., :3, :3]
+    p = T[..., :3, 3]
+    out = q6.copy()
+    found = np.zeros(q6.shape, dtype=bool)
+    for kk in range(17):
+        step = (kk + 1) // 2 * (1.0 if kk % 2 == 1 else -1.0)
+        cand = q6 + step * (2.0 * math.pi / 16.0)
+        cc6, ss6 = np.cos(cand), np.sin(cand)
+        q04 = (
+            p[..., None, None, :]
+            + d5 * (ss6[..., None] * R[..., None, None, :, 0] + cc6[..., None] * R[..., None, None, :, 1])
+            - d6 * R[..., None, None, :, 2]
+        )
+        xx = c1[..., :, None] * q04[..., 0] + s1[..., :, None] * q04[..., 1]
+        yy = q04[..., 2] - d1
+        cc3 = (xx * xx + yy * yy - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+        take = singular & ~found & (np.abs(cc3) <= 1.0)
+        out = np.where(take, cand, out)
+        found |= take
+    return out
+
+
 def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     """Unchecked closed-form solutions ``(..., 8, 6)`` (wrapped to (-pi, pi]); numpy reference path."""
     d1, d4, d5, d6 = model.d[0], model.d[3], model.d[4], model.d[5]
@@ -127,6 +157,8 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     q6 = np.arctan2(sgn * num[..., None], sgn * den[..., None])
     singular = np.abs(s5) < WRIST_SINGULAR_SIN
     q6 = np.where(singular, q6_ref[..., None, None], q6)  # (...,2,2)
+    if np.any(singular):
+        q6 = _singular_q6(model, T, np.sin(q1), np.cos(q1), q6, singular)
     # --- planar problem for q2, q3, q4: T14 = inv(T01) T06 inv(T45 T56)
     c5, c6, s6 = np.cos(q5), np.cos(q6), np.sin(q6)
     # T46 = T45 @ T56 (alpha4 = -pi/2, alpha5 = 0 ... standard DH rows); inverse applied to T

@@ -147,6 +147,35 @@ def reach_report(model: URModel, T_base_tool0: ArrayLike) -> tuple[str, float]:
             f"(wrist centre {dist:.3f} m from the shoulder)",
             planar - reach,
         )
+    # Position within reach: the orientation puts the wrist out of it. Measure by how much
+    # the wrist-1 origin misses the elbow's annulus on the best branch.
+    best = math.inf
+    a2, a3 = abs(model.a[1]), abs(model.a[2])
+    d1, d5, d6 = model.d[0], model.d[4], model.d[5]
+    R, p = T[:3, :3], T[:3, 3]
+    psi = math.atan2(p5[1], p5[0])
+    phi = math.acos(min(1.0, d4 / r5))
+    for q1 in (psi + phi + math.pi / 2, psi - phi + math.pi / 2):
+        s1, c1 = math.sin(q1), math.cos(q1)
+        arg5 = (p[0] * s1 - p[1] * c1 - d4) / d6
+        if abs(arg5) > 1.0:
+            best = min(best, (abs(arg5) - 1.0) * d6)
+            continue
+        num = -R[0, 1] * s1 + R[1, 1] * c1
+        den = R[0, 0] * s1 - R[1, 0] * c1
+        for sgn in (1.0, -1.0):
+            q6 = math.atan2(sgn * num, sgn * den) if math.hypot(num, den) > 1e-12 else 0.0
+            p04 = p + d5 * (math.sin(q6) * R[:, 0] + math.cos(q6) * R[:, 1]) - d6 * R[:, 2]
+            x1 = c1 * p04[0] + s1 * p04[1]
+            y1 = p04[2] - d1
+            L = math.hypot(x1, y1)
+            best = min(best, max(L - (a2 + a3), abs(a2 - a3) - L, 0.0))
+    if math.isfinite(best) and best > 0.0:
+        return (
+            f"the tool orientation puts the wrist about {best:.3f} m out of the arm's reach "
+            "at this position; turn the tool or move the goal",
+            best,
+        )
     return ("the tool orientation cannot be reached at this position", 0.0)
 
 

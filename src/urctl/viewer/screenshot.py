@@ -83,19 +83,26 @@ def launch_browser() -> Iterator[Any]:
 
 
 def open_viewer_page(
-    browser: Any, url: str, width: int = 1280, height: int = 720, timeout_s: float = 20.0
+    browser: Any,
+    url: str,
+    width: int = 1280,
+    height: int = 720,
+    timeout_s: float = 20.0,
+    wait_drawn: bool = True,
 ) -> Any:
     """Open ``url`` in a new page and wait until the viewer's scene is drawn; returns the page.
 
     "Drawn" means: the GUI panel shows the viewer's status line (so the scene messages,
-    sent before it, have arrived) and two screenshots 0.3 s apart are identical.
+    sent before it, have arrived) and, with ``wait_drawn``, two screenshots 0.3 s apart
+    are identical.
     """
     page = browser.new_page(viewport={"width": width, "height": height})
     page.goto(url, wait_until="domcontentloaded", timeout=timeout_s * 1000)
     page.add_style_tag(content=HIDE_NOTIFICATIONS_CSS)
     page.wait_for_selector("canvas", timeout=timeout_s * 1000)
     page.wait_for_selector(_READY_TEXT, timeout=timeout_s * 1000)
-    wait_until_stable(page, timeout_s=timeout_s)
+    if wait_drawn:
+        wait_until_stable(page, timeout_s=timeout_s)
     return page
 
 
@@ -145,7 +152,7 @@ def demo_scene(viewer: Any) -> None:
     waypoints = []
     for p in path[::20]:
         T = np.eye(4)
-        T[:3, :3], T[:3, 3] = down, [*p, 0.0, 0.0, 0.05]
+        T[:3, :3], T[:3, 3] = down, p + np.array([0.0, 0.0, 0.05])  # 5 cm above the paper
         waypoints.append(T)
     viewer.show_waypoints(waypoints)
     T_goal = np.eye(4)

@@ -69,6 +69,9 @@ DEFAULT_MARGIN_MM = 10.0
 #: Cap on the ordering's search (s): its iterated local search stops there (the order found
 #: so far is kept), so a huge drawing still plans in bounded time.
 DEFAULT_ORDER_TIME_LIMIT_S = 0.5
+#: Share of the ordering time limit given to the first search (the rest re-orders after the
+#: closed strokes are restarted).
+ORDER_FIRST_SHARE = 0.8
 #: Flattening tolerance for SVG curves (mm on the paper).
 DEFAULT_CURVE_TOL_MM = 0.05
 
@@ -221,14 +224,18 @@ def plan_strokes(
     input_travel = pen_up_travel(strokes)
     t = time.perf_counter()
     if optimize:
-        order = order_strokes(strokes, time_limit_s=order_time_limit_s)
+        limit = order_time_limit_s
+        first_share = None if limit is None else ORDER_FIRST_SHARE * limit
+        order = order_strokes(strokes, time_limit_s=first_share)
         strokes = order.apply(strokes)
         if reloop:
             # Restart closed loops where cheapest, re-order with the new ends, repeat once.
             strokes = reloop_closed_strokes(strokes)
-            ident = StrokeOrder(np.arange(len(strokes)), np.zeros(len(strokes), dtype=bool))
-            strokes = improve_order(strokes, ident, kicks=0).apply(strokes)
-            strokes = reloop_closed_strokes(strokes)
+            left = None if limit is None else limit - (time.perf_counter() - t)
+            if left is None or left > 0:
+                ident = StrokeOrder(np.arange(len(strokes)), np.zeros(len(strokes), dtype=bool))
+                strokes = improve_order(strokes, ident, kicks=0, time_limit_s=left).apply(strokes)
+                strokes = reloop_closed_strokes(strokes)
     times["order_s"] = time.perf_counter() - t
     plan_time = time.perf_counter() - t0
     times["cpu_s"] = time.process_time() - cpu0
