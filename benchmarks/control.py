@@ -89,6 +89,7 @@ class Row:
     max_joint_speed_ratio: float
     wall_time_s: float
     iterations: int | None = None  # original laws: outer iterations
+    capped: bool = False  # original laws: stopped by the iteration cap, not their thresholds
     #: urctl schemes: robot time (s) at which the position error first fell to each of
     #: the thresholds in TIME_TO (m), from the move's log.
     time_to: dict[str, float] | None = None
@@ -223,12 +224,14 @@ def run_original(name: str, mv: Move, speed: float) -> Row:
     wall0 = time.perf_counter()
     it = 0
     max_ratio = 0.0
+    capped = True
     for it in range(1, _MAX_ITER + 1):  # noqa: B007 - the count is reported
         T = fk_all(UR5, q)[6]
         xi = se3.se3_log(T_goal_inv @ T)  # error twist of g_d^-1 g, [v; w]
         v_cm = 100.0 * float(np.linalg.norm(xi[:3]))
         w_diff = _angle(T[:3, :3].T @ T_goal[:3, :3])
         if v_cm < cfg["v_stop_cm"] and math.degrees(w_diff) < cfg["w_stop_deg"]:
+            capped = False
             break
         if v_cm < cfg["zone"] and w_diff < cfg["zone"]:
             K_run *= cfg["decay"]
@@ -273,6 +276,7 @@ def run_original(name: str, mv: Move, speed: float) -> Row:
         max_ratio,
         time.perf_counter() - wall0,
         iterations=it,
+        capped=capped,
     )
 
 
@@ -281,7 +285,7 @@ def run_original(name: str, mv: Move, speed: float) -> Row:
 
 def _fmt_row(r: Row) -> str:
     ok = "yes" if r.converged else "NO"
-    it = "" if r.iterations is None else f" ({r.iterations} it)"
+    it = "" if r.iterations is None else f" ({r.iterations} it{', CAP' if r.capped else ''})"
     return (
         f"{r.scheme:8s} {r.move:28s} {r.distance_m:5.2f} {ok:>4s} {r.robot_time_s:8.2f} "
         f"{r.steps:6d} {r.position_error_m * 1e3:10.4f} {r.rotation_error:9.2e} "
@@ -386,12 +390,19 @@ def main(argv: list[str] | None = None) -> int:
             for n in rows
             if n.scheme == new and n.move == o.move and n.time_to
         ]
-        r5 = [o.robot_time_s / n.time_to["5mm"] for o, n in pairs if n.time_to["5mm"] > 0]
-        if r5:
+        fair = [(o, n) for o, n in pairs if not o.capped]
+        if fair:
+            t_old = np.median([o.robot_time_s for o, _ in fair])
+            t_new = np.median([n.time_to["5mm"] for _, n in fair])
+            e_old = np.median([o.position_error_m for o, _ in fair])
             print(
-                f"    to within 5 mm urctl {new} is x{np.median(r5):.1f} faster (median over "
-                f"moves; {old}'s time to its stop / {new}'s time to 5 mm)"
+                f"    like for like on the {len(fair)} moves where {old} stopped by its own "
+                f"rule (median): {old} {t_old:.2f} s to stop {e_old * 1e3:.1f} mm away; "
+                f"{new} {t_new:.2f} s to within 5 mm (x{t_old / t_new:.2f})"
             )
+        n_cap = sum(o.capped for o, _ in pairs)
+        if n_cap:
+            print(f"    {old} stalled on {n_cap} moves (iteration cap {_MAX_ITER} reached)")
     print(
         "reference (quoted from the report, not measured): whole 6-waypoint pick-and-place "
         "2 / 8 / 6-15 min (IK / RR / TJ); final errors 0.19 / 29.8 / 58 mm"

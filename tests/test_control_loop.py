@@ -33,9 +33,7 @@ def _goal(dx=0.15, dy=0.2, dz=0.1, yaw=0.4):
 
 #: Everything a controller may touch on a backend: the Robot protocol's members (methods,
 #: properties and annotated attributes).
-PROTOCOL = {name for name in dir(Robot) if not name.startswith("_")} | set(
-    Robot.__annotations__
-)
+PROTOCOL = {name for name in dir(Robot) if not name.startswith("_")} | set(Robot.__annotations__)
 
 
 class RecordingRobot:

@@ -186,3 +186,16 @@ def test_import_urctl_stays_numpy_only():
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False
     )
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_missing_opencv_or_scipy_names_the_draw_extra(monkeypatch):
+    from urctl.errors import OptionalDependencyError
+    from urctl.tasks.draw import _deps
+
+    monkeypatch.setattr(_deps, "_cv2_module", None)
+    with pytest.raises(OptionalDependencyError, match=r"urctl\[draw\]"):
+        plan_drawing(np.eye(20, dtype=np.uint8) * 255)
+    monkeypatch.undo()
+    monkeypatch.setattr(_deps, "_ckdtree", None)
+    with pytest.raises(OptionalDependencyError, match="scipy"):
+        plan_drawing(np.eye(20, dtype=np.uint8) * 255, merge_tol_mm=0.5)

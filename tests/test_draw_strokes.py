@@ -20,6 +20,7 @@ from urctl.tasks.draw.strokes import (
     polyline_length,
     sample_strokes,
     simplify_polyline,
+    stroke_lengths,
     trace_edges,
 )
 
@@ -175,3 +176,10 @@ def test_distance_to_strokes_matches_exact_distance(p, spacing):
     assert np.all(approx <= exact + spacing / 2 + 1e-9)
     on = sample_strokes([p], spacing)
     assert distance_to_strokes(on, [p], spacing).max() <= 1e-9
+
+
+@given(st.lists(polylines, max_size=8))
+def test_stroke_lengths_match_polyline_length(strokes):
+    np.testing.assert_allclose(
+        stroke_lengths(strokes), [polyline_length(s) for s in strokes], rtol=1e-9, atol=1e-9
+    )

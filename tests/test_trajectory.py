@@ -108,12 +108,14 @@ def test_synchronized_duration_is_the_slowest_axis():
 @given(q0=joints, q1=joints, speed=fractions, accel=fractions)
 def test_joint_trajectory_limits_ends_and_synchronisation(q0, q1, speed, accel):
     traj = JointTrajectory(UR5, q0, q1, speed=speed, accel=accel)
-    np.testing.assert_array_equal(traj.sample(0.0)[0], q0)
     np.testing.assert_array_equal(traj.sample(traj.duration)[0], q1)
     np.testing.assert_array_equal(traj.sample(traj.duration)[1], np.zeros(6))
     np.testing.assert_array_equal(traj.sample(0.0)[1], np.zeros(6))
     if traj.duration == 0.0:
+        # Only a negligible move (<= 1e-12 rad per joint) takes no time; it is at the goal.
+        assert np.all(np.abs(q1 - q0) <= 1e-12)
         return
+    np.testing.assert_array_equal(traj.sample(0.0)[0], q0)
     t = _grid(traj.duration)
     q = np.array([traj.sample(x)[0] for x in t])
     v, a = _fd(q, t)
@@ -172,13 +174,14 @@ def test_cartesian_path_limits_ends_and_straightness(Ta, Tb, speed, wspeed, acce
     )
     T_start, tw0 = path.sample(0.0)
     T_end, tw1 = path.sample(path.duration)
-    # Ends: the start exactly (s = 0); the end up to exp(log(R)) round-off, 1e-12.
-    np.testing.assert_array_equal(T_start, Ta)
-    np.testing.assert_allclose(T_end, Tb, atol=1e-12)
+    np.testing.assert_array_equal(T_end, Tb)
     np.testing.assert_array_equal(tw0, np.zeros(6))
     np.testing.assert_array_equal(tw1, np.zeros(6))
     if path.duration == 0.0:
+        # Only a negligible motion (<= 1e-12 m and rad) takes no time; it is at the end.
+        assert path.length_m <= 1e-12 and path.angle_rad <= 1e-12
         return
+    np.testing.assert_array_equal(T_start, Ta)
     t = _grid(path.duration)
     Ts = np.array([path.sample(x)[0] for x in t])
     p = Ts[:, :3, 3]

@@ -159,7 +159,9 @@ def _write_log(path: Path, n: int = 200, dt: float = 0.01, truncated: bool = Tru
     )
     lines = [
         json.dumps({"t": None, "event": "log_start", "wall_time": 1.7e9}),
-        json.dumps({"t": 0.0, "event": "start", "task": "pick-place", "model": "ur5e"}),
+        json.dumps(
+            {"t": 0.0, "event": "start", "task": "pick-place", "model": "ur5e", "tool": "pen"}
+        ),
     ]
     for k in range(n):
         lines.append(
@@ -183,6 +185,9 @@ def test_read_run_log(tmp_path: Path):
     assert log.skipped_lines == 1
     assert [e["event"] for e in log.events] == ["log_start", "start", "grip"]
     assert log.model_name == "ur5e"
+    from urctl.backends.base import PEN
+
+    np.testing.assert_array_equal(log.T_tool0_tcp, PEN.T_tool0_tcp)
     np.testing.assert_allclose(log.q_at(0.015), 0.5 * (q[1] + q[2]))
     np.testing.assert_allclose(log.q_at(-1.0), q[0])
     np.testing.assert_allclose(log.q_at(99.0), q[-1])
@@ -396,3 +401,15 @@ def test_pen_trace_is_joined_per_stroke_and_kept_compact():
         viewer.clear_trace()
         time.sleep(0.1)
         assert viewer._trace_handles == []
+
+
+@needs_viser
+def test_readme_demo_scene_builds():
+    from urctl.viewer import Viewer
+    from urctl.viewer.screenshot import demo_scene
+
+    with Viewer(model("ur5"), port=free_port()) as viewer:
+        demo_scene(viewer)
+        time.sleep(0.15)
+        assert viewer.goal[2, 3] == pytest.approx(0.3)
+        assert viewer._waypoint_handle is not None and viewer._path_handle is not None

@@ -224,7 +224,7 @@ def test_closing_the_tab_does_not_stop_or_slow_the_caller(session):
     from urctl.viewer.screenshot import open_viewer_page
 
     viewer, browser, _ = session
-    page = open_viewer_page(browser, viewer.url, WIDTH, HEIGHT)
+    page = open_viewer_page(browser, viewer.url, WIDTH, HEIGHT, wait_drawn=False)
     page.close()
     frames0 = viewer.frames_pushed
     n, period = 500, 0.002
@@ -244,7 +244,7 @@ def test_closing_the_tab_does_not_stop_or_slow_the_caller(session):
     assert elapsed < 1.6 * n * period + 0.05  # see the live-loop test
     assert viewer.frames_pushed > frames0  # the display thread keeps going
     # a new tab sees the latest state
-    page2 = open_viewer_page(browser, viewer.url, WIDTH, HEIGHT)
+    page2 = open_viewer_page(browser, viewer.url, WIDTH, HEIGHT, wait_drawn=False)
     assert page2.locator("text=t = 0.998 s").count() == 1
     page2.close()
 

@@ -146,6 +146,10 @@ _FAULT_ADVICE = {
         "the ur_rtde control script is not running on the controller any more (stopped from "
         "the pendant, or replaced by another program); check the pendant, then rerun"
     ),
+    "stream_gap": (
+        "the client did not send servo targets in time; close other heavy programs, do not "
+        "run the robot from a loaded or sleeping machine, and rerun"
+    ),
     "not_running": (
         "the robot is not in RUNNING mode; power it on and release the brakes on the pendant"
     ),
@@ -237,9 +241,14 @@ _CHECK_CONNECTION = (
 )
 
 
-def _connect_error(host: str, port: int, what: str, exc: BaseException, timeout: float) -> BackendError:
+def _connect_error(
+    host: str, port: int, what: str, exc: BaseException, timeout: float
+) -> BackendError:
+    """One line naming the host, the port and what to check, for a socket error."""
     if isinstance(exc, socket.gaierror):
-        return BackendError(f"cannot resolve the robot host {host!r}; check the name or use its IP address")
+        return BackendError(
+            f"cannot resolve the robot host {host!r}; check the name or use its IP address"
+        )
     if isinstance(exc, ConnectionRefusedError):
         return BackendError(
             f"nothing is listening at {host}:{port} ({what}; connection refused): "
@@ -428,7 +437,9 @@ class RtdeRobot:
         if not isinstance(model, URModel):
             raise InvalidInputError("model must be a urctl URModel, e.g. urctl.model('ur5e')")
         if not isinstance(host, str) or not host.strip():
-            raise InvalidInputError("the robot host must be an IP address or name, e.g. --host 192.168.1.10")
+            raise InvalidInputError(
+                "the robot host must be an IP address or name, e.g. --host 192.168.1.10"
+            )
         _check_range(speed_fraction, 0.0, 1.0, "speed_fraction", open_low=True)
         _check_range(lookahead_time, 0.03, 0.2, "lookahead_time (s)")
         _check_range(gain, 100.0, 2000.0, "gain")
@@ -440,7 +451,9 @@ class RtdeRobot:
             isinstance(gripper_output, bool) or not isinstance(gripper_output, int)
             or not 0 <= gripper_output <= 7
         ):
-            raise InvalidInputError(f"gripper_output must be a standard digital output 0-7, got {gripper_output!r}")
+            raise InvalidInputError(
+                f"gripper_output must be a standard digital output 0-7, got {gripper_output!r}"
+            )
         if not isinstance(tool, Tool):
             raise InvalidInputError("tool must be a urctl Tool (e.g. GRIPPER, PEN, NO_TOOL)")
         self.model = model
@@ -514,7 +527,10 @@ class RtdeRobot:
             )
         #: Seconds per :meth:`servo` call.
         self.control_period = 1.0 / float(rate)
-        n_stall = stall_periods if stall_periods is not None else max(3, round(0.02 / self.control_period))
+        n_stall = (
+            stall_periods if stall_periods is not None
+            else max(3, round(0.02 / self.control_period))
+        )
         if isinstance(n_stall, bool) or not isinstance(n_stall, int) or n_stall < 2:
             raise InvalidInputError(f"stall_periods must be an integer >= 2, got {stall_periods!r}")
         self.stall_periods = n_stall
@@ -528,7 +544,7 @@ class RtdeRobot:
         self._tool = tool
         self._events.append(RobotEvent(0.0, "connect", {
             "host": self.host, "control_rate_hz": float(rate),
-            "controller_version": list(self.controller_version) if self.controller_version else None,
+            "controller_version": self._version_list(),
         }))
         try:
             self._check_faults()
@@ -571,10 +587,10 @@ class RtdeRobot:
             self._stop_motion()
             raise SafetyError(
                 f"servo target moves joint {j + 1} by {step[j]:.4g} rad in one "
-                f"{self.control_period * 1000:.3g} ms period ({abs(step[j]) / self.control_period:.3g} "
-                f"rad/s; the robot backend allows {self.speed_fraction:g} x "
-                f"{self.model.qd_max[j]:.3g} rad/s): refused, nothing sent; lower --speed or "
-                "check the plan"
+                f"{self.control_period * 1000:.3g} ms period "
+                f"({abs(step[j]) / self.control_period:.3g} rad/s; the robot backend allows "
+                f"{self.speed_fraction:g} x {self.model.qd_max[j]:.3g} rad/s): refused, nothing "
+                "sent; lower --speed or check the plan"
             )
         ctrl = self._ctrl
         t_start = self._call(ctrl.initPeriod)
@@ -584,8 +600,8 @@ class RtdeRobot:
                 self._raise_fault(
                     "stall",
                     f"the servo stream fell behind: {gap * 1000:.0f} ms between two targets "
-                    f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms; the client "
-                    "paused or the machine is overloaded)",
+                    f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms)",
+                    advice="stream_gap",
                 )
         if self._mode == "movej":
             self._call(ctrl.stopJ, STOPJ_DECEL, False)
@@ -775,13 +791,16 @@ class RtdeRobot:
     def info(self) -> dict[str, Any]:
         return {
             "backend": self.name, "host": self.host, "control_rate_hz": 1.0 / self.control_period,
-            "controller_version": list(self.controller_version) if self.controller_version else None,
+            "controller_version": self._version_list(),
             "speed_fraction": self.speed_fraction, "lookahead_time_s": self.lookahead_time,
             "gain": self.gain, "gripper_output": self.gripper_output,
             "stall_periods": self.stall_periods,
         }
 
     # -- internals --------------------------------------------------------------------------
+    def _version_list(self) -> list[int] | None:
+        return list(self.controller_version) if self.controller_version else None
+
     def _usable(self) -> None:
         if self._closed:
             raise BackendError("this RtdeRobot is closed; connect again")
@@ -801,7 +820,9 @@ class RtdeRobot:
         bad = (q < lo) | (q > hi)
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
-            raise JointLimitError(j, float(q[j]), float(lo[j]), float(hi[j]), what=f"{what} position")
+            raise JointLimitError(
+                j, float(q[j]), float(lo[j]), float(hi[j]), what=f"{what} position"
+            )
         return q
 
     def _call(self, fn: Callable[..., Any], *args: Any) -> Any:
@@ -822,7 +843,9 @@ class RtdeRobot:
         try:
             v = np.asarray(fn(), dtype=np.float64)
         except (RuntimeError, OSError) as exc:
-            raise BackendError(f"reading {what} from the robot at {self.host} failed: {exc}") from None
+            raise BackendError(
+                f"reading {what} from the robot at {self.host} failed: {exc}"
+            ) from None
         if v.shape != (6,) or not np.all(np.isfinite(v)):
             raise BackendError(
                 f"the robot at {self.host} returned no valid {what} (got {v.tolist()}); is the "
@@ -852,7 +875,9 @@ class RtdeRobot:
         ok = self._call(self._ctrl.setTcp, [float(v) for v in vec])
         if ok is False:
             self._check_faults()
-            raise BackendError(f"the robot at {self.host} refused setTcp({np.round(vec, 4).tolist()})")
+            raise BackendError(
+                f"the robot at {self.host} refused setTcp({np.round(vec, 4).tolist()})"
+            )
         self._tool = tool
         self._events.append(RobotEvent(self.time, "tool", {"name": tool.name, "tcp": vec.tolist()}))
 
@@ -916,10 +941,11 @@ class RtdeRobot:
                 f"({self._frozen * self.control_period * 1000:.0f} ms) while commanded to move",
             )
 
-    def _raise_fault(self, kind: str, detail: str) -> Any:
+    def _raise_fault(self, kind: str, detail: str, advice: str | None = None) -> Any:
+        """Stop the arm (unless the connection is gone), record a ``fault`` event, raise."""
         t = self.time
         msg = (f"robot at {self.host} stopped at t={t:.3f} s: {detail}; "
-               f"{_FAULT_ADVICE.get(kind, 'check the pendant')}")
+               f"{_FAULT_ADVICE.get(advice or kind, 'check the pendant')}")
         if kind != "disconnect":
             self._stop_motion()
         else:

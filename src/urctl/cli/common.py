@@ -139,11 +139,26 @@ def chain_observers(*observers: Any) -> Any:
     return observer
 
 
-def viewer_observer(viewer: Any) -> Any:
+def viewer_observer(viewer: Any, real_time: bool = True) -> Any:
+    """Observer feeding the viewer; with ``real_time`` the run is paced to the wall clock
+    (simulated runs go faster than real time and would be over before the browser shows
+    them). The robot backend paces itself, so this only ever waits on simulated ones."""
     if viewer is None:
         return None
+    import time
+
+    start: list[float] = []
 
     def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
         viewer.update(q, t)
+        if not real_time:
+            return
+        now = time.perf_counter()
+        if not start:
+            start.extend([now, t])
+            return
+        ahead = (t - start[1]) - (now - start[0])
+        if ahead > 0.03:
+            time.sleep(ahead)
 
     return observer

@@ -178,7 +178,7 @@ def execute(
     show = (not args.json) if show_progress is None else show_progress
     try:
         logger.event("start", t=robot.time, task="draw", method=state["method"], first_stroke=first_stroke,
-                     strokes=len(strokes))
+                     strokes=len(strokes), model=m.name, tool="pen", T_tool0_tcp=PEN.T_tool0_tcp)
         with progress(show, len(strokes), f"draw {state['method']}") as cb, maybe_video(robot, video):
             rep = run_drawing(
                 robot, strokes, T_base_paper, state["method"], settings, params,

@@ -51,12 +51,17 @@ def cmd_move(args: argparse.Namespace) -> int:
     try:
         viewer = _maybe_viewer(args, m)
 
+        from urctl.cli.common import viewer_observer
+
+        show = viewer_observer(viewer)
+
         def observer(t: float, q: np.ndarray, qc: np.ndarray, pe: float, re: float) -> None:
             logger(t, q, qc, pe, re)
-            if viewer is not None:
-                viewer.update(q, t)
+            if show is not None:
+                show(t, q, qc, pe, re)
 
-        logger.event("start", t=robot.time, task="move", method=method, goal=args.to.strip())
+        logger.event("start", t=robot.time, task="move", method=method, goal=args.to.strip(),
+                     model=m.name, tool="none")
         ctl = Controller(robot, method, params, observer=observer)
         ctl.check_goal(goal, "--to")
         if viewer is not None:

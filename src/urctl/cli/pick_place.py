@@ -108,7 +108,7 @@ def run_one(
         if viewer is not None:
             viewer.show_waypoints([w.T_base_tcp for w in _wps(task, m) if w.T_base_tcp is not None])
         logger.event("start", t=robot.time, task="pick-place", method=cfg["method"], model=m.name,
-                     backend=args.backend)
+                     backend=args.backend, tool=cfg["tool"], T_tool0_tcp=tool.T_tool0_tcp)
         n = len(plan_waypoints(task, m))
         with progress(show_progress, n, f"pick-place {cfg['method']}") as cb, maybe_video(robot, video):
             rep = run_pick_place(

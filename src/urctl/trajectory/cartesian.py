@@ -13,6 +13,9 @@ from urctl.trajectory.profile import Trapezoid
 
 Array = NDArray[np.float64]
 
+#: A translation (m) or rotation (rad) below this takes no time.
+_NEGLIGIBLE = 1e-12
+
 
 class CartesianPath:
     """Straight-line motion from ``T_start`` to ``T_end`` (poses of the moving frame, e.g.
@@ -38,9 +41,11 @@ class CartesianPath:
         self.dr = se3.so3_log(self.T_start[:3, :3].T @ self.T_end[:3, :3])  # in start frame
         length = float(np.linalg.norm(self.dp))
         angle = float(np.linalg.norm(self.dr))
-        # Path parameter s in [0, 1]: choose its limits so both parts respect theirs.
-        vs = min(speed / length if length > 0 else np.inf, angular_speed / angle if angle > 0 else np.inf)
-        acs = min(accel / length if length > 0 else np.inf, angular_accel / angle if angle > 0 else np.inf)
+        # Path parameter s in [0, 1]: choose its limits so both parts respect theirs. Motions
+        # below _NEGLIGIBLE (m or rad) take no time (dividing by them would overflow).
+        moves, turns = length > _NEGLIGIBLE, angle > _NEGLIGIBLE
+        vs = min(speed / length if moves else np.inf, angular_speed / angle if turns else np.inf)
+        acs = min(accel / length if moves else np.inf, angular_accel / angle if turns else np.inf)
         self.length_m = length
         self.angle_rad = angle
         if not np.isfinite(vs):  # no motion: a zero-length profile (duration 0, not 2 s)
@@ -64,6 +69,8 @@ class CartesianPath:
 
         The twist is expressed in the moving frame itself (body twist), m/s and rad/s.
         """
+        if t >= self.duration:  # exactly the end pose (exp(log(R)) is off by round-off)
+            return self.T_end.copy(), np.zeros(6)
         s, sd = self.profile.at(t)
         T = self.pose_at_s(s)
         R = T[:3, :3]
@@ -83,7 +90,9 @@ class PolylinePath:
     returned; the path starts at ``points[0]``.
     """
 
-    def __init__(self, points: ArrayLike, R: ArrayLike, *, speed: float = 0.05, accel: float = 0.5) -> None:
+    def __init__(
+        self, points: ArrayLike, R: ArrayLike, *, speed: float = 0.05, accel: float = 0.5
+    ) -> None:
         if speed <= 0 or accel <= 0:
             raise InvalidInputError("pen speed and acceleration must be positive")
         P = np.asarray(points, dtype=np.float64)

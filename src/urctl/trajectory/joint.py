@@ -12,6 +12,9 @@ from urctl.trajectory.profile import Trapezoid
 
 Array = NDArray[np.float64]
 
+#: A joint step below this (rad, far below any encoder's resolution) takes no time.
+_NEGLIGIBLE_RAD = 1e-12
+
 
 class JointTrajectory:
     """Straight line in joint space from ``q_start`` to ``q_goal`` (rad) with a trapezoidal
@@ -42,9 +45,12 @@ class JointTrajectory:
         qd = speed * model.qd_max
         qdd = accel * model.qdd_max
         mag = np.abs(self.delta)
+        # Joints moving less than _NEGLIGIBLE_RAD never limit the timing (dividing by a
+        # 1e-200 rad step would overflow the profile's limits).
+        moving = mag > _NEGLIGIBLE_RAD
         with np.errstate(divide="ignore"):
-            s_speed = float(np.min(np.where(mag > 0, qd / mag, np.inf)))
-            s_accel = float(np.min(np.where(mag > 0, qdd / mag, np.inf)))
+            s_speed = float(np.min(np.where(moving, qd / np.where(moving, mag, 1.0), np.inf)))
+            s_accel = float(np.min(np.where(moving, qdd / np.where(moving, mag, 1.0), np.inf)))
         if not np.isfinite(s_speed):  # no motion: duration 0 (it used to take 2 s)
             self.profile = Trapezoid(0.0, 1.0, 1.0)
         else:
@@ -59,7 +65,7 @@ class JointTrajectory:
 
     def sample(self, t: float) -> tuple[Array, Array]:
         """Joint positions (rad) and velocities (rad/s) at time ``t`` (s)."""
-        s, sd = self.profile.at(t)
-        if s >= 1.0:  # exactly the goal (q_start + delta can differ from it by an ulp)
+        if t >= self.duration:  # exactly the goal (q_start + delta can differ by an ulp)
             return self.q_goal.copy(), np.zeros(6)
+        s, sd = self.profile.at(t)
         return self.q_start + s * self.delta, sd * self.delta

@@ -44,6 +44,9 @@ class RunLog:
         events: event records (dicts with at least ``t`` and ``event``), oldest first.
         skipped_lines: lines that were not valid JSON (a truncated last line, typically).
         model_name: the model named in the run folder's metadata, if any.
+        T_tool0_tcp: the tool offset (4x4, m) if the log names one: an event with
+            ``"T_tool0_tcp"`` (4x4 nested list) or ``"tool"`` (``"gripper"``, ``"pen"``,
+            ``"none"``: urctl's standard tools); else ``None`` (drawn at tool0).
     """
 
     t: Array
@@ -51,6 +54,7 @@ class RunLog:
     events: list[dict[str, Any]] = field(default_factory=list)
     skipped_lines: int = 0
     model_name: str | None = None
+    T_tool0_tcp: Array | None = None
 
     def q_at(self, t: float) -> Array:
         """Joint angles (rad) at time ``t`` (s), linearly interpolated, clamped to the run."""
@@ -129,7 +133,26 @@ def read_run_log(run_dir: str | Path) -> RunLog:
             if isinstance(ev.get("model"), str):
                 model_name = ev["model"]
                 break
-    return RunLog(t_arr[order], np.asarray(qs)[order], events, skipped, model_name)
+    return RunLog(
+        t_arr[order], np.asarray(qs)[order], events, skipped, model_name, _tool_offset(events)
+    )
+
+
+def _tool_offset(events: list[dict[str, Any]]) -> Array | None:
+    """The TCP offset an event of the log names (see :class:`RunLog`), or None."""
+    from urctl.backends.base import GRIPPER, NO_TOOL, PEN
+
+    tools = {"gripper": GRIPPER, "pen": PEN, "none": NO_TOOL}
+    for ev in events:
+        T = ev.get("T_tool0_tcp")
+        if T is not None:
+            arr = np.asarray(T, dtype=np.float64)
+            if arr.shape == (4, 4) and np.all(np.isfinite(arr)):
+                return arr
+        name = ev.get("tool")
+        if isinstance(name, str) and name.lower() in tools:
+            return np.array(tools[name.lower()].T_tool0_tcp)
+    return None
 
 
 #: Events not marked in the scene (bookkeeping, not something the tool did).
@@ -169,7 +192,8 @@ class Replayer:
                 if isinstance(ev.get("t"), (int, float)) and ev.get("event") != "log_start"
             ]
             for ev in listed[:30]:
-                lines.append(f"- {_event_time(ev, t0):.3f} s: {ev.get('event')}")
+                name = f" {ev['name']}" if isinstance(ev.get("name"), str) else ""
+                lines.append(f"- {_event_time(ev, t0):.3f} s: {ev.get('event')}{name}")
             if len(listed) > 30:
                 lines.append(f"- ... {len(listed) - 30} more events")
             gui.add_markdown("  \n".join(lines))
@@ -279,7 +303,13 @@ def replay(
         model = log.model_name or "ur5"
     m = get_model(model) if isinstance(model, str) else model
     viewer = Viewer(
-        m, port=port, host=host, open_browser=open_browser, q=log.q[0], goal_controls=False
+        m,
+        port=port,
+        host=host,
+        open_browser=open_browser,
+        q=log.q[0],
+        T_tool0_tcp=log.T_tool0_tcp,
+        goal_controls=False,
     )
     try:
         rep = Replayer(viewer, log)

@@ -44,6 +44,10 @@ _EPS = 1e-9
 DEFAULT_NEIGHBOURS = 6
 #: Longest run of strokes moved by one Or-opt move.
 OR_OPT_MAX_RUN = 3
+#: Longest run (positions) the neighbour-list search reverses or moves over: its list-based
+#: tour costs O(span) per move, so on tens of thousands of strokes unbounded moves would
+#: dominate. Longer 2-opt reversals are still found by the vectorised full sweep.
+MAX_MOVE_SPAN = 1000
 #: Iterated-local-search kicks per stroke (each a local double-bridge + re-descent).
 DEFAULT_KICKS_PER_STROKE = 1
 #: Longest run swapped by a double-bridge kick (local kicks work best on large tours).
@@ -104,40 +108,40 @@ def greedy_order(strokes: Sequence[ArrayLike], start_point: ArrayLike = (0.0, 0.
         return StrokeOrder(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool))
     cKDTree = _cKDTree()
     used = np.zeros(n, dtype=bool)
-    ids = np.arange(2 * n)
+    ids = np.arange(2 * n)  # endpoints in the tree
     tree = cKDTree(P)
+    used_in_tree = 0  # endpoints in the tree whose stroke is already drawn
     index = np.empty(n, dtype=np.intp)
     rev = np.zeros(n, dtype=bool)
     cur = np.asarray(start_point, dtype=np.float64)
-    remaining = n
     for step in range(n):
         k = 8
         found = -1
         while found < 0:
             kk = min(k, len(ids))
             _, hits = tree.query(cur, k=kk)
-            hits = np.atleast_1d(hits)
-            for h in hits.tolist():
+            for h in np.atleast_1d(hits).tolist():
                 e = int(ids[h])
                 if not used[e >> 1]:
                     found = e
                     break
-            if found < 0:
-                # Most nearby ends are used: rebuild the tree on the free ones.
-                free = np.repeat(~used, 2)
-                ids = np.nonzero(free)[0]
+            if found >= 0:
+                break
+            if kk >= len(ids) or 2 * used_in_tree > len(ids):
+                # Mostly drawn ends in the tree: rebuild it on the free ones (this happens
+                # O(log n) times, as each rebuild halves the tree).
+                ids = np.nonzero(np.repeat(~used, 2))[0]
                 tree = cKDTree(P[ids])
+                used_in_tree = 0
                 k = 8
+            else:
+                k *= 4
         s = found >> 1
         used[s] = True
-        remaining -= 1
+        used_in_tree += 2
         index[step] = s
         rev[step] = bool(found & 1)
         cur = P[found ^ 1]
-        if remaining and len(ids) > 64 and remaining * 2 < len(ids) // 4:
-            free = np.repeat(~used, 2)
-            ids = np.nonzero(free)[0]
-            tree = cKDTree(P[ids])
     return StrokeOrder(index, rev)
 
 
@@ -379,7 +383,7 @@ def _neighbour_search(
                         z = ext(b - 1)
                         i, j = (a, b - 1) if a < b else (b, a - 1)
                     g = duv + d(w, z) - duw - d(v, z)
-                    if g > best_gain and i <= j:
+                    if g > best_gain and i <= j and j - i < MAX_MOVE_SPAN:
                         best_gain, best = g, ("rev", i, j)
                 for i, j, removed, far in runs:
                     if u_exit:
@@ -400,7 +404,7 @@ def _neighbour_search(
                             p, rev = b - 1, True
                             p_ = ext(b - 1)
                             added = d(p_, far) + duw - d(p_, w)
-                    if i - 1 <= p <= j:
+                    if i - 1 <= p <= j or abs(p - i) > MAX_MOVE_SPAN:
                         continue
                     g = removed - added
                     if g > best_gain:

@@ -48,8 +48,8 @@ from urctl.tasks.draw.render import edges_on_paper, render_strokes, render_strok
 from urctl.tasks.draw.strokes import (
     drop_short_strokes,
     merge_strokes,
-    polyline_length,
     simplify_strokes,
+    stroke_lengths,
     trace_edges,
 )
 from urctl.tasks.draw.svg import parse_svg, write_plan_svg
@@ -242,7 +242,7 @@ def plan_strokes(
     return DrawingPlan(
         strokes=strokes,
         paper_mm=paper_mm,
-        pen_down_length_mm=float(sum(polyline_length(s) for s in strokes)),
+        pen_down_length_mm=float(stroke_lengths(strokes).sum()),
         pen_up_travel_mm=pen_up_travel(strokes),
         plan_time_s=plan_time,
         source=source,

@@ -24,6 +24,7 @@ __all__ = [
     "sample_strokes",
     "simplify_polyline",
     "simplify_strokes",
+    "stroke_lengths",
     "trace_edges",
 ]
 
@@ -181,9 +182,28 @@ def max_deviation(original: ArrayLike, simplified: ArrayLike) -> float:
     return float(np.max(np.min(d, axis=1)))
 
 
+def stroke_lengths(strokes: Sequence[ArrayLike]) -> NDArray[np.float64]:
+    """Polyline length of every stroke (vectorised over all strokes), units of the points."""
+    arrays = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in strokes]
+    if not arrays:
+        return np.zeros(0)
+    counts = np.array([len(a) for a in arrays])
+    P = np.concatenate(arrays, axis=0)
+    if len(P) < 2:
+        return np.zeros(len(arrays))
+    seg = np.hypot(*np.diff(P, axis=0).T)
+    last = np.cumsum(counts) - 1  # index of each stroke's last point
+    seg[last[last < len(seg)]] = 0.0  # the jump from a stroke's end to the next's start
+    csum = np.concatenate([[0.0], np.cumsum(seg)])
+    first = last - counts + 1
+    return np.where(counts > 1, csum[np.maximum(last, 0)] - csum[np.maximum(first, 0)], 0.0)
+
+
 def drop_short_strokes(strokes: Sequence[ArrayLike], min_length: float) -> list[Stroke]:
     """Strokes whose polyline length is at least ``min_length`` (units of the points)."""
-    return [np.asarray(s, dtype=np.float64) for s in strokes if polyline_length(s) >= min_length]
+    arrays = [np.asarray(s, dtype=np.float64) for s in strokes]
+    keep = stroke_lengths(arrays) >= min_length
+    return [a for a, k in zip(arrays, keep.tolist(), strict=True) if k]
 
 
 def merge_strokes(strokes: Sequence[ArrayLike], tolerance: float) -> list[Stroke]:

@@ -1,0 +1,613 @@
+"""The RTDE backend (``RtdeRobot``) against an in-process stand-in for ur_rtde.
+
+No physical UR robot and no URSim are attached to this machine: ``tests/rtde_standin.py``
+mirrors ur_rtde 1.6's classes and call signatures (checked against the installed ur_rtde
+below when it is importable), integrates joint motion ideally and injects faults. The runs
+go through the real :class:`urctl.control.Controller` and the CLI (``urctl.cli.main.main``)
+in-process; only the connection-failure test uses the real ur_rtde, as a subprocess.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from rtde_standin import StandinController  # noqa: E402
+
+from urctl.backends import make_backend  # noqa: E402
+from urctl.backends import rtde as rtde_mod  # noqa: E402
+from urctl.backends.base import GRIPPER, Robot  # noqa: E402
+from urctl.backends.rtde import (  # noqa: E402
+    PreviewRefused,
+    RtdeRobot,
+    preview_then_confirm,
+    probe_controller,
+)
+from urctl.cli.main import main  # noqa: E402
+from urctl.control import ControlParams, Controller  # noqa: E402
+from urctl.errors import (  # noqa: E402
+    BackendError,
+    InvalidInputError,
+    JointLimitError,
+    RobotFaultError,
+    SafetyError,
+)
+from urctl.kinematics.fk import fk  # noqa: E402
+from urctl.models import model  # noqa: E402
+
+UR5E = model("ur5e")
+UR5 = model("ur5")
+#: Relative slack the backend allows on streamed steps (encoder noise at stream start).
+SLACK = rtde_mod.SPEED_CHECK_SLACK
+
+
+def connect(m=UR5E, series="e", **kw):
+    sc = StandinController(model=m.name, series=series)
+    faults = kw.pop("inject", [])
+    for f in faults:
+        sc.inject(*f[:1], **f[1])
+    r = RtdeRobot(m, "10.0.0.7", interfaces=sc.interfaces(), **kw)
+    return sc, r
+
+
+def goal_from(r, dx=0.0, dy=0.0, dz=0.0):
+    """A TCP goal offset from the current tool0 pose (base frame, metres)."""
+    T = fk(r.model, r.q())
+    T[:3, 3] += (dx, dy, dz)
+    return T
+
+
+def servo_calls(sc):
+    return [c for c in sc.log if c.name == "servoJ"]
+
+
+# --------------------------------------------------------------------------- API mirror
+USED = {
+    "rtde_control": (
+        "RTDEControlInterface",
+        ["servoJ", "servoStop", "moveJ", "stopJ", "stopScript", "initPeriod", "waitPeriod",
+         "setTcp", "teachMode", "endTeachMode", "isConnected", "disconnect", "reconnect",
+         "isProgramRunning", "getStepTime", "getAsyncOperationProgress",
+         "getAsyncOperationProgressEx"],
+    ),
+    "rtde_receive": (
+        "RTDEReceiveInterface",
+        ["getActualQ", "getActualQd", "getActualTCPPose", "getTimestamp", "getRobotMode",
+         "getSafetyMode", "isProtectiveStopped", "isEmergencyStopped", "isConnected",
+         "disconnect", "reconnect"],
+    ),
+    "rtde_io": ("RTDEIOInterface", ["setStandardDigitalOut", "isConnected", "disconnect"]),
+}
+
+
+@pytest.mark.parametrize("module", sorted(USED))
+def test_standin_mirrors_the_installed_ur_rtde_names(module):
+    real_mod = pytest.importorskip(module)
+    cls_name, methods = USED[module]
+    real = getattr(real_mod, cls_name)
+    fake = {"rtde_control": 0, "rtde_receive": 1, "rtde_io": 2}[module]
+    fake_cls = StandinController().interfaces()[fake]
+    for name in methods:
+        assert hasattr(real, name), f"ur_rtde {cls_name} has no {name}"
+        assert hasattr(fake_cls, name), f"stand-in {cls_name} lacks {name}"
+    assert fake_cls.__name__ == cls_name
+
+
+# --------------------------------------------------------------------------- rate, schemes
+@pytest.mark.parametrize(("m", "series", "rate"), [(UR5E, "e", 500.0), (UR5, "cb3", 125.0)])
+def test_servo_rate_is_the_controllers(m, series, rate):
+    sc, r = connect(m, series)
+    assert r.control_period == pytest.approx(1.0 / rate, abs=1e-15)
+    ctl = Controller(r, "rr", ControlParams(speed_fraction=0.25))
+    res = ctl.move_to(goal_from(r, dx=0.05))
+    assert res.converged
+    calls = servo_calls(sc)
+    assert len(calls) == res.steps
+    # servoJ's `time` argument is the period; commands go out exactly one period apart
+    # (virtual clock of the stand-in; 1e-9 s covers float accumulation over ~1000 steps).
+    assert all(c.args[3] == pytest.approx(1.0 / rate, abs=1e-15) for c in calls)
+    dt = np.diff([c.t for c in calls])
+    assert np.allclose(dt, 1.0 / rate, atol=1e-9)
+    # Robot time counts the streamed periods.
+    assert r.time == pytest.approx(res.steps / rate, abs=1e-12)
+    r.close()
+
+
+def test_series_mismatch_is_refused():
+    with pytest.raises(BackendError, match="CB3 arm"):
+        connect(UR5, "e")  # a UR5 (CB3) model on an e-Series controller
+
+
+def test_ik_is_servo_stop_then_movej_capped_at_the_speed_fraction():
+    sc, r = connect()
+    ctl = Controller(r, "ik", ControlParams(speed_fraction=0.25))
+    # 3 cm: short enough that the planned joint move stays under the speed limit; see
+    # test_long_ik_move_through_the_controller for the longer case.
+    res = ctl.move_to(goal_from(r, dy=0.03))
+    assert res.converged and res.position_error_m <= 1e-4
+    assert sc.commands() == ["setTcp", "servoStop", "moveJ"]
+    mv = sc.log[-1]
+    q, speed, accel, asynchronous = mv.args
+    assert asynchronous is True  # polled once per period, so faults and Ctrl-C stop it
+    assert speed <= 0.25 * float(np.min(UR5E.qd_max)) + 1e-12
+    assert accel <= float(np.min(UR5E.qdd_max)) + 1e-12
+    # moveJ time is measured on the robot's clock (stand-in trapezoid; one period slack).
+    ev = [e for e in r.events() if e.kind == "move_joints"][-1]
+    assert r.time == pytest.approx(ev.data["duration_s"], abs=r.control_period)
+    assert sc.violations == []
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="Controller._native_joint_move samples the trajectory every duration/(n-1) > dt, "
+    "so a move that reaches the speed limit looks too fast to its own safety filter "
+    "(control/loop.py: use n = ceil(duration/dt) + 1)",
+)
+def test_long_ik_move_through_the_controller():
+    sc, r = connect()
+    ctl = Controller(r, "ik", ControlParams(speed_fraction=0.25))
+    assert ctl.move_to(goal_from(r, dx=0.1, dy=0.1)).converged
+
+
+@pytest.mark.parametrize("scheme", ["rr", "tj", "dls", "straight"])
+def test_streaming_schemes_send_only_servoj(scheme):
+    sc, r = connect(lookahead_time=0.05, gain=500)
+    method = "dls" if scheme == "straight" else scheme
+    ctl = Controller(r, method, ControlParams(speed_fraction=0.25, cart_speed=0.1))
+    res = ctl.move_to(goal_from(r, dx=0.04, dz=-0.02), straight=scheme == "straight")
+    assert res.converged
+    motion = sc.commands({"servoJ", "moveJ", "servoStop", "stopJ"})
+    assert set(motion) == {"servoJ"} and len(motion) == res.steps
+    for c in servo_calls(sc):
+        q, speed, accel, t, lookahead, gain = c.args
+        assert (speed, accel) == (0.0, 0.0)  # ur_rtde ignores them
+        assert t == r.control_period and lookahead == 0.05 and gain == 500
+    assert sc.violations == []
+    r.close()
+    assert sc.commands()[-2:] == ["servoStop", "stopScript"]
+
+
+def test_no_commanded_target_breaks_the_limits():
+    sc, r = connect()
+    ctl = Controller(r, "rr", ControlParams(speed_fraction=0.25))
+    for d in ((0.1, 0, 0), (0, 0.15, -0.1), (-0.1, -0.15, 0.1)):
+        assert ctl.move_to(goal_from(r, *d)).converged
+    Q = np.array([c.args[0] for c in servo_calls(sc)])
+    assert np.all(Q >= UR5E.q_min) and np.all(Q <= UR5E.q_max)
+    steps = np.abs(np.diff(np.vstack([Q[:1], Q]), axis=0)) / r.control_period
+    assert np.all(steps <= 0.25 * UR5E.qd_max * (1 + SLACK))
+    assert sc.violations == []
+
+
+def test_targets_outside_the_limits_are_refused_and_never_sent():
+    sc, r = connect()
+    n0 = len(sc.log)
+    q = r.q()
+    bad = q.copy()
+    bad[2] = 7.0  # beyond +2 pi
+    with pytest.raises(JointLimitError):
+        r.servo(bad)
+    with pytest.raises(JointLimitError):
+        r.move_joints(np.array([q, bad]), 1.0, 1.0)
+    with pytest.raises(InvalidInputError):
+        r.servo(np.full(6, np.nan))
+    fast = q.copy()
+    fast[0] += 0.1  # 0.1 rad in 2 ms = 50 rad/s
+    with pytest.raises(SafetyError, match="nothing sent"):
+        r.servo(fast)
+    assert [c.name for c in sc.log[n0:]] == []
+    r.close()
+
+
+def test_servo_stop_before_every_movej():
+    sc, r = connect()
+    rr = Controller(r, "rr", ControlParams(speed_fraction=0.25))
+    ik = Controller(r, "ik", ControlParams(speed_fraction=0.25))
+    for ctl, d in ((rr, 0.03), (ik, -0.03), (rr, 0.02), (ik, 0.02)):
+        ctl.q_cmd = r.q()  # two controllers share one robot: start from the measured joints
+        assert ctl.move_to(goal_from(r, dy=d)).converged
+    names = sc.commands()
+    assert names.count("moveJ") == 2
+    for i, n in enumerate(names):
+        if n == "moveJ":
+            last_servo = max((k for k in range(i) if names[k] == "servoJ"), default=-1)
+            assert "servoStop" in names[last_servo + 1 : i]
+    assert sc.violations == []  # the stand-in flags a moveJ during a servo stream
+
+
+# --------------------------------------------------------------------------- faults
+FAULTS = [
+    # (injected, kind raised, extra servoJ calls after the fault before it is detected)
+    ("protective_stop", "protective_stop", 0),
+    ("emergency_stop", "emergency_stop", 0),
+    ("disconnect", "disconnect", 0),
+    ("program_stopped", "program_stopped", 0),
+    ("overrun", "stall", 0),
+    # Seen only over the detection window of stall_periods (10 at 500 Hz = 20 ms).
+    ("stale", "disconnect", 9),
+    ("stall", "stall", 10),
+]
+
+
+@pytest.mark.parametrize(("injected", "kind", "extra"), FAULTS)
+def test_fault_mid_stream_stops_within_one_period(injected, kind, extra):
+    N = 100  # the fault happens right after the 100th servoJ
+    sc, r = connect(inject=[(injected, {"after": "servoJ", "count": N})])
+    samples = []
+    ctl = Controller(r, "rr", ControlParams(speed_fraction=0.25),
+                     observer=lambda t, q, qc, pe, re: samples.append(t))
+    with pytest.raises(RobotFaultError) as err:
+        ctl.move_to(goal_from(r, dx=0.1))
+    e = err.value
+    assert e.kind == kind
+    assert r.host in str(e) and "\n" not in str(e)
+    n_servo = len(servo_calls(sc))
+    if injected == "overrun":
+        # the late period is found before the next target is sent
+        assert n_servo == N
+        assert "fell behind" in str(e)
+    else:
+        assert n_servo == N + extra
+        # detection latency: within one period of the fault for the immediate kinds, and
+        # within one period of the end of the detection window for stall/stale
+        assert e.time_s - sc.fault_time <= (extra + 1) * r.control_period + 1e-12
+    # the log is intact: one observer sample per servo() call up to the fault (the overrun
+    # is found in the call after the late period, before its servoJ)
+    assert len(samples) == n_servo + (injected == "overrun")
+    assert np.allclose(np.diff(samples), r.control_period, atol=1e-12)
+    events = r.events()
+    assert events[-1].kind == "fault" and events[-1].data["kind"] == kind
+    # stopped: servoStop right after the fault (not possible on a lost connection)
+    after = [c.name for c in sc.log if c.name != "servoJ"][-1:]
+    if kind != "disconnect":
+        assert after == ["servoStop"]
+    # nothing moves after the fault: later calls re-raise without sending
+    n_log = len(sc.log)
+    with pytest.raises(RobotFaultError):
+        r.servo(r.q())
+    with pytest.raises(RobotFaultError):
+        r.move_joints(np.array([r.q()]), 1.0, 1.0)
+    r.stop()
+    assert len(sc.log) == n_log
+    r.close()
+    assert sc.motion_after_fault() == [] or injected in ("stall", "stale")
+    assert sc.violations == []
+
+
+def test_protective_stop_during_movej_is_caught_in_the_next_poll():
+    # the fault comes while moveJ runs, right after the 5th progress poll
+    sc, r = connect(inject=[("protective_stop", {"after": "getAsyncOperationProgressEx",
+                                                 "count": 5})])
+    ctl = Controller(r, "ik", ControlParams(speed_fraction=0.25))
+    with pytest.raises(RobotFaultError, match="protective stop") as err:
+        ctl.move_to(goal_from(r, dy=0.03))
+    assert err.value.kind == "protective_stop"
+    assert sc.commands()[-2:] == ["moveJ", "stopJ"]
+    assert sc.reads["initPeriod"] == 6  # found at the check of the next poll period
+    assert sc.motion_after_fault() == []
+
+
+def test_a_robot_already_stopped_refuses_to_start():
+    sc = StandinController()
+    sc.protective = True
+    sc.safety_mode = 3
+    with pytest.raises(RobotFaultError, match="unlock the protective stop"):
+        RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces())
+    assert sc.commands({"servoJ", "moveJ"}) == []
+
+
+# --------------------------------------------------------------------------- tool, gripper
+def test_set_tool_sends_the_tcp_as_a_ur_pose_vector():
+    sc, r = connect(tool=GRIPPER)
+    assert sc.log[0].name == "setTcp"
+    # GRIPPER: 0.15 m along tool0 z, no rotation (exact in float64).
+    assert sc.log[0].args[0] == [0.0, 0.0, 0.15, 0.0, 0.0, 0.0]
+
+
+def test_gripper_through_a_digital_output_or_a_logged_noop():
+    sc, r = connect(gripper_output=3)
+    r.set_gripper(True)
+    r.set_gripper(False)
+    assert [c.args for c in sc.log if c.name == "setStandardDigitalOut"] == [(3, True), (3, False)]
+    assert [e.kind for e in r.events()][-2:] == ["grip", "release"]
+    sc2, r2 = connect()
+    r2.set_gripper(True)
+    assert sc2.commands({"setStandardDigitalOut"}) == []
+    assert r2.events()[-1].data["sent"] is False
+
+
+def test_close_stops_the_script_and_disconnects():
+    sc, r = connect()
+    r.servo(r.q())
+    r.close()
+    r.close()  # safe twice
+    assert sc.commands()[-3:] == ["servoStop", "stopScript", "disconnect"] or sc.commands()[
+        -2:
+    ] == ["servoStop", "stopScript"]
+    with pytest.raises(BackendError, match="closed"):
+        r.servo(r.q())
+
+
+def test_bad_options_are_input_errors():
+    sc = StandinController()
+    for kw in ({"speed_fraction": 0.0}, {"lookahead_time": 0.5}, {"gain": 50},
+               {"gripper_output": 9}, {"frequency": 1000}):
+        with pytest.raises(InvalidInputError):
+            RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces(), **kw)
+    with pytest.raises(InvalidInputError):
+        RtdeRobot(UR5E, " ", interfaces=sc.interfaces())
+
+
+def test_make_backend_builds_it_and_it_is_a_robot():
+    sc = StandinController()
+    r = make_backend("rtde", UR5E, host="10.0.0.7", interfaces=sc.interfaces())
+    assert isinstance(r, Robot) and r.native_joint_moves
+    assert r.info()["control_rate_hz"] == 500.0
+    r.close()
+
+
+# --------------------------------------------------------------------------- connecting
+def test_library_errors_become_one_line_backend_errors():
+    sc = StandinController(refuse=True)
+    with pytest.raises(BackendError, match=r"10\.0\.0\.7") as err:
+        RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces())
+    assert "\n" not in str(err.value)
+    sc = StandinController(remote_control=False)
+    with pytest.raises(BackendError, match="Remote Control"):
+        RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces())
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_probe_of_a_closed_port_fails_fast():
+    port = _free_port()
+    t0 = time.monotonic()
+    with pytest.raises(BackendError, match="connection refused") as err:
+        probe_controller("127.0.0.1", 2.0, rtde_port=port, dashboard_port=None, script_port=None)
+    assert time.monotonic() - t0 < 1.0  # refused at once on loopback
+    assert f"127.0.0.1:{port}" in str(err.value)
+
+
+def _server(handler):
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    stop = threading.Event()
+
+    def loop():
+        srv.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                continue
+            threading.Thread(target=handler, args=(c, stop), daemon=True).start()
+
+    threading.Thread(target=loop, daemon=True).start()
+    return srv, stop
+
+
+def _silent(conn, stop):
+    stop.wait(5.0)
+    conn.close()
+
+
+def _fake_rtde(version):
+    def handle(conn, stop):
+        with conn:
+            conn.settimeout(2.0)
+            for _ in range(2):
+                size, kind = struct.unpack(">HB", conn.recv(3))
+                if size > 3:
+                    conn.recv(size - 3)
+                if kind == 86:
+                    conn.sendall(struct.pack(">HBB", 4, 86, 1))
+                elif kind == 118:
+                    conn.sendall(struct.pack(">HBIIII", 19, 118, *version))
+    return handle
+
+
+def test_probe_of_a_silent_listener_times_out_with_a_clear_message():
+    # ur_rtde itself blocks (holding the GIL) on such a port; the probe must not.
+    srv, stop = _server(_silent)
+    port = srv.getsockname()[1]
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(BackendError, match="did not answer the RTDE handshake"):
+            probe_controller("127.0.0.1", 0.5, rtde_port=port, dashboard_port=None,
+                             script_port=None)
+    finally:
+        stop.set()
+        srv.close()
+    assert time.monotonic() - t0 < 1.5  # the 0.5 s budget plus scheduling slack
+
+
+@pytest.mark.parametrize(("version", "series", "rate"), [((5, 12, 0, 1), "e", 500.0),
+                                                         ((3, 15, 7, 0), "cb3", 125.0)])
+def test_probe_reads_the_controller_version(version, series, rate):
+    srv, stop = _server(_fake_rtde(version))
+    try:
+        info = probe_controller("127.0.0.1", 2.0, rtde_port=srv.getsockname()[1],
+                                dashboard_port=None, script_port=None)
+    finally:
+        stop.set()
+        srv.close()
+    assert info.version == version and info.series == series and info.rate_hz == rate
+
+
+def _port_open(port):
+    with socket.socket() as s:
+        s.settimeout(0.2)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def test_cli_move_without_a_controller_fails_cleanly_within_20_s():
+    """The real ur_rtde (if installed) as a subprocess: nothing listens at 127.0.0.1."""
+    if _port_open(30004):
+        pytest.skip("something listens on 127.0.0.1:30004")
+    have = True
+    try:
+        import rtde_control  # noqa: F401
+    except ImportError:
+        have = False
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "urctl.cli.main", "move", "--backend", "rtde", "--host",
+         "127.0.0.1", "--to", "-0.4,0.3,0.2,3.14,0,0"],
+        capture_output=True, text=True, timeout=20,
+    )
+    elapsed = time.monotonic() - t0
+    assert elapsed < 20.0
+    assert proc.returncode == (3 if have else 2), proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    if have:
+        assert "127.0.0.1:30004" in lines[0] and "check the IP address" in lines[0]
+
+
+# --------------------------------------------------------------------------- preview
+def _plan(goal, speed=0.25, method="rr"):
+    def run(robot):
+        return Controller(robot, method, ControlParams(speed_fraction=speed)).move_to(goal)
+    return run
+
+
+def test_preview_passes_and_sends_nothing_to_the_robot():
+    sc, r = connect()
+    n0 = len(sc.log)
+    out = io.StringIO()
+    rep = preview_then_confirm(_plan(goal_from(r, dx=0.1)), r, yes=True, backend="kinematic",
+                               stream=out)
+    assert rep.confirmed and rep.steps > 0 and rep.problems == []
+    assert rep.max_joint_speed_ratio <= 0.25 * (1 + SLACK)
+    assert len(sc.log) == n0
+    assert "preview on the kinematic backend" in out.getvalue()
+
+
+def test_preview_refuses_a_plan_faster_than_the_robot_allows():
+    sc, r = connect()  # speed_fraction 0.25 on the robot
+    with pytest.raises(PreviewRefused, match="speed fraction 0.25"):
+        preview_then_confirm(_plan(goal_from(r, dx=0.2), speed=0.6), r, yes=True,
+                             backend="kinematic", stream=io.StringIO())
+    assert sc.commands({"servoJ", "moveJ"}) == []
+
+
+def test_preview_refuses_a_failing_plan():
+    sc, r = connect()
+    with pytest.raises(PreviewRefused, match="nothing was sent"):
+        preview_then_confirm(_plan(goal_from(r, dx=2.0)), r, yes=True, backend="kinematic",
+                             stream=io.StringIO())  # 2 m away: unreachable
+
+
+@pytest.mark.parametrize(("answer", "ok"), [("y", True), ("yes", True), ("", False), ("n", False)])
+def test_preview_asks_unless_yes(answer, ok):
+    sc, r = connect()
+    kw = {"backend": "kinematic", "stream": io.StringIO(), "interactive": True,
+          "ask": lambda prompt: answer}
+    if ok:
+        assert preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, **kw).confirmed
+    else:
+        with pytest.raises(PreviewRefused, match="not confirmed"):
+            preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, **kw)
+
+
+def test_preview_without_a_terminal_needs_yes():
+    sc, r = connect()
+    with pytest.raises(PreviewRefused, match="--yes"):
+        preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, backend="kinematic",
+                             stream=io.StringIO(), interactive=False)
+
+
+def test_preview_on_the_mujoco_simulator_counts_collisions():
+    pytest.importorskip("mujoco")
+    sc, r = connect(UR5, "cb3")
+    rep = preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, yes=True, stream=io.StringIO())
+    assert rep.backend == "sim" and rep.collisions == 0
+
+
+# --------------------------------------------------------------------------- the CLI
+@pytest.fixture
+def standin(monkeypatch):
+    """The CLI's ``--backend rtde`` talks to a UR5 (CB3) stand-in through the module hook."""
+    sc = StandinController(model="ur5", series="cb3")
+    monkeypatch.setattr(rtde_mod, "INTERFACE_FACTORY", sc.interfaces)
+    return sc
+
+
+GOAL = "-0.4,0.3,0.2,3.14,0,0"
+MOVE = ["move", "--backend", "rtde", "--host", "10.1.2.3", "--to", GOAL, "--json"]
+
+
+def test_cli_move_rr_streams_servoj_at_125_hz(standin, capsys):
+    code = main([*MOVE, "--method", "rr", "--speed", "0.25"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["backend"] == "rtde" and rep["converged"]
+    calls = servo_calls(standin)
+    assert len(calls) == rep["steps"] and all(c.args[3] == 0.008 for c in calls)
+    assert rep["max_joint_speed_ratio"] <= 0.25 + 1e-9
+    assert standin.commands()[-2:] == ["servoStop", "stopScript"]
+
+
+def test_cli_move_protective_stop_exits_3_with_one_line(standin, capsys):
+    standin.inject("protective_stop", after="servoJ", count=40)
+    code = main([*MOVE, "--method", "dls", "--speed", "0.25"])
+    out, err = capsys.readouterr()
+    assert code == 3 and out == ""
+    assert err.startswith("urctl: error: robot at 10.1.2.3 stopped")
+    assert "protective stop" in err and len(err.strip().splitlines()) == 1
+    assert len(servo_calls(standin)) == 40 and standin.motion_after_fault() == []
+
+
+def test_cli_move_faster_than_the_robot_cap_is_refused(standin, capsys):
+    # urctl's CLI default --speed is 0.5; the robot backend caps at 0.25 (wire --speed
+    # through to speed_fraction, see the report) and refuses the first faster step.
+    code = main([*MOVE, "--method", "rr"])
+    _, err = capsys.readouterr()
+    assert code == 1 and "refused, nothing sent" in err
+    Q = np.array([c.args[0] for c in servo_calls(standin)])
+    steps = np.abs(np.diff(np.vstack([standin.q0, Q]), axis=0)) / 0.008
+    assert np.all(steps <= 0.25 * UR5.qd_max * (1 + SLACK) + rtde_mod.STEP_CHECK_SLACK_RAD / 0.008)
+
+
+def test_cli_pick_place_reports_a_disconnect(standin, capsys, tmp_path):
+    standin.inject("disconnect", after="servoJ", count=60)
+    code = main(["pick-place", "--backend", "rtde", "--host", "10.1.2.3", "--method", "rr",
+                 "--speed", "0.25", "--start", "-0.45,0.25,0.02,3.14159,0,0",
+                 "--target", "-0.45,-0.25,0.02,3.14159,0,0", "--out", str(tmp_path / "run"),
+                 "--json"])
+    out, err = capsys.readouterr()
+    assert code == 3, err  # a robot fault: exit 3, one line, the report still printed
+    assert len(err.strip().splitlines()) == 1 and "connection to the robot was lost" in err
+    rep = json.loads(out)
+    assert rep["fault"]["kind"] == "disconnect" and "connection" in rep["fault"]["message"]
+    log = (tmp_path / "run" / "log.jsonl").read_text().splitlines()
+    assert any('"fault"' in line for line in log)  # the run log is kept, with the fault
+    assert standin.motion_after_fault() == []
+
+
+def test_robot_time_after_a_fault_matches_the_stand_in_clock():
+    sc, r = connect(inject=[("protective_stop", {"after": "servoJ", "count": 25})])
+    with pytest.raises(RobotFaultError) as err:
+        Controller(r, "rr", ControlParams(speed_fraction=0.25)).move_to(goal_from(r, dx=0.05))
+    # 24 completed periods when the 25th target is found faulted (2 ms each).
+    assert err.value.time_s == pytest.approx(24 * 0.002, abs=1e-12)
+    assert math.isclose(sc.fault_time, 24 * 0.002, abs_tol=1e-12)
