@@ -40,6 +40,9 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m pip install -q -e '.[bench]'
 	$(PY) benchmarks/kinematics.py
+	$(PY) benchmarks/control.py
+	$(PY) benchmarks/sim.py
+	$(PY) benchmarks/drawing.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -11,7 +11,8 @@ from urctl.errors import InvalidInputError
 
 @dataclass(frozen=True)
 class Trapezoid:
-    """Rest-to-rest motion over ``distance`` (>= 0) with peak speed ``vmax`` and acceleration ``amax``.
+    """Rest-to-rest motion over ``distance`` (>= 0) with peak speed ``vmax`` and acceleration
+    ``amax``.
 
     Becomes a triangle when the distance is too short to reach ``vmax``. Units are the
     caller's (metres or radians, per second).
