@@ -9,6 +9,11 @@ compares robot time with wall time ("x real"; "x (cpu)" uses the process's CPU t
 which stays meaningful when other jobs share the machine). The issue's goal is >= 20x real
 time for a single move without video on the 2-core machine. Video cases record the same
 move to MP4 at 30 fps; their cost is reported per rendered frame and per robot second.
+
+Measured on the 2-core dev machine (MuJoCo 4.0.1, EGL on Mesa's software renderer):
+UR5 with meshes, 500 Hz x 2 x 1 ms: ~66x real time (30 us per servo call); with the
+gripper and a cube ~43x; pen and paper ~50x; 2 ms physics ~95x. Video at 640x480 and
+30 fps: ~1.3 s of wall time per robot second (36 ms to render and encode a frame).
 """
 
 from __future__ import annotations

@@ -18,35 +18,31 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from rtde_standin import StandinController  # noqa: E402
-
-from urctl.backends import make_backend  # noqa: E402
-from urctl.backends import rtde as rtde_mod  # noqa: E402
-from urctl.backends.base import GRIPPER, Robot  # noqa: E402
-from urctl.backends.rtde import (  # noqa: E402
+from rtde_standin import StandinController
+from urctl.backends import make_backend
+from urctl.backends import rtde as rtde_mod
+from urctl.backends.base import GRIPPER, Robot
+from urctl.backends.rtde import (
     PreviewRefused,
     RtdeRobot,
     preview_then_confirm,
     probe_controller,
 )
-from urctl.cli.main import main  # noqa: E402
-from urctl.control import ControlParams, Controller  # noqa: E402
-from urctl.errors import (  # noqa: E402
+from urctl.cli.main import main
+from urctl.control import Controller, ControlParams
+from urctl.errors import (
     BackendError,
     InvalidInputError,
     JointLimitError,
     RobotFaultError,
     SafetyError,
 )
-from urctl.kinematics.fk import fk  # noqa: E402
-from urctl.models import model  # noqa: E402
+from urctl.kinematics.fk import fk
+from urctl.models import model
 
 UR5E = model("ur5e")
 UR5 = model("ur5")
@@ -140,7 +136,7 @@ def test_ik_is_servo_stop_then_movej_capped_at_the_speed_fraction():
     assert res.converged and res.position_error_m <= 1e-4
     assert sc.commands() == ["setTcp", "servoStop", "moveJ"]
     mv = sc.log[-1]
-    q, speed, accel, asynchronous = mv.args
+    _, speed, accel, asynchronous = mv.args
     assert asynchronous is True  # polled once per period, so faults and Ctrl-C stop it
     assert speed <= 0.25 * float(np.min(UR5E.qd_max)) + 1e-12
     assert accel <= float(np.min(UR5E.qdd_max)) + 1e-12
@@ -150,14 +146,8 @@ def test_ik_is_servo_stop_then_movej_capped_at_the_speed_fraction():
     assert sc.violations == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Controller._native_joint_move samples the trajectory every duration/(n-1) > dt, "
-    "so a move that reaches the speed limit looks too fast to its own safety filter "
-    "(control/loop.py: use n = ceil(duration/dt) + 1)",
-)
 def test_long_ik_move_through_the_controller():
-    sc, r = connect()
+    _, r = connect()
     ctl = Controller(r, "ik", ControlParams(speed_fraction=0.25))
     assert ctl.move_to(goal_from(r, dx=0.1, dy=0.1)).converged
 
@@ -172,7 +162,7 @@ def test_streaming_schemes_send_only_servoj(scheme):
     motion = sc.commands({"servoJ", "moveJ", "servoStop", "stopJ"})
     assert set(motion) == {"servoJ"} and len(motion) == res.steps
     for c in servo_calls(sc):
-        q, speed, accel, t, lookahead, gain = c.args
+        _, speed, accel, t, lookahead, gain = c.args
         assert (speed, accel) == (0.0, 0.0)  # ur_rtde ignores them
         assert t == r.control_period and lookahead == 0.05 and gain == 500
     assert sc.violations == []
@@ -311,7 +301,7 @@ def test_a_robot_already_stopped_refuses_to_start():
 
 # --------------------------------------------------------------------------- tool, gripper
 def test_set_tool_sends_the_tcp_as_a_ur_pose_vector():
-    sc, r = connect(tool=GRIPPER)
+    sc, _ = connect(tool=GRIPPER)
     assert sc.log[0].name == "setTcp"
     # GRIPPER: 0.15 m along tool0 z, no rotation (exact in float64).
     assert sc.log[0].args[0] == [0.0, 0.0, 0.15, 0.0, 0.0, 0.0]
@@ -503,14 +493,14 @@ def test_preview_passes_and_sends_nothing_to_the_robot():
 
 def test_preview_refuses_a_plan_faster_than_the_robot_allows():
     sc, r = connect()  # speed_fraction 0.25 on the robot
-    with pytest.raises(PreviewRefused, match="speed fraction 0.25"):
+    with pytest.raises(PreviewRefused, match=r"speed fraction 0\.25"):
         preview_then_confirm(_plan(goal_from(r, dx=0.2), speed=0.6), r, yes=True,
                              backend="kinematic", stream=io.StringIO())
     assert sc.commands({"servoJ", "moveJ"}) == []
 
 
 def test_preview_refuses_a_failing_plan():
-    sc, r = connect()
+    _, r = connect()
     with pytest.raises(PreviewRefused, match="nothing was sent"):
         preview_then_confirm(_plan(goal_from(r, dx=2.0)), r, yes=True, backend="kinematic",
                              stream=io.StringIO())  # 2 m away: unreachable
@@ -518,7 +508,7 @@ def test_preview_refuses_a_failing_plan():
 
 @pytest.mark.parametrize(("answer", "ok"), [("y", True), ("yes", True), ("", False), ("n", False)])
 def test_preview_asks_unless_yes(answer, ok):
-    sc, r = connect()
+    _, r = connect()
     kw = {"backend": "kinematic", "stream": io.StringIO(), "interactive": True,
           "ask": lambda prompt: answer}
     if ok:
@@ -529,15 +519,15 @@ def test_preview_asks_unless_yes(answer, ok):
 
 
 def test_preview_without_a_terminal_needs_yes():
-    sc, r = connect()
-    with pytest.raises(PreviewRefused, match="--yes"):
+    _, r = connect()
+    with pytest.raises(PreviewRefused, match=r"\-\-yes"):
         preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, backend="kinematic",
                              stream=io.StringIO(), interactive=False)
 
 
 def test_preview_on_the_mujoco_simulator_counts_collisions():
     pytest.importorskip("mujoco")
-    sc, r = connect(UR5, "cb3")
+    _, r = connect(UR5, "cb3")
     rep = preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, yes=True, stream=io.StringIO())
     assert rep.backend == "sim" and rep.collisions == 0
 
@@ -552,7 +542,9 @@ def standin(monkeypatch):
 
 
 GOAL = "-0.4,0.3,0.2,3.14,0,0"
-MOVE = ["move", "--backend", "rtde", "--host", "10.1.2.3", "--to", GOAL, "--json"]
+# --no-preview: these tests look at the commands streamed to the robot stand-in; the preview
+# itself (a simulator run first, then a question) is tested on its own.
+MOVE = ["move", "--backend", "rtde", "--host", "10.1.2.3", "--to", GOAL, "--json", "--no-preview"]
 
 
 def test_cli_move_rr_streams_servoj_at_125_hz(standin, capsys):
@@ -577,12 +569,11 @@ def test_cli_move_protective_stop_exits_3_with_one_line(standin, capsys):
     assert len(servo_calls(standin)) == 40 and standin.motion_after_fault() == []
 
 
-def test_cli_move_faster_than_the_robot_cap_is_refused(standin, capsys):
-    # urctl's CLI default --speed is 0.5; the robot backend caps at 0.25 (wire --speed
-    # through to speed_fraction, see the report) and refuses the first faster step.
+def test_cli_move_on_the_robot_defaults_to_a_quarter_of_the_speed_limits(standin, capsys):
+    # Without --speed, the robot backend runs at 0.25 of the joint speed limits (0.5 in sim).
     code = main([*MOVE, "--method", "rr"])
     _, err = capsys.readouterr()
-    assert code == 1 and "refused, nothing sent" in err
+    assert code == 0, err
     Q = np.array([c.args[0] for c in servo_calls(standin)])
     steps = np.abs(np.diff(np.vstack([standin.q0, Q]), axis=0)) / 0.008
     assert np.all(steps <= 0.25 * UR5.qd_max * (1 + SLACK) + rtde_mod.STEP_CHECK_SLACK_RAD / 0.008)
@@ -591,7 +582,7 @@ def test_cli_move_faster_than_the_robot_cap_is_refused(standin, capsys):
 def test_cli_pick_place_reports_a_disconnect(standin, capsys, tmp_path):
     standin.inject("disconnect", after="servoJ", count=60)
     code = main(["pick-place", "--backend", "rtde", "--host", "10.1.2.3", "--method", "rr",
-                 "--speed", "0.25", "--start", "-0.45,0.25,0.02,3.14159,0,0",
+                 "--no-preview", "--speed", "0.25", "--start", "-0.45,0.25,0.02,3.14159,0,0",
                  "--target", "-0.45,-0.25,0.02,3.14159,0,0", "--out", str(tmp_path / "run"),
                  "--json"])
     out, err = capsys.readouterr()
@@ -614,3 +605,23 @@ def test_robot_time_after_a_fault_matches_the_stand_in_clock():
     # 24 completed periods when the 25th target is found faulted (2 ms each).
     assert err.value.time_s == pytest.approx(24 * 0.002, abs=1e-12)
     assert math.isclose(sc.fault_time, 24 * 0.002, abs_tol=1e-12)
+
+
+def test_missing_ur_rtde_is_an_optional_dependency_error(monkeypatch):
+    from urctl.errors import OptionalDependencyError
+
+    monkeypatch.setitem(sys.modules, "rtde_control", None)  # makes the import fail
+    monkeypatch.setattr(rtde_mod, "INTERFACE_FACTORY", None)
+    with pytest.raises(OptionalDependencyError, match=r"urctl\[robot\]"):
+        RtdeRobot(UR5E, "10.0.0.7")
+
+
+def test_set_interface_factory_routes_new_robots_to_the_stand_in():
+    sc = StandinController()
+    rtde_mod.set_interface_factory(sc.interfaces)
+    try:
+        r = RtdeRobot(UR5E, "10.0.0.7")  # no probe: the hook's interfaces are used as they are
+    finally:
+        rtde_mod.set_interface_factory(None)
+    assert sc.commands() == ["setTcp"] and rtde_mod.INTERFACE_FACTORY is None
+    r.close()

@@ -341,3 +341,34 @@ def test_unknown_method_is_refused_with_the_choices():
     with pytest.raises(InvalidInputError, match="ik, rr, tj, dls"):
         check_method("jt")
     assert check_method("dls") == "dls"
+
+
+# --- a goal in another IK branch (known limitation, reported) --------------------------------
+# Start elbow-up reaching backwards (q3 < 0, q5 < 0); the policy's goal solution has q3 > 0,
+# q5 > 0. check_goal accepts the goal (it checks that other-branch solution), but a streaming
+# scheme cannot leave its branch: rr and dls stall at the elbow singularity (q3 = 0) ~16 mm
+# away, tj ~9 mm away, for the whole budget.
+Q_OTHER_BRANCH_START = np.array([1.891, -2.096, -0.831, -2.447, -0.343, -2.452])
+Q_OTHER_BRANCH_GOAL = np.array([0.273, -1.179, 0.426, -2.691, 0.764, 1.585])
+
+
+def test_other_branch_case_is_what_it_claims():
+    assert _branch(Q_OTHER_BRANCH_START) != _branch(Q_OTHER_BRANCH_GOAL)
+    q_sel = check_goal(UR5, fk_all(UR5, Q_OTHER_BRANCH_GOAL)[6], _CFG, Q_OTHER_BRANCH_START)
+    assert _branch(q_sel) == _branch(Q_OTHER_BRANCH_GOAL)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="Controller.move_to accepts a goal a streaming scheme cannot reach from the "
+    "start's IK branch; it should refuse before motion (suggest --method ik) or converge",
+)
+@pytest.mark.parametrize("method", ["rr"])
+def test_goal_in_another_branch_is_refused_or_reached(method):
+    T_goal = fk_all(UR5, Q_OTHER_BRANCH_GOAL)[6]
+    try:
+        _, res = run(method, Q_OTHER_BRANCH_START, T_goal, budget=3.0)
+    except UrctlError as exc:  # refused before motion: wanted, with a hint at the ik scheme
+        assert "ik" in str(exc)
+    else:
+        assert res.converged, res.message

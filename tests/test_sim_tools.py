@@ -75,17 +75,24 @@ def test_open_gripper_does_not_hold():
     assert robot.collisions()["robot_self"] == 0  # the fingers' contact is not a collision
 
 
-def test_pen_draws_a_line_on_the_paper():
+@pytest.mark.parametrize("corner_z", ["up", "down"])
+def test_pen_draws_a_line_on_the_paper(corner_z):
     robot = SimRobot(tool=PEN)
     T_corner = np.eye(4)
-    T_corner[:3, 3] = (-0.65, -0.2, 0.0)  # an A4 sheet on the table, x along base x
+    if corner_z == "up":
+        T_corner[:3, 3] = (-0.65, -0.2, 0.0)  # an A4 sheet on the table, x along base x
+        y_expected = (0.05, 0.15)
+    else:  # the same sheet, its corner taught as a pen-down TCP pose (z into the table)
+        T_corner[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        T_corner[:3, 3] = (-0.65, 0.01, 0.0)
+        y_expected = (0.06, 0.16)
     robot.add_paper(T_corner, 0.297, 0.21)
     q_up = _ik(robot, [-0.5, -0.15, 0.03], DEFAULT_Q0)
     q_down = _ik(robot, [-0.5, -0.15, -0.002], q_up)  # 2 mm into the sprung pen
     move(robot, q_up, 0.8, 0.05)
     move(robot, q_down, 0.4, 0.05)
     q = q_down
-    n = 400  # a 10 cm line in 0.8 s along the sheet's y
+    n = 400  # a 10 cm line in 0.8 s along base y
     for k in range(1, n + 1):
         s = k / n
         s = 10 * s**3 - 15 * s**4 + 6 * s**5
@@ -95,16 +102,20 @@ def test_pen_draws_a_line_on_the_paper():
     trace = robot.pen_trace()
     assert len(trace) > 0.8 * n
     assert set(trace.paper) == {"paper"}
-    # in the corner frame: x = 0.15, y from 0.05 to 0.15, on the surface
+    # in the corner frame: x = 0.15, y over 10 cm, on the surface
     np.testing.assert_allclose(trace.points[:, 0], 0.15, atol=LINE_TOL_M)
-    assert trace.xy[:, 1].min() == pytest.approx(0.05, abs=2e-3)
-    assert trace.xy[:, 1].max() == pytest.approx(0.15, abs=2e-3)
+    assert trace.xy[:, 1].min() == pytest.approx(y_expected[0], abs=2e-3)
+    assert trace.xy[:, 1].max() == pytest.approx(y_expected[1], abs=2e-3)
     assert np.abs(trace.points[:, 2]).max() < 5e-4
     assert np.all(trace.force_n > 0) and np.median(trace.force_n) < 5.0
     assert np.all(np.diff(trace.time_s) > 0)
     kinds = [e.kind for e in robot.events()]
     assert kinds.count("pen_down") == 1 and kinds.count("pen_up") == 1
     assert robot.collisions()["total"] == 0, robot.collision_pairs()
+    # the ink drawn in pictures: one straight stroke, merged into very few segments
+    ink = robot._ink_segments()
+    assert 1 <= len(ink) <= 3
+    assert np.linalg.norm(ink[-1][1] - ink[0][0]) == pytest.approx(0.1, abs=3e-3)
 
 
 def test_pen_pressed_into_the_table_beside_the_paper_is_a_collision():

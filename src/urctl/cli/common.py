@@ -42,8 +42,16 @@ def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHO
     p.add_argument("--backend", default=None, metavar="|".join(BACKEND_NAMES),
                    help="sim (MuJoCo, default when installed), kinematic (ideal), rtde (real robot)")
     p.add_argument("--host", default=None, help="robot IP address for --backend rtde")
-    p.add_argument("--speed", type=float, default=0.5, metavar="FRACTION",
-                   help="fraction of the joint speed limits to use, in (0, 1] (default 0.5)")
+    p.add_argument("--speed", type=float, default=None, metavar="FRACTION",
+                   help="fraction of the joint speed limits to use, in (0, 1] "
+                        "(default 0.5; 0.25 with --backend rtde)")
+    p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=None,
+                   help="run the plan on the simulator first and refuse it if it breaks a limit, "
+                        "collides or fails (default: on with --backend rtde)")
+    p.add_argument("--yes", "-y", action="store_true",
+                   help="with --backend rtde: run after a clean preview without asking")
+    p.add_argument("--gripper-output", type=int, default=None, metavar="N",
+                   help="standard digital output 0-7 that closes the gripper (--backend rtde)")
     p.add_argument("--video", nargs="?", const="", default=None, metavar="PATH",
                    help="record an MP4 of the simulated run (sim backend)")
     p.add_argument("--inject", default=None, metavar="KIND@T",
@@ -73,7 +81,9 @@ def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, 
     if name == "rtde":
         if not args.host:
             raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
-        return make_backend("rtde", model, host=args.host, tool=tool, **extra)
+        return make_backend("rtde", model, host=args.host, tool=tool,
+                            speed_fraction=speed_fraction(args),
+                            gripper_output=getattr(args, "gripper_output", None), **extra)
     if name == "sim":
         try:
             import mujoco  # noqa: F401
@@ -90,6 +100,26 @@ def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, 
 
         return FaultInjectingRobot(robot, spec)
     return robot
+
+
+def speed_fraction(args: argparse.Namespace) -> float:
+    """``--speed``, defaulting to 0.25 on the real robot and 0.5 on the simulated backends."""
+    if getattr(args, "speed", None) is not None:
+        return float(args.speed)
+    return 0.25 if (args.backend or default_backend()) == "rtde" else 0.5
+
+
+def preview_guard(
+    args: argparse.Namespace, robot: Any, run: Any, *, tool: Any, setup: Any = None
+) -> None:
+    """On ``--backend rtde`` (unless ``--no-preview``): run ``run`` on the simulator from
+    the robot's joints first; refuse (exit 1, nothing sent) or ask, ``--yes`` skips the
+    question. A no-op on the simulated backends."""
+    if args.backend != "rtde" or getattr(args, "preview", None) is False:
+        return
+    from urctl.backends.rtde import preview_then_confirm
+
+    preview_then_confirm(run, robot, tool=tool, yes=bool(getattr(args, "yes", False)), setup=setup)
 
 
 def fault_exit(report: dict[str, Any], resume_hint: str) -> None:

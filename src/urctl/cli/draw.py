@@ -15,7 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from urctl.cli.common import HOME, add_run_options, make_robot, maybe_video
+from urctl.cli.common import (
+    HOME,
+    add_run_options,
+    make_robot,
+    maybe_video,
+    preview_guard,
+    speed_fraction,
+)
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_pose
 from urctl.control import ControlParams
@@ -93,7 +100,7 @@ def cmd_draw(args: argparse.Namespace) -> int:
     state = {
         "image": str(args.image), "paper_mm": list(plan.paper_mm), "T_base_paper": T_base_paper.tolist(),
         "method": args.method, "model": args.model, "backend": args.backend, "pen_speed": args.pen_speed,
-        "lift": args.lift, "speed": args.speed, "strokes": [s.tolist() for s in plan.strokes],
+        "lift": args.lift, "speed": speed_fraction(args), "strokes": [s.tolist() for s in plan.strokes],
         "plan": plan.summary(),
     }
     from urctl.reports.rundir import write_json_atomic
@@ -177,6 +184,15 @@ def execute(
     video = None if args.video is None else (args.video or str(out / "video.mp4"))
     show = (not args.json) if show_progress is None else show_progress
     try:
+        preview_guard(
+            args, robot,
+            lambda r: run_drawing(r, strokes, T_base_paper, state["method"], settings, params,
+                                  first_stroke=first_stroke,
+                                  plan_time_s=float(state["plan"]["plan_time_s"])),
+            tool=PEN,
+            setup=lambda r: r.add_paper(T_base_paper, paper_mm[0] / 1000.0, paper_mm[1] / 1000.0)
+            if hasattr(r, "add_paper") else None,
+        )
         logger.event("start", t=robot.time, task="draw", method=state["method"], first_stroke=first_stroke,
                      strokes=len(strokes), model=m.name, tool="pen", T_tool0_tcp=PEN.T_tool0_tcp)
         with progress(show, len(strokes), f"draw {state['method']}") as cb, maybe_video(robot, video):

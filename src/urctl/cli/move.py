@@ -7,7 +7,14 @@ from typing import Any
 
 import numpy as np
 
-from urctl.cli.common import HOME, add_run_options, make_robot, maybe_video
+from urctl.cli.common import (
+    HOME,
+    add_run_options,
+    make_robot,
+    maybe_video,
+    preview_guard,
+    speed_fraction,
+)
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
 from urctl.control import ControlParams, Controller
@@ -39,7 +46,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     goal = parse_pose(args.to, "--to")
     q0 = HOME if args.from_q is None else parse_joints(args.from_q, "--from-q")
     params = ControlParams(
-        speed_fraction=args.speed, cart_speed=args.tool_speed, tol_p=args.tol_p, tol_r=args.tol_r
+        speed_fraction=speed_fraction(args), cart_speed=args.tool_speed, tol_p=args.tol_p, tol_r=args.tol_r
     )
     from urctl.backends.base import NO_TOOL
     from urctl.reports.rundir import RunLogger, make_run_dir, write_json_atomic
@@ -49,6 +56,8 @@ def cmd_move(args: argparse.Namespace) -> int:
     logger = RunLogger(out / "log.jsonl")
     viewer = None
     try:
+        preview_guard(args, robot, lambda r: Controller(r, method, params).move_to(
+            goal, straight=args.straight, name="goal"), tool=NO_TOOL)
         viewer = _maybe_viewer(args, m)
 
         from urctl.cli.common import viewer_observer

@@ -10,7 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from urctl.cli.common import HOME, add_run_options, check_choice, make_robot, maybe_video
+from urctl.cli.common import (
+    HOME,
+    add_run_options,
+    check_choice,
+    make_robot,
+    maybe_video,
+    preview_guard,
+    speed_fraction,
+)
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
 from urctl.control import ControlParams
@@ -95,7 +103,7 @@ def run_one(
     tool = GRIPPER if cfg["tool"] == "gripper" else NO_TOOL
     task = PickPlaceTask(start=cfg["start"], target=cfg["target"], home=cfg["home"],
                          z_offset=cfg["z_offset"], tool=tool)
-    params = ControlParams(speed_fraction=args.speed, tol_p=1e-4, tol_r=1e-3)
+    params = ControlParams(speed_fraction=speed_fraction(args), tol_p=1e-4, tol_r=1e-3)
     m = cfg["model"]
     from urctl.cli.common import chain_observers, start_viewer, viewer_observer
     from urctl.tasks.pick_place import plan_waypoints as _wps
@@ -104,6 +112,8 @@ def run_one(
     logger = RunLogger(out / "log.jsonl")
     viewer = None
     try:
+        preview_guard(args, robot, lambda r: run_pick_place(r, task, cfg["method"], params),
+                      tool=tool)
         viewer = start_viewer(args, m)
         if viewer is not None:
             viewer.show_waypoints([w.T_base_tcp for w in _wps(task, m) if w.T_base_tcp is not None])

@@ -23,8 +23,9 @@ from urctl.backends.base import Robot
 from urctl.control.fastkin import StepKinematics
 from urctl.control.safety import SafetyConfig, SafetyFilter, check_goal
 from urctl.control.schemes import STEPS, ControlParams, check_method
-from urctl.errors import ControlError
+from urctl.errors import ControlError, SafetyError, UnreachablePoseError
 from urctl.kinematics.ik import ik
+from urctl.kinematics.select import branch_of, nearest_equivalent
 from urctl.trajectory.cartesian import CartesianPath
 from urctl.trajectory.joint import JointTrajectory
 
@@ -169,8 +170,30 @@ class Controller:
         self.filter.clearance = self.kin.clearance
 
     def check_goal(self, T_base_tcp: ArrayLike, name: str = "goal") -> Array:
-        """Refuse an unsafe or unreachable goal before motion; returns the policy's IK solution."""
-        return check_goal(self.model, T_base_tcp, self.safety, self.robot.q(), name)
+        """Refuse an unsafe or unreachable goal before motion; returns the IK solution the
+        move will end at: the policy's for ``ik``; for the streaming schemes (which cannot
+        change arm branch) the solution in the current configuration's branch."""
+        q_pol = check_goal(self.model, T_base_tcp, self.safety, self.robot.q(), name)
+        if self.method == "ik":
+            return q_pol
+        q_now = self.q_cmd
+        slot = branch_of(self.model, q_now)
+        T_flange = se3.validate_pose(T_base_tcp, name) @ self.kin.T_tcp_tool0
+        sols = ik(self.model, T_flange, q_now)
+        if not np.all(np.isfinite(sols[slot])):
+            raise UnreachablePoseError(
+                f"{name} needs another arm configuration (shoulder/elbow/wrist branch) than the "
+                f"current one, and {self.method} cannot change branch; use --method ik for this goal"
+            )
+        q_end = nearest_equivalent(sols[slot], q_now, self.model.q_min, self.model.q_max)
+        if not np.all(np.isfinite(q_end)):
+            raise UnreachablePoseError(f"{name} is outside the joint limits in the current arm branch")
+        if self.kin.clearance(q_end) < -1e-9:
+            raise SafetyError(
+                f"{name} would put the arm into the table margin in the current arm branch; "
+                "use --method ik or raise the goal"
+            )
+        return q_end
 
     # -- moves -----------------------------------------------------------------------------
     def move_to(
@@ -204,10 +227,9 @@ class Controller:
         elif self.method == "ik":
             traj = JointTrajectory(self.model, self.q_cmd, q_goal, speed=self.params.speed_fraction)
             planned = traj.duration
-            if getattr(self.robot, "native_joint_moves", False):
-                # A real controller runs its own joint move (UR moveJ) with the same limits:
-                # speed/acceleration of the fastest joint from our trajectory's bounds.
-                self._native_joint_move(traj, q_goal)
+            # A real controller runs its own joint move (UR moveJ) with the same limits; the
+            # simulated backends raise NotImplementedError and the trajectory is streamed.
+            if self._native_joint_move(traj, q_goal):
                 traj = None
         else:
             planned = 0.0
@@ -366,10 +388,11 @@ class Controller:
             max_tracking_error_m=max_track,
         )
 
-    def _native_joint_move(self, traj: JointTrajectory, q_goal: Array) -> None:
+    def _native_joint_move(self, traj: JointTrajectory, q_goal: Array) -> bool:
         """Hand an ``ik`` joint move to the backend's own joint motion (RTDE ``moveJ``)
-        after checking every sample of the equivalent trajectory against the safety filter."""
-        n = max(2, int(np.ceil(traj.duration / self.dt)))
+        after checking every sample of the equivalent trajectory against the safety filter.
+        Returns False when the backend has none (``NotImplementedError``)."""
+        n = max(2, int(np.ceil(traj.duration / self.dt))) + 1
         q_prev = self.q_cmd
         for t in np.linspace(0.0, traj.duration, n):
             q_t, _ = traj.sample(float(t))
@@ -382,9 +405,13 @@ class Controller:
             q_prev = q_safe
         speed = float(np.max(traj.qd_max))
         accel = float(np.max(traj.qdd_max))
-        self.robot.move_joints(np.asarray([q_goal]), speed, accel)
+        try:
+            self.robot.move_joints(np.asarray([q_goal]), speed, accel)
+        except NotImplementedError:
+            return False
         self.q_cmd = np.asarray(self.robot.q(), float).copy()
         self._dq_prev = np.zeros(6)
+        return True
 
     def _accel_limited(self, dq: Array) -> Array:
         """Limit the change of the joint step to the joint acceleration limits (scaled

@@ -29,6 +29,7 @@ from urctl.models import URModel
 
 __all__ = [
     "DEFAULT_MIN_SINGULARITY",
+    "branch_of",
     "elbow_up",
     "nearest_equivalent",
     "reach_report",
@@ -78,6 +79,17 @@ def elbow_up(model: URModel, q: ArrayLike) -> NDArray[np.bool_]:
     rel = e - s
     perp = rel - (np.einsum("...i,...i->...", rel, line) / n2)[..., None] * line
     return perp[..., 2] >= 0.0
+
+
+def branch_of(model: URModel, q: ArrayLike) -> int:
+    """The IK slot (branch: shoulder, wrist, elbow) configuration ``q`` belongs to."""
+    from urctl.kinematics.fk import fk
+
+    qa = as_joints(q, "q")
+    sols = ik(model, fk(model, qa), qa)
+    d = np.abs(np.mod(sols - qa + math.pi, _TWO_PI) - math.pi).max(axis=-1)
+    d = np.where(np.isfinite(d), d, np.inf)
+    return int(np.argmin(d))
 
 
 def select_solution(

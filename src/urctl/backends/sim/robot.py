@@ -69,6 +69,8 @@ Array = NDArray[np.float64]
 #: Default start pose (rad): elbow up, tool pointing down, ~0.43 m above the table.
 DEFAULT_Q0 = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 DEFAULT_Q0.setflags(write=False)
+#: Default servo rate (Hz).
+DEFAULT_RATE_HZ = 500.0
 #: Default physics step (s); the control period is split into whole steps of at most this.
 DEFAULT_PHYSICS_DT = 0.001
 _GRIP_TIMEOUT_S = 0.6
@@ -77,7 +79,8 @@ _STOP_TIMEOUT_S = 1.0
 #: The pen marks the paper when its tip touches the sheet (contact distance below this, m).
 PEN_TOUCH_TOL = 0.0
 _INK_LIFT_M = 0.0008  # ink drawn just above the visible sheet (scene.py lifts it 0.5 mm)
-_INK_STEP_M = 0.001
+_INK_STEP_M = 0.002
+_INK_COLLINEAR_COS = math.cos(math.radians(3.0))
 #: A pen_up event needs the pen off the paper for this many control periods (debounce:
 #: a stiff contact loses touch for single periods under micrometre vibrations).
 _PEN_UP_PERIODS = 5
@@ -162,13 +165,14 @@ class SimRobot:
     """A simulated UR arm on a table, streaming joint targets like ur_rtde's ``servoJ``.
 
     Args:
-        model: the arm (:func:`urctl.model`); the nominal UR5 uses the published URDF and
-            meshes, every other model a capsule arm from its DH table.
+        model: the arm (:func:`urctl.model` or its name; default UR5); the nominal UR5 uses
+            the published URDF and meshes, every other model a capsule arm from its DH table.
         tool: tool mounted on ``tool0`` (``NO_TOOL``, ``GRIPPER``, ``PEN`` or a custom
             :class:`~urctl.backends.base.Tool` with ``kind`` gripper/pen/none).
         T_world_base: pose of the robot's ``base`` in the world (4x4, m); the table top is
             the world plane ``z = 0``.
-        control_rate_hz: servo rate (Hz), default 500 (e-Series; CB3 runs at 125).
+        control_rate_hz: servo rate (Hz); default 500 (the issue's default, e-Series rate);
+            pass ``model.control_rate_hz`` for the model's own (125 Hz on CB3 arms).
         physics_dt: largest physics step (s); the control period is split into
             ``ceil(period / physics_dt)`` equal steps (default 1 ms: 2 per 2 ms period).
         q0: initial joint angles (rad), default :data:`DEFAULT_Q0`.
@@ -179,14 +183,22 @@ class SimRobot:
 
     def __init__(
         self,
-        model: URModel | None = None,
+        model: URModel | str | None = None,
         tool: Tool = NO_TOOL,
         T_world_base: ArrayLike | None = None,
-        control_rate_hz: float = 500.0,
+        control_rate_hz: float | None = None,
         physics_dt: float = DEFAULT_PHYSICS_DT,
         q0: ArrayLike | None = None,
     ) -> None:
-        self.model: URModel = get_model("ur5") if model is None else model
+        if model is None or isinstance(model, str):
+            model = get_model(model or "ur5")
+        if not isinstance(model, URModel):
+            raise InvalidInputError("model must be a URModel (urctl.model('ur5')) or a model name")
+        if not isinstance(tool, Tool):
+            raise InvalidInputError("tool must be a urctl Tool (NO_TOOL, GRIPPER, PEN, ...)")
+        self.model: URModel = model
+        if control_rate_hz is None:
+            control_rate_hz = DEFAULT_RATE_HZ
         if not (isinstance(control_rate_hz, (int, float)) and 1.0 <= control_rate_hz <= 10000.0):
             raise InvalidInputError(
                 f"control_rate_hz must be in [1, 10000] Hz, got {control_rate_hz}"
@@ -218,6 +230,7 @@ class SimRobot:
         self._ink: list[tuple[Array, Array]] = []
         self._ink_used = 0
         self._ink_last: tuple[Array, float, str] | None = None
+        self._ink_stroke_start = 0
         self._pen_down = False
         self._pen_off = 0
         self._contact_state = False
@@ -550,13 +563,16 @@ class SimRobot:
             )
         if name in self._cubes or "/" in name:
             raise InvalidInputError(f"cube name {name!r} is taken or contains '/'")
+        if len(rgba) != 4 or not all(0.0 <= float(c) <= 1.0 for c in rgba):
+            raise InvalidInputError(f"rgba must be 4 numbers in [0, 1], got {rgba!r}")
         T_world = self.T_world_base @ T
         if T_world[2, 3] - size / 2 < -1e-3:
             raise InvalidInputError(
                 f"the cube would be {-(T_world[2, 3] - size / 2) * 1000:.1f} mm inside the table; "
                 f"put its centre at least size/2 = {size / 2} m above world z = 0"
             )
-        self._cubes[name] = CubeSpec(name, T_world, float(size), float(mass), tuple(rgba))
+        rgba_f = tuple(float(c) for c in rgba)
+        self._cubes[name] = CubeSpec(name, T_world, float(size), float(mass), rgba_f)
         self._build()
 
     def object_pose(self, name: str = "cube") -> Array:
@@ -713,8 +729,12 @@ class SimRobot:
         self._contact_state = self._pen_down or any(self._in_contact.values())
 
     def _ink_segments(self) -> list[tuple[Array, Array]]:
-        """World-frame line segments of the pen trace (for drawing the ink in pictures):
-        consecutive contacts closer than the pen_up debounce form strokes, thinned to 1 mm."""
+        """World-frame line segments of the pen trace (for drawing the ink in pictures).
+
+        Consecutive contacts closer in time than the pen_up debounce form strokes; points
+        closer than 2 mm are thinned out and nearly collinear segments (< 3 deg) merged, so a
+        straight line costs one segment.
+        """
         gap = (_PEN_UP_PERIODS + 1) * self.control_period
         for i in range(self._ink_used, len(self._trace_t)):
             t, name = self._trace_t[i], self._trace_name[i]
@@ -723,14 +743,24 @@ class SimRobot:
             lift = _INK_LIFT_M if T[2, 2] >= 0.0 else -_INK_LIFT_M
             p = (T @ np.array([px, py, lift, 1.0]))[:3]
             last = self._ink_last
-            if last is not None and last[2] == name and t - last[1] <= gap:
-                if np.linalg.norm(p - last[0]) >= _INK_STEP_M:
-                    self._ink.append((last[0], p))
-                    self._ink_last = (p, t, name)
-                else:
-                    self._ink_last = (last[0], t, name)
-            else:
+            if last is None or last[2] != name or t - last[1] > gap:
                 self._ink_last = (p, t, name)
+                self._ink_stroke_start = len(self._ink)
+                continue
+            step = p - last[0]
+            if np.linalg.norm(step) < _INK_STEP_M:
+                self._ink_last = (last[0], t, name)
+                continue
+            if len(self._ink) > self._ink_stroke_start:
+                a, b = self._ink[-1]
+                prev = b - a
+                cos = float(prev @ step) / (np.linalg.norm(prev) * np.linalg.norm(step))
+                if cos > _INK_COLLINEAR_COS:
+                    self._ink[-1] = (a, p)
+                    self._ink_last = (p, t, name)
+                    continue
+            self._ink.append((last[0], p))
+            self._ink_last = (p, t, name)
         self._ink_used = len(self._trace_t)
         return self._ink
 

@@ -79,12 +79,14 @@ def _camera_id(model: Any, camera: str) -> int:
         raise InvalidInputError(f"unknown camera {camera!r}; choose one of {names}") from None
 
 
-_INK_RGBA = np.array([0.05, 0.08, 0.35, 1.0], dtype=np.float32)
-_INK_RADIUS_M = 0.0015
+_INK_RGBA = np.array([0.05, 0.1, 0.45, 1.0], dtype=np.float32)
+#: Ink lines are drawn as GL lines (width in pixels): capsules cost ~0.7 ms each per frame
+#: in software rendering, lines a few microseconds.
+_INK_WIDTH_PX = 2.5
 
 
 def _add_ink(scene: Any, segments: list[tuple[Any, Any]] | None) -> None:
-    """Append the pen's ink strokes (world-frame segments) to a ``MjvScene`` as capsules."""
+    """Append the pen's ink strokes (world-frame segments) to a ``MjvScene`` as lines."""
     if not segments:
         return
     eye3 = np.eye(3).ravel()
@@ -93,8 +95,8 @@ def _add_ink(scene: Any, segments: list[tuple[Any, Any]] | None) -> None:
         if scene.ngeom >= scene.maxgeom:
             break
         g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, zero, zero, eye3, _INK_RGBA)
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, _INK_RADIUS_M, a, b)
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, zero, zero, eye3, _INK_RGBA)
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, _INK_WIDTH_PX, a, b)
         scene.ngeom += 1
 
 

@@ -1,0 +1,231 @@
+"""Pick-and-place (issue 5): the waypoint sequence, the tool-frame offset, checks before
+motion (kinematic backend), and one full run per scheme in the MuJoCo simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from urctl import se3
+from urctl.backends.base import GRIPPER, NO_TOOL, Tool
+from urctl.backends.kinematic import HOME, KinematicRobot
+from urctl.control.schemes import METHODS, ControlParams
+from urctl.errors import InvalidPoseError, SafetyError, UnreachablePoseError, UrctlError
+from urctl.kinematics.fk import fk
+from urctl.models import model
+from urctl.tasks.pick_place import PickPlaceTask, plan_waypoints, run_pick_place
+
+UR5 = model("ur5")
+START = se3.pose_from_vector([-0.45, 0.25, 0.02, np.pi, 0.0, 0.0])
+TARGET = se3.pose_from_vector([-0.40, -0.30, 0.02, np.pi, 0.0, 0.0])
+
+EXPECTED = [
+    ("home", "scheme"),
+    ("above_pick", "scheme"),
+    ("at_pick", "straight"),
+    ("grip", "grip"),
+    ("above_pick", "straight"),
+    ("above_place", "scheme"),
+    ("at_place", "straight"),
+    ("release", "release"),
+    ("above_place", "straight"),
+]
+
+# The CLI's tolerances (urctl.cli.pick_place.run_one): 0.1 mm and 1e-3.
+TOL_P = 1e-4
+TOL_R = 1e-3
+
+
+def _tilted_tool() -> Tool:
+    """A tool whose TCP is off the flange axis and rotated: 3 cm / -2 cm sideways, 17 cm
+    out, turned 30 deg about the flange z and 10 deg about its x."""
+    T = np.eye(4)
+    T[:3, :3] = se3.so3_exp([0.0, 0.0, np.radians(30)]) @ se3.so3_exp([np.radians(10), 0.0, 0.0])
+    T[:3, 3] = [0.03, -0.02, 0.17]
+    return Tool("offset-gripper", T, "gripper")
+
+
+class SpyRobot(KinematicRobot):
+    """Kinematic robot that counts every command it receives."""
+
+    def __init__(self, *a, **k):
+        super().__init__(*a, **k)
+        self.servo_calls = 0
+        self.stop_calls = 0
+
+    def servo(self, q_target):
+        self.servo_calls += 1
+        super().servo(q_target)
+
+    def stop(self):
+        self.stop_calls += 1
+        super().stop()
+
+
+def test_waypoint_sequence_names_kinds_and_frames():
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.15, tool=GRIPPER)
+    wps = plan_waypoints(task, UR5)
+    assert [(w.name, w.kind) for w in wps] == EXPECTED
+    up = np.array([0.0, 0.0, 0.15])
+    frames = {i: w.T_base_tcp for i, w in enumerate(wps)}
+    # Exact copies and additions: 1e-12 m is float64 round-off on 0.5 m values.
+    np.testing.assert_allclose(frames[0], fk(UR5, HOME) @ GRIPPER.T_tool0_tcp, atol=1e-12)
+    np.testing.assert_allclose(frames[1][:3, 3], START[:3, 3] + up, atol=1e-12)
+    np.testing.assert_allclose(frames[2], START, atol=1e-12)
+    assert frames[3] is None and frames[7] is None  # gripper events carry no frame
+    np.testing.assert_allclose(frames[4], frames[1], atol=1e-12)
+    np.testing.assert_allclose(frames[5][:3, 3], TARGET[:3, 3] + up, atol=1e-12)
+    np.testing.assert_allclose(frames[6], TARGET, atol=1e-12)
+    np.testing.assert_allclose(frames[8], frames[5], atol=1e-12)
+    # Approach frames keep the grasp orientation (straight-down approach).
+    np.testing.assert_allclose(frames[1][:3, :3], START[:3, :3], atol=1e-12)
+
+
+def test_approach_is_raised_along_world_up_for_a_tilted_base():
+    T_world_base = np.eye(4)
+    T_world_base[:3, :3] = se3.so3_exp([0.2, -0.1, 0.7])
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.1, T_world_base=T_world_base)
+    above = plan_waypoints(task, UR5)[1].T_base_tcp
+    d_world = T_world_base[:3, :3] @ (above[:3, 3] - START[:3, 3])
+    # World z only, 0.1 m: round-off on a rotated 0.1 m vector (1e-12 m).
+    np.testing.assert_allclose(d_world, [0.0, 0.0, 0.1], atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["ik", "rr"])
+def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method):
+    tool = _tilted_tool()
+    robot = KinematicRobot(UR5, q0=HOME)
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.12, tool=tool)
+    rep = run_pick_place(robot, task, method, ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0))
+    assert rep.success, rep.message
+    wps = plan_waypoints(task, UR5)
+    for wp, mv in zip(wps, rep.moves, strict=True):
+        if wp.T_base_tcp is None:
+            continue
+        q_end = mv.log.q_meas[-1] if mv.log.q_meas else robot.q()
+        T_tcp = fk(UR5, q_end) @ tool.T_tool0_tcp
+        # The controller stops inside its tolerances, measured here independently by fk.
+        assert se3.position_error(T_tcp, wp.T_base_tcp) <= TOL_P * (1 + 1e-6), wp.name
+        assert se3.rotation_error(T_tcp, wp.T_base_tcp) <= TOL_R * (1 + 1e-6), wp.name
+        # The flange itself is the tool's 0.18 m offset away: the offset was applied.
+        flange_err = se3.position_error(fk(UR5, q_end), wp.T_base_tcp)
+        assert flange_err == pytest.approx(np.linalg.norm(tool.T_tool0_tcp[:3, 3]), abs=2e-4)  # TOL_P x2
+    # Gripper events happened in order on the robot.
+    assert [e.kind for e in robot.events()] == ["grip", "release"]
+
+
+def test_report_of_a_kinematic_run():
+    robot = KinematicRobot(UR5, q0=HOME)
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME, tool=NO_TOOL)
+    events = []
+    seen = []
+    rep = run_pick_place(robot, task, "dls", on_event=lambda k, d: events.append(k),
+                         on_waypoint=lambda i, n, name: seen.append((i, n, name)))
+    d = rep.to_dict()
+    assert d["success"] is True and d["message"] == ""
+    assert d["backend"] == "kinematic" and d["model"] == "ur5" and d["method"] == "dls"
+    assert [w["name"] for w in d["waypoints"]] == [n for n, _ in EXPECTED]
+    assert [s[2] for s in seen] == [n for n, _ in EXPECTED] and {s[1] for s in seen} == {9}
+    assert events.count("waypoint") == 9 and events.index("grip") < events.index("release")
+    assert d["collisions"] == 0
+    assert d["object_final_error_m"] is None  # no object without a simulation
+    # Default ControlParams speed fraction is the upper bound of the commanded speed ratio.
+    assert 0.0 < d["max_joint_speed_ratio"] <= ControlParams().speed_fraction + 1e-9
+    assert d["min_table_clearance_m"] > 0.0
+    assert d["total_duration_s"] == pytest.approx(sum(w["duration_s"] for w in d["waypoints"]), abs=1e-9)
+    assert d["fault"] is None
+
+
+def _frame(x, y, z, rx=np.pi, ry=0.0, rz=0.0):
+    return se3.pose_from_vector([x, y, z, rx, ry, rz])
+
+
+@pytest.mark.parametrize(
+    ("which", "frame", "error", "words"),
+    [
+        ("start", _frame(-2.0, 0.25, 0.02), UnreachablePoseError, ["start frame", "out of reach"]),
+        ("target", _frame(-0.4, -1.9, 0.3), UnreachablePoseError, ["target", "out of reach"]),
+        ("start", _frame(-0.45, 0.25, -0.05), SafetyError, ["start frame", "below the table"]),
+        ("target", _frame(-0.40, -0.30, -0.01), SafetyError, ["target frame", "below the table"]),
+        ("start", _frame(-0.45, 0.25, 0.02, 0.0, 0.0, 0.0), SafetyError, ["start frame", "points away"]),
+        ("target", _frame(-0.40, -0.30, 0.2, np.pi / 2, 0, 0), SafetyError, ["target frame", "points away"]),
+        # Reachable itself but its approach frame 0.45 m higher is not.
+        ("start", _frame(-0.70, 0.25, 0.05), UnreachablePoseError, ["start + z_offset"]),
+    ],
+)
+def test_bad_frames_are_refused_before_any_motion(which, frame, error, words):
+    robot = SpyRobot(UR5, q0=HOME)
+    frames = {"start": START, "target": TARGET, which: frame}
+    z_offset = 0.45 if "start + z_offset" in words else 0.15
+    task = PickPlaceTask(start=frames["start"], target=frames["target"], home=HOME, z_offset=z_offset)
+    with pytest.raises(error) as exc:
+        run_pick_place(robot, task, "rr")
+    msg = str(exc.value)
+    for w in words:
+        assert w in msg
+    assert "\n" not in msg
+    assert robot.servo_calls == 0 and robot.time == 0.0
+    np.testing.assert_array_equal(robot.q(), HOME)  # not moved at all
+    assert robot.events() == []  # no grip either
+
+
+def test_non_orthonormal_frame_is_refused_naming_it():
+    bad = START.copy()
+    bad[:3, :3] *= 1.01  # a scaled rotation: |R^T R - I| = 0.02
+    robot = SpyRobot(UR5, q0=HOME)
+    with pytest.raises(InvalidPoseError, match="target frame.*orthonormal"):
+        run_pick_place(robot, PickPlaceTask(start=START, target=bad, home=HOME), "ik")
+    assert robot.servo_calls == 0
+
+
+def test_keyboard_interrupt_stops_the_robot():
+    robot = SpyRobot(UR5, q0=HOME)
+
+    def observer(t, q, qc, pe, re):
+        if t > 0.5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_pick_place(robot, PickPlaceTask(start=START, target=TARGET, home=HOME), "rr", observer=observer)
+    assert robot.stop_calls >= 1
+
+
+# -- the issue-5 acceptance runs, in the MuJoCo simulation ---------------------------------
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_each_scheme_picks_and_places_the_cube_in_sim(method):
+    from urctl.backends import make_backend
+
+    robot = make_backend("sim", UR5, q0=HOME, tool=GRIPPER)
+    try:
+        task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.15, tool=GRIPPER)
+        params = ControlParams(speed_fraction=0.5, tol_p=TOL_P, tol_r=TOL_R)
+        rep = run_pick_place(robot, task, method, params)
+        qd_log = robot.tracking_log().qd
+    finally:
+        robot.close()
+    assert rep.success, rep.message
+    assert [w["name"] for w in rep.waypoints] == [n for n, _ in EXPECTED]
+    for w in rep.waypoints:
+        # Issue 5's acceptance bounds: 0.5 mm and 5e-3 at every waypoint.
+        assert w["position_error_m"] <= 5e-4, w
+        assert w["rotation_error"] <= 5e-3, w
+    # Issue 5: the cube within 5 mm of the target.
+    assert rep.object_final_error_m is not None and rep.object_final_error_m <= 5e-3
+    assert rep.collisions == 0, rep.collision_detail
+    # Commanded speeds within the requested fraction of the limits (filter's own bound) ...
+    assert rep.max_joint_speed_ratio <= params.speed_fraction + 1e-9
+    # ... and measured MuJoCo joint speeds within the limits themselves.
+    assert np.max(np.abs(qd_log) / UR5.qd_max) <= 1.0
+    # Issue 5: the whole task in at most 20 s of robot time.
+    assert rep.total_duration_s <= 20.0
+
+
+def test_run_refuses_an_unknown_method_before_motion():
+    robot = SpyRobot(UR5, q0=HOME)
+    with pytest.raises(UrctlError, match="unknown method"):
+        run_pick_place(robot, PickPlaceTask(start=START, target=TARGET, home=HOME), "spline")
+    assert robot.servo_calls == 0
