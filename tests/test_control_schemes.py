@@ -358,11 +358,6 @@ def test_other_branch_case_is_what_it_claims():
     assert _branch(q_sel) == _branch(Q_OTHER_BRANCH_GOAL)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Controller.move_to accepts a goal a streaming scheme cannot reach from the "
-    "start's IK branch; it should refuse before motion (suggest --method ik) or converge",
-)
 @pytest.mark.parametrize("method", ["rr"])
 def test_goal_in_another_branch_is_refused_or_reached(method):
     T_goal = fk_all(UR5, Q_OTHER_BRANCH_GOAL)[6]

@@ -85,10 +85,10 @@ def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, 
                             speed_fraction=speed_fraction(args),
                             gripper_output=getattr(args, "gripper_output", None), **extra)
     if name == "sim":
-        try:
-            import mujoco  # noqa: F401
-        except ImportError:
-            raise OptionalDependencyError("the simulation backend", "sim", "mujoco") from None
+        import importlib.util
+
+        if importlib.util.find_spec("mujoco") is None:
+            raise OptionalDependencyError("the simulation backend", "sim", "mujoco")
     spec = None
     if getattr(args, "inject", None):
         from urctl.backends.faults import parse_inject

@@ -57,9 +57,9 @@ def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, to
     ax2.set_ylabel("rotation error ||R - R_goal||_F")
     ax2.set_xlabel("robot time (s)")
     ax1.set_title(title)
-    ax1.legend(loc="upper right", fontsize=8, ncol=3)
-    ax2.legend(loc="upper right", fontsize=8)
-    for ax in (ax1, ax2):
+    for ax, ncol in ((ax1, 3), (ax2, 1)):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=8, ncol=ncol)
         ax.grid(True, which="both", alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -90,9 +90,9 @@ def plot_joints(moves: list[Any], path: str | Path, title: str, qd_max: np.ndarr
     ax2.set_ylabel("joint speed (rad/s)")
     ax2.set_xlabel("robot time (s)")
     ax1.set_title(title)
-    ax1.legend(loc="upper right", fontsize=8, ncol=3)
-    ax2.legend(loc="upper right", fontsize=8)
-    for ax in (ax1, ax2):
+    for ax, ncol in ((ax1, 3), (ax2, 1)):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=8, ncol=ncol)
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
