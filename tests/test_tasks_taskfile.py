@@ -77,7 +77,7 @@ def test_bad_values_name_the_key_and_the_line(tmp_path, text, line, words):
 @pytest.mark.parametrize(
     ("text", "words"),
     [
-        ("start = [1, 2\n", ["not valid TOML", "line"]),
+        ("start = [1, 2\n", ["not valid TOML", "end of document"]),
         ('method = "rr"\nmethod = "ik"\n', ["not valid TOML", "line 2"]),
         ("start == 1\n", ["not valid TOML", "line 1"]),
         ('tool = "gripper\n', ["not valid TOML", "line 1"]),
@@ -170,14 +170,14 @@ def test_fuzz_random_text_loads_or_raises_task_file_error(tmp_path_factory, text
     try:
         cfg = load_task_file(p)
     except TaskFileError as exc:
-        assert "\n" not in str(exc).rstrip("\n") or "\n" in text  # TOML errors quote no text
+        assert str(p) in str(exc)  # the error names the file
     else:
         _check_loaded(cfg)
 
 
 toml_values = st.recursive(
     st.integers(-10**20, 10**20).map(str)
-    | st.floats().map(lambda f: repr(f).replace("inf", "inf").replace("nan", "nan"))
+    | st.floats().map(repr)  # 'nan', 'inf', '-inf' are TOML floats too
     | st.text(max_size=10).map(lambda s: '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"')
     | st.sampled_from(["true", "false", "1979-05-27", "{}", "{a = 1}"]),
     lambda ch: st.lists(ch, max_size=8).map(lambda xs: "[" + ", ".join(xs) + "]"),

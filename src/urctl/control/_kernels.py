@@ -184,7 +184,115 @@ def _log_error(T, G, out):  # type: ignore[no-untyped-def]  # pragma: no cover
     out[5] = wz
 
 
+def _solve6(A, b):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """x with A x = b for a 6x6 A (Gaussian elimination, partial pivoting); NaN if singular."""
+    M = A.copy()
+    x = b.copy()
+    n = 6
+    for k in range(n):
+        piv = k
+        best = abs(M[k, k])
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > best:
+                best = abs(M[i, k])
+                piv = i
+        if best < 1e-300:
+            for i in range(n):
+                x[i] = np.nan
+            return x
+        if piv != k:
+            for j in range(n):
+                tmp = M[k, j]
+                M[k, j] = M[piv, j]
+                M[piv, j] = tmp
+            tmp = x[k]
+            x[k] = x[piv]
+            x[piv] = tmp
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            if f != 0.0:
+                for j in range(k, n):
+                    M[i, j] -= f * M[k, j]
+                x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= M[k, j] * x[j]
+        x[k] = s / M[k, k]
+    return x
+
+
+def _dls6(J, v, lam2):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """J^T (J J^T + lam2 I)^-1 v."""
+    A = np.empty((6, 6))
+    for i in range(6):
+        for j in range(6):
+            s = 0.0
+            for k in range(6):
+                s += J[i, k] * J[j, k]
+            A[i, j] = s + (lam2 if i == j else 0.0)
+    y = solve6(A, v)
+    out = np.empty(6)
+    for k in range(6):
+        s = 0.0
+        for i in range(6):
+            s += J[i, k] * y[i]
+        out[k] = s
+    return out
+
+
+def _pose_errors(T, G):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """DESIGN.md position (m) and rotation (Frobenius) errors of T against G."""
+    pe = 0.0
+    for i in range(3):
+        d = T[i, 3] - G[i, 3]
+        pe += d * d
+    re = 0.0
+    for i in range(3):
+        for j in range(3):
+            d = T[i, j] - G[i, j]
+            re += d * d
+    return math.sqrt(pe), math.sqrt(re)
+
+
+def _clip_scale(q_prev, q_cmd, qmin, qmax, step_lim):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Clip q_cmd into the limits and scale the step so |step_i| <= step_lim_i.
+
+    Returns (q, clipped, scale); scale < 0 marks a non-finite command (hold position)."""
+    out = np.empty(6)
+    clipped = False
+    for i in range(6):
+        if not math.isfinite(q_cmd[i]):
+            for j in range(6):
+                out[j] = q_prev[j]
+            return out, False, -1.0
+        v = q_cmd[i]
+        if v < qmin[i]:
+            v = qmin[i]
+            clipped = True
+        elif v > qmax[i]:
+            v = qmax[i]
+            clipped = True
+        out[i] = v
+    ratio = 0.0
+    for i in range(6):
+        r = abs(out[i] - q_prev[i]) / step_lim[i]
+        if r > ratio:
+            ratio = r
+    scale = 1.0
+    if ratio > 1.0:
+        scale = 1.0 / ratio
+        f = scale * (1.0 - 1e-12)
+        for i in range(6):
+            out[i] = q_prev[i] + (out[i] - q_prev[i]) * f
+    return out, clipped, scale
+
+
 if HAVE_NUMBA:  # pragma: no cover
+    solve6 = numba.njit(cache=True, nogil=True)(_solve6)
+    dls6 = numba.njit(cache=True, nogil=True)(_dls6)
+    pose_errors = numba.njit(cache=True, nogil=True)(_pose_errors)
+    clip_scale = numba.njit(cache=True, nogil=True)(_clip_scale)
     _jit = numba.njit(cache=True, nogil=True)
     frames = _jit(_frames)
     _frames = frames

@@ -88,6 +88,9 @@ class StepKinematics:
     @staticmethod
     def errors(st: StepState, T_goal: Array) -> tuple[float, float]:
         """DESIGN.md position (m) and rotation errors of the TCP against ``T_goal``."""
+        if _kernels.HAVE_NUMBA:
+            pe, re = _kernels.pose_errors(st.T_tcp, T_goal)
+            return float(pe), float(re)
         D = st.T_tcp[:3] - T_goal[:3]
         v = D.ravel()
         rot = float(v[[0, 1, 2, 4, 5, 6, 8, 9, 10]] @ v[[0, 1, 2, 4, 5, 6, 8, 9, 10]])

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
+from urctl.control import _kernels
 from urctl.errors import InvalidInputError, SafetyError, UnreachablePoseError
 from urctl.kinematics.fk import fk_all
 from urctl.kinematics.select import reach_report, select_ik
@@ -100,6 +101,7 @@ class SafetyFilter:
         self.config = config
         self.dt = float(control_period)
         self.qd_limit = config.speed_fraction * model.qd_max
+        self._step_lim = np.ascontiguousarray(self.qd_limit * self.dt)
         self.interventions = 0
         self.last = FilterInfo()
         #: Clearance function of one configuration (m); the control loop swaps in a compiled one.
@@ -111,19 +113,36 @@ class SafetyFilter:
         """The command to send instead of ``q_cmd`` given the previous command ``q_prev``."""
         info = FilterInfo()
         q_cmd = np.asarray(q_cmd, dtype=np.float64)
-        if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
-            # A scheme produced garbage (NaN near a singularity): hold position.
+        if q_cmd.shape != (6,):
             self.interventions += 1
             self.last = FilterInfo(speed_scale=0.0)
             return q_prev.copy()
-        q = np.clip(q_cmd, self.model.q_min, self.model.q_max)
-        info.clipped_position = bool(np.any(q != q_cmd))
+        if _kernels.HAVE_NUMBA:
+            q, clipped, scale = _kernels.clip_scale(
+                np.ascontiguousarray(q_prev, dtype=np.float64), q_cmd, self.model.q_min,
+                self.model.q_max, self._step_lim,
+            )
+            if scale < 0.0:  # non-finite command (NaN near a singularity): hold position
+                self.interventions += 1
+                self.last = FilterInfo(speed_scale=0.0)
+                return q_prev.copy()
+            info.clipped_position = bool(clipped)
+            info.speed_scale = float(scale)
+        else:
+            if not np.all(np.isfinite(q_cmd)):
+                # A scheme produced garbage (NaN near a singularity): hold position.
+                self.interventions += 1
+                self.last = FilterInfo(speed_scale=0.0)
+                return q_prev.copy()
+            q = np.clip(q_cmd, self.model.q_min, self.model.q_max)
+            info.clipped_position = bool(np.any(q != q_cmd))
+            step = q - q_prev
+            ratio = float(np.max(np.abs(step) / self._step_lim))
+            if ratio > 1.0:
+                info.speed_scale = 1.0 / ratio
+                step = step / ratio * (1.0 - 1e-12)
+            q = q_prev + step
         step = q - q_prev
-        ratio = float(np.max(np.abs(step) / (self.qd_limit * self.dt)))
-        if ratio > 1.0:
-            info.speed_scale = 1.0 / ratio
-            step = step / ratio * (1.0 - 1e-12)
-        q = q_prev + step
         if self.clearance(q) < 0.0:
             # Largest safe fraction of the step; below the table already: allow steps that
             # increase clearance only.
@@ -145,7 +164,8 @@ class SafetyFilter:
 
     def speed_ratio(self, qd: Array) -> float:
         """``max_i |qd_i| / qd_max_i`` (against the full limit, not the fraction)."""
-        return float(np.max(np.abs(qd) / self.model.qd_max))
+        lim = self.model.qd_max.tolist()
+        return max(abs(v) / m for v, m in zip(qd.tolist(), lim, strict=True))
 
 
 def check_goal(

@@ -27,11 +27,13 @@ step ``dq`` (rad) for one control period ``dt``:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.control import _kernels
 from urctl.errors import InvalidInputError
 
 Array = NDArray[np.float64]
@@ -108,8 +110,9 @@ def check_method(method: str) -> str:
 
 def saturate(twist: Array, max_speed: float, max_angular_speed: float) -> Array:
     """Scale ``[v; w]`` uniformly so ``|v| <= max_speed`` and ``|w| <= max_angular_speed``."""
-    v = float(np.linalg.norm(twist[:3]))
-    w = float(np.linalg.norm(twist[3:]))
+    t = twist.tolist()
+    v = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+    w = math.sqrt(t[3] * t[3] + t[4] * t[4] + t[5] * t[5])
     scale = min(1.0, max_speed / v if v > 0 else np.inf, max_angular_speed / w if w > 0 else np.inf)
     return twist * scale
 
@@ -118,14 +121,26 @@ def _desired(xi: Array, ff: Array, gain: float, p: ControlParams) -> Array:
     return saturate(gain * xi, p.max_speed, p.max_angular_speed) + ff
 
 
+if _kernels.HAVE_NUMBA:
+    _solve = _kernels.solve6
+    _dls = _kernels.dls6
+else:  # pragma: no cover - exercised with URCTL_NO_NUMBA=1
+
+    def _solve(J: Array, v: Array) -> Array:
+        return np.linalg.solve(J, v)
+
+    def _dls(J: Array, v: Array, lam2: float) -> Array:
+        return J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), v)
+
+
 def step_rr(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlParams) -> Array:
     """Resolved-rate joint step (rad); ``sing`` is the singularity measure at the current q."""
     g = min(1.0, max(0.1, sing / p.singular_threshold))
     v = _desired(xi, ff, p.gain * g, p)
     if sing >= p.singular_threshold:
-        return dt * np.linalg.solve(J, v)
+        return dt * _solve(J, v)
     lam2 = (0.01 * (1.0 - sing / p.singular_threshold)) ** 2
-    return dt * (J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), v))
+    return dt * _dls(J, v, lam2)
 
 
 _W = np.ones(6)
@@ -161,8 +176,7 @@ def step_dls(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlP
         lam = 0.0
     else:
         lam = p.max_damping * (1.0 - sing / p.damping_threshold) ** 2
-    A = J @ J.T + (lam * lam + 1e-12) * np.eye(6)
-    return dt * (J.T @ np.linalg.solve(A, v))
+    return dt * _dls(J, v, lam * lam + 1e-12)
 
 
 STEPS = {"rr": step_rr, "tj": step_tj, "dls": step_dls}

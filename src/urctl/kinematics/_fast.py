@@ -329,6 +329,13 @@ _STATUS = {
 }
 
 
+def fk_single(model: URModel, q: Array) -> Array:
+    """Compiled ``T_base_tool0`` for one finite ``q`` ``(6,)`` float64 (low-overhead path)."""
+    out = np.empty((4, 4))
+    _fk_pose(q, _params_cached(model), out)
+    return out
+
+
 def fk_tool0(model: URModel, q: Array) -> Array:
     """Compiled ``T_base_tool0`` for finite ``q`` ``(..., 6)``; nominal geometry only."""
     flat = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 6)

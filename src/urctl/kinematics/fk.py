@@ -8,6 +8,8 @@ about z.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -151,6 +153,17 @@ def fk(
     >>> np.round(T[:3, 3], 5).tolist()
     [-0.81725, -0.19145, -0.005491]
     """
+    if (
+        frame == "tool0"
+        and type(q) is np.ndarray
+        and q.shape == (6,)
+        and q.dtype == np.float64
+        and model.is_nominal_ur_geometry
+    ):
+        from urctl.kinematics import _fast
+
+        if _fast.available() and all(map(math.isfinite, q.tolist())):
+            return _fast.fk_single(model, np.ascontiguousarray(q))
     qa = as_joints(q)
     if frame == "tool0":
         return _fk_tool0(model, qa)

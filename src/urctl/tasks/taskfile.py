@@ -58,7 +58,7 @@ class TaskFileError(InvalidInputError):
 
 
 def _line_of(text: str, key: str) -> int | None:
-    m = re.search(rf"^\s*{re.escape(key)}\s*=", text, flags=re.MULTILINE)
+    m = re.search(rf"^[ \t]*{re.escape(key)}[ \t]*=", text, flags=re.MULTILINE)
     return None if m is None else text.count("\n", 0, m.start()) + 1
 
 
@@ -79,7 +79,7 @@ def load_task_file(path: str | Path) -> dict[str, Any]:
         raise TaskFileError(f"cannot read task file {str(p)!r}: {exc}") from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise TaskFileError(f"task file {str(p)!r} is not valid TOML: {exc}") from None
     out: dict[str, Any] = {}
     for key, value in data.items():
@@ -122,7 +122,7 @@ def update_task_file(path: str | Path, key: str, vector: list[float]) -> None:
     p = Path(path)
     text = p.read_text(encoding="utf-8") if p.exists() else ""
     line = f"{key} = [{', '.join(f'{v:.6f}' for v in vector)}]"
-    pattern = re.compile(rf"^\s*{re.escape(key)}\s*=.*$", flags=re.MULTILINE)
+    pattern = re.compile(rf"^[ \t]*{re.escape(key)}[ \t]*=.*$", flags=re.MULTILINE)
     if pattern.search(text):
         text = pattern.sub(line, text, count=1)
     else:

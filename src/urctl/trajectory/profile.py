@@ -27,21 +27,24 @@ class Trapezoid:
             raise InvalidInputError("trajectory speed and acceleration limits must be positive")
         if self.distance < 0 or not math.isfinite(self.distance):
             raise InvalidInputError("trajectory distance must be finite and >= 0")
+        # Derived values, computed once: at() runs every control period.
+        v = min(self.vmax, math.sqrt(self.distance * self.amax))
+        T = 0.0 if self.distance == 0.0 else 2.0 * v / self.amax + (self.distance - v * v / self.amax) / v
+        object.__setattr__(self, "_v", v)
+        object.__setattr__(self, "_ta", v / self.amax)
+        object.__setattr__(self, "_T", T)
 
     @property
     def peak_speed(self) -> float:
-        return min(self.vmax, math.sqrt(self.distance * self.amax))
+        return self._v  # type: ignore[attr-defined, no-any-return]
 
     @property
     def t_accel(self) -> float:
-        return self.peak_speed / self.amax
+        return self._ta  # type: ignore[attr-defined, no-any-return]
 
     @property
     def duration(self) -> float:
-        if self.distance == 0.0:
-            return 0.0
-        v = self.peak_speed
-        return 2.0 * v / self.amax + (self.distance - v * v / self.amax) / v
+        return self._T  # type: ignore[attr-defined, no-any-return]
 
     def at(self, t: float) -> tuple[float, float]:
         """Position and speed at time ``t`` (clamped to ``[0, duration]``)."""

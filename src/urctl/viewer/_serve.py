@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 from urctl.models import model as get_model
 
@@ -43,6 +44,7 @@ def run_view(
             replay(run_dir, port, model=m, host=host, open_browser=not no_browser, block=True)
             return 0
         viewer = Viewer(m, port=port, host=host, open_browser=not no_browser)
+        viewer.on_move = _sim_move_callback(viewer, m)
         print(
             f"urctl viewer: {m.name} at {viewer.url} (Ctrl-C to stop)", file=sys.stderr, flush=True
         )
@@ -53,3 +55,40 @@ def run_view(
         if viewer is not None:
             viewer.close()
     return 0
+
+
+def _sim_move_callback(viewer: Any, m: Any) -> Any:
+    """The "Move" button: run the chosen scheme from the shown configuration to the goal on
+    the simulation backend (the kinematic one without ``urctl[sim]``), live at real time."""
+    import importlib.util
+    import time
+
+    def on_move(method: str, T_base_goal: Any) -> None:
+        from urctl.backends import make_backend
+        from urctl.control import Controller
+        from urctl.errors import UrctlError
+
+        backend = "sim" if importlib.util.find_spec("mujoco") is not None else "kinematic"
+        robot = make_backend(backend, m, q0=viewer.q)
+        start: list[float] = []
+
+        def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+            viewer.update(q, t)
+            now = time.perf_counter()
+            if not start:
+                start.extend([now, t])
+            elif (t - start[1]) - (now - start[0]) > 0.03:
+                time.sleep((t - start[1]) - (now - start[0]))
+
+        try:
+            res = Controller(robot, method, observer=observer).move_to(T_base_goal)
+            viewer.set_status(
+                f"{method} on {backend}: {'converged' if res.converged else 'not converged'}, "
+                f"{res.position_error_m * 1000:.3f} mm in {res.duration_s:.2f} s"
+            )
+        except UrctlError as exc:
+            viewer.set_status(f"{method}: {exc}")
+        finally:
+            robot.close()
+
+    return on_move

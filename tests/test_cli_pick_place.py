@@ -1,0 +1,173 @@
+"""``urctl pick-place``: the --json report schema, the report folder, task files, faults,
+and a killed run (issues 5 and 9)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from urctl.cli.main import main
+from urctl.reports.rundir import read_log
+
+START = "-0.45,0.25,0.02,3.14159,0,0"
+TARGET = "-0.40,-0.30,0.02,3.14159,0,0"
+NAMES = ["home", "above_pick", "at_pick", "grip", "above_pick", "above_place", "at_place", "release",
+         "above_place"]
+TOP_KEYS = {
+    "method": str, "model": str, "backend": str, "success": bool, "total_duration_s": float,
+    "max_joint_speed_ratio": float, "min_table_clearance_m": float, "collisions": int,
+    "object_final_error_m": (float, type(None)),
+}
+WP_KEYS = {"name": str, "position_error_m": float, "rotation_error": float, "duration_s": float, "steps": int}
+
+
+def run(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def pick_place(capsys, out, *extra, backend="kinematic"):
+    return run(capsys, "pick-place", "--backend", backend, "--start", START, "--target", TARGET,
+               "--out", str(out), *extra)
+
+
+def check_schema(rep):
+    for key, typ in TOP_KEYS.items():
+        assert key in rep, key
+        assert isinstance(rep[key], typ) or (typ is float and isinstance(rep[key], int)), (key, rep[key])
+    assert [w["name"] for w in rep["waypoints"]] == NAMES
+    for w in rep["waypoints"]:
+        for key, typ in WP_KEYS.items():
+            assert isinstance(w[key], typ) or (typ is float and isinstance(w[key], int)), (key, w)
+
+
+def test_json_report_schema_and_the_report_folder(capsys, tmp_path):
+    out = tmp_path / "run"
+    code, stdout, err = pick_place(capsys, out, "--method", "rr", "--json")
+    assert code == 0, err
+    rep = json.loads(stdout)  # stdout is only the JSON
+    check_schema(rep)
+    assert rep["method"] == "rr" and rep["model"] == "ur5" and rep["backend"] == "kinematic"
+    assert rep["success"] is True and rep["collisions"] == 0
+    assert rep["object_final_error_m"] is None  # the kinematic backend has no cube
+    # The CLI's tolerances (0.1 mm, 1e-3) hold at every waypoint.
+    assert all(w["position_error_m"] <= 1e-4 and w["rotation_error"] <= 1e-3 for w in rep["waypoints"])
+    names = {p.name for p in out.iterdir()}
+    assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= names
+    assert not any(n.endswith(".tmp") for n in names)
+    assert json.loads((out / "report.json").read_text()) == rep
+    for png in ("errors.png", "joints.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    log = read_log(out / "log.jsonl")
+    events = [r["event"] for r in log if "event" in r]
+    assert events[:2] == ["log_start", "start"] and events[-1] == "end"
+    assert events.count("waypoint") == 9 and "grip" in events and "release" in events
+    assert len(log) == len((out / "log.jsonl").read_text().splitlines())  # every line parses
+
+
+def test_human_output_has_the_table_and_the_summary(capsys, tmp_path):
+    code, stdout, err = pick_place(capsys, tmp_path / "h", "--method", "ik", "--tool", "none")
+    assert code == 0, err
+    for name in ("above_pick", "at_place", "release"):
+        assert name in stdout
+    assert "success" in stdout and "report.json" in stdout
+
+
+def test_task_file_and_command_line_override(capsys, tmp_path):
+    task = tmp_path / "job.toml"
+    task.write_text(f"start = [{START}]\ntarget = [{TARGET}]\nmethod = \"dls\"\nz_offset = 0.1\n"
+                    "backend = \"kinematic\"\n")
+    code, stdout, err = run(capsys, "pick-place", "--task", str(task), "--out", str(tmp_path / "a"), "--json")
+    assert code == 0, err
+    rep = json.loads(stdout)
+    assert rep["method"] == "dls" and rep["backend"] == "kinematic"
+    code, stdout, err = run(capsys, "pick-place", "--task", str(task), "--method", "tj", "--out",
+                            str(tmp_path / "b"), "--json")
+    assert code == 0, err
+    assert json.loads(stdout)["method"] == "tj"  # the command line wins
+
+
+def test_malformed_task_file_names_the_key_and_line(capsys, tmp_path):
+    task = tmp_path / "job.toml"
+    task.write_text(f"start = [{START}]\n\n# the place\ntarget = [1, 2, 3]\n")
+    code, stdout, err = run(capsys, "pick-place", "--task", str(task), "--backend", "kinematic",
+                            "--out", str(tmp_path / "o"))
+    assert code == 2 and stdout == ""
+    assert err == f"urctl: error: {task}:4: target must be a list of 6 numbers x, y, z, rx, ry, rz (m, rad), " \
+                  "got [1, 2, 3]\n"
+    assert not (tmp_path / "o").exists()  # refused before the run folder was made
+
+
+@pytest.mark.parametrize("spec", ["protective-stop@1.5s", "disconnect@step:700", "stall@3s", "emergency-stop@0.2s"])
+def test_injected_fault_exits_3_with_a_resume_hint(capsys, tmp_path, spec):
+    out = tmp_path / "f"
+    code, stdout, err = pick_place(capsys, out, "--inject", spec, "--json")
+    assert code == 3
+    assert err.count("\n") == 1 and err.startswith("urctl: error: ") and "Traceback" not in err
+    assert "the robot was stopped" in err and "run the task again" in err and str(out) in err
+    rep = json.loads(stdout)
+    assert rep["success"] is False and rep["fault"]["kind"] == spec.split("@")[0]
+    assert json.loads((out / "report.json").read_text())["fault"] == rep["fault"]
+    log = read_log(out / "log.jsonl")
+    kinds = [r["event"] for r in log if "event" in r]
+    assert "fault" in kinds and kinds[-1] == "end"
+    t_fault = next(r["t"] for r in log if r.get("event") == "fault")
+    assert max(r["t"] for r in log if "q" in r) <= t_fault + 1e-9  # nothing logged after it
+
+
+# -- a killed process (issue 9) ----------------------------------------------------------
+
+
+def _urctl():
+    return [sys.executable, "-m", "urctl.cli.main"]
+
+
+def _wait_for_text(path: Path, needle: str, timeout: float) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if path.exists() and needle in path.read_text(encoding="utf-8", errors="replace"):
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"{needle!r} did not appear in {path} within {timeout} s")
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_sigkill_mid_run_leaves_a_readable_log_and_no_half_report(tmp_path):
+    out = tmp_path / "killed"
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.Popen(
+        # --speed 0.1: a long run (~16 s of robot time, ~3 s wall), so the kill lands mid-run.
+        [*_urctl(), "pick-place", "--backend", "sim", "--method", "ik", "--start", START, "--target", TARGET,
+         "--out", str(out), "--json", "--speed", "0.1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+    )
+    try:
+        # Mid-run for sure: the cube has been gripped (~6 s of robot time in), then a little more.
+        _wait_for_text(out / "log.jsonl", '"event":"grip"', timeout=90)
+        time.sleep(0.3)
+        assert proc.poll() is None, "the run finished before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    text = (out / "log.jsonl").read_text(encoding="utf-8")
+    lines = text.split("\n")
+    complete = lines[:-1]  # the last piece may be cut by the kill; every complete line parses
+    records = [json.loads(line) for line in complete]
+    assert records[0]["event"] == "log_start" and records[1]["event"] == "start"
+    assert "grip" in [r.get("event") for r in records]
+    assert sum("q" in r for r in records) > 50  # > 1 s of robot time at 50 Hz
+    assert "end" not in [r.get("event") for r in records]
+    assert not (out / "report.json").exists() and not (out / "report.json.tmp").exists()
