@@ -70,6 +70,9 @@ class Robot(Protocol):
     model: URModel
     #: Seconds per :meth:`servo` call (the controller's period: 0.002 s at 500 Hz).
     control_period: float
+    #: True when :meth:`move_joints` runs the controller's own joint motion (UR ``moveJ``);
+    #: False when the backend is only driven by streamed :meth:`servo` targets.
+    native_joint_moves: bool
 
     @property
     def name(self) -> str:

@@ -25,6 +25,7 @@ class KinematicRobot:
 
     OPTIONS = ("q0", "control_rate_hz", "tool", "T_world_base")
     name = "kinematic"
+    native_joint_moves = False
 
     def __init__(
         self,

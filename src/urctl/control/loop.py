@@ -229,7 +229,7 @@ class Controller:
             planned = traj.duration
             # A real controller runs its own joint move (UR moveJ) with the same limits; the
             # simulated backends raise NotImplementedError and the trajectory is streamed.
-            if self._native_joint_move(traj, q_goal):
+            if self.robot.native_joint_moves and self._native_joint_move(traj, q_goal):
                 traj = None
         else:
             planned = 0.0

@@ -181,6 +181,9 @@ class SimRobot:
     name says ``world``.
     """
 
+    #: The simulation is driven by streamed servo targets only (see the Robot protocol).
+    native_joint_moves = False
+
     def __init__(
         self,
         model: URModel | str | None = None,
