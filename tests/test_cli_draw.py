@@ -85,7 +85,8 @@ def test_resume_after_a_fault_at_a_random_stroke_covers_each_stroke_once(
     t_fault = t0 + frac * (t1 - t0)  # while stroke k is being drawn (pen down .. done)
     code, stdout, err = draw(capsys, svg, out, "--inject", f"protective-stop@{t_fault:.4f}s")
     assert code == 3
-    assert err.count("\n") == 1 and "Traceback" not in err
+    # One message line (the transient progress bar leaves an empty line when not a tty).
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert f"urctl draw --resume {out}" in err and "the robot was stopped" in err
     first = stroke_done(out)
     assert first == list(range(k))
@@ -107,8 +108,8 @@ def test_resume_of_a_finished_drawing_does_nothing(capsys, svg, tmp_path):
     out = tmp_path / "done"
     assert draw(capsys, svg, out)[0] == 0
     before = (out / "log.jsonl").read_text()
-    code, stdout, err = run(capsys, "draw", "--resume", str(out))
-    assert code == 0 and "already drawn" in err
+    code, _stdout, err = run(capsys, "draw", "--resume", str(out))
+    assert code == 0 and "already drawn" in " ".join(err.split())  # rich may wrap the line
     assert (out / "log.jsonl").read_text() == before
 
 
@@ -136,5 +137,27 @@ def test_resume_of_a_plan_without_strokes_is_bad_input(capsys, tmp_path):
     d = tmp_path / "r"
     d.mkdir()
     (d / "plan.json").write_text('{"method": "ik"}')
-    code, stdout, err = run(capsys, "draw", "--resume", str(d))
+    code, _stdout, err = run(capsys, "draw", "--resume", str(d))
     assert code == 2 and "internal error" not in err
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_resume_in_sim_draws_every_stroke_once_on_paper(capsys, svg, tmp_path):
+    out = tmp_path / "sim"
+    base = ["draw", str(svg), "--paper", "80x80", "--backend", "sim", "--out", str(out)]
+    # Stroke 1 of 3 is drawn from 3.31 s (pen down) to 4.12 s (done) of robot time; the
+    # simulation is deterministic, so the stall at 3.5 s lands mid-stroke 1.
+    code, _, err = run(capsys, *base, "--inject", "stall@3.5s")
+    assert code == 3 and f"urctl draw --resume {out}" in err
+    assert stroke_done(out) == [0]
+    code, stdout, err = run(capsys, "draw", "--resume", str(out), "--json")
+    assert code == 0, err
+    rep = json.loads(stdout)
+    every = stroke_done(out)
+    assert sorted(every) == [0, 1, 2] and len(every) == 3
+    # The pen really touched the paper for every stroke (the recorded contact trace).
+    assert rep["trace_strokes"] == [0, 1, 2]
+    # The pen-tip trace stays within 0.5 mm of the strokes (a pen line's width).
+    assert rep["max_path_deviation_m"] is not None and rep["max_path_deviation_m"] <= 5e-4
+    assert rep["collisions"] == 0

@@ -171,3 +171,24 @@ def test_sigkill_mid_run_leaves_a_readable_log_and_no_half_report(tmp_path):
     assert sum("q" in r for r in records) > 50  # > 1 s of robot time at 50 Hz
     assert "end" not in [r.get("event") for r in records]
     assert not (out / "report.json").exists() and not (out / "report.json.tmp").exists()
+
+
+@pytest.mark.xfail(strict=True, reason="bug: rr/tj/dls moves have a fixed 5 s budget whatever --speed is; "
+                                       "tj at --speed 0.1 does not reach above_place in time")
+def test_slow_speed_fraction_still_completes_with_tj(capsys, tmp_path):
+    code, _stdout, err = pick_place(capsys, tmp_path / "slow", "--method", "tj", "--speed", "0.1", "--json")
+    assert code == 0, err
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_json_report_in_sim_has_the_cube_and_contacts(capsys, tmp_path):
+    out = tmp_path / "sim"
+    code, stdout, err = pick_place(capsys, out, "--method", "dls", "--json", backend="sim")
+    assert code == 0, err
+    rep = json.loads(stdout)
+    check_schema(rep)
+    assert rep["backend"] == "sim" and rep["success"] is True
+    assert isinstance(rep["object_final_error_m"], float) and rep["object_final_error_m"] <= 5e-3  # issue 5
+    assert rep["collisions"] == 0 and rep["collision_detail"]["total"] == 0
+    assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= {p.name for p in out.iterdir()}

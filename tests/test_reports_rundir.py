@@ -77,7 +77,6 @@ def test_an_unserialisable_report_leaves_the_old_report_whole(tmp_path):
     assert json.loads(p.read_text()) == {"version": 1}
 
 
-@pytest.mark.xfail(strict=True, reason="bug: write_json_atomic leaves report.json.tmp behind when json.dump fails")
 def test_an_unserialisable_report_leaves_no_temporary(tmp_path):
     p = tmp_path / "report.json"
     with pytest.raises(TypeError):

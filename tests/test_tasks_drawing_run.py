@@ -104,7 +104,7 @@ def test_bad_arguments_are_refused_before_motion():
     robot = KinematicRobot(UR5, q0=HOME)
     with pytest.raises(InvalidInputError, match="no strokes"):
         run_drawing(robot, [], T_PAPER, "ik")
-    with pytest.raises(InvalidInputError, match="first stroke 3 is outside 0..2"):
+    with pytest.raises(InvalidInputError, match=r"first stroke 3 is outside 0\.\.2"):
         run_drawing(robot, STROKES, T_PAPER, "ik", first_stroke=3)
     with pytest.raises(InvalidInputError, match="unknown method"):
         run_drawing(robot, STROKES, T_PAPER, "splines")

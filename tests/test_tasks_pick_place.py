@@ -173,7 +173,7 @@ def test_non_orthonormal_frame_is_refused_naming_it():
     bad = START.copy()
     bad[:3, :3] *= 1.01  # a scaled rotation: |R^T R - I| = 0.02
     robot = SpyRobot(UR5, q0=HOME)
-    with pytest.raises(InvalidPoseError, match="target frame.*orthonormal"):
+    with pytest.raises(InvalidPoseError, match=r"target frame.*orthonormal"):
         run_pick_place(robot, PickPlaceTask(start=START, target=bad, home=HOME), "ik")
     assert robot.servo_calls == 0
 

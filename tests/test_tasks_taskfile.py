@@ -10,7 +10,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from urctl.errors import UrctlError
-from urctl.tasks.taskfile import KNOWN_KEYS, MAX_BYTES, TaskFileError, load_task_file, update_task_file
+from urctl.tasks.taskfile import (
+    KNOWN_KEYS,
+    MAX_BYTES,
+    TaskFileError,
+    load_task_file,
+    update_task_file,
+)
 
 GOOD = """\
 # frames: TCP poses in the robot base frame
@@ -148,8 +154,10 @@ def test_update_round_trips_to_six_decimals(tmp_path_factory, vec):
 
 # -- fuzz: random TOML-ish text and random values -----------------------------------------
 
-toml_chars = st.sampled_from(list('abcdefghijklmnopqrstuvwxyz_ =[]{},."#\n\t-+.0123456789eE\'\\') + ["start", "target",
-                             "home", "method", "z_offset", "nan", "inf", "true", "\u00e9", "\x00", "\r"])
+toml_chars = st.sampled_from([
+    *'abcdefghijklmnopqrstuvwxyz_ =[]{},."#\n\t-+.0123456789eE\'\\',
+    "start", "target", "home", "method", "z_offset", "nan", "inf", "true", "\u00e9", "\x00", "\r",
+])
 
 
 def _check_loaded(cfg):
@@ -199,7 +207,7 @@ def test_fuzz_random_values_load_or_raise_task_file_error(tmp_path_factory, entr
         # A value error names the key and the line it is on.
         for k in bad_known:
             if f"{k} must" in msg:
-                line = text.splitlines().index(f"{k} = {entries[k]}") + 1
+                line = text.split("\n").index(f"{k} = {entries[k]}") + 1  # TOML lines end at \n only
                 assert f"{p}:{line}:" in msg
     else:
         _check_loaded(cfg)

@@ -19,12 +19,15 @@ NUMBER_LIST = re.compile(
 
 
 def protect_negative_numbers(argv: list[str]) -> list[str]:
-    """Prefix number-list tokens that start with ``-`` with a space so argparse sees values.
+    """Prefix tokens that start with ``-`` and are number lists (or malformed lists: any
+    token with a comma that is not a ``--`` option) with a space, so argparse sees values
+    and the parser names what is wrong.
 
     argparse takes ``-0.2,0.4`` for an option; ``" -0.2,0.4"`` is a plain value, and
     :func:`parse_floats` strips the space again.
     """
-    return [" " + a if a.startswith("-") and NUMBER_LIST.match(a) else a for a in argv]
+    return [" " + a if a.startswith("-") and (NUMBER_LIST.match(a) or ("," in a and not a.startswith("--"))) else a
+            for a in argv]
 
 
 def parse_floats(text: str | list[str], count: int | None, what: str, hint: str = "") -> NDArray[np.float64]:

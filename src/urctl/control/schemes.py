@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -121,16 +122,17 @@ def _desired(xi: Array, ff: Array, gain: float, p: ControlParams) -> Array:
     return saturate(gain * xi, p.max_speed, p.max_angular_speed) + ff
 
 
-if _kernels.HAVE_NUMBA:
-    _solve = _kernels.solve6
-    _dls = _kernels.dls6
-else:  # pragma: no cover - exercised with URCTL_NO_NUMBA=1
+def _solve_np(J: Array, v: Array) -> Any:
+    return np.linalg.solve(J, v)
 
-    def _solve(J: Array, v: Array) -> Array:
-        return np.linalg.solve(J, v)
 
-    def _dls(J: Array, v: Array, lam2: float) -> Array:
-        return J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), v)
+def _dls_np(J: Array, v: Array, lam2: float) -> Any:
+    return J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), v)
+
+
+#: 6x6 solve and damped least squares: compiled when numba is installed, else numpy.
+_solve: Any = _kernels.solve6 if _kernels.HAVE_NUMBA else _solve_np
+_dls: Any = _kernels.dls6 if _kernels.HAVE_NUMBA else _dls_np
 
 
 def step_rr(J: Array, xi: Array, ff: Array, sing: float, dt: float, p: ControlParams) -> Array:
