@@ -21,7 +21,26 @@ from numpy.typing import ArrayLike, NDArray
 
 from urctl.errors import InvalidInputError, UnknownModelError
 
-__all__ = ["MODEL_NAMES", "URModel", "from_dh", "model"]
+__all__ = ["JOINT_NAMES", "LINK_NAMES", "MODEL_NAMES", "URModel", "from_dh", "model"]
+
+#: Joint names in urctl's joint order, as UR's URDFs name them.
+JOINT_NAMES = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+#: The moving link after each joint, as UR's URDFs name them.
+LINK_NAMES = (
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+)
 
 _TWO_PI = 2.0 * math.pi
 _ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)

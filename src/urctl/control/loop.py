@@ -291,7 +291,10 @@ class Controller:
         p = self.params
         robot = self.robot
         dt = self.dt
-        budget = p.time_budget_s if p.time_budget_s is not None else 5.0 + 3.0 * planned
+        # Default budget: 5 s at the default speed fraction (longer when slowed down) plus
+        # three times the planned duration of a trajectory or path.
+        slow = max(1.0, 0.5 / p.speed_fraction)
+        budget = p.time_budget_s if p.time_budget_s is not None else 5.0 * slow + 3.0 * planned
         n_max = int(np.ceil(budget / dt))
         step_law = STEPS.get(self.method)
         log = MoveLog()

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import T_BASE_LINK_BASE, as_joints, dh_transforms, fk_all
 from urctl.models import URModel
+from urctl.models import JOINT_NAMES
 
 __all__ = [
     "LinkMesh",
@@ -41,14 +42,7 @@ FLANGE_COLOR = (70, 72, 78)
 JOINT_COLOR = (70, 130, 200)
 
 #: URDF joint names in urctl's joint order (shoulder_pan .. wrist_3).
-_URDF_JOINTS = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-)
+_URDF_JOINTS = JOINT_NAMES
 
 
 @dataclass(frozen=True, eq=False)

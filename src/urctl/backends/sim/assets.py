@@ -27,6 +27,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from urctl.errors import OptionalDependencyError
+from urctl.models import LINK_NAMES
 
 __all__ = [
     "UR5_LINKS",
@@ -38,14 +39,7 @@ __all__ = [
 ]
 
 #: Moving links of the UR5 URDF, in joint order (each is the child of one joint).
-UR5_LINKS = (
-    "shoulder_link",
-    "upper_arm_link",
-    "forearm_link",
-    "wrist_1_link",
-    "wrist_2_link",
-    "wrist_3_link",
-)
+UR5_LINKS = LINK_NAMES
 _SUB = Path("robots") / "ur_description"
 
 

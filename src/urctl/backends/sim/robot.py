@@ -90,6 +90,10 @@ _OTHER, _ROBOT, _PAD, _PEN, _WORLD, _OBJECT, _PAPER = range(7)
 
 
 @dataclass(frozen=True)
+#: Rows kept by the tracking log (25 floats each, ~25 MB at most): ~4 minutes at 500 Hz.
+MAX_TRACKING_ROWS = 131072
+
+
 class TrackingLog:
     """Per control period, at the end of the period (SI units, joint order of urctl).
 
@@ -426,7 +430,13 @@ class SimRobot:
         t = self._k * self.control_period
         n = self._n_log
         if n == self._log.shape[0]:
-            self._log = np.concatenate([self._log, np.empty_like(self._log)])
+            if n >= MAX_TRACKING_ROWS:
+                # Keep the most recent half: memory stays bounded on long runs.
+                half = n // 2
+                self._log[:half] = self._log[n - half :]
+                n = half
+            else:
+                self._log = np.concatenate([self._log, np.empty_like(self._log)])
         row = self._log[n]
         row[0] = t
         row[1:7] = q_ref
@@ -628,7 +638,8 @@ class SimRobot:
         return {k: sorted(v) for k, v in self._contact_pairs.items()}
 
     def tracking_log(self) -> TrackingLog:
-        """Commanded vs measured joints and effort, one row per control period."""
+        """Commanded vs measured joints and effort, one row per control period (the most
+        recent :data:`MAX_TRACKING_ROWS` periods at most, about 4 minutes at 500 Hz)."""
         log = self._log[: self._n_log].copy()
         return TrackingLog(
             time_s=log[:, 0],

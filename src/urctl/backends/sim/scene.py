@@ -44,6 +44,7 @@ from urctl.backends.base import Tool
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import T_BASE_LINK_BASE
 from urctl.models import URModel
+from urctl.models import JOINT_NAMES, LINK_NAMES
 
 __all__ = [
     "ARM_JOINTS",
@@ -58,22 +59,8 @@ __all__ = [
 Array = NDArray[np.float64]
 
 #: Arm joint names in urctl's joint order (the URDF's names; the capsule models reuse them).
-ARM_JOINTS = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-)
-_LINKS = (
-    "shoulder_link",
-    "upper_arm_link",
-    "forearm_link",
-    "wrist_1_link",
-    "wrist_2_link",
-    "wrist_3_link",
-)
+ARM_JOINTS = JOINT_NAMES
+_LINKS = LINK_NAMES
 #: Joint torque limits (N m) by model. UR5 from its URDF; the others are the size classes
 #: of the UR family (approximate: UR publishes payloads, not joint torques).
 _EFFORT = {
