@@ -110,7 +110,7 @@ def test_each_fault_stops_within_one_control_period(spec, tmp_path):
     assert len(faults) == 1 and faults[0]["fault"] == spec.kind
     samples = [r for r in lines if "q" in r]
     t = np.array([r["t"] for r in samples])
-    assert t[-1] <= robot.faulted_at + 1e-9
+    assert t[-1] <= robot.faulted_at + 1e-6  # the log rounds t to 1 us
     assert robot.faulted_at - t[-1] <= 0.02 + dt + 1e-9
     assert np.all(np.diff(t) <= 0.02 + dt + 1e-9)
     assert lines.index(faults[0]) > lines.index(samples[-1])
@@ -165,5 +165,22 @@ def test_fault_in_the_simulation_stops_the_arm():
         # SimRobot.stop() holds the arm until still: it is at rest afterwards
         # (0.05 rad/s: well below any commanded speed, above MuJoCo's settling jitter).
         assert np.max(np.abs(inner.qd())) < 0.05
+    finally:
+        inner.close()
+
+
+@pytest.mark.sim
+def test_a_fault_due_while_the_gripper_closes_is_not_late():
+    from urctl.backends.sim import SimRobot
+
+    inner = SimRobot(UR5, q0=HOME, tool=GRIPPER)
+    try:
+        # ik reaches at_pick at 1.836 s (robot time is deterministic); the fingers then
+        # close for ~0.25 s, during which 2.0 s falls.
+        robot = FaultInjectingRobot(inner, FaultSpec("protective-stop", at_time_s=2.0))
+        task = PickPlaceTask(start=START, target=TARGET, home=HOME, tool=GRIPPER)
+        rep = run_pick_place(robot, task, "ik", ControlParams(tol_p=1e-4, tol_r=1e-3))
+        assert rep.fault is not None
+        assert robot.faulted_at - 2.0 < inner.control_period + 1e-9  # within one control period
     finally:
         inner.close()

@@ -82,8 +82,9 @@ def test_resume_after_a_fault_at_a_random_stroke_covers_each_stroke_once(
         capsys, svg, windows, tmp_path_factory, k, frac):
     out = tmp_path_factory.mktemp("resume") / "run"
     t0, t1 = windows[k]
-    t_fault = t0 + frac * (t1 - t0)  # while stroke k is being drawn (pen down .. done)
-    code, stdout, err = draw(capsys, svg, out, "--inject", f"protective-stop@{t_fault:.4f}s")
+    spec = f"{t0 + frac * (t1 - t0):.4f}"  # while stroke k is being drawn (pen down .. done)
+    t_fault = float(spec)
+    code, stdout, err = draw(capsys, svg, out, "--inject", f"protective-stop@{spec}s")
     assert code == 3
     # One message line (the transient progress bar leaves an empty line when not a tty).
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
@@ -91,7 +92,7 @@ def test_resume_after_a_fault_at_a_random_stroke_covers_each_stroke_once(
     first = stroke_done(out)
     assert first == list(range(k))
     faults = [r for r in read_log(out / "log.jsonl") if r.get("event") == "fault"]
-    assert len(faults) == 1 and faults[0]["t"] >= t_fault - 1e-9
+    assert len(faults) == 1 and faults[0]["t"] >= t_fault - 1e-6  # the log rounds t to 1 us
 
     code, stdout, err = run(capsys, "draw", "--resume", str(out), "--json")
     assert code == 0, err
@@ -132,7 +133,6 @@ def test_resume_errors_are_one_line(capsys, tmp_path, setup, words):
     assert err.startswith("urctl: error: ") and err.count("\n") == 1 and words in err
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a plan.json without 'strokes' is an internal error (exit 4)")
 def test_resume_of_a_plan_without_strokes_is_bad_input(capsys, tmp_path):
     d = tmp_path / "r"
     d.mkdir()

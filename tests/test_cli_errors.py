@@ -335,7 +335,9 @@ def test_ctrl_c_mid_run_stops_the_robot_keeps_the_log(tmp_path):
         log = out / "log.jsonl"
         t0 = time.monotonic()
         while not (log.exists() and '"event":"grip"' in log.read_text()):
-            assert time.monotonic() - t0 < 90 and proc.poll() is None, "no grip within 90 s"
+            if proc.poll() is not None:
+                pytest.fail(f"the run ended (exit {proc.returncode}) before the grip: {proc.stderr.read()}")
+            assert time.monotonic() - t0 < 90, "no grip within 90 s"
             time.sleep(0.01)
         proc.send_signal(signal.SIGINT)
         _stdout, stderr = proc.communicate(timeout=60)
@@ -374,8 +376,6 @@ def test_occupied_viewer_port_is_one_line(tmp_path):
     assert proc.stderr == f"urctl: error: port {port} is in use; pass --port N\n"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: --home is not checked against the joint limits before motion; "
-                                       "q6 = 100 rad runs and fails with 'home is 0.005 m below the table' (exit 1)")
 def test_home_outside_the_joint_limits_is_bad_input(capsys, tmp_path):
     rc = call(["pick-place", "--backend", "kinematic", "--start", P, "--target", T, "--home", "0,0,0,0,0,100",
                "--out", str(tmp_path / "o")])

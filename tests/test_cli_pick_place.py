@@ -130,11 +130,13 @@ def _urctl():
     return [sys.executable, "-m", "urctl.cli.main"]
 
 
-def _wait_for_text(path: Path, needle: str, timeout: float) -> None:
+def _wait_for_text(path: Path, needle: str, timeout: float, proc: subprocess.Popen) -> None:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         if path.exists() and needle in path.read_text(encoding="utf-8", errors="replace"):
             return
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended (exit {proc.returncode}) first: {proc.stderr.read()!r}")
         time.sleep(0.01)
     raise AssertionError(f"{needle!r} did not appear in {path} within {timeout} s")
 
@@ -152,7 +154,7 @@ def test_sigkill_mid_run_leaves_a_readable_log_and_no_half_report(tmp_path):
     )
     try:
         # Mid-run for sure: the cube has been gripped (~6 s of robot time in), then a little more.
-        _wait_for_text(out / "log.jsonl", '"event":"grip"', timeout=90)
+        _wait_for_text(out / "log.jsonl", '"event":"grip"', timeout=90, proc=proc)
         time.sleep(0.3)
         assert proc.poll() is None, "the run finished before it could be killed"
         proc.send_signal(signal.SIGKILL)
@@ -173,11 +175,13 @@ def test_sigkill_mid_run_leaves_a_readable_log_and_no_half_report(tmp_path):
     assert not (out / "report.json").exists() and not (out / "report.json.tmp").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="bug: rr/tj/dls moves have a fixed 5 s budget whatever --speed is; "
-                                       "tj at --speed 0.1 does not reach above_place in time")
 def test_slow_speed_fraction_still_completes_with_tj(capsys, tmp_path):
-    code, _stdout, err = pick_place(capsys, tmp_path / "slow", "--method", "tj", "--speed", "0.1", "--json")
+    # Regression: rr/tj/dls moves once had a fixed 5 s budget whatever --speed was, and tj at
+    # --speed 0.1 did not reach above_place in time.
+    code, stdout, err = pick_place(capsys, tmp_path / "slow", "--method", "tj", "--speed", "0.1", "--json")
     assert code == 0, err
+    rep = json.loads(stdout)
+    assert rep["success"] and rep["max_joint_speed_ratio"] <= 0.1 + 1e-9  # the --speed fraction
 
 
 @pytest.mark.sim

@@ -78,17 +78,23 @@ def test_100_random_moves_no_drift_no_memory_growth():
     assert tracking_bytes <= 2 * 200 * (steps1 - steps0) + 64 * 1024  # only the log's doubling
 
 
-@pytest.mark.xfail(strict=True, reason="bug: SimRobot's tracking log grows by 200 B per control period "
-                                       "without bound (360 MB per hour of robot time)")
-def test_sim_memory_is_bounded_over_long_runs():
-    from urctl.backends.sim import SimRobot
+@pytest.mark.slow
+def test_sim_tracking_log_is_bounded_over_long_runs():
+    """The simulator keeps one 200-byte tracking row per control period: it must keep a
+    bounded window (``MAX_TRACKING_ROWS``), not grow for the whole run (an hour-long
+    drawing would otherwise hold 360 MB)."""
+    import urctl.backends.sim.robot as sim_robot
 
-    robot = SimRobot(model("ur5"))
+    cap = getattr(sim_robot, "MAX_TRACKING_ROWS", None)
+    assert cap is not None, "SimRobot's tracking log has no bound"
+    robot = sim_robot.SimRobot(model("ur5"))
     try:
         q = robot.q()
-        for _ in range(20_000):  # 40 s of robot time holding still (~1 s wall)
+        for _ in range(cap + 2000):  # past the cap, holding still (~5 s wall)
             robot.servo(q)
-        # A bounded log would keep at most a window of recent steps (say 10 s = 5000).
-        assert len(robot.tracking_log()) <= 5000
+        log = robot.tracking_log()
+        assert len(log) <= cap
+        # The newest rows are the ones kept: the last row is the current time.
+        assert log.time_s[-1] == pytest.approx(robot.time, abs=1e-9)  # float sum of steps
     finally:
         robot.close()

@@ -173,3 +173,22 @@ def test_trace_deviation_property_points_on_the_stroke_and_offsets(stroke, us, o
     shift = np.array([offset_mm, 0.0]) * 1e-3
     dev = trace_deviation_m(on + shift, t, [stroke], [(0, -1.0, 1.0)])
     assert 0.0 <= dev <= abs(offset_mm) * 1e-3 + 1e-12
+
+
+def test_resume_from_a_pen_down_pose_lifts_before_travelling():
+    from urctl.backends.base import PEN
+    from urctl.kinematics.fk import fk
+
+    windows = _reference_windows()
+    t_fault = 0.5 * (windows[1][1] + windows[1][2])  # mid-stroke 1: the pen is on the paper
+    inner = KinematicRobot(UR5, q0=HOME)
+    rep1 = run_drawing(FaultInjectingRobot(inner, FaultSpec("stall", at_time_s=t_fault)), STROKES, T_PAPER, "ik")
+    # A real robot stays where the fault stopped it: resume from there.
+    robot = KinematicRobot(UR5, q0=inner.q())
+    rep2 = run_drawing(robot, STROKES, T_PAPER, "ik", first_stroke=rep1.strokes_done)
+    T_paper_base = se3.inverse(T_PAPER)
+    approach = rep2.moves[0]
+    P = np.array([(T_paper_base @ fk(UR5, q) @ PEN.T_tool0_tcp)[:3, 3] for q in approach.log.q_meas])
+    near = P[:, 2] < 0.003  # pen tip within 3 mm of the paper (the pen's 2 mm press plus 1 mm)
+    # While that close, it must not slide sideways more than a pen line's width (0.5 mm).
+    assert np.max(np.linalg.norm(P[near, :2] - P[0, :2], axis=1)) <= 5e-4

@@ -2,7 +2,7 @@
 backend fail the way a real robot can, at a chosen robot time or control step.
 
 Spec strings (``--inject``): ``KIND@12.5s`` (robot time in seconds) or ``KIND@step:3000``
-(the N-th servo command), with KIND one of ``protective-stop``, ``emergency-stop``,
+(the N-th streamed servo command; gripper dwells and joint moves do not count), with KIND one of ``protective-stop``, ``emergency-stop``,
 ``disconnect``, ``stall``. At the trigger the wrapped robot is stopped, a ``fault`` event is
 recorded and :class:`~urctl.errors.RobotFaultError` is raised from that ``servo`` call, so
 the controller issues no further command (any later ``servo`` call is counted in
@@ -75,6 +75,8 @@ class FaultInjectingRobot:
         self.fault_step: int | None = None
         self.commands_after_fault = 0
         self._events: list[RobotEvent] = []
+        if hasattr(robot, "period_hook"):
+            robot.period_hook = self._check_due
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._robot, name)
@@ -96,6 +98,30 @@ class FaultInjectingRobot:
             )
         self._robot.servo(q_target)
         self.steps += 1
+
+    def _check_due(self) -> None:
+        """Fire a fault that became due while the robot moved without servo calls."""
+        if self.faulted_at is None and self.spec.due(self._robot.time, self.steps + 1):
+            self.faulted_at = float(self._robot.time)
+            self.fault_step = self.steps + 1
+            self._robot.stop()
+            self._events.append(RobotEvent(self.faulted_at, "fault", {"kind": self.spec.kind}))
+            raise RobotFaultError(
+                self.spec.kind,
+                f"{_MESSAGES[self.spec.kind]} at t = {self.faulted_at:.3f} s (injected: {self.spec.kind})",
+                self.faulted_at,
+            )
+
+    def set_gripper(self, closed: bool) -> None:
+        """Refused after a fault; a fault due by now fires first."""
+        if self.faulted_at is not None:
+            self.commands_after_fault += 1
+            raise RobotFaultError(self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted",
+                                  self.faulted_at)
+        self._check_due()
+        self._robot.set_gripper(closed)
+        # Closing takes robot time without servo calls: a fault due meanwhile fires now.
+        self._check_due()
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
         if self.faulted_at is not None:

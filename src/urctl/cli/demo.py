@@ -50,6 +50,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from urctl.se3 import pose_from_vector
 
     backend = args.backend or default_backend()
+    from urctl.cli.common import check_choice
+
+    check_choice(backend, ("sim", "kinematic"), "demo backend")
     methods = [check_method(m.strip()) for m in args.methods.split(",") if m.strip()]
     root = make_run_dir(args.out, "demo")
     video_ok = backend == "sim" and not args.no_video

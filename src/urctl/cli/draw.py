@@ -301,6 +301,13 @@ def _resume(args: argparse.Namespace) -> int:
         state = json.loads(plan_path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise InvalidInputError(f"--resume {args.resume}: plan.json is unreadable ({exc})") from None
+    missing = [k for k in ("strokes", "paper_mm", "T_base_paper", "method", "model", "pen_speed",
+                           "lift", "speed", "plan") if k not in state]
+    if not isinstance(state, dict) or missing:
+        raise InvalidInputError(
+            f"--resume {args.resume}: plan.json lacks {', '.join(missing) or 'its fields'}; "
+            "it is not a plan urctl wrote"
+        )
     done = sorted({int(r["stroke"]) for r in (read_log(out / "log.jsonl") if (out / "log.jsonl").exists() else [])
                    if r.get("event") == "stroke_done"})
     n = len(state["strokes"])

@@ -48,6 +48,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=cmd_pick_place, method=None)
 
 
+def _check_home(home: np.ndarray, model_name: str) -> None:
+    """--home must be inside the joint limits (one-line error naming the joint)."""
+    from urctl.errors import JointLimitError
+
+    m = get_model(model_name)
+    for j in range(6):
+        if not (m.q_min[j] <= home[j] <= m.q_max[j]):
+            raise JointLimitError(j, float(home[j]), float(m.q_min[j]), float(m.q_max[j]), "home angle")
+
+
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
     """Merge the task file and the command line (the command line wins); check everything."""
     from urctl.tasks.taskfile import load_task_file
@@ -67,6 +77,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
         raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
     home = parse_joints(args.home, "--home") if args.home else np.array(cfg.get("home", HOME), float)
     model_name = args.model if args.model != "ur5" or "model" not in cfg else cfg["model"]
+    _check_home(home, model_name)
     if args.backend is None and "backend" in cfg:
         args.backend = cfg["backend"]
     return {"start": start, "target": target, "method": method, "tool": tool,
@@ -75,7 +86,9 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
 
 @contextlib.contextmanager
 def progress(enabled: bool, total: int, label: str) -> Iterator[Any]:
-    if not enabled:
+    import sys
+
+    if not enabled or not sys.stderr.isatty():
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn

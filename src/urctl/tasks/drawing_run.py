@@ -223,6 +223,16 @@ def run_drawing(
             pts = _paper_points(s, T_base_paper, 0.0)
             above = _pose(pts[0] + settings.lift_m * up, R)
             if k == first_stroke:
+                # Where the robot stopped (e.g. a resumed drawing), the pen may still touch
+                # the paper: lift it straight up first so it never drags.
+                T_now = ctl.tcp_pose(ctl.q_cmd)
+                h = float((T_now[:3, 3] - T_base_paper[:3, 3]) @ up)
+                if h < settings.lift_m - 1e-4 and h > -0.02:
+                    T_up = T_now.copy()
+                    T_up[:3, 3] += (settings.lift_m - h) * up
+                    results.append(ctl.require(ctl.follow(
+                        CartesianPath(T_now, T_up, speed=min(0.05, settings.travel_speed)),
+                        name="lift pen", settle=False)))
                 res = ctl.move_to(above, name=f"approach stroke {k}")
             else:
                 p0 = ctl.tcp_pose(ctl.q_cmd)[:3, 3]

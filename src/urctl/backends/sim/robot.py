@@ -89,11 +89,11 @@ _PEN_UP_PERIODS = 5
 _OTHER, _ROBOT, _PAD, _PEN, _WORLD, _OBJECT, _PAPER = range(7)
 
 
-@dataclass(frozen=True)
 #: Rows kept by the tracking log (25 floats each, ~25 MB at most): ~4 minutes at 500 Hz.
 MAX_TRACKING_ROWS = 131072
 
 
+@dataclass(frozen=True)
 class TrackingLog:
     """Per control period, at the end of the period (SI units, joint order of urctl).
 
@@ -245,6 +245,9 @@ class SimRobot:
         self._in_contact = {"robot_table": False, "robot_self": False, "robot_object": False}
         self._contact_pairs: dict[str, set[tuple[str, str]]] = {k: set() for k in self._collisions}
         self._video: Any = None
+        #: Called once per control period while the sim advances on its own (gripper dwell);
+        #: the fault injector uses it so a fault due then fires on time.
+        self.period_hook: Any = None
         self._m: Any = None  # mujoco.MjModel, set by _build
         self._d: Any = None  # mujoco.MjData
         self._q_ref: Array = np.zeros(6)
@@ -498,6 +501,8 @@ class SimRobot:
         n_min = round(0.05 / self.control_period)
         for i in range(n_max):
             self._advance(self._q_ref, np.zeros(6))
+            if self.period_hook is not None:
+                self.period_hook()  # may raise (an injected fault during the dwell)
             if i >= n_min and np.abs(self._d.qvel[self._finger_dof]).max() < _SETTLE_SPEED:
                 break
         held = self.grasped()
