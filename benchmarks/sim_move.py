@@ -46,24 +46,38 @@ def main() -> int:
                 best = (wall, res)
         assert best is not None
         wall, res = best
-        rows.append({
-            "method": method, "converged": res.converged, "robot_time_s": res.duration_s,
-            "wall_time_s": wall, "real_time_factor": res.duration_s / wall,
-            "us_per_step": wall / max(res.steps, 1) * 1e6,
-            "position_error_m": res.position_error_m, "rotation_error": res.rotation_error,
-            "collisions": robot.collisions()["total"],
-        })
+        rows.append(
+            {
+                "method": method,
+                "converged": res.converged,
+                "robot_time_s": res.duration_s,
+                "wall_time_s": wall,
+                "real_time_factor": res.duration_s / wall,
+                "us_per_step": wall / max(res.steps, 1) * 1e6,
+                "position_error_m": res.position_error_m,
+                "rotation_error": res.rotation_error,
+                "collisions": robot.collisions()["total"],
+            }
+        )
     if args.json:
         print(json.dumps({"load_average_1min": os.getloadavg()[0], "rows": rows}, indent=2))
         return 0
-    print(f"one 0.5 m move per scheme in sim (controller + MuJoCo, no video), best of {args.repeats}; "
-          f"load average {os.getloadavg()[0]:.2f}")
-    print(f"{'scheme':6s} {'robot s':>8s} {'wall s':>8s} {'x real':>7s} {'us/step':>8s} {'pos mm':>8s} {'rot':>9s}")
+    print(
+        f"one 0.5 m move per scheme in sim (controller + MuJoCo, no video), best of {args.repeats}; "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+    print(
+        f"{'scheme':6s} {'robot s':>8s} {'wall s':>8s} {'x real':>7s} {'us/step':>8s} {'pos mm':>8s} {'rot':>9s}"
+    )
     for r in rows:
-        print(f"{r['method']:6s} {r['robot_time_s']:8.2f} {r['wall_time_s']:8.3f} {r['real_time_factor']:7.1f} "
-              f"{r['us_per_step']:8.0f} {r['position_error_m'] * 1000:8.3f} {r['rotation_error']:9.2e}")
+        print(
+            f"{r['method']:6s} {r['robot_time_s']:8.2f} {r['wall_time_s']:8.3f} {r['real_time_factor']:7.1f} "
+            f"{r['us_per_step']:8.0f} {r['position_error_m'] * 1000:8.3f} {r['rotation_error']:9.2e}"
+        )
     worst = min(r["real_time_factor"] for r in rows)
-    print(f"slowest scheme: {worst:.1f}x real time (goal >= 20x): {'OK' if worst >= 20 else 'BELOW GOAL'}")
+    print(
+        f"slowest scheme: {worst:.1f}x real time (goal >= 20x): {'OK' if worst >= 20 else 'BELOW GOAL'}"
+    )
     return 0
 
 

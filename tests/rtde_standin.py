@@ -47,15 +47,30 @@ LOOKAHEAD_RANGE = (0.03, 0.2)
 GAIN_RANGE = (100.0, 2000.0)
 #: Commands (as opposed to state reads) recorded in the log.
 COMMANDS = {
-    "servoJ", "servoStop", "moveJ", "stopJ", "stopScript", "setTcp", "teachMode",
-    "endTeachMode", "setStandardDigitalOut", "speedJ", "moveL", "servoL",
+    "servoJ",
+    "servoStop",
+    "moveJ",
+    "stopJ",
+    "stopScript",
+    "setTcp",
+    "teachMode",
+    "endTeachMode",
+    "setStandardDigitalOut",
+    "speedJ",
+    "moveL",
+    "servoL",
 }
 MOTION = {"servoJ", "moveJ", "speedJ", "moveL", "servoL"}
 #: Faults the client can see in the state it reads right away; a motion command after one
 #: of them is a violation. (``stall``/``stale`` show only over several periods.)
 IMMEDIATE = {"protective_stop", "emergency_stop", "disconnect", "program_stopped"}
 FAULT_KINDS = (
-    "protective_stop", "emergency_stop", "disconnect", "stale", "stall", "overrun",
+    "protective_stop",
+    "emergency_stop",
+    "disconnect",
+    "stale",
+    "stall",
+    "overrun",
     "program_stopped",
 )
 
@@ -195,7 +210,7 @@ class StandinController:
         """Motion commands received after the fault (servoStop/stopJ are not motion)."""
         if self.fault_log_index is None:
             return []
-        return [c for c in self.log[self.fault_log_index:] if c.name in MOTION]
+        return [c for c in self.log[self.fault_log_index :] if c.name in MOTION]
 
     # -- internals ------------------------------------------------------------------------------
     def _record(self, iface: str, name: str, args: tuple[Any, ...]) -> None:
@@ -343,8 +358,14 @@ class _Control(_Base):
 
     _iface = "control"
 
-    def __init__(self, hostname: str, frequency: float = -1.0, flags: int = 1,
-                 ur_cap_port: int = 50002, rt_priority: int = 0) -> None:
+    def __init__(
+        self,
+        hostname: str,
+        frequency: float = -1.0,
+        flags: int = 1,
+        ur_cap_port: int = 50002,
+        rt_priority: int = 0,
+    ) -> None:
         c = self._ctl
         if c.refuse:
             raise RuntimeError(f"Error: Could not connect to: {hostname} at 30004, verify the IP")
@@ -365,8 +386,15 @@ class _Control(_Base):
             d, c._extra_delay = c._extra_delay, 0.0
             c._advance(c.t + d)
 
-    def servoJ(self, q: list[float], speed: float, acceleration: float, time: float,
-               lookahead_time: float, gain: float) -> bool:
+    def servoJ(
+        self,
+        q: list[float],
+        speed: float,
+        acceleration: float,
+        time: float,
+        lookahead_time: float,
+        gain: float,
+    ) -> bool:
         c = self._rec("servoJ", list(q), speed, acceleration, time, lookahead_time, gain)
         arr = c._check_q(q, "servoJ")
         if not LOOKAHEAD_RANGE[0] <= lookahead_time <= LOOKAHEAD_RANGE[1]:
@@ -389,8 +417,13 @@ class _Control(_Base):
         c.servo_target = None
         return c.connected
 
-    def moveJ(self, q: list[float], speed: float = 1.05, acceleration: float = 1.4,
-              asynchronous: bool = False) -> bool:
+    def moveJ(
+        self,
+        q: list[float],
+        speed: float = 1.05,
+        acceleration: float = 1.4,
+        asynchronous: bool = False,
+    ) -> bool:
         c = self._rec("moveJ", list(q), speed, acceleration, asynchronous)
         arr = c._check_q(q, "moveJ")
         if c.servoing:
@@ -400,8 +433,14 @@ class _Control(_Base):
         if c.protective or c.emergency or not c.program_running:
             return False
         dist = float(np.max(np.abs(arr - c.q)))
-        mj = _MoveJ(c.q.copy(), arr.copy(), float(speed), float(acceleration), c.t,
-                    _trapezoid_T(dist, float(speed), float(acceleration)))
+        mj = _MoveJ(
+            c.q.copy(),
+            arr.copy(),
+            float(speed),
+            float(acceleration),
+            c.t,
+            _trapezoid_T(dist, float(speed), float(acceleration)),
+        )
         c.movej = mj
         if asynchronous:
             c.async_running = True
@@ -457,9 +496,15 @@ class _Receive(_Base):
 
     _iface = "receive"
 
-    def __init__(self, hostname: str, frequency: float = -1.0, variables: list[str] | None = None,
-                 verbose: bool = False, use_upper_range_registers: bool = False,
-                 rt_priority: int = 0) -> None:
+    def __init__(
+        self,
+        hostname: str,
+        frequency: float = -1.0,
+        variables: list[str] | None = None,
+        verbose: bool = False,
+        use_upper_range_registers: bool = False,
+        rt_priority: int = 0,
+    ) -> None:
         c = self._ctl
         if c.refuse:
             raise RuntimeError(f"Error: Could not connect to: {hostname} at 30004, verify the IP")
@@ -511,8 +556,9 @@ class _IO(_Base):
 
     _iface = "io"
 
-    def __init__(self, hostname: str, verbose: bool = False,
-                 use_upper_range_registers: bool = False) -> None:
+    def __init__(
+        self, hostname: str, verbose: bool = False, use_upper_range_registers: bool = False
+    ) -> None:
         if self._ctl.refuse:
             raise RuntimeError(f"Error: Could not connect to: {hostname} at 30004, verify the IP")
         self._open = True

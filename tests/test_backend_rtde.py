@@ -74,16 +74,41 @@ def servo_calls(sc):
 USED = {
     "rtde_control": (
         "RTDEControlInterface",
-        ["servoJ", "servoStop", "moveJ", "stopJ", "stopScript", "initPeriod", "waitPeriod",
-         "setTcp", "teachMode", "endTeachMode", "isConnected", "disconnect", "reconnect",
-         "isProgramRunning", "getStepTime", "getAsyncOperationProgress",
-         "getAsyncOperationProgressEx"],
+        [
+            "servoJ",
+            "servoStop",
+            "moveJ",
+            "stopJ",
+            "stopScript",
+            "initPeriod",
+            "waitPeriod",
+            "setTcp",
+            "teachMode",
+            "endTeachMode",
+            "isConnected",
+            "disconnect",
+            "reconnect",
+            "isProgramRunning",
+            "getStepTime",
+            "getAsyncOperationProgress",
+            "getAsyncOperationProgressEx",
+        ],
     ),
     "rtde_receive": (
         "RTDEReceiveInterface",
-        ["getActualQ", "getActualQd", "getActualTCPPose", "getTimestamp", "getRobotMode",
-         "getSafetyMode", "isProtectiveStopped", "isEmergencyStopped", "isConnected",
-         "disconnect", "reconnect"],
+        [
+            "getActualQ",
+            "getActualQd",
+            "getActualTCPPose",
+            "getTimestamp",
+            "getRobotMode",
+            "getSafetyMode",
+            "isProtectiveStopped",
+            "isEmergencyStopped",
+            "isConnected",
+            "disconnect",
+            "reconnect",
+        ],
     ),
     "rtde_io": ("RTDEIOInterface", ["setStandardDigitalOut", "isConnected", "disconnect"]),
 }
@@ -237,8 +262,12 @@ def test_fault_mid_stream_stops_within_one_period(injected, kind, extra):
     N = 100  # the fault happens right after the 100th servoJ
     sc, r = connect(inject=[(injected, {"after": "servoJ", "count": N})])
     samples = []
-    ctl = Controller(r, "rr", ControlParams(speed_fraction=0.25),
-                     observer=lambda t, q, qc, pe, re: samples.append(t))
+    ctl = Controller(
+        r,
+        "rr",
+        ControlParams(speed_fraction=0.25),
+        observer=lambda t, q, qc, pe, re: samples.append(t),
+    )
     with pytest.raises(RobotFaultError) as err:
         ctl.move_to(goal_from(r, dx=0.1))
     e = err.value
@@ -279,8 +308,9 @@ def test_fault_mid_stream_stops_within_one_period(injected, kind, extra):
 
 def test_protective_stop_during_movej_is_caught_in_the_next_poll():
     # the fault comes while moveJ runs, right after the 5th progress poll
-    sc, r = connect(inject=[("protective_stop", {"after": "getAsyncOperationProgressEx",
-                                                 "count": 5})])
+    sc, r = connect(
+        inject=[("protective_stop", {"after": "getAsyncOperationProgressEx", "count": 5})]
+    )
     ctl = Controller(r, "ik", ControlParams(speed_fraction=0.25))
     with pytest.raises(RobotFaultError, match="protective stop") as err:
         ctl.move_to(goal_from(r, dy=0.03))
@@ -333,8 +363,13 @@ def test_close_stops_the_script_and_disconnects():
 
 def test_bad_options_are_input_errors():
     sc = StandinController()
-    for kw in ({"speed_fraction": 0.0}, {"lookahead_time": 0.5}, {"gain": 50},
-               {"gripper_output": 9}, {"frequency": 1000}):
+    for kw in (
+        {"speed_fraction": 0.0},
+        {"lookahead_time": 0.5},
+        {"gain": 50},
+        {"gripper_output": 9},
+        {"frequency": 1000},
+    ):
         with pytest.raises(InvalidInputError):
             RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces(), **kw)
     with pytest.raises(InvalidInputError):
@@ -411,6 +446,7 @@ def _fake_rtde(version):
                     conn.sendall(struct.pack(">HBB", 4, 86, 1))
                 elif kind == 118:
                     conn.sendall(struct.pack(">HBIIII", 19, 118, *version))
+
     return handle
 
 
@@ -421,21 +457,24 @@ def test_probe_of_a_silent_listener_times_out_with_a_clear_message():
     t0 = time.monotonic()
     try:
         with pytest.raises(BackendError, match="did not answer the RTDE handshake"):
-            probe_controller("127.0.0.1", 0.5, rtde_port=port, dashboard_port=None,
-                             script_port=None)
+            probe_controller(
+                "127.0.0.1", 0.5, rtde_port=port, dashboard_port=None, script_port=None
+            )
     finally:
         stop.set()
         srv.close()
     assert time.monotonic() - t0 < 1.5  # the 0.5 s budget plus scheduling slack
 
 
-@pytest.mark.parametrize(("version", "series", "rate"), [((5, 12, 0, 1), "e", 500.0),
-                                                         ((3, 15, 7, 0), "cb3", 125.0)])
+@pytest.mark.parametrize(
+    ("version", "series", "rate"), [((5, 12, 0, 1), "e", 500.0), ((3, 15, 7, 0), "cb3", 125.0)]
+)
 def test_probe_reads_the_controller_version(version, series, rate):
     srv, stop = _server(_fake_rtde(version))
     try:
-        info = probe_controller("127.0.0.1", 2.0, rtde_port=srv.getsockname()[1],
-                                dashboard_port=None, script_port=None)
+        info = probe_controller(
+            "127.0.0.1", 2.0, rtde_port=srv.getsockname()[1], dashboard_port=None, script_port=None
+        )
     finally:
         stop.set()
         srv.close()
@@ -459,9 +498,21 @@ def test_cli_move_without_a_controller_fails_cleanly_within_20_s():
         have = False
     t0 = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "urctl.cli.main", "move", "--backend", "rtde", "--host",
-         "127.0.0.1", "--to", "-0.4,0.3,0.2,3.14,0,0"],
-        capture_output=True, text=True, timeout=20,
+        [
+            sys.executable,
+            "-m",
+            "urctl.cli.main",
+            "move",
+            "--backend",
+            "rtde",
+            "--host",
+            "127.0.0.1",
+            "--to",
+            "-0.4,0.3,0.2,3.14,0,0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=20,
     )
     elapsed = time.monotonic() - t0
     assert elapsed < 20.0
@@ -476,6 +527,7 @@ def test_cli_move_without_a_controller_fails_cleanly_within_20_s():
 def _plan(goal, speed=0.25, method="rr"):
     def run(robot):
         return Controller(robot, method, ControlParams(speed_fraction=speed)).move_to(goal)
+
     return run
 
 
@@ -483,8 +535,9 @@ def test_preview_passes_and_sends_nothing_to_the_robot():
     sc, r = connect()
     n0 = len(sc.log)
     out = io.StringIO()
-    rep = preview_then_confirm(_plan(goal_from(r, dx=0.1)), r, yes=True, backend="kinematic",
-                               stream=out)
+    rep = preview_then_confirm(
+        _plan(goal_from(r, dx=0.1)), r, yes=True, backend="kinematic", stream=out
+    )
     assert rep.confirmed and rep.steps > 0 and rep.problems == []
     assert rep.max_joint_speed_ratio <= 0.25 * (1 + SLACK)
     assert len(sc.log) == n0
@@ -494,23 +547,33 @@ def test_preview_passes_and_sends_nothing_to_the_robot():
 def test_preview_refuses_a_plan_faster_than_the_robot_allows():
     sc, r = connect()  # speed_fraction 0.25 on the robot
     with pytest.raises(PreviewRefused, match=r"speed fraction 0\.25"):
-        preview_then_confirm(_plan(goal_from(r, dx=0.2), speed=0.6), r, yes=True,
-                             backend="kinematic", stream=io.StringIO())
+        preview_then_confirm(
+            _plan(goal_from(r, dx=0.2), speed=0.6),
+            r,
+            yes=True,
+            backend="kinematic",
+            stream=io.StringIO(),
+        )
     assert sc.commands({"servoJ", "moveJ"}) == []
 
 
 def test_preview_refuses_a_failing_plan():
     _, r = connect()
     with pytest.raises(PreviewRefused, match="nothing was sent"):
-        preview_then_confirm(_plan(goal_from(r, dx=2.0)), r, yes=True, backend="kinematic",
-                             stream=io.StringIO())  # 2 m away: unreachable
+        preview_then_confirm(
+            _plan(goal_from(r, dx=2.0)), r, yes=True, backend="kinematic", stream=io.StringIO()
+        )  # 2 m away: unreachable
 
 
 @pytest.mark.parametrize(("answer", "ok"), [("y", True), ("yes", True), ("", False), ("n", False)])
 def test_preview_asks_unless_yes(answer, ok):
     _, r = connect()
-    kw = {"backend": "kinematic", "stream": io.StringIO(), "interactive": True,
-          "ask": lambda prompt: answer}
+    kw = {
+        "backend": "kinematic",
+        "stream": io.StringIO(),
+        "interactive": True,
+        "ask": lambda prompt: answer,
+    }
     if ok:
         assert preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, **kw).confirmed
     else:
@@ -521,8 +584,13 @@ def test_preview_asks_unless_yes(answer, ok):
 def test_preview_without_a_terminal_needs_yes():
     _, r = connect()
     with pytest.raises(PreviewRefused, match=r"\-\-yes"):
-        preview_then_confirm(_plan(goal_from(r, dx=0.05)), r, backend="kinematic",
-                             stream=io.StringIO(), interactive=False)
+        preview_then_confirm(
+            _plan(goal_from(r, dx=0.05)),
+            r,
+            backend="kinematic",
+            stream=io.StringIO(),
+            interactive=False,
+        )
 
 
 def test_preview_on_the_mujoco_simulator_counts_collisions():
@@ -581,10 +649,27 @@ def test_cli_move_on_the_robot_defaults_to_a_quarter_of_the_speed_limits(standin
 
 def test_cli_pick_place_reports_a_disconnect(standin, capsys, tmp_path):
     standin.inject("disconnect", after="servoJ", count=60)
-    code = main(["pick-place", "--backend", "rtde", "--host", "10.1.2.3", "--method", "rr",
-                 "--no-preview", "--speed", "0.25", "--start", "-0.45,0.25,0.02,3.14159,0,0",
-                 "--target", "-0.45,-0.25,0.02,3.14159,0,0", "--out", str(tmp_path / "run"),
-                 "--json"])
+    code = main(
+        [
+            "pick-place",
+            "--backend",
+            "rtde",
+            "--host",
+            "10.1.2.3",
+            "--method",
+            "rr",
+            "--no-preview",
+            "--speed",
+            "0.25",
+            "--start",
+            "-0.45,0.25,0.02,3.14159,0,0",
+            "--target",
+            "-0.45,-0.25,0.02,3.14159,0,0",
+            "--out",
+            str(tmp_path / "run"),
+            "--json",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 3, err  # a robot fault: exit 3, one line, the report still printed
     # (stderr may also carry a matplotlib legend warning from reports/plots.py on a short run)

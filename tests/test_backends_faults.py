@@ -75,8 +75,14 @@ def _pick_place_with_fault(spec: FaultSpec, tmp_path):
     robot = FaultInjectingRobot(inner, spec)
     log = RunLogger(tmp_path / "log.jsonl", rate_hz=50.0)
     task = PickPlaceTask(start=START, target=TARGET, home=HOME, tool=GRIPPER)
-    rep = run_pick_place(robot, task, "rr", ControlParams(), observer=log,
-                         on_event=lambda kind, data: log.event(kind, **data))
+    rep = run_pick_place(
+        robot,
+        task,
+        "rr",
+        ControlParams(),
+        observer=log,
+        on_event=lambda kind, data: log.event(kind, **data),
+    )
     log.close()
     return inner, robot, rep, read_log(tmp_path / "log.jsonl")
 

@@ -20,8 +20,17 @@ def run(capsys, *args):
 
 def test_demo_json_summary_and_folders(capsys, tmp_path):
     root = tmp_path / "demo"
-    code, out, err = run(capsys, "demo", "--backend", "kinematic", "--no-draw", "--no-video", "--out", str(root),
-                         "--json")
+    code, out, err = run(
+        capsys,
+        "demo",
+        "--backend",
+        "kinematic",
+        "--no-draw",
+        "--no-video",
+        "--out",
+        str(root),
+        "--json",
+    )
     assert code == 0, err
     summary = json.loads(out)
     assert summary["success"] is True and summary["backend"] == "kinematic"
@@ -38,16 +47,33 @@ def test_demo_json_summary_and_folders(capsys, tmp_path):
 
 
 def test_demo_prints_a_comparison_table(capsys, tmp_path):
-    code, out, err = run(capsys, "demo", "--backend", "kinematic", "--no-draw", "--methods", "ik,dls",
-                         "--out", str(tmp_path / "d"))
+    code, out, err = run(
+        capsys,
+        "demo",
+        "--backend",
+        "kinematic",
+        "--no-draw",
+        "--methods",
+        "ik,dls",
+        "--out",
+        str(tmp_path / "d"),
+    )
     assert code == 0, err
     assert "urctl demo" in out and "robot time" in out
     assert "ik" in out and "dls" in out and "yes" in out
 
 
 def test_demo_refuses_an_unknown_scheme_before_running(capsys, tmp_path):
-    code, out, err = run(capsys, "demo", "--backend", "kinematic", "--methods", "ik,warp", "--out",
-                         str(tmp_path / "d"))
+    code, out, err = run(
+        capsys,
+        "demo",
+        "--backend",
+        "kinematic",
+        "--methods",
+        "ik,warp",
+        "--out",
+        str(tmp_path / "d"),
+    )
     assert code == 2 and out == ""
     assert err == "urctl: error: unknown method 'warp'; choose one of: ik, rr, tj, dls\n"
     assert not (tmp_path / "d").exists()

@@ -35,7 +35,18 @@ def svg(tmp_path_factory):
 
 
 def draw(capsys, svg, out, *extra):
-    return run(capsys, "draw", str(svg), "--paper", "80x80", "--backend", "kinematic", "--out", str(out), *extra)
+    return run(
+        capsys,
+        "draw",
+        str(svg),
+        "--paper",
+        "80x80",
+        "--backend",
+        "kinematic",
+        "--out",
+        str(out),
+        *extra,
+    )
 
 
 def stroke_done(out: Path) -> list[int]:
@@ -46,7 +57,22 @@ def stroke_done(out: Path) -> list[int]:
 def windows(svg, tmp_path_factory):
     """(pen_down t, stroke_done t) of each stroke in a clean run (deterministic timing)."""
     out = tmp_path_factory.mktemp("ref") / "run"
-    assert main(["draw", str(svg), "--paper", "80x80", "--backend", "kinematic", "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "draw",
+                str(svg),
+                "--paper",
+                "80x80",
+                "--backend",
+                "kinematic",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     log = read_log(out / "log.jsonl")
     down = {r["stroke"]: r["t"] for r in log if r.get("event") == "pen_down"}
     done = {r["stroke"]: r["t"] for r in log if r.get("event") == "stroke_done"}
@@ -58,7 +84,11 @@ def test_a_drawing_writes_its_folder(capsys, svg, tmp_path):
     code, stdout, err = draw(capsys, svg, out, "--json")
     assert code == 0, err
     rep = json.loads(stdout)
-    assert rep["success"] and rep["strokes"] == rep["strokes_done"] == 3 and rep["backend"] == "kinematic"
+    assert (
+        rep["success"]
+        and rep["strokes"] == rep["strokes_done"] == 3
+        and rep["backend"] == "kinematic"
+    )
     names = {p.name for p in out.iterdir()}
     assert {"plan.json", "plan.svg", "log.jsonl", "report.json"} <= names
     assert not any(n.endswith(".tmp") for n in names)
@@ -76,10 +106,14 @@ def test_plan_only_moves_nothing(capsys, svg, tmp_path):
 
 # Two CLI drawings per example (~1 s): 5 examples keep the suite in budget. capsys is read
 # (and so reset) after every CLI call, so sharing it between examples is safe.
-@settings(max_examples=5, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=5,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(k=st.integers(0, 2), frac=st.floats(0.0, 0.95))
 def test_resume_after_a_fault_at_a_random_stroke_covers_each_stroke_once(
-        capsys, svg, windows, tmp_path_factory, k, frac):
+    capsys, svg, windows, tmp_path_factory, k, frac
+):
     out = tmp_path_factory.mktemp("resume") / "run"
     t0, t1 = windows[k]
     spec = f"{t0 + frac * (t1 - t0):.4f}"  # while stroke k is being drawn (pen down .. done)

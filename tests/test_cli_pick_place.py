@@ -18,14 +18,35 @@ from urctl.reports.rundir import read_log
 
 START = "-0.45,0.25,0.02,3.14159,0,0"
 TARGET = "-0.40,-0.30,0.02,3.14159,0,0"
-NAMES = ["home", "above_pick", "at_pick", "grip", "above_pick", "above_place", "at_place", "release",
-         "above_place"]
+NAMES = [
+    "home",
+    "above_pick",
+    "at_pick",
+    "grip",
+    "above_pick",
+    "above_place",
+    "at_place",
+    "release",
+    "above_place",
+]
 TOP_KEYS = {
-    "method": str, "model": str, "backend": str, "success": bool, "total_duration_s": float,
-    "max_joint_speed_ratio": float, "min_table_clearance_m": float, "collisions": int,
+    "method": str,
+    "model": str,
+    "backend": str,
+    "success": bool,
+    "total_duration_s": float,
+    "max_joint_speed_ratio": float,
+    "min_table_clearance_m": float,
+    "collisions": int,
     "object_final_error_m": (float, type(None)),
 }
-WP_KEYS = {"name": str, "position_error_m": float, "rotation_error": float, "duration_s": float, "steps": int}
+WP_KEYS = {
+    "name": str,
+    "position_error_m": float,
+    "rotation_error": float,
+    "duration_s": float,
+    "steps": int,
+}
 
 
 def run(capsys, *args):
@@ -35,14 +56,28 @@ def run(capsys, *args):
 
 
 def pick_place(capsys, out, *extra, backend="kinematic"):
-    return run(capsys, "pick-place", "--backend", backend, "--start", START, "--target", TARGET,
-               "--out", str(out), *extra)
+    return run(
+        capsys,
+        "pick-place",
+        "--backend",
+        backend,
+        "--start",
+        START,
+        "--target",
+        TARGET,
+        "--out",
+        str(out),
+        *extra,
+    )
 
 
 def check_schema(rep):
     for key, typ in TOP_KEYS.items():
         assert key in rep, key
-        assert isinstance(rep[key], typ) or (typ is float and isinstance(rep[key], int)), (key, rep[key])
+        assert isinstance(rep[key], typ) or (typ is float and isinstance(rep[key], int)), (
+            key,
+            rep[key],
+        )
     assert [w["name"] for w in rep["waypoints"]] == NAMES
     for w in rep["waypoints"]:
         for key, typ in WP_KEYS.items():
@@ -59,7 +94,9 @@ def test_json_report_schema_and_the_report_folder(capsys, tmp_path):
     assert rep["success"] is True and rep["collisions"] == 0
     assert rep["object_final_error_m"] is None  # the kinematic backend has no cube
     # The CLI's tolerances (0.1 mm, 1e-3) hold at every waypoint.
-    assert all(w["position_error_m"] <= 1e-4 and w["rotation_error"] <= 1e-3 for w in rep["waypoints"])
+    assert all(
+        w["position_error_m"] <= 1e-4 and w["rotation_error"] <= 1e-3 for w in rep["waypoints"]
+    )
     names = {p.name for p in out.iterdir()}
     assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= names
     assert not any(n.endswith(".tmp") for n in names)
@@ -83,14 +120,27 @@ def test_human_output_has_the_table_and_the_summary(capsys, tmp_path):
 
 def test_task_file_and_command_line_override(capsys, tmp_path):
     task = tmp_path / "job.toml"
-    task.write_text(f"start = [{START}]\ntarget = [{TARGET}]\nmethod = \"dls\"\nz_offset = 0.1\n"
-                    "backend = \"kinematic\"\n")
-    code, stdout, err = run(capsys, "pick-place", "--task", str(task), "--out", str(tmp_path / "a"), "--json")
+    task.write_text(
+        f'start = [{START}]\ntarget = [{TARGET}]\nmethod = "dls"\nz_offset = 0.1\n'
+        'backend = "kinematic"\n'
+    )
+    code, stdout, err = run(
+        capsys, "pick-place", "--task", str(task), "--out", str(tmp_path / "a"), "--json"
+    )
     assert code == 0, err
     rep = json.loads(stdout)
     assert rep["method"] == "dls" and rep["backend"] == "kinematic"
-    code, stdout, err = run(capsys, "pick-place", "--task", str(task), "--method", "tj", "--out",
-                            str(tmp_path / "b"), "--json")
+    code, stdout, err = run(
+        capsys,
+        "pick-place",
+        "--task",
+        str(task),
+        "--method",
+        "tj",
+        "--out",
+        str(tmp_path / "b"),
+        "--json",
+    )
     assert code == 0, err
     assert json.loads(stdout)["method"] == "tj"  # the command line wins
 
@@ -98,15 +148,28 @@ def test_task_file_and_command_line_override(capsys, tmp_path):
 def test_malformed_task_file_names_the_key_and_line(capsys, tmp_path):
     task = tmp_path / "job.toml"
     task.write_text(f"start = [{START}]\n\n# the place\ntarget = [1, 2, 3]\n")
-    code, stdout, err = run(capsys, "pick-place", "--task", str(task), "--backend", "kinematic",
-                            "--out", str(tmp_path / "o"))
+    code, stdout, err = run(
+        capsys,
+        "pick-place",
+        "--task",
+        str(task),
+        "--backend",
+        "kinematic",
+        "--out",
+        str(tmp_path / "o"),
+    )
     assert code == 2 and stdout == ""
-    assert err == f"urctl: error: {task}:4: target must be a list of 6 numbers x, y, z, rx, ry, rz (m, rad), " \
-                  "got [1, 2, 3]\n"
+    assert (
+        err
+        == f"urctl: error: {task}:4: target must be a list of 6 numbers x, y, z, rx, ry, rz (m, rad), "
+        "got [1, 2, 3]\n"
+    )
     assert not (tmp_path / "o").exists()  # refused before the run folder was made
 
 
-@pytest.mark.parametrize("spec", ["protective-stop@1.5s", "disconnect@step:700", "stall@3s", "emergency-stop@0.2s"])
+@pytest.mark.parametrize(
+    "spec", ["protective-stop@1.5s", "disconnect@step:700", "stall@3s", "emergency-stop@0.2s"]
+)
 def test_injected_fault_exits_3_with_a_resume_hint(capsys, tmp_path, spec):
     out = tmp_path / "f"
     code, stdout, err = pick_place(capsys, out, "--inject", spec, "--json")
@@ -148,9 +211,26 @@ def test_sigkill_mid_run_leaves_a_readable_log_and_no_half_report(tmp_path):
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.Popen(
         # --speed 0.1: a long run (~16 s of robot time, ~3 s wall), so the kill lands mid-run.
-        [*_urctl(), "pick-place", "--backend", "sim", "--method", "ik", "--start", START, "--target", TARGET,
-         "--out", str(out), "--json", "--speed", "0.1"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+        [
+            *_urctl(),
+            "pick-place",
+            "--backend",
+            "sim",
+            "--method",
+            "ik",
+            "--start",
+            START,
+            "--target",
+            TARGET,
+            "--out",
+            str(out),
+            "--json",
+            "--speed",
+            "0.1",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
     )
     try:
         # Mid-run for sure: the cube has been gripped (~6 s of robot time in), then a little more.
@@ -178,7 +258,9 @@ def test_sigkill_mid_run_leaves_a_readable_log_and_no_half_report(tmp_path):
 def test_slow_speed_fraction_still_completes_with_tj(capsys, tmp_path):
     # Regression: rr/tj/dls moves once had a fixed 5 s budget whatever --speed was, and tj at
     # --speed 0.1 did not reach above_place in time.
-    code, stdout, err = pick_place(capsys, tmp_path / "slow", "--method", "tj", "--speed", "0.1", "--json")
+    code, stdout, err = pick_place(
+        capsys, tmp_path / "slow", "--method", "tj", "--speed", "0.1", "--json"
+    )
     assert code == 0, err
     rep = json.loads(stdout)
     assert rep["success"] and rep["max_joint_speed_ratio"] <= 0.1 + 1e-9  # the --speed fraction
@@ -193,6 +275,10 @@ def test_json_report_in_sim_has_the_cube_and_contacts(capsys, tmp_path):
     rep = json.loads(stdout)
     check_schema(rep)
     assert rep["backend"] == "sim" and rep["success"] is True
-    assert isinstance(rep["object_final_error_m"], float) and rep["object_final_error_m"] <= 5e-3  # issue 5
+    assert (
+        isinstance(rep["object_final_error_m"], float) and rep["object_final_error_m"] <= 5e-3
+    )  # issue 5
     assert rep["collisions"] == 0 and rep["collision_detail"]["total"] == 0
-    assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= {p.name for p in out.iterdir()}
+    assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= {
+        p.name for p in out.iterdir()
+    }

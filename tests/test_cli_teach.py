@@ -51,8 +51,9 @@ def press_enter(monkeypatch, standin):
 
 
 def expected_pose(tool):
-    return pose_to_vector(fk(model("ur5"), np.array(Q_TAUGHT), frame="tcp",
-                             T_tool0_tcp=tool.T_tool0_tcp))
+    return pose_to_vector(
+        fk(model("ur5"), np.array(Q_TAUGHT), frame="tcp", T_tool0_tcp=tool.T_tool0_tcp)
+    )
 
 
 def test_teach_records_the_tcp_pose_into_a_new_task_file(standin, press_enter, tmp_path, capsys):
@@ -119,8 +120,9 @@ def test_no_robot_at_the_address_is_one_line_exit_3(monkeypatch, tmp_path, capsy
 
 
 def test_bad_name_is_an_input_error(standin, tmp_path, capsys):
-    code = main(["teach", "--host", "10.0.0.5", "--save", str(tmp_path / "t.toml"),
-                 "--name", "home"])
+    code = main(
+        ["teach", "--host", "10.0.0.5", "--save", str(tmp_path / "t.toml"), "--name", "home"]
+    )
     _, err = capsys.readouterr()
     assert code == 2 and "start, target, corner" in err
     assert standin.commands() == []  # refused before connecting

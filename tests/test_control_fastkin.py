@@ -45,9 +45,7 @@ def test_state_matches_numpy(q: np.ndarray, model_name: str) -> None:
     assert a.manipulability == pytest.approx(b.manipulability, abs=TOL)
     assert a.singularity == pytest.approx(b.singularity, abs=TOL)
     assert a.height == pytest.approx(b.height, abs=TOL)
-    assert fast.clearance(q) == pytest.approx(
-        float(table_clearance(fast.model, q, cfg)), abs=TOL
-    )
+    assert fast.clearance(q) == pytest.approx(float(table_clearance(fast.model, q, cfg)), abs=TOL)
 
 
 @settings(max_examples=80, deadline=None)
@@ -82,7 +80,9 @@ def test_body_jacobian_is_the_tcp_twist_map() -> None:
         dq = np.zeros(6)
         dq[i] = h
         Tp, Tm = fast.state(q + dq).T_tcp, fast.state(q - dq).T_tcp
-        col = (se3.se3_log(se3.inverse(fast.state(q).T_tcp) @ Tp)
-               - se3.se3_log(se3.inverse(fast.state(q).T_tcp) @ Tm)) / (2 * h)
+        col = (
+            se3.se3_log(se3.inverse(fast.state(q).T_tcp) @ Tp)
+            - se3.se3_log(se3.inverse(fast.state(q).T_tcp) @ Tm)
+        ) / (2 * h)
         # central differences: O(h^2) ~ 1e-12 truncation plus ~1e-10 rounding (eps/h).
         assert np.allclose(J[:, i], col, atol=1e-7)

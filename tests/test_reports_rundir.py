@@ -49,10 +49,25 @@ def test_read_only_out_folder_is_refused(tmp_path):
 
 def test_write_json_atomic_writes_clean_json_and_no_temporary(tmp_path):
     p = tmp_path / "report.json"
-    write_json_atomic(p, {"a": np.float64(1.5), "b": np.arange(3), "nan": float("nan"),
-                          "inf": np.inf, "ok": np.bool_(True), "n": np.int64(7)})
-    assert json.loads(p.read_text()) == {"a": 1.5, "b": [0, 1, 2], "nan": None, "inf": None,
-                                         "ok": True, "n": 7}
+    write_json_atomic(
+        p,
+        {
+            "a": np.float64(1.5),
+            "b": np.arange(3),
+            "nan": float("nan"),
+            "inf": np.inf,
+            "ok": np.bool_(True),
+            "n": np.int64(7),
+        },
+    )
+    assert json.loads(p.read_text()) == {
+        "a": 1.5,
+        "b": [0, 1, 2],
+        "nan": None,
+        "inf": None,
+        "ok": True,
+        "n": 7,
+    }
     assert sorted(x.name for x in tmp_path.iterdir()) == ["report.json"]
 
 
@@ -135,15 +150,27 @@ def test_read_log_skips_a_truncated_last_line(tmp_path):
 
 
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-10**12, 10**12) | st.floats() | st.text(max_size=20),
-    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
+    st.none() | st.booleans() | st.integers(-(10**12), 10**12) | st.floats() | st.text(max_size=20),
+    lambda children: (
+        st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4)
+    ),
     max_leaves=12,
 )
 
 
-@given(st.lists(st.tuples(st.text(min_size=1, max_size=12), st.dictionaries(
-    st.text(min_size=1, max_size=8).filter(lambda k: k not in ("t", "event", "kind")), json_values, max_size=4)),
-    max_size=8))
+@given(
+    st.lists(
+        st.tuples(
+            st.text(min_size=1, max_size=12),
+            st.dictionaries(
+                st.text(min_size=1, max_size=8).filter(lambda k: k not in ("t", "event", "kind")),
+                json_values,
+                max_size=4,
+            ),
+        ),
+        max_size=8,
+    )
+)
 def test_log_fuzz_every_line_is_one_json_object(tmp_path_factory, events):
     p = tmp_path_factory.mktemp("log") / "log.jsonl"
     log = RunLogger(p)

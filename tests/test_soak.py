@@ -33,7 +33,9 @@ def test_100_random_moves_no_drift_no_memory_growth():
     from urctl.backends.sim import SimRobot
 
     robot = SimRobot(model("ur5"))
-    ctl = Controller(robot, "rr", ControlParams(speed_fraction=1.0, tol_p=TOL_P, tol_r=TOL_R), log=False)
+    ctl = Controller(
+        robot, "rr", ControlParams(speed_fraction=1.0, tol_p=TOL_P, tol_r=TOL_R), log=False
+    )
     rng = np.random.default_rng(20261213)
     pe, re, sim_pe, durations = [], [], [], []
     try:

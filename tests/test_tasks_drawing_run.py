@@ -42,7 +42,9 @@ def test_every_stroke_is_drawn_once_in_order(method):
     robot = KinematicRobot(UR5, q0=HOME)
     ev = Events()
     seen = []
-    rep = run_drawing(robot, STROKES, T_PAPER, method, on_event=ev, on_stroke=lambda k, n: seen.append((k, n)))
+    rep = run_drawing(
+        robot, STROKES, T_PAPER, method, on_event=ev, on_stroke=lambda k, n: seen.append((k, n))
+    )
     assert rep.success, rep.message
     assert rep.strokes == rep.strokes_done == 3 and rep.first_stroke == 0
     assert ev.strokes("pen_down") == ev.strokes("pen_up") == ev.strokes("stroke_done") == [0, 1, 2]
@@ -78,8 +80,11 @@ def _reference_windows():
 
 
 @settings(max_examples=8)  # two drawings per example (~0.5 s): keep the suite in budget
-@given(st.integers(0, 2), st.floats(0.05, 0.95), st.sampled_from(["protective-stop", "disconnect", "stall",
-                                                                    "emergency-stop"]))
+@given(
+    st.integers(0, 2),
+    st.floats(0.05, 0.95),
+    st.sampled_from(["protective-stop", "disconnect", "stall", "emergency-stop"]),
+)
 def test_a_fault_at_a_random_stroke_then_resume_covers_each_stroke_once(k, frac, kind):
     # Timing of the clean run (kinematic: deterministic), to put the fault inside stroke k.
     _, t0, t1 = _reference_windows()[k]
@@ -93,8 +98,14 @@ def test_a_fault_at_a_random_stroke_then_resume_covers_each_stroke_once(k, frac,
     assert ev1.items[-1][0] == "fault"
     # The resume: a fresh robot (after the fault is cleared), from the first undone stroke.
     ev2 = Events()
-    rep2 = run_drawing(KinematicRobot(UR5, q0=HOME), STROKES, T_PAPER, "ik", first_stroke=rep1.strokes_done,
-                       on_event=ev2)
+    rep2 = run_drawing(
+        KinematicRobot(UR5, q0=HOME),
+        STROKES,
+        T_PAPER,
+        "ik",
+        first_stroke=rep1.strokes_done,
+        on_event=ev2,
+    )
     assert rep2.success
     done = ev1.strokes("stroke_done") + ev2.strokes("stroke_done")
     assert sorted(done) == [0, 1, 2]  # every stroke exactly once
@@ -146,15 +157,20 @@ def test_trace_deviation_known_geometry():
     windows = [(0, 0.0, 2.5), (1, 2.9, 3.1)]
     # On the segment: 0; 1 mm beside it; 2 mm before its start; 0.5 mm from a one-point stroke.
     assert trace_deviation_m(P, t, strokes, windows) == pytest.approx(0.002, abs=1e-12)
-    assert trace_deviation_m(P[:2], t[:2], strokes, [(0, 0.0, 1.5)]) == pytest.approx(0.001, abs=1e-12)
-    assert trace_deviation_m(P[3:], t[3:], strokes, [(1, 2.9, 3.1)]) == pytest.approx(0.0005, abs=1e-12)
+    assert trace_deviation_m(P[:2], t[:2], strokes, [(0, 0.0, 1.5)]) == pytest.approx(
+        0.001, abs=1e-12
+    )
+    assert trace_deviation_m(P[3:], t[3:], strokes, [(1, 2.9, 3.1)]) == pytest.approx(
+        0.0005, abs=1e-12
+    )
     assert trace_deviation_m(np.zeros((0, 2)), np.zeros(0), strokes, windows) is None
     # Points outside every window do not count.
     assert trace_deviation_m(P, t, strokes, [(0, 10.0, 11.0)]) == 0.0
 
 
-polyline = st.lists(st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=2, max_size=6).map(
-    lambda pts: np.array(pts, float))
+polyline = st.lists(
+    st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=2, max_size=6
+).map(lambda pts: np.array(pts, float))
 
 
 @given(polyline, st.lists(st.floats(0, 1), min_size=1, max_size=10), st.floats(-5, 5))
@@ -182,13 +198,17 @@ def test_resume_from_a_pen_down_pose_lifts_before_travelling():
     windows = _reference_windows()
     t_fault = 0.5 * (windows[1][1] + windows[1][2])  # mid-stroke 1: the pen is on the paper
     inner = KinematicRobot(UR5, q0=HOME)
-    rep1 = run_drawing(FaultInjectingRobot(inner, FaultSpec("stall", at_time_s=t_fault)), STROKES, T_PAPER, "ik")
+    rep1 = run_drawing(
+        FaultInjectingRobot(inner, FaultSpec("stall", at_time_s=t_fault)), STROKES, T_PAPER, "ik"
+    )
     # A real robot stays where the fault stopped it: resume from there.
     robot = KinematicRobot(UR5, q0=inner.q())
     rep2 = run_drawing(robot, STROKES, T_PAPER, "ik", first_stroke=rep1.strokes_done)
     T_paper_base = se3.inverse(T_PAPER)
     approach = rep2.moves[0]
-    P = np.array([(T_paper_base @ fk(UR5, q) @ PEN.T_tool0_tcp)[:3, 3] for q in approach.log.q_meas])
+    P = np.array(
+        [(T_paper_base @ fk(UR5, q) @ PEN.T_tool0_tcp)[:3, 3] for q in approach.log.q_meas]
+    )
     near = P[:, 2] < 0.003  # pen tip within 3 mm of the paper (the pen's 2 mm press plus 1 mm)
     # While that close, it must not slide sideways more than a pen line's width (0.5 mm).
     assert np.max(np.linalg.norm(P[near, :2] - P[0, :2], axis=1)) <= 5e-4

@@ -84,7 +84,9 @@ def test_waypoint_sequence_names_kinds_and_frames():
 def test_approach_is_raised_along_world_up_for_a_tilted_base():
     T_world_base = np.eye(4)
     T_world_base[:3, :3] = se3.so3_exp([0.2, -0.1, 0.7])
-    task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.1, T_world_base=T_world_base)
+    task = PickPlaceTask(
+        start=START, target=TARGET, home=HOME, z_offset=0.1, T_world_base=T_world_base
+    )
     above = plan_waypoints(task, UR5)[1].T_base_tcp
     d_world = T_world_base[:3, :3] @ (above[:3, 3] - START[:3, 3])
     # World z only, 0.1 m: round-off on a rotated 0.1 m vector (1e-12 m).
@@ -96,7 +98,9 @@ def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method):
     tool = _tilted_tool()
     robot = KinematicRobot(UR5, q0=HOME)
     task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.12, tool=tool)
-    rep = run_pick_place(robot, task, method, ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0))
+    rep = run_pick_place(
+        robot, task, method, ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0)
+    )
     assert rep.success, rep.message
     wps = plan_waypoints(task, UR5)
     for wp, mv in zip(wps, rep.moves, strict=True):
@@ -109,7 +113,9 @@ def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method):
         assert se3.rotation_error(T_tcp, wp.T_base_tcp) <= TOL_R * (1 + 1e-6), wp.name
         # The flange itself is the tool's 0.18 m offset away: the offset was applied.
         flange_err = se3.position_error(fk(UR5, q_end), wp.T_base_tcp)
-        assert flange_err == pytest.approx(np.linalg.norm(tool.T_tool0_tcp[:3, 3]), abs=2e-4)  # TOL_P x2
+        assert flange_err == pytest.approx(
+            np.linalg.norm(tool.T_tool0_tcp[:3, 3]), abs=2e-4
+        )  # TOL_P x2
     # Gripper events happened in order on the robot.
     assert [e.kind for e in robot.events()] == ["grip", "release"]
 
@@ -119,8 +125,13 @@ def test_report_of_a_kinematic_run():
     task = PickPlaceTask(start=START, target=TARGET, home=HOME, tool=NO_TOOL)
     events = []
     seen = []
-    rep = run_pick_place(robot, task, "dls", on_event=lambda k, d: events.append(k),
-                         on_waypoint=lambda i, n, name: seen.append((i, n, name)))
+    rep = run_pick_place(
+        robot,
+        task,
+        "dls",
+        on_event=lambda k, d: events.append(k),
+        on_waypoint=lambda i, n, name: seen.append((i, n, name)),
+    )
     d = rep.to_dict()
     assert d["success"] is True and d["message"] == ""
     assert d["backend"] == "kinematic" and d["model"] == "ur5" and d["method"] == "dls"
@@ -132,7 +143,9 @@ def test_report_of_a_kinematic_run():
     # Default ControlParams speed fraction is the upper bound of the commanded speed ratio.
     assert 0.0 < d["max_joint_speed_ratio"] <= ControlParams().speed_fraction + 1e-9
     assert d["min_table_clearance_m"] > 0.0
-    assert d["total_duration_s"] == pytest.approx(sum(w["duration_s"] for w in d["waypoints"]), abs=1e-9)
+    assert d["total_duration_s"] == pytest.approx(
+        sum(w["duration_s"] for w in d["waypoints"]), abs=1e-9
+    )
     assert d["fault"] is None
 
 
@@ -147,8 +160,18 @@ def _frame(x, y, z, rx=np.pi, ry=0.0, rz=0.0):
         ("target", _frame(-0.4, -1.9, 0.3), UnreachablePoseError, ["target", "out of reach"]),
         ("start", _frame(-0.45, 0.25, -0.05), SafetyError, ["start frame", "below the table"]),
         ("target", _frame(-0.40, -0.30, -0.01), SafetyError, ["target frame", "below the table"]),
-        ("start", _frame(-0.45, 0.25, 0.02, 0.0, 0.0, 0.0), SafetyError, ["start frame", "points away"]),
-        ("target", _frame(-0.40, -0.30, 0.2, np.pi / 2, 0, 0), SafetyError, ["target frame", "points away"]),
+        (
+            "start",
+            _frame(-0.45, 0.25, 0.02, 0.0, 0.0, 0.0),
+            SafetyError,
+            ["start frame", "points away"],
+        ),
+        (
+            "target",
+            _frame(-0.40, -0.30, 0.2, np.pi / 2, 0, 0),
+            SafetyError,
+            ["target frame", "points away"],
+        ),
         # Reachable itself but its approach frame 0.45 m higher is not.
         ("start", _frame(-0.70, 0.25, 0.05), UnreachablePoseError, ["start + z_offset"]),
     ],
@@ -157,7 +180,9 @@ def test_bad_frames_are_refused_before_any_motion(which, frame, error, words):
     robot = SpyRobot(UR5, q0=HOME)
     frames = {"start": START, "target": TARGET, which: frame}
     z_offset = 0.45 if "start + z_offset" in words else 0.15
-    task = PickPlaceTask(start=frames["start"], target=frames["target"], home=HOME, z_offset=z_offset)
+    task = PickPlaceTask(
+        start=frames["start"], target=frames["target"], home=HOME, z_offset=z_offset
+    )
     with pytest.raises(error) as exc:
         run_pick_place(robot, task, "rr")
     msg = str(exc.value)
@@ -186,7 +211,9 @@ def test_keyboard_interrupt_stops_the_robot():
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_pick_place(robot, PickPlaceTask(start=START, target=TARGET, home=HOME), "rr", observer=observer)
+        run_pick_place(
+            robot, PickPlaceTask(start=START, target=TARGET, home=HOME), "rr", observer=observer
+        )
     assert robot.stop_calls >= 1
 
 

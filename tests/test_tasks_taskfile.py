@@ -52,18 +52,18 @@ def test_an_empty_file_is_an_empty_task(tmp_path):
     ("text", "line", "words"),
     [
         ('method = "rr"\nspeeed = 0.5\n', 2, ["unknown key 'speeed'", "known keys"]),
-        ('start = [1, 2, 3]\n', 1, ["start must be a list of 6 numbers"]),
+        ("start = [1, 2, 3]\n", 1, ["start must be a list of 6 numbers"]),
         ('\n\ntarget = [1, 2, 3, 4, 5, "6"]\n', 3, ["target must be a list of 6 numbers"]),
-        ('home = [0, 0, 0, 0, 0, true]\n', 1, ["home must be a list of 6 numbers", "q1..q6"]),
+        ("home = [0, 0, 0, 0, 0, true]\n", 1, ["home must be a list of 6 numbers", "q1..q6"]),
         ('corner = "0,0,0,0,0,0"\n', 1, ["corner must be a list of 6 numbers"]),
-        ('start = [0, 0, nan, 0, 0, 0]\n', 1, ["start must be finite"]),
-        ('start = [0, 0, inf, 0, 0, 0]\n', 1, ["start must be finite"]),
+        ("start = [0, 0, nan, 0, 0, 0]\n", 1, ["start must be finite"]),
+        ("start = [0, 0, inf, 0, 0, 0]\n", 1, ["start must be finite"]),
         ('tool = "none"\nz_offset = "high"\n', 2, ["z_offset must be a finite number"]),
-        ('z_offset = nan\n', 1, ["z_offset must be a finite number"]),
-        ('z_offset = true\n', 1, ["z_offset must be a finite number"]),
-        ('method = 3\n', 1, ["method must be a string"]),
+        ("z_offset = nan\n", 1, ["z_offset must be a finite number"]),
+        ("z_offset = true\n", 1, ["z_offset must be a finite number"]),
+        ("method = 3\n", 1, ["method must be a string"]),
         ('  model   =   ["ur5"]\n', 1, ["model must be a string"]),
-        ('[start]\nx = 1\n', None, ["start must be a list of 6 numbers"]),
+        ("[start]\nx = 1\n", None, ["start must be a list of 6 numbers"]),
     ],
 )
 def test_bad_values_name_the_key_and_the_line(tmp_path, text, line, words):
@@ -154,10 +154,22 @@ def test_update_round_trips_to_six_decimals(tmp_path_factory, vec):
 
 # -- fuzz: random TOML-ish text and random values -----------------------------------------
 
-toml_chars = st.sampled_from([
-    *'abcdefghijklmnopqrstuvwxyz_ =[]{},."#\n\t-+.0123456789eE\'\\',
-    "start", "target", "home", "method", "z_offset", "nan", "inf", "true", "\u00e9", "\x00", "\r",
-])
+toml_chars = st.sampled_from(
+    [
+        *"abcdefghijklmnopqrstuvwxyz_ =[]{},.\"#\n\t-+.0123456789eE'\\",
+        "start",
+        "target",
+        "home",
+        "method",
+        "z_offset",
+        "nan",
+        "inf",
+        "true",
+        "\u00e9",
+        "\x00",
+        "\r",
+    ]
+)
 
 
 def _check_loaded(cfg):
@@ -184,7 +196,7 @@ def test_fuzz_random_text_loads_or_raises_task_file_error(tmp_path_factory, text
 
 
 toml_values = st.recursive(
-    st.integers(-10**20, 10**20).map(str)
+    st.integers(-(10**20), 10**20).map(str)
     | st.floats().map(repr)  # 'nan', 'inf', '-inf' are TOML floats too
     | st.text(max_size=10).map(lambda s: '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"')
     | st.sampled_from(["true", "false", "1979-05-27", "{}", "{a = 1}"]),
@@ -193,7 +205,11 @@ toml_values = st.recursive(
 )
 
 
-@given(st.dictionaries(st.sampled_from([*KNOWN_KEYS, "extra", "a.b", '"quoted key"']), toml_values, max_size=5))
+@given(
+    st.dictionaries(
+        st.sampled_from([*KNOWN_KEYS, "extra", "a.b", '"quoted key"']), toml_values, max_size=5
+    )
+)
 def test_fuzz_random_values_load_or_raise_task_file_error(tmp_path_factory, entries):
     text = "".join(f"{k} = {v}\n" for k, v in entries.items())
     p = tmp_path_factory.mktemp("fv") / "task.toml"
@@ -207,7 +223,9 @@ def test_fuzz_random_values_load_or_raise_task_file_error(tmp_path_factory, entr
         # A value error names the key and the line it is on.
         for k in bad_known:
             if f"{k} must" in msg:
-                line = text.split("\n").index(f"{k} = {entries[k]}") + 1  # TOML lines end at \n only
+                line = (
+                    text.split("\n").index(f"{k} = {entries[k]}") + 1
+                )  # TOML lines end at \n only
                 assert f"{p}:{line}:" in msg
     else:
         _check_loaded(cfg)

@@ -39,7 +39,9 @@ def test_polyline_speed_and_ends(pts: list[tuple[float, float]], speed: float) -
         # On the polyline: distance to the nearest segment is rounding-sized.
         A, B = P[:-1], P[1:]
         AB = B - A
-        u = np.clip(np.einsum("ij,ij->i", T[:3, 3] - A, AB) / np.maximum((AB * AB).sum(1), 1e-30), 0, 1)
+        u = np.clip(
+            np.einsum("ij,ij->i", T[:3, 3] - A, AB) / np.maximum((AB * AB).sum(1), 1e-30), 0, 1
+        )
         d = np.min(np.linalg.norm(A + u[:, None] * AB - T[:3, 3], axis=1))
         assert d < 1e-12
 

@@ -44,7 +44,9 @@ class UnreachablePoseError(UrctlError):
 class JointLimitError(UrctlError):
     """A joint position is outside its limits."""
 
-    def __init__(self, joint: int, value: float, lower: float, upper: float, what: str = "position"):
+    def __init__(
+        self, joint: int, value: float, lower: float, upper: float, what: str = "position"
+    ):
         self.joint = joint
         self.value = value
         self.lower = lower

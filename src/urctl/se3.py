@@ -202,11 +202,7 @@ def se3_log(T: ArrayLike) -> Array:
     w = so3_log(T[..., :3, :3])
     theta = np.linalg.norm(w, axis=-1)
     W = skew(w)
-    V_inv = (
-        np.eye(3)
-        - 0.5 * W
-        + _left_jacobian_inv_coeff(theta)[..., None, None] * (W @ W)
-    )
+    V_inv = np.eye(3) - 0.5 * W + _left_jacobian_inv_coeff(theta)[..., None, None] * (W @ W)
     v = np.einsum("...ij,...j->...i", V_inv, T[..., :3, 3])
     return np.concatenate([v, w], axis=-1)
 
@@ -270,7 +266,9 @@ def validate_pose(T: ArrayLike, name: str = "pose", tol: float = ORTHONORMAL_TOL
         raise InvalidPoseError(f"{name} contains NaN or infinity; every entry must be finite")
     last = arr[..., 3, :]
     if np.max(np.abs(last - np.array([0.0, 0.0, 0.0, 1.0])), initial=0.0) > tol:
-        raise InvalidPoseError(f"{name} last row must be [0, 0, 0, 1], got {last.reshape(-1, 4)[0]}")
+        raise InvalidPoseError(
+            f"{name} last row must be [0, 0, 0, 1], got {last.reshape(-1, 4)[0]}"
+        )
     R = arr[..., :3, :3]
     gram_err = np.max(np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)), initial=0.0)
     if gram_err > tol:

@@ -13,7 +13,16 @@ from urctl.errors import InvalidInputError
 
 BACKEND_NAMES = ("sim", "kinematic", "rtde")
 
-__all__ = ["BACKEND_NAMES", "GRIPPER", "NO_TOOL", "PEN", "Robot", "RobotEvent", "Tool", "make_backend"]
+__all__ = [
+    "BACKEND_NAMES",
+    "GRIPPER",
+    "NO_TOOL",
+    "PEN",
+    "Robot",
+    "RobotEvent",
+    "Tool",
+    "make_backend",
+]
 
 
 def make_backend(name: str, model: Any, **kwargs: Any) -> Robot:
@@ -21,7 +30,9 @@ def make_backend(name: str, model: Any, **kwargs: Any) -> Robot:
     if name == "kinematic":
         from urctl.backends.kinematic import KinematicRobot
 
-        return KinematicRobot(model, **{k: v for k, v in kwargs.items() if k in KinematicRobot.OPTIONS})
+        return KinematicRobot(
+            model, **{k: v for k, v in kwargs.items() if k in KinematicRobot.OPTIONS}
+        )
     if name == "sim":
         from urctl.backends.sim import SimRobot
 

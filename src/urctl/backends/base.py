@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from urctl.models import URModel
 
-__all__ = ["Robot", "RobotEvent", "Tool", "GRIPPER", "PEN", "NO_TOOL"]
+__all__ = ["GRIPPER", "NO_TOOL", "PEN", "Robot", "RobotEvent", "Tool"]
 
 
 @dataclass(frozen=True)

@@ -59,9 +59,14 @@ def parse_inject(text: str) -> FaultSpec:
         )
     kind, step, secs = m.group(1), m.group(2), m.group(3)
     if kind not in FAULT_KINDS:
-        raise InvalidInputError(f"--inject: unknown fault {kind!r}; choose one of {', '.join(FAULT_KINDS)}")
-    return FaultSpec(kind, at_time_s=float(secs) if secs is not None else None,
-                     at_step=int(step) if step is not None else None)
+        raise InvalidInputError(
+            f"--inject: unknown fault {kind!r}; choose one of {', '.join(FAULT_KINDS)}"
+        )
+    return FaultSpec(
+        kind,
+        at_time_s=float(secs) if secs is not None else None,
+        at_step=int(step) if step is not None else None,
+    )
 
 
 class FaultInjectingRobot:
@@ -84,8 +89,9 @@ class FaultInjectingRobot:
     def servo(self, q_target: NDArray[np.float64]) -> None:
         if self.faulted_at is not None:
             self.commands_after_fault += 1
-            raise RobotFaultError(self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted",
-                                  self.faulted_at)
+            raise RobotFaultError(
+                self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted", self.faulted_at
+            )
         if self.spec.due(self._robot.time, self.steps + 1):
             self.faulted_at = float(self._robot.time)
             self.fault_step = self.steps + 1
@@ -116,8 +122,9 @@ class FaultInjectingRobot:
         """Refused after a fault; a fault due by now fires first."""
         if self.faulted_at is not None:
             self.commands_after_fault += 1
-            raise RobotFaultError(self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted",
-                                  self.faulted_at)
+            raise RobotFaultError(
+                self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted", self.faulted_at
+            )
         self._check_due()
         self._robot.set_gripper(closed)
         # Closing takes robot time without servo calls: a fault due meanwhile fires now.

@@ -98,8 +98,15 @@ SCRIPT_PORT = 30003
 #: UR robot mode "running" (power on, brakes released): the only mode we move in.
 ROBOT_MODE_RUNNING = 7
 _ROBOT_MODES = {
-    -1: "no controller", 0: "disconnected", 1: "confirm safety", 2: "booting", 3: "power off",
-    4: "power on", 5: "idle (brakes engaged)", 6: "backdrive", 7: "running",
+    -1: "no controller",
+    0: "disconnected",
+    1: "confirm safety",
+    2: "booting",
+    3: "power off",
+    4: "power on",
+    5: "idle (brakes engaged)",
+    6: "backdrive",
+    7: "running",
     8: "updating firmware",
 }
 #: UR safety modes that stop the arm: code -> (fault kind, what the pendant calls it).
@@ -448,7 +455,8 @@ class RtdeRobot:
         _check_range(connect_timeout_s, 0.1, 60.0, "connect_timeout_s (s)")
         _check_range(max_stream_gap_s, 0.001, 10.0, "max_stream_gap_s (s)")
         if gripper_output is not None and (
-            isinstance(gripper_output, bool) or not isinstance(gripper_output, int)
+            isinstance(gripper_output, bool)
+            or not isinstance(gripper_output, int)
             or not 0 <= gripper_output <= 7
         ):
             raise InvalidInputError(
@@ -485,8 +493,11 @@ class RtdeRobot:
         detected_series: str | None = None
         if probe:
             info = probe_controller(
-                self.host, connect_timeout_s, rtde_port=rtde_port,
-                dashboard_port=dashboard_port, script_port=script_port,
+                self.host,
+                connect_timeout_s,
+                rtde_port=rtde_port,
+                dashboard_port=dashboard_port,
+                script_port=script_port,
             )
             self.controller_version = info.version
             detected_series = info.series
@@ -528,7 +539,8 @@ class RtdeRobot:
         #: Seconds per :meth:`servo` call.
         self.control_period = 1.0 / float(rate)
         n_stall = (
-            stall_periods if stall_periods is not None
+            stall_periods
+            if stall_periods is not None
             else max(3, round(0.02 / self.control_period))
         )
         if isinstance(n_stall, bool) or not isinstance(n_stall, int) or n_stall < 2:
@@ -542,10 +554,17 @@ class RtdeRobot:
         self._t_start_prev: timedelta | None = None
         self._moving = False
         self._tool = tool
-        self._events.append(RobotEvent(0.0, "connect", {
-            "host": self.host, "control_rate_hz": float(rate),
-            "controller_version": self._version_list(),
-        }))
+        self._events.append(
+            RobotEvent(
+                0.0,
+                "connect",
+                {
+                    "host": self.host,
+                    "control_rate_hz": float(rate),
+                    "controller_version": self._version_list(),
+                },
+            )
+        )
         try:
             self._check_faults()
             self._send_tcp(tool)
@@ -606,8 +625,13 @@ class RtdeRobot:
         if self._mode == "movej":
             self._call(ctrl.stopJ, STOPJ_DECEL, False)
         ok = self._call(
-            ctrl.servoJ, [float(v) for v in q_t], 0.0, 0.0, self.control_period,
-            self.lookahead_time, self.gain,
+            ctrl.servoJ,
+            [float(v) for v in q_t],
+            0.0,
+            0.0,
+            self.control_period,
+            self.lookahead_time,
+            self.gain,
         )
         self._mode = "servo"
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
@@ -671,8 +695,11 @@ class RtdeRobot:
                 q_now = self._read_q()
                 polls += 1
                 running = self._async_running()
-                if (not running and np.max(np.abs(q_now - q_goal)) < MOVEJ_DONE_TOL_RAD
-                        and np.max(np.abs(self.qd())) < MOVEJ_DONE_QD):
+                if (
+                    not running
+                    and np.max(np.abs(q_now - q_goal)) < MOVEJ_DONE_TOL_RAD
+                    and np.max(np.abs(self.qd())) < MOVEJ_DONE_QD
+                ):
                     break
                 if polls * self.control_period > limit:
                     self._raise_fault(
@@ -685,10 +712,20 @@ class RtdeRobot:
             measured = ts1 - ts0 if (ts0 is not None and ts1 is not None and ts1 > ts0) else None
             self._move_time += measured if measured is not None else polls * self.control_period
             self._mode = "idle"
-            self._events.append(RobotEvent(self.time, "move_joints", {
-                "q": q_goal.tolist(), "speed": v, "accel": a,
-                "duration_s": measured if measured is not None else polls * self.control_period,
-            }))
+            self._events.append(
+                RobotEvent(
+                    self.time,
+                    "move_joints",
+                    {
+                        "q": q_goal.tolist(),
+                        "speed": v,
+                        "accel": a,
+                        "duration_s": measured
+                        if measured is not None
+                        else polls * self.control_period,
+                    },
+                )
+            )
         self._q_ref = self._read_q()
         self._q_act_prev = self._q_ref.copy()
         self._frozen = 0
@@ -717,9 +754,16 @@ class RtdeRobot:
         self._usable()
         kind = "grip" if closed else "release"
         if self.gripper_output is None:
-            self._events.append(RobotEvent(self.time, kind, {
-                "sent": False, "note": "no gripper output configured (gripper_output=None)",
-            }))
+            self._events.append(
+                RobotEvent(
+                    self.time,
+                    kind,
+                    {
+                        "sent": False,
+                        "note": "no gripper output configured (gripper_output=None)",
+                    },
+                )
+            )
             return
         ok = self._call(self._io.setStandardDigitalOut, int(self.gripper_output), bool(closed))
         if ok is False:
@@ -728,9 +772,17 @@ class RtdeRobot:
                 f"the robot at {self.host} did not set digital output {self.gripper_output}; "
                 "check the I/O setup on the pendant"
             )
-        self._events.append(RobotEvent(self.time, kind, {
-            "sent": True, "output": int(self.gripper_output), "level": bool(closed),
-        }))
+        self._events.append(
+            RobotEvent(
+                self.time,
+                kind,
+                {
+                    "sent": True,
+                    "output": int(self.gripper_output),
+                    "level": bool(closed),
+                },
+            )
+        )
         self._check_faults()
 
     def events(self) -> list[RobotEvent]:
@@ -790,10 +842,14 @@ class RtdeRobot:
 
     def info(self) -> dict[str, Any]:
         return {
-            "backend": self.name, "host": self.host, "control_rate_hz": 1.0 / self.control_period,
+            "backend": self.name,
+            "host": self.host,
+            "control_rate_hz": 1.0 / self.control_period,
             "controller_version": self._version_list(),
-            "speed_fraction": self.speed_fraction, "lookahead_time_s": self.lookahead_time,
-            "gain": self.gain, "gripper_output": self.gripper_output,
+            "speed_fraction": self.speed_fraction,
+            "lookahead_time_s": self.lookahead_time,
+            "gain": self.gain,
+            "gripper_output": self.gripper_output,
             "stall_periods": self.stall_periods,
         }
 
@@ -944,8 +1000,10 @@ class RtdeRobot:
     def _raise_fault(self, kind: str, detail: str, advice: str | None = None) -> Any:
         """Stop the arm (unless the connection is gone), record a ``fault`` event, raise."""
         t = self.time
-        msg = (f"robot at {self.host} stopped at t={t:.3f} s: {detail}; "
-               f"{_FAULT_ADVICE.get(advice or kind, 'check the pendant')}")
+        msg = (
+            f"robot at {self.host} stopped at t={t:.3f} s: {detail}; "
+            f"{_FAULT_ADVICE.get(advice or kind, 'check the pendant')}"
+        )
         if kind != "disconnect":
             self._stop_motion()
         else:
@@ -955,8 +1013,10 @@ class RtdeRobot:
         raise self._fault
 
     def __repr__(self) -> str:
-        return (f"RtdeRobot({self.model.name!r}, host={self.host!r}, "
-                f"{1.0 / self.control_period:.0f} Hz, speed_fraction={self.speed_fraction})")
+        return (
+            f"RtdeRobot({self.model.name!r}, host={self.host!r}, "
+            f"{1.0 / self.control_period:.0f} Hz, speed_fraction={self.speed_fraction})"
+        )
 
 
 def _check_range(v: Any, lo: float, hi: float, name: str, open_low: bool = False) -> None:
@@ -1002,18 +1062,26 @@ class PreviewReport:
     confirmed: bool = False
 
     def summary(self) -> str:
-        col = ("not checked (MuJoCo not installed)" if self.collisions is None
-               else str(self.collisions))
-        return (f"preview on the {self.backend} backend: {self.duration_s:.2f} s of motion, "
-                f"{self.steps} targets, max joint speed {self.max_joint_speed_ratio:.2f} x limit, "
-                f"closest joint limit {self.min_joint_limit_margin_rad:.2f} rad, collisions {col}")
+        col = (
+            "not checked (MuJoCo not installed)"
+            if self.collisions is None
+            else str(self.collisions)
+        )
+        return (
+            f"preview on the {self.backend} backend: {self.duration_s:.2f} s of motion, "
+            f"{self.steps} targets, max joint speed {self.max_joint_speed_ratio:.2f} x limit, "
+            f"closest joint limit {self.min_joint_limit_margin_rad:.2f} rad, collisions {col}"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "backend": self.backend, "duration_s": self.duration_s, "steps": self.steps,
+            "backend": self.backend,
+            "duration_s": self.duration_s,
+            "steps": self.steps,
             "max_joint_speed_ratio": self.max_joint_speed_ratio,
             "min_joint_limit_margin_rad": self.min_joint_limit_margin_rad,
-            "collisions": self.collisions, "problems": list(self.problems),
+            "collisions": self.collisions,
+            "problems": list(self.problems),
             "confirmed": self.confirmed,
         }
 
@@ -1163,10 +1231,13 @@ def preview_then_confirm(
                 detail = ", ".join(f"{k} {v}" for k, v in c.items() if k != "total" and v)
                 problems.append(f"the arm collides in the simulation ({detail} control periods)")
         report = PreviewReport(
-            backend=str(sim.name), duration_s=watch.time - t0, steps=watch.steps,
+            backend=str(sim.name),
+            duration_s=watch.time - t0,
+            steps=watch.steps,
             max_joint_speed_ratio=watch.max_ratio,
             min_joint_limit_margin_rad=watch.min_margin if watch.steps else math.nan,
-            collisions=collisions, problems=problems,
+            collisions=collisions,
+            problems=problems,
         )
     finally:
         sim.close()

@@ -20,7 +20,9 @@ HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 
 def add_model(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--model", default="ur5", metavar="NAME",
+        "--model",
+        default="ur5",
+        metavar="NAME",
         help=f"robot model: {', '.join(MODEL_NAMES)} (default ur5)",
     )
 
@@ -37,26 +39,62 @@ def default_backend() -> str:
 
 
 def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHODS) -> None:
-    p.add_argument("--method", default="ik", metavar="|".join(methods),
-                   help=f"control scheme: {', '.join(methods)} (default ik)")
-    p.add_argument("--backend", default=None, metavar="|".join(BACKEND_NAMES),
-                   help="sim (MuJoCo, default when installed), kinematic (ideal), rtde (real robot)")
+    p.add_argument(
+        "--method",
+        default="ik",
+        metavar="|".join(methods),
+        help=f"control scheme: {', '.join(methods)} (default ik)",
+    )
+    p.add_argument(
+        "--backend",
+        default=None,
+        metavar="|".join(BACKEND_NAMES),
+        help="sim (MuJoCo, default when installed), kinematic (ideal), rtde (real robot)",
+    )
     p.add_argument("--host", default=None, help="robot IP address for --backend rtde")
-    p.add_argument("--speed", type=float, default=None, metavar="FRACTION",
-                   help="fraction of the joint speed limits to use, in (0, 1] "
-                        "(default 0.5; 0.25 with --backend rtde)")
-    p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=None,
-                   help="run the plan on the simulator first and refuse it if it breaks a limit, "
-                        "collides or fails (default: on with --backend rtde)")
-    p.add_argument("--yes", "-y", action="store_true",
-                   help="with --backend rtde: run after a clean preview without asking")
-    p.add_argument("--gripper-output", type=int, default=None, metavar="N",
-                   help="standard digital output 0-7 that closes the gripper (--backend rtde)")
-    p.add_argument("--video", nargs="?", const="", default=None, metavar="PATH",
-                   help="record an MP4 of the simulated run (sim backend)")
-    p.add_argument("--inject", default=None, metavar="KIND@T",
-                   help="inject a fault in the simulated backends: protective-stop|emergency-stop|"
-                        "disconnect|stall @12.5s or @step:3000 (tests and drills)")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="fraction of the joint speed limits to use, in (0, 1] "
+        "(default 0.5; 0.25 with --backend rtde)",
+    )
+    p.add_argument(
+        "--preview",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="run the plan on the simulator first and refuse it if it breaks a limit, "
+        "collides or fails (default: on with --backend rtde)",
+    )
+    p.add_argument(
+        "--yes",
+        "-y",
+        action="store_true",
+        help="with --backend rtde: run after a clean preview without asking",
+    )
+    p.add_argument(
+        "--gripper-output",
+        type=int,
+        default=None,
+        metavar="N",
+        help="standard digital output 0-7 that closes the gripper (--backend rtde)",
+    )
+    p.add_argument(
+        "--video",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="PATH",
+        help="record an MP4 of the simulated run (sim backend)",
+    )
+    p.add_argument(
+        "--inject",
+        default=None,
+        metavar="KIND@T",
+        help="inject a fault in the simulated backends: protective-stop|emergency-stop|"
+        "disconnect|stall @12.5s or @step:3000 (tests and drills)",
+    )
     p.add_argument("--viewer", action="store_true", help="show the run live in the browser viewer")
     p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
     add_model(p)
@@ -69,7 +107,9 @@ def check_choice(value: str, choices: tuple[str, ...], what: str) -> str:
     return value
 
 
-def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, **extra: Any) -> Any:
+def make_robot(
+    args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, **extra: Any
+) -> Any:
     """Build the backend named by ``args.backend`` at joint angles ``q0`` with ``tool``."""
     from urctl.backends import make_backend
 
@@ -81,9 +121,15 @@ def make_robot(args: argparse.Namespace, model: Any, q0: np.ndarray, tool: Any, 
     if name == "rtde":
         if not args.host:
             raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
-        return make_backend("rtde", model, host=args.host, tool=tool,
-                            speed_fraction=speed_fraction(args),
-                            gripper_output=getattr(args, "gripper_output", None), **extra)
+        return make_backend(
+            "rtde",
+            model,
+            host=args.host,
+            tool=tool,
+            speed_fraction=speed_fraction(args),
+            gripper_output=getattr(args, "gripper_output", None),
+            **extra,
+        )
     if name == "sim":
         import importlib.util
 
@@ -128,8 +174,11 @@ def fault_exit(report: dict[str, Any], resume_hint: str) -> None:
     if f:
         from urctl.errors import RobotFaultError
 
-        raise RobotFaultError(f["kind"], f"{f['message']}; the robot was stopped and the log kept. {resume_hint}",
-                              f.get("time_s"))
+        raise RobotFaultError(
+            f["kind"],
+            f"{f['message']}; the robot was stopped and the log kept. {resume_hint}",
+            f.get("time_s"),
+        )
 
 
 @contextlib.contextmanager

@@ -33,8 +33,12 @@ class DemoFailed(UrctlError):
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("demo", help="run the demo: pick-and-place with every scheme, and drawings")
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
-    p.add_argument("--backend", default=None, metavar="sim|kinematic",
-                   help="default sim when installed, else kinematic")
+    p.add_argument(
+        "--backend",
+        default=None,
+        metavar="sim|kinematic",
+        help="default sim when installed, else kinematic",
+    )
     p.add_argument("--no-video", action="store_true", help="skip the videos (faster)")
     p.add_argument("--no-draw", action="store_true", help="skip the drawings")
     p.add_argument("--methods", default=",".join(METHODS), help="schemes to run (default all four)")
@@ -66,38 +70,63 @@ def cmd_demo(args: argparse.Namespace) -> int:
         "home": HOME.copy(),
         "model": get_model("ur5"),
     }
-    c.print(f"[bold]urctl demo[/]: pick-and-place with {', '.join(methods)} on the {backend} backend; "
-            f"output in {root}/")
+    c.print(
+        f"[bold]urctl demo[/]: pick-and-place with {', '.join(methods)} on the {backend} backend; "
+        f"output in {root}/"
+    )
     for method in methods:
         out = make_run_dir(str(root / f"pick-place-{method}"), "pick-place")
         ns = argparse.Namespace(backend=backend, host=None, speed=0.5, json=False, model="ur5")
         wall0 = time.perf_counter()
-        rep = run_one({**cfg, "method": method}, ns, out, show_progress=not args.json,
-                      video=str(out / "video.mp4") if video_ok else None)
+        rep = run_one(
+            {**cfg, "method": method},
+            ns,
+            out,
+            show_progress=not args.json,
+            video=str(out / "video.mp4") if video_ok else None,
+        )
         wall = time.perf_counter() - wall0
-        worst_p = max(w["position_error_m"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
+        worst_p = (
+            max(w["position_error_m"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
+        )
         worst_r = max(w["rotation_error"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
-        rows.append({
-            "task": "pick-place", "method": method, "success": rep["success"],
-            "max_position_error_m": worst_p, "max_rotation_error": worst_r,
-            "object_final_error_m": rep["object_final_error_m"], "collisions": rep["collisions"],
-            "robot_time_s": rep["total_duration_s"], "wall_time_s": wall,
-            "max_joint_speed_ratio": rep["max_joint_speed_ratio"], "out": str(out),
-            "message": rep["message"],
-        })
-        c.print(f"  pick-place {method}: {'ok' if rep['success'] else 'FAILED ' + rep['message']} "
-                f"({rep['total_duration_s']:.1f} s robot time, {wall:.1f} s wall)")
+        rows.append(
+            {
+                "task": "pick-place",
+                "method": method,
+                "success": rep["success"],
+                "max_position_error_m": worst_p,
+                "max_rotation_error": worst_r,
+                "object_final_error_m": rep["object_final_error_m"],
+                "collisions": rep["collisions"],
+                "robot_time_s": rep["total_duration_s"],
+                "wall_time_s": wall,
+                "max_joint_speed_ratio": rep["max_joint_speed_ratio"],
+                "out": str(out),
+                "message": rep["message"],
+            }
+        )
+        c.print(
+            f"  pick-place {method}: {'ok' if rep['success'] else 'FAILED ' + rep['message']} "
+            f"({rep['total_duration_s']:.1f} s robot time, {wall:.1f} s wall)"
+        )
     if not args.no_draw:
         rows.extend(_drawings(root, backend, video_ok, args.json, c))
-    summary = {"backend": backend, "out": str(root), "runs": rows,
-               "success": all(r["success"] for r in rows)}
+    summary = {
+        "backend": backend,
+        "out": str(root),
+        "runs": rows,
+        "success": all(r["success"] for r in rows),
+    }
     write_json_atomic(Path(root) / "summary.json", summary)
     if args.json:
         print_json(summary)
     else:
         _table(rows, backend)
     if not summary["success"]:
-        raise DemoFailed("some demo runs failed; see the table above and the reports under " + str(root))
+        raise DemoFailed(
+            "some demo runs failed; see the table above and the reports under " + str(root)
+        )
     return 0
 
 
@@ -112,17 +141,34 @@ def _drawings(root: Path, backend: str, video: bool, quiet: bool, c: Any) -> lis
 def _table(rows: list[dict[str, Any]], backend: str) -> None:
     from rich.table import Table
 
-    t = Table(title=f"urctl demo on the {backend} backend (original project: 2-15 min per pick-and-place)")
-    for col in ("task", "scheme", "ok", "worst pos. err", "worst rot. err", "object err",
-                "collisions", "robot time", "wall time"):
+    t = Table(
+        title=f"urctl demo on the {backend} backend (original project: 2-15 min per pick-and-place)"
+    )
+    for col in (
+        "task",
+        "scheme",
+        "ok",
+        "worst pos. err",
+        "worst rot. err",
+        "object err",
+        "collisions",
+        "robot time",
+        "wall time",
+    ):
         t.add_column(col, justify="right" if col not in ("task", "scheme") else "left")
     for r in rows:
         obj = r.get("object_final_error_m")
         t.add_row(
-            r["task"], r["method"], "[green]yes[/]" if r["success"] else "[red]no[/]",
-            f"{r['max_position_error_m'] * 1000:.3f} mm" if np.isfinite(r["max_position_error_m"]) else "-",
+            r["task"],
+            r["method"],
+            "[green]yes[/]" if r["success"] else "[red]no[/]",
+            f"{r['max_position_error_m'] * 1000:.3f} mm"
+            if np.isfinite(r["max_position_error_m"])
+            else "-",
             f"{r['max_rotation_error']:.1e}" if np.isfinite(r["max_rotation_error"]) else "-",
             f"{obj * 1000:.1f} mm" if obj is not None else "-",
-            str(r["collisions"]), f"{r['robot_time_s']:.1f} s", f"{r['wall_time_s']:.1f} s",
+            str(r["collisions"]),
+            f"{r['robot_time_s']:.1f} s",
+            f"{r['wall_time_s']:.1f} s",
         )
     console().print(t)

@@ -40,18 +40,38 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("draw", help="draw an image (PNG/JPEG edges or SVG paths) with a pen")
     p.add_argument("image", nargs="?", help="PNG/JPEG (its edges are drawn) or SVG (its paths)")
     p.add_argument("--paper", default="a4", help="a4, a5, letter or WxH in mm (default a4)")
-    p.add_argument("--margin", type=float, default=10.0, metavar="MM", help="free margin (default 10 mm)")
-    p.add_argument("--corner", default=None, metavar="X,Y,Z,RX,RY,RZ",
-                   help="pen TCP pose touching the paper corner, in base (default: sheet centred 0.5 m in front)")
-    p.add_argument("--pen-speed", type=float, default=0.05, metavar="M/S", help="drawing speed (default 0.05)")
-    p.add_argument("--lift", type=float, default=0.01, metavar="M", help="pen-up height (default 0.01 m)")
+    p.add_argument(
+        "--margin", type=float, default=10.0, metavar="MM", help="free margin (default 10 mm)"
+    )
+    p.add_argument(
+        "--corner",
+        default=None,
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="pen TCP pose touching the paper corner, in base (default: sheet centred 0.5 m in front)",
+    )
+    p.add_argument(
+        "--pen-speed", type=float, default=0.05, metavar="M/S", help="drawing speed (default 0.05)"
+    )
+    p.add_argument(
+        "--lift", type=float, default=0.01, metavar="M", help="pen-up height (default 0.01 m)"
+    )
     p.add_argument("--plan-only", action="store_true", help="plan and write plan.svg, no motion")
-    p.add_argument("--strokes-out", default=None, metavar="FILE.json", help="write the strokes (mm) in order")
+    p.add_argument(
+        "--strokes-out", default=None, metavar="FILE.json", help="write the strokes (mm) in order"
+    )
     p.add_argument("--svg-out", default=None, metavar="FILE.svg", help="write the plan as SVG")
-    p.add_argument("--out", default=None, metavar="DIR", help="report folder (default runs/draw-<time>)")
-    p.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue an interrupted drawing in DIR from its first unfinished stroke")
-    p.add_argument("--task", default=None, metavar="FILE.toml", help="task file with corner and options")
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="report folder (default runs/draw-<time>)"
+    )
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="DIR",
+        help="continue an interrupted drawing in DIR from its first unfinished stroke",
+    )
+    p.add_argument(
+        "--task", default=None, metavar="FILE.toml", help="task file with corner and options"
+    )
     add_run_options(p, DRAW_METHODS)
     p.set_defaults(func=cmd_draw)
 
@@ -74,7 +94,9 @@ def cmd_draw(args: argparse.Namespace) -> int:
     from urctl.reports.rundir import make_run_dir
 
     if args.method is None or args.method not in DRAW_METHODS:
-        raise InvalidInputError(f"unknown drawing method {args.method!r}; choose one of: {', '.join(DRAW_METHODS)}")
+        raise InvalidInputError(
+            f"unknown drawing method {args.method!r}; choose one of: {', '.join(DRAW_METHODS)}"
+        )
     cfg: dict[str, Any] = {}
     if args.task:
         from urctl.tasks.taskfile import load_task_file
@@ -84,7 +106,8 @@ def cmd_draw(args: argparse.Namespace) -> int:
         return _resume(args)
     plan = _plan(args)
     corner_vec = (
-        parse_pose(args.corner, "--corner") if args.corner
+        parse_pose(args.corner, "--corner")
+        if args.corner
         else (cfg["corner"] if "corner" in cfg else default_corner(plan.paper_mm))
     )
     from urctl.se3 import as_pose
@@ -98,25 +121,41 @@ def cmd_draw(args: argparse.Namespace) -> int:
     out = make_run_dir(args.out, "draw")
     plan.write_svg(out / "plan.svg")
     state = {
-        "image": str(args.image), "paper_mm": list(plan.paper_mm), "T_base_paper": T_base_paper.tolist(),
-        "method": args.method, "model": args.model, "backend": args.backend, "pen_speed": args.pen_speed,
-        "lift": args.lift, "speed": speed_fraction(args), "strokes": [s.tolist() for s in plan.strokes],
+        "image": str(args.image),
+        "paper_mm": list(plan.paper_mm),
+        "T_base_paper": T_base_paper.tolist(),
+        "method": args.method,
+        "model": args.model,
+        "backend": args.backend,
+        "pen_speed": args.pen_speed,
+        "lift": args.lift,
+        "speed": speed_fraction(args),
+        "strokes": [s.tolist() for s in plan.strokes],
         "plan": plan.summary(),
     }
     from urctl.reports.rundir import write_json_atomic
 
     write_json_atomic(out / "plan.json", state)
     if args.plan_only:
-        report = {"task": "draw", "plan_only": True, **plan.summary(), "out": str(out),
-                  "drawing_time_s": 0.0, "max_path_deviation_m": None, "collisions": 0}
+        report = {
+            "task": "draw",
+            "plan_only": True,
+            **plan.summary(),
+            "out": str(out),
+            "drawing_time_s": 0.0,
+            "max_path_deviation_m": None,
+            "collisions": 0,
+        }
         write_json_atomic(out / "report.json", report)
         if args.json:
             print_json(report)
         else:
-            console().print(f"planned {plan.stroke_count} strokes, {plan.point_count} points; "
-                            f"pen down {plan.pen_down_length_mm / 1000:.3f} m, pen-up travel "
-                            f"{plan.pen_up_travel_mm / 1000:.3f} m, in {plan.plan_time_s:.2f} s; "
-                            f"plan: {out / 'plan.svg'}")
+            console().print(
+                f"planned {plan.stroke_count} strokes, {plan.point_count} points; "
+                f"pen down {plan.pen_down_length_mm / 1000:.3f} m, pen-up travel "
+                f"{plan.pen_up_travel_mm / 1000:.3f} m, in {plan.plan_time_s:.2f} s; "
+                f"plan: {out / 'plan.svg'}"
+            )
         return 0
     report = execute(state, args, out, first_stroke=0, edges_img=plan.edges_raster(4.0))
     return _finish(report, args, out)
@@ -133,8 +172,14 @@ def _write_checked(path: str, writer: Any) -> None:
 
 
 def execute(
-    state: dict[str, Any], args: argparse.Namespace, out: Path, *, first_stroke: int,
-    edges_img: Any = None, previous_trace: list[list[float]] | None = None, show_progress: bool | None = None,
+    state: dict[str, Any],
+    args: argparse.Namespace,
+    out: Path,
+    *,
+    first_stroke: int,
+    edges_img: Any = None,
+    previous_trace: list[list[float]] | None = None,
+    show_progress: bool | None = None,
 ) -> dict[str, Any]:
     """Draw the strokes of ``state`` from ``first_stroke`` on; write the run folder."""
     from urctl.backends.base import PEN
@@ -159,8 +204,10 @@ def execute(
 
     viewer = start_viewer(args, m)
     if viewer is not None:
-        pts = [np.c_[s[:, :2] * 1e-3, np.zeros(len(s))] @ T_base_paper[:3, :3].T + T_base_paper[:3, 3]
-               for s in strokes]
+        pts = [
+            np.c_[s[:, :2] * 1e-3, np.zeros(len(s))] @ T_base_paper[:3, :3].T + T_base_paper[:3, 3]
+            for s in strokes
+        ]
         viewer.show_path(np.concatenate(pts))
 
     def on_event(kind: str, data: dict[str, Any]) -> None:
@@ -174,7 +221,9 @@ def execute(
             logger.event(kind, t=data["t"], stroke=k, trace_mm=pts)
             if viewer is not None and pts:
                 P = np.c_[np.asarray(pts) * 1e-3, np.zeros(len(pts))]
-                viewer.add_trace_points(P @ T_base_paper[:3, :3].T + T_base_paper[:3, 3], new_stroke=True)
+                viewer.add_trace_points(
+                    P @ T_base_paper[:3, :3].T + T_base_paper[:3, 3], new_stroke=True
+                )
             return
         if kind == "pen_down":
             windows_start[data["stroke"]] = data["t"]
@@ -185,25 +234,60 @@ def execute(
     show = (not args.json) if show_progress is None else show_progress
     try:
         preview_guard(
-            args, robot,
-            lambda r: run_drawing(r, strokes, T_base_paper, state["method"], settings, params,
-                                  first_stroke=first_stroke,
-                                  plan_time_s=float(state["plan"]["plan_time_s"])),
+            args,
+            robot,
+            lambda r: run_drawing(
+                r,
+                strokes,
+                T_base_paper,
+                state["method"],
+                settings,
+                params,
+                first_stroke=first_stroke,
+                plan_time_s=float(state["plan"]["plan_time_s"]),
+            ),
             tool=PEN,
-            setup=lambda r: r.add_paper(T_base_paper, paper_mm[0] / 1000.0, paper_mm[1] / 1000.0)
-            if hasattr(r, "add_paper") else None,
+            setup=lambda r: (
+                r.add_paper(T_base_paper, paper_mm[0] / 1000.0, paper_mm[1] / 1000.0)
+                if hasattr(r, "add_paper")
+                else None
+            ),
         )
-        logger.event("start", t=robot.time, task="draw", method=state["method"], first_stroke=first_stroke,
-                     strokes=len(strokes), model=m.name, tool="pen", T_tool0_tcp=PEN.T_tool0_tcp)
-        with progress(show, len(strokes), f"draw {state['method']}") as cb, maybe_video(robot, video):
+        logger.event(
+            "start",
+            t=robot.time,
+            task="draw",
+            method=state["method"],
+            first_stroke=first_stroke,
+            strokes=len(strokes),
+            model=m.name,
+            tool="pen",
+            T_tool0_tcp=PEN.T_tool0_tcp,
+        )
+        with (
+            progress(show, len(strokes), f"draw {state['method']}") as cb,
+            maybe_video(robot, video),
+        ):
             rep = run_drawing(
-                robot, strokes, T_base_paper, state["method"], settings, params,
-                first_stroke=first_stroke, observer=chain_observers(logger, viewer_observer(viewer)),
+                robot,
+                strokes,
+                T_base_paper,
+                state["method"],
+                settings,
+                params,
+                first_stroke=first_stroke,
+                observer=chain_observers(logger, viewer_observer(viewer)),
                 on_stroke=(lambda k, n: cb(k, n, f"stroke {k + 1}/{n}")) if cb else None,
-                on_event=on_event, plan_time_s=float(state["plan"]["plan_time_s"]),
+                on_event=on_event,
+                plan_time_s=float(state["plan"]["plan_time_s"]),
             )
-        logger.event("end", t=robot.time, success=rep.success, message=rep.message,
-                     strokes_done=rep.strokes_done)
+        logger.event(
+            "end",
+            t=robot.time,
+            success=rep.success,
+            message=rep.message,
+            strokes_done=rep.strokes_done,
+        )
     except KeyboardInterrupt:
         logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
         raise
@@ -259,8 +343,11 @@ def _traces_from_log(path: Path) -> list[tuple[int, list[list[float]]]]:
 
     if not path.exists():
         return []
-    return [(int(r["stroke"]), r.get("trace_mm", [])) for r in read_log(path)
-            if r.get("event") == "stroke_done"]
+    return [
+        (int(r["stroke"]), r.get("trace_mm", []))
+        for r in read_log(path)
+        if r.get("event") == "stroke_done"
+    ]
 
 
 def _finish(report: dict[str, Any], args: argparse.Namespace, out: Path) -> int:
@@ -278,8 +365,10 @@ def _finish(report: dict[str, Any], args: argparse.Namespace, out: Path) -> int:
             + (f"{dev * 1000:.3f} mm" if dev is not None else "-")
             + f", collisions {report['collisions']}"
         )
-        c.print(f"report: {out}/report.json, plan: {out}/plan.svg"
-                + (f", drawn: {report['drawn_png']}" if report.get("drawn_png") else ""))
+        c.print(
+            f"report: {out}/report.json, plan: {out}/plan.svg"
+            + (f", drawn: {report['drawn_png']}" if report.get("drawn_png") else "")
+        )
     if not report["success"]:
         from urctl.cli.common import fault_exit
 
@@ -296,20 +385,42 @@ def _resume(args: argparse.Namespace) -> int:
     out = Path(args.resume)
     plan_path = out / "plan.json"
     if not plan_path.is_file():
-        raise InvalidInputError(f"--resume {args.resume}: no plan.json there; is it a drawing's run folder?")
+        raise InvalidInputError(
+            f"--resume {args.resume}: no plan.json there; is it a drawing's run folder?"
+        )
     try:
         state = json.loads(plan_path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(f"--resume {args.resume}: plan.json is unreadable ({exc})") from None
-    missing = [k for k in ("strokes", "paper_mm", "T_base_paper", "method", "model", "pen_speed",
-                           "lift", "speed", "plan") if k not in state]
+        raise InvalidInputError(
+            f"--resume {args.resume}: plan.json is unreadable ({exc})"
+        ) from None
+    missing = [
+        k
+        for k in (
+            "strokes",
+            "paper_mm",
+            "T_base_paper",
+            "method",
+            "model",
+            "pen_speed",
+            "lift",
+            "speed",
+            "plan",
+        )
+        if k not in state
+    ]
     if not isinstance(state, dict) or missing:
         raise InvalidInputError(
             f"--resume {args.resume}: plan.json lacks {', '.join(missing) or 'its fields'}; "
             "it is not a plan urctl wrote"
         )
-    done = sorted({int(r["stroke"]) for r in (read_log(out / "log.jsonl") if (out / "log.jsonl").exists() else [])
-                   if r.get("event") == "stroke_done"})
+    done = sorted(
+        {
+            int(r["stroke"])
+            for r in (read_log(out / "log.jsonl") if (out / "log.jsonl").exists() else [])
+            if r.get("event") == "stroke_done"
+        }
+    )
     n = len(state["strokes"])
     first = 0
     while first in done:
@@ -327,13 +438,15 @@ def _resume(args: argparse.Namespace) -> int:
     return _finish(report, args, out)
 
 
-def demo_drawings(root: Path, backend: str, video: bool, quiet: bool, c: Any) -> list[dict[str, Any]]:
+def demo_drawings(
+    root: Path, backend: str, video: bool, quiet: bool, c: Any
+) -> list[dict[str, Any]]:
     """The demo's drawings: the smiley and the logo silhouette shipped with urctl."""
     import time
 
+    import urctl.tasks.draw as draw_pkg
     from urctl.reports.rundir import make_run_dir, write_json_atomic
     from urctl.tasks.draw import T_base_paper_from_tcp, plan_drawing
-    import urctl.tasks.draw as draw_pkg
 
     asset_dir = Path(draw_pkg.__file__).parent / "assets"
     assets = {name: asset_dir / f"{name}.png" for name in ("smiley", "logo")}
@@ -348,23 +461,56 @@ def demo_drawings(root: Path, backend: str, video: bool, quiet: bool, c: Any) ->
         plan = plan_drawing(str(assets[name]), paper=paper, margin_mm=10.0)
         plan.write_svg(out / "plan.svg")
         T = T_base_paper_from_tcp(default_corner(plan.paper_mm))
-        state = {"image": str(assets[name]), "paper_mm": list(plan.paper_mm), "T_base_paper": T.tolist(),
-                 "method": method, "model": "ur5", "backend": backend, "pen_speed": 0.05, "lift": 0.01,
-                 "speed": 0.5, "strokes": [s.tolist() for s in plan.strokes], "plan": plan.summary()}
+        state = {
+            "image": str(assets[name]),
+            "paper_mm": list(plan.paper_mm),
+            "T_base_paper": T.tolist(),
+            "method": method,
+            "model": "ur5",
+            "backend": backend,
+            "pen_speed": 0.05,
+            "lift": 0.01,
+            "speed": 0.5,
+            "strokes": [s.tolist() for s in plan.strokes],
+            "plan": plan.summary(),
+        }
         write_json_atomic(out / "plan.json", state)
-        ns = argparse.Namespace(backend=backend, host=None, json=quiet, video=(str(out / "video.mp4") if video else None),
-                                model="ur5")
-        rep = execute(state, ns, out, first_stroke=0, edges_img=plan.edges_raster(4.0), show_progress=not quiet)
+        ns = argparse.Namespace(
+            backend=backend,
+            host=None,
+            json=quiet,
+            video=(str(out / "video.mp4") if video else None),
+            model="ur5",
+        )
+        rep = execute(
+            state,
+            ns,
+            out,
+            first_stroke=0,
+            edges_img=plan.edges_raster(4.0),
+            show_progress=not quiet,
+        )
         wall = time.perf_counter() - wall0
         dev = rep.get("max_path_deviation_m")
-        rows.append({
-            "task": f"draw {name}", "method": method, "success": rep["success"],
-            "max_position_error_m": dev if dev is not None else float("nan"),
-            "max_rotation_error": float("nan"), "object_final_error_m": None,
-            "collisions": rep["collisions"], "robot_time_s": rep["drawing_time_s"], "wall_time_s": wall,
-            "max_joint_speed_ratio": rep["max_joint_speed_ratio"], "out": str(out), "message": rep["message"],
-            "strokes": rep["strokes"],
-        })
-        c.print(f"  draw {name} ({method}): {'ok' if rep['success'] else 'FAILED ' + rep['message']} "
-                f"({rep['strokes']} strokes, {rep['drawing_time_s']:.1f} s robot time, {wall:.1f} s wall)")
+        rows.append(
+            {
+                "task": f"draw {name}",
+                "method": method,
+                "success": rep["success"],
+                "max_position_error_m": dev if dev is not None else float("nan"),
+                "max_rotation_error": float("nan"),
+                "object_final_error_m": None,
+                "collisions": rep["collisions"],
+                "robot_time_s": rep["drawing_time_s"],
+                "wall_time_s": wall,
+                "max_joint_speed_ratio": rep["max_joint_speed_ratio"],
+                "out": str(out),
+                "message": rep["message"],
+                "strokes": rep["strokes"],
+            }
+        )
+        c.print(
+            f"  draw {name} ({method}): {'ok' if rep['success'] else 'FAILED ' + rep['message']} "
+            f"({rep['strokes']} strokes, {rep['drawing_time_s']:.1f} s robot time, {wall:.1f} s wall)"
+        )
     return rows

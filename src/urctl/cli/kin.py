@@ -20,15 +20,23 @@ HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("fk", help="forward kinematics: tool0 pose in base for joint angles")
-    p.add_argument("q", nargs="+", metavar="Q", help="six joint angles in radians (or one comma list)")
+    p.add_argument(
+        "q", nargs="+", metavar="Q", help="six joint angles in radians (or one comma list)"
+    )
     add_model(p)
     add_json(p)
     p.set_defaults(func=cmd_fk)
 
     p = sub.add_parser("ik", help="inverse kinematics: all 8 solutions for a tool0 pose")
-    p.add_argument("pose", metavar="X,Y,Z,RX,RY,RZ", help="tool0 pose in base (m, rotation vector rad)")
-    p.add_argument("--ref", metavar="Q1,...,Q6", default=None,
-                   help="reference configuration for the selection policy (default home)")
+    p.add_argument(
+        "pose", metavar="X,Y,Z,RX,RY,RZ", help="tool0 pose in base (m, rotation vector rad)"
+    )
+    p.add_argument(
+        "--ref",
+        metavar="Q1,...,Q6",
+        default=None,
+        help="reference configuration for the selection policy (default home)",
+    )
     add_model(p)
     add_json(p)
     p.set_defaults(func=cmd_ik)
@@ -66,13 +74,15 @@ def cmd_ik(args: argparse.Namespace) -> int:
     resid_p[ok] = se3.position_error(Tq, T)[ok]
     resid_r[ok] = se3.rotation_error(Tq, T)[ok]
     if args.json:
-        print_json({
-            "model": m.name,
-            "solutions": [s.tolist() if k else None for s, k in zip(sols, ok, strict=True)],
-            "selected": slot,
-            "residual_position_m": resid_p,
-            "residual_rotation": resid_r,
-        })
+        print_json(
+            {
+                "model": m.name,
+                "solutions": [s.tolist() if k else None for s, k in zip(sols, ok, strict=True)],
+                "selected": slot,
+                "residual_position_m": resid_p,
+                "residual_rotation": resid_r,
+            }
+        )
         return 0
     from rich.table import Table
 
@@ -85,8 +95,11 @@ def cmd_ik(args: argparse.Namespace) -> int:
         b = f"{'LR'[i >> 2]}{'+-'[(i >> 1) & 1]}{'+-'[i & 1]}"
         mark = "*" if i == slot else " "
         if ok[i]:
-            t.add_row(f"{i}{mark}{b}", *[f"{x:.4f}" for x in sols[i]],
-                      f"{max(resid_p[i], resid_r[i]):.0e}")
+            t.add_row(
+                f"{i}{mark}{b}",
+                *[f"{x:.4f}" for x in sols[i]],
+                f"{max(resid_p[i], resid_r[i]):.0e}",
+            )
         else:
             t.add_row(f"{i} {b}", *["-"] * 6, "none")
     console().print(t)

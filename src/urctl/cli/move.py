@@ -17,7 +17,7 @@ from urctl.cli.common import (
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
-from urctl.control import ControlParams, Controller
+from urctl.control import Controller, ControlParams
 from urctl.control.schemes import check_method
 from urctl.errors import UrctlError
 from urctl.models import model as get_model
@@ -25,17 +25,34 @@ from urctl.models import model as get_model
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("move", help="move the tool to a goal frame with one control scheme")
-    p.add_argument("--to", required=True, metavar="X,Y,Z,RX,RY,RZ",
-                   help="goal TCP pose in base (metres, rotation vector in radians)")
-    p.add_argument("--from-q", default=None, metavar="Q1,...,Q6",
-                   help="start joint angles in radians (default home; simulated backends only)")
-    p.add_argument("--straight", action="store_true",
-                   help="move the goal on a Cartesian straight line (at --tool-speed)")
+    p.add_argument(
+        "--to",
+        required=True,
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="goal TCP pose in base (metres, rotation vector in radians)",
+    )
+    p.add_argument(
+        "--from-q",
+        default=None,
+        metavar="Q1,...,Q6",
+        help="start joint angles in radians (default home; simulated backends only)",
+    )
+    p.add_argument(
+        "--straight",
+        action="store_true",
+        help="move the goal on a Cartesian straight line (at --tool-speed)",
+    )
     p.add_argument("--tool-speed", type=float, default=0.25, metavar="M/S")
     p.add_argument("--tol-p", type=float, default=1e-4, metavar="M", help="position tolerance (m)")
-    p.add_argument("--tol-r", type=float, default=1e-3, help="rotation tolerance (DESIGN.md metric)")
-    p.add_argument("--out", default=None, metavar="DIR", help="run folder for log.jsonl and report.json "
-                   "(default runs/move-<time>)")
+    p.add_argument(
+        "--tol-r", type=float, default=1e-3, help="rotation tolerance (DESIGN.md metric)"
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="run folder for log.jsonl and report.json (default runs/move-<time>)",
+    )
     add_run_options(p)
     p.set_defaults(func=cmd_move)
 
@@ -46,7 +63,10 @@ def cmd_move(args: argparse.Namespace) -> int:
     goal = parse_pose(args.to, "--to")
     q0 = HOME if args.from_q is None else parse_joints(args.from_q, "--from-q")
     params = ControlParams(
-        speed_fraction=speed_fraction(args), cart_speed=args.tool_speed, tol_p=args.tol_p, tol_r=args.tol_r
+        speed_fraction=speed_fraction(args),
+        cart_speed=args.tool_speed,
+        tol_p=args.tol_p,
+        tol_r=args.tol_r,
     )
     from urctl.backends.base import NO_TOOL
     from urctl.reports.rundir import RunLogger, make_run_dir, write_json_atomic
@@ -56,8 +76,14 @@ def cmd_move(args: argparse.Namespace) -> int:
     logger = RunLogger(out / "log.jsonl")
     viewer = None
     try:
-        preview_guard(args, robot, lambda r: Controller(r, method, params).move_to(
-            goal, straight=args.straight, name="goal"), tool=NO_TOOL)
+        preview_guard(
+            args,
+            robot,
+            lambda r: Controller(r, method, params).move_to(
+                goal, straight=args.straight, name="goal"
+            ),
+            tool=NO_TOOL,
+        )
         viewer = _maybe_viewer(args, m)
 
         from urctl.cli.common import viewer_observer
@@ -69,8 +95,15 @@ def cmd_move(args: argparse.Namespace) -> int:
             if show is not None:
                 show(t, q, qc, pe, re)
 
-        logger.event("start", t=robot.time, task="move", method=method, goal=args.to.strip(),
-                     model=m.name, tool="none")
+        logger.event(
+            "start",
+            t=robot.time,
+            task="move",
+            method=method,
+            goal=args.to.strip(),
+            model=m.name,
+            tool="none",
+        )
         ctl = Controller(robot, method, params, observer=observer)
         ctl.check_goal(goal, "--to")
         if viewer is not None:
@@ -80,7 +113,9 @@ def cmd_move(args: argparse.Namespace) -> int:
             with maybe_video(robot, video):
                 res = ctl.move_to(goal, straight=args.straight, name="goal")
         except UrctlError as exc:
-            logger.event("fault" if hasattr(exc, "kind") else "error", t=robot.time, message=str(exc))
+            logger.event(
+                "fault" if hasattr(exc, "kind") else "error", t=robot.time, message=str(exc)
+            )
             raise
         except KeyboardInterrupt:
             logger.event("interrupted", t=robot.time)

@@ -26,11 +26,17 @@ def protect_negative_numbers(argv: list[str]) -> list[str]:
     argparse takes ``-0.2,0.4`` for an option; ``" -0.2,0.4"`` is a plain value, and
     :func:`parse_floats` strips the space again.
     """
-    return [" " + a if a.startswith("-") and (NUMBER_LIST.match(a) or ("," in a and not a.startswith("--"))) else a
-            for a in argv]
+    return [
+        " " + a
+        if a.startswith("-") and (NUMBER_LIST.match(a) or ("," in a and not a.startswith("--")))
+        else a
+        for a in argv
+    ]
 
 
-def parse_floats(text: str | list[str], count: int | None, what: str, hint: str = "") -> NDArray[np.float64]:
+def parse_floats(
+    text: str | list[str], count: int | None, what: str, hint: str = ""
+) -> NDArray[np.float64]:
     """Numbers from ``"a,b,c"`` (or a list of tokens); exactly ``count`` of them when given."""
     if isinstance(text, (list, tuple)):
         text = ",".join(t.strip() for t in text)

@@ -35,15 +35,30 @@ class TaskFailed(UrctlError):
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("pick-place", help="pick an object at a start frame and place it at a target frame")
-    p.add_argument("--start", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the pickup, in base (m, rad)")
-    p.add_argument("--target", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the place, in base (m, rad)")
+    p = sub.add_parser(
+        "pick-place", help="pick an object at a start frame and place it at a target frame"
+    )
+    p.add_argument(
+        "--start", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the pickup, in base (m, rad)"
+    )
+    p.add_argument(
+        "--target", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the place, in base (m, rad)"
+    )
     p.add_argument("--task", metavar="FILE.toml", help="task file with start, target and options")
-    p.add_argument("--z-offset", type=float, default=None, metavar="M",
-                   help="approach height above the frames (default 0.15 m)")
-    p.add_argument("--tool", default=None, metavar="gripper|none", help="tool on the flange (default gripper)")
+    p.add_argument(
+        "--z-offset",
+        type=float,
+        default=None,
+        metavar="M",
+        help="approach height above the frames (default 0.15 m)",
+    )
+    p.add_argument(
+        "--tool", default=None, metavar="gripper|none", help="tool on the flange (default gripper)"
+    )
     p.add_argument("--home", default=None, metavar="Q1,...,Q6", help="home joint angles (rad)")
-    p.add_argument("--out", default=None, metavar="DIR", help="report folder (default runs/pick-place-<time>)")
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="report folder (default runs/pick-place-<time>)"
+    )
     add_run_options(p)
     p.set_defaults(func=cmd_pick_place, method=None)
 
@@ -55,7 +70,9 @@ def _check_home(home: np.ndarray, model_name: str) -> None:
     m = get_model(model_name)
     for j in range(6):
         if not (m.q_min[j] <= home[j] <= m.q_max[j]):
-            raise JointLimitError(j, float(home[j]), float(m.q_min[j]), float(m.q_max[j]), "home angle")
+            raise JointLimitError(
+                j, float(home[j]), float(m.q_min[j]), float(m.q_max[j]), "home angle"
+            )
 
 
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
@@ -63,25 +80,42 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
     from urctl.tasks.taskfile import load_task_file
 
     cfg: dict[str, Any] = load_task_file(args.task) if args.task else {}
-    start = parse_pose(args.start, "--start") if args.start else (
-        pose_from_vector(cfg["start"]) if "start" in cfg else None)
-    target = parse_pose(args.target, "--target") if args.target else (
-        pose_from_vector(cfg["target"]) if "target" in cfg else None)
+    start = (
+        parse_pose(args.start, "--start")
+        if args.start
+        else (pose_from_vector(cfg["start"]) if "start" in cfg else None)
+    )
+    target = (
+        parse_pose(args.target, "--target")
+        if args.target
+        else (pose_from_vector(cfg["target"]) if "target" in cfg else None)
+    )
     if start is None or target is None:
-        missing = " and ".join(n for n, v in (("--start", start), ("--target", target)) if v is None)
+        missing = " and ".join(
+            n for n, v in (("--start", start), ("--target", target)) if v is None
+        )
         raise InvalidInputError(f"pick-place needs {missing} (or a --task file that has them)")
     method = check_method(args.method or cfg.get("method", "ik"))
     tool = check_choice(args.tool or cfg.get("tool", "gripper"), TOOLS, "tool")
     z_offset = args.z_offset if args.z_offset is not None else cfg.get("z_offset", 0.15)
     if not (0.0 < z_offset <= 0.5):
         raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
-    home = parse_joints(args.home, "--home") if args.home else np.array(cfg.get("home", HOME), float)
+    home = (
+        parse_joints(args.home, "--home") if args.home else np.array(cfg.get("home", HOME), float)
+    )
     model_name = args.model if args.model != "ur5" or "model" not in cfg else cfg["model"]
     _check_home(home, model_name)
     if args.backend is None and "backend" in cfg:
         args.backend = cfg["backend"]
-    return {"start": start, "target": target, "method": method, "tool": tool,
-            "z_offset": float(z_offset), "home": home, "model": get_model(model_name)}
+    return {
+        "start": start,
+        "target": target,
+        "method": method,
+        "tool": tool,
+        "z_offset": float(z_offset),
+        "home": home,
+        "model": get_model(model_name),
+    }
 
 
 @contextlib.contextmanager
@@ -93,8 +127,14 @@ def progress(enabled: bool, total: int, label: str) -> Iterator[Any]:
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), console=console(stderr=True), transient=True) as prog:
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=console(stderr=True),
+        transient=True,
+    ) as prog:
         task_id = prog.add_task(label, total=total)
         yield lambda i, n, name: prog.update(task_id, completed=i, description=f"{label}: {name}")
         prog.update(task_id, completed=total)
@@ -114,8 +154,13 @@ def run_one(
     from urctl.tasks.pick_place import PickPlaceTask, plan_waypoints, run_pick_place
 
     tool = GRIPPER if cfg["tool"] == "gripper" else NO_TOOL
-    task = PickPlaceTask(start=cfg["start"], target=cfg["target"], home=cfg["home"],
-                         z_offset=cfg["z_offset"], tool=tool)
+    task = PickPlaceTask(
+        start=cfg["start"],
+        target=cfg["target"],
+        home=cfg["home"],
+        z_offset=cfg["z_offset"],
+        tool=tool,
+    )
     params = ControlParams(speed_fraction=speed_fraction(args), tol_p=1e-4, tol_r=1e-3)
     m = cfg["model"]
     from urctl.cli.common import chain_observers, start_viewer, viewer_observer
@@ -125,17 +170,32 @@ def run_one(
     logger = RunLogger(out / "log.jsonl")
     viewer = None
     try:
-        preview_guard(args, robot, lambda r: run_pick_place(r, task, cfg["method"], params),
-                      tool=tool)
+        preview_guard(
+            args, robot, lambda r: run_pick_place(r, task, cfg["method"], params), tool=tool
+        )
         viewer = start_viewer(args, m)
         if viewer is not None:
             viewer.show_waypoints([w.T_base_tcp for w in _wps(task, m) if w.T_base_tcp is not None])
-        logger.event("start", t=robot.time, task="pick-place", method=cfg["method"], model=m.name,
-                     backend=args.backend, tool=cfg["tool"], T_tool0_tcp=tool.T_tool0_tcp)
+        logger.event(
+            "start",
+            t=robot.time,
+            task="pick-place",
+            method=cfg["method"],
+            model=m.name,
+            backend=args.backend,
+            tool=cfg["tool"],
+            T_tool0_tcp=tool.T_tool0_tcp,
+        )
         n = len(plan_waypoints(task, m))
-        with progress(show_progress, n, f"pick-place {cfg['method']}") as cb, maybe_video(robot, video):
+        with (
+            progress(show_progress, n, f"pick-place {cfg['method']}") as cb,
+            maybe_video(robot, video),
+        ):
             rep = run_pick_place(
-                robot, task, cfg["method"], params,
+                robot,
+                task,
+                cfg["method"],
+                params,
                 observer=chain_observers(logger, viewer_observer(viewer)),
                 on_waypoint=cb,
                 on_event=lambda kind, data: logger.event(kind, **data),
@@ -159,8 +219,12 @@ def run_one(
         from urctl.reports.plots import plot_errors, plot_joints
 
         title = f"pick-place, {cfg['method']}, {m.name}, {args.backend}"
-        plots.append(str(plot_errors(rep.moves, out / "errors.png", title, params.tol_p, params.tol_r)))
-        plots.append(str(plot_joints(rep.moves, out / "joints.png", title, m.qd_max, params.speed_fraction)))
+        plots.append(
+            str(plot_errors(rep.moves, out / "errors.png", title, params.tol_p, params.tol_r))
+        )
+        plots.append(
+            str(plot_joints(rep.moves, out / "joints.png", title, m.qd_max, params.speed_fraction))
+        )
     except UrctlError as exc:
         report["plots_skipped"] = str(exc)
     report["plots"] = plots
@@ -200,8 +264,13 @@ def print_report(r: dict[str, Any]) -> None:
     t.add_column("time (s)", justify="right")
     t.add_column("steps", justify="right")
     for w in r["waypoints"]:
-        t.add_row(w["name"], f"{w['position_error_m'] * 1000:.4f}", f"{w['rotation_error']:.1e}",
-                  f"{w['duration_s']:.2f}", str(w["steps"]))
+        t.add_row(
+            w["name"],
+            f"{w['position_error_m'] * 1000:.4f}",
+            f"{w['rotation_error']:.1e}",
+            f"{w['duration_s']:.2f}",
+            str(w["steps"]),
+        )
     c.print(t)
     ok = "[green]success[/]" if r["success"] else f"[red]failed[/]: {r['message']}"
     obj = r.get("object_final_error_m")
@@ -211,8 +280,10 @@ def print_report(r: dict[str, Any]) -> None:
         f"min clearance {r['min_table_clearance_m'] * 1000:.1f} mm, collisions {r['collisions']}"
         + (f", object {obj * 1000:.1f} mm from target" if obj is not None else "")
     )
-    c.print(f"report: {r['out']}/report.json, plots: {', '.join(Path(p).name for p in r['plots'])}"
-            + (f", video: {r['video']}" if r.get("video") else ""))
+    c.print(
+        f"report: {r['out']}/report.json, plots: {', '.join(Path(p).name for p in r['plots'])}"
+        + (f", video: {r['video']}" if r.get("video") else "")
+    )
 
 
 __all__ = ["METHODS", "cmd_pick_place", "run_one"]

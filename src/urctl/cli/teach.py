@@ -36,12 +36,24 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="move the real robot by hand (freedrive) and save its TCP frame into a task file",
     )
     p.add_argument("--host", required=True, help="robot IP address (RTDE, ur_rtde)")
-    p.add_argument("--save", required=True, metavar="FILE.toml",
-                   help="task file to write (created if missing; other lines are kept)")
-    p.add_argument("--name", default="start", metavar="|".join(NAMES),
-                   help="which frame to record: start, target or corner (default start)")
-    p.add_argument("--tool", default=None, metavar="|".join(TOOLS),
-                   help="tool whose TCP is recorded (default gripper, pen for corner)")
+    p.add_argument(
+        "--save",
+        required=True,
+        metavar="FILE.toml",
+        help="task file to write (created if missing; other lines are kept)",
+    )
+    p.add_argument(
+        "--name",
+        default="start",
+        metavar="|".join(NAMES),
+        help="which frame to record: start, target or corner (default start)",
+    )
+    p.add_argument(
+        "--tool",
+        default=None,
+        metavar="|".join(TOOLS),
+        help="tool whose TCP is recorded (default gripper, pen for corner)",
+    )
     add_model(p)
     add_json(p)
     p.set_defaults(func=cmd_teach)
@@ -98,8 +110,13 @@ def cmd_teach(args: argparse.Namespace) -> int:
     vec = [float(v) for v in pose]
     update_task_file(args.save, args.name, vec)
     report: dict[str, Any] = {
-        "saved": str(args.save), "name": args.name, "pose": vec, "tool": tool_name,
-        "q": [float(v) for v in q], "host": args.host, "model": m.name,
+        "saved": str(args.save),
+        "name": args.name,
+        "pose": vec,
+        "tool": tool_name,
+        "q": [float(v) for v in q],
+        "host": args.host,
+        "model": m.name,
         "nominal_fk_difference_mm": d_mm,
         "nominal_fk_pose": [float(v) for v in pose_to_vector(T_fk)],
     }

@@ -8,9 +8,15 @@ from urctl.models import MODEL_NAMES
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("view", help="serve the browser 3D viewer (robot, frames, goal gizmo, replays)")
-    p.add_argument("--model", default=None, metavar="NAME",
-                   help=f"robot model: {', '.join(MODEL_NAMES)} (default ur5, or the run's)")
+    p = sub.add_parser(
+        "view", help="serve the browser 3D viewer (robot, frames, goal gizmo, replays)"
+    )
+    p.add_argument(
+        "--model",
+        default=None,
+        metavar="NAME",
+        help=f"robot model: {', '.join(MODEL_NAMES)} (default ur5, or the run's)",
+    )
     p.add_argument("--port", type=int, default=8080, help="HTTP port on 127.0.0.1 (default 8080)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser window")
     p.add_argument("--run", default=None, metavar="DIR", help="replay a finished run's log.jsonl")

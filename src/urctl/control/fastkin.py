@@ -77,12 +77,24 @@ class StepKinematics:
     def clearance(self, q: Array) -> float:
         """Same as :func:`urctl.control.safety.table_clearance` for one configuration."""
         if self.compiled:
-            return float(_kernels.clearance(np.ascontiguousarray(q, dtype=float), self.dh,
-                                            self.T_tool0_tcp, self.wz, self.margin, self.tcp_margin))
+            return float(
+                _kernels.clearance(
+                    np.ascontiguousarray(q, dtype=float),
+                    self.dh,
+                    self.T_tool0_tcp,
+                    self.wz,
+                    self.margin,
+                    self.tcp_margin,
+                )
+            )
         from urctl.control.safety import table_clearance
 
-        raise_cfg = SafetyConfig(T_world_base=self.Tw, table_margin_m=self.margin,
-                                 tcp_margin_m=self.tcp_margin, T_tool0_tcp=self.T_tool0_tcp)
+        raise_cfg = SafetyConfig(
+            T_world_base=self.Tw,
+            table_margin_m=self.margin,
+            tcp_margin_m=self.tcp_margin,
+            T_tool0_tcp=self.T_tool0_tcp,
+        )
         return float(table_clearance(self.model, q, raise_cfg))
 
     @staticmethod

@@ -131,7 +131,9 @@ class Controller:
         self.model = robot.model
         self.method = check_method(method)
         self.params = params or ControlParams()
-        self.T_tool0_tcp = np.eye(4) if T_tool0_tcp is None else se3.validate_pose(T_tool0_tcp, "T_tool0_tcp")
+        self.T_tool0_tcp = (
+            np.eye(4) if T_tool0_tcp is None else se3.validate_pose(T_tool0_tcp, "T_tool0_tcp")
+        )
         self.safety = SafetyConfig(
             speed_fraction=self.params.speed_fraction,
             T_world_base=np.eye(4) if T_world_base is None else np.asarray(T_world_base, float),
@@ -187,7 +189,9 @@ class Controller:
             )
         q_end = nearest_equivalent(sols[slot], q_now, self.model.q_min, self.model.q_max)
         if not np.all(np.isfinite(q_end)):
-            raise UnreachablePoseError(f"{name} is outside the joint limits in the current arm branch")
+            raise UnreachablePoseError(
+                f"{name} is outside the joint limits in the current arm branch"
+            )
         if self.kin.clearance(q_end) < -1e-9:
             raise SafetyError(
                 f"{name} would put the arm into the table margin in the current arm branch; "
@@ -219,7 +223,8 @@ class Controller:
         traj = None
         if straight:
             path = CartesianPath(
-                self.tcp_pose(self.q_cmd), T_goal,
+                self.tcp_pose(self.q_cmd),
+                T_goal,
                 speed=speed or self.params.cart_speed,
                 angular_speed=min(1.0, self.params.max_angular_speed),
             )
@@ -246,7 +251,7 @@ class Controller:
     def hold(self, duration_s: float, name: str = "hold") -> MoveResult:
         """Keep streaming the current command for ``duration_s`` (e.g. while a gripper closes)."""
         T_goal = self.tcp_pose(self.q_cmd)
-        n = max(0, int(round(duration_s / self.dt)))
+        n = max(0, round(duration_s / self.dt))
         log = MoveLog()
         wall0 = time.perf_counter()
         t0 = self.robot.time
@@ -270,12 +275,19 @@ class Controller:
                 self.robot.stop()
                 raise
         return MoveResult(
-            name=name, method=self.method, converged=True, position_error_m=float(pe),
-            rotation_error=float(re), duration_s=self.robot.time - t0, steps=n,
-            max_joint_speed_ratio=0.0, min_table_clearance_m=float(self.kin.state(self.q_cmd).height),
+            name=name,
+            method=self.method,
+            converged=True,
+            position_error_m=float(pe),
+            rotation_error=float(re),
+            duration_s=self.robot.time - t0,
+            steps=n,
+            max_joint_speed_ratio=0.0,
+            min_table_clearance_m=float(self.kin.state(self.q_cmd).height),
             min_manipulability=float(self.kin.state(self.q_cmd).manipulability),
             min_singularity=float(self.kin.state(self.q_cmd).singularity),
-            wall_time_s=time.perf_counter() - wall0, log=log,
+            wall_time_s=time.perf_counter() - wall0,
+            log=log,
         )
 
     def _run(
@@ -317,10 +329,10 @@ class Controller:
                 st = self.kin.state(q_meas)
                 # Goal at this instant (moving along a path, or fixed).
                 if path is not None:
-                    Tg, ff_goal = path.sample(t_rel)
+                    Tg, _ = path.sample(t_rel)
                     moving = t_rel < path.duration
                 else:
-                    Tg, ff_goal = T_goal, None
+                    Tg = T_goal
                     moving = traj is not None and t_rel < traj.duration
                 pe, re = self.kin.errors(st, T_goal)
                 if path is not None and moving:
@@ -377,17 +389,27 @@ class Controller:
         dur = robot.time - t0
         if not converged and not msg:
             if settle:
-                msg = (f"{name}: not converged within the {budget:.1f} s budget "
-                       f"(error {pe * 1000:.3f} mm, rotation {re:.2e})")
+                msg = (
+                    f"{name}: not converged within the {budget:.1f} s budget "
+                    f"(error {pe * 1000:.3f} mm, rotation {re:.2e})"
+                )
             else:
                 converged = True
         return MoveResult(
-            name=name, method=self.method, converged=converged,
-            position_error_m=float(pe), rotation_error=float(re), duration_s=float(dur),
-            steps=steps, max_joint_speed_ratio=float(max_ratio),
+            name=name,
+            method=self.method,
+            converged=converged,
+            position_error_m=float(pe),
+            rotation_error=float(re),
+            duration_s=float(dur),
+            steps=steps,
+            max_joint_speed_ratio=float(max_ratio),
             min_table_clearance_m=float(min_clear),
-            min_manipulability=float(min_manip), min_singularity=float(min_sing),
-            wall_time_s=time.perf_counter() - wall0, message=msg, log=log,
+            min_manipulability=float(min_manip),
+            min_singularity=float(min_sing),
+            wall_time_s=time.perf_counter() - wall0,
+            message=msg,
+            log=log,
             max_tracking_error_m=max_track,
         )
 
@@ -432,7 +454,9 @@ class Controller:
         d = np.mod(sols - q_prev + np.pi, 2.0 * np.pi) - np.pi
         cand = q_prev + d
         lo, hi = self.model.q_min, self.model.q_max
-        cand = np.where(cand > hi, cand - 2.0 * np.pi, np.where(cand < lo, cand + 2.0 * np.pi, cand))
+        cand = np.where(
+            cand > hi, cand - 2.0 * np.pi, np.where(cand < lo, cand + 2.0 * np.pi, cand)
+        )
         dist = np.sum(d * d, axis=-1)
         dist = np.where(np.isfinite(dist), dist, np.inf)
         k = int(np.argmin(dist))

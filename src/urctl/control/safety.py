@@ -119,8 +119,11 @@ class SafetyFilter:
             return q_prev.copy()
         if _kernels.HAVE_NUMBA:
             q, clipped, scale = _kernels.clip_scale(
-                np.ascontiguousarray(q_prev, dtype=np.float64), q_cmd, self.model.q_min,
-                self.model.q_max, self._step_lim,
+                np.ascontiguousarray(q_prev, dtype=np.float64),
+                q_cmd,
+                self.model.q_min,
+                self.model.q_max,
+                self._step_lim,
             )
             if scale < 0.0:  # non-finite command (NaN near a singularity): hold position
                 self.interventions += 1

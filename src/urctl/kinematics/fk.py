@@ -44,7 +44,9 @@ def as_joints(q: ArrayLike, name: str = "q") -> Array:
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"{name} must be numbers ({exc})") from None
     if arr.ndim == 0 or arr.shape[-1] != 6:
-        raise InvalidInputError(f"{name} must have 6 joint angles per row (shape (..., 6)), got {arr.shape}")
+        raise InvalidInputError(
+            f"{name} must have 6 joint angles per row (shape (..., 6)), got {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{name} contains NaN or infinity; joint angles must be finite")
     return arr
@@ -100,7 +102,14 @@ def _fk_tool0(model: URModel, q: Array) -> Array:
         d1, d4, d5, d6 = model.d[0], model.d[3], model.d[4], model.d[5]
         a2, a3 = model.a[1], model.a[2]
         c1, s1, c2, s2, c5, s5, c6, s6 = (
-            c[..., 0], s[..., 0], c[..., 1], s[..., 1], c[..., 4], s[..., 4], c[..., 5], s[..., 5]
+            c[..., 0],
+            s[..., 0],
+            c[..., 1],
+            s[..., 1],
+            c[..., 4],
+            s[..., 4],
+            c[..., 5],
+            s[..., 5],
         )
         t23 = th[..., 1] + th[..., 2]
         t234 = t23 + th[..., 3]
@@ -171,10 +180,10 @@ def fk(
         return _fk_tool0(model, qa) @ T_TOOL0_EE_LINK
     if frame == "tcp":
         if T_tool0_tcp is None:
-            raise InvalidInputError("frame='tcp' needs T_tool0_tcp (the tool offset from the flange)")
+            raise InvalidInputError(
+                "frame='tcp' needs T_tool0_tcp (the tool offset from the flange)"
+            )
         return _fk_tool0(model, qa) @ np.asarray(T_tool0_tcp, dtype=np.float64)
     if frame.startswith("dh") and frame[2:].isdigit() and 0 <= int(frame[2:]) <= 6:
         return fk_all(model, qa)[..., int(frame[2:]), :, :]
-    raise InvalidInputError(
-        f"unknown frame {frame!r}; choose tool0, ee_link, tcp or dh0..dh6"
-    )
+    raise InvalidInputError(f"unknown frame {frame!r}; choose tool0, ee_link, tcp or dh0..dh6")

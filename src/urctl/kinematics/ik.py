@@ -94,7 +94,9 @@ def _into_limits(q: Array, q_min: Array, q_max: Array) -> Array:
     return np.where(bad, np.nan, out)
 
 
-def _singular_q6(model: URModel, T: Array, s1: Array, c1: Array, q6: Array, singular: Array) -> Array:
+def _singular_q6(
+    model: URModel, T: Array, s1: Array, c1: Array, q6: Array, singular: Array
+) -> Array:
     """At the wrist singularity keep ``q6`` (the reference's) if the wrist is reachable with
     it, else the nearest of 16 evenly spaced values that is (same rule as the compiled path)."""
     d1, d5, d6 = model.d[0], model.d[4], model.d[5]
@@ -109,7 +111,11 @@ def _singular_q6(model: URModel, T: Array, s1: Array, c1: Array, q6: Array, sing
         cc6, ss6 = np.cos(cand), np.sin(cand)
         q04 = (
             p[..., None, None, :]
-            + d5 * (ss6[..., None] * R[..., None, None, :, 0] + cc6[..., None] * R[..., None, None, :, 1])
+            + d5
+            * (
+                ss6[..., None] * R[..., None, None, :, 0]
+                + cc6[..., None] * R[..., None, None, :, 1]
+            )
             - d6 * R[..., None, None, :, 2]
         )
         xx = c1[..., :, None] * q04[..., 0] + s1[..., :, None] * q04[..., 1]

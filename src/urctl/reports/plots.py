@@ -66,7 +66,9 @@ def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, to
     return Path(path)
 
 
-def plot_joints(moves: list[Any], path: str | Path, title: str, qd_max: np.ndarray, speed_fraction: float) -> Path:
+def plot_joints(
+    moves: list[Any], path: str | Path, title: str, qd_max: np.ndarray, speed_fraction: float
+) -> Path:
     """Joint angles and speeds vs robot time, with the speed limits."""
     plt = _plt()
     d = _concat(moves)
@@ -82,9 +84,17 @@ def plot_joints(moves: list[Any], path: str | Path, title: str, qd_max: np.ndarr
             ax1.plot(t, q[:, j], color=cmap(j), lw=1.4, label=JOINT_NAMES[j])
             ax2.plot(t[1:], qd[:, j], color=cmap(j), lw=1.0)
     lim = float(np.min(qd_max))
-    ax2.axhline(lim, color="r", ls="--", lw=1, label=f"joint speed limit {np.degrees(lim):.0f} deg/s")
+    ax2.axhline(
+        lim, color="r", ls="--", lw=1, label=f"joint speed limit {np.degrees(lim):.0f} deg/s"
+    )
     ax2.axhline(-lim, color="r", ls="--", lw=1)
-    ax2.axhline(lim * speed_fraction, color="orange", ls=":", lw=1, label=f"x speed fraction {speed_fraction:g}")
+    ax2.axhline(
+        lim * speed_fraction,
+        color="orange",
+        ls=":",
+        lw=1,
+        label=f"x speed fraction {speed_fraction:g}",
+    )
     ax2.axhline(-lim * speed_fraction, color="orange", ls=":", lw=1)
     ax1.set_ylabel("joint angle (rad)")
     ax2.set_ylabel("joint speed (rad/s)")

@@ -90,17 +90,21 @@ class RunLogger:
         self._f.flush()
         self.lines += 1
 
-    def sample(self, t: float, q: Any, q_cmd: Any, pe: float, re: float, force: bool = False) -> None:
+    def sample(
+        self, t: float, q: Any, q_cmd: Any, pe: float, re: float, force: bool = False
+    ) -> None:
         if not force and t < self._next_t:
             return
         self._next_t = t + self.period
-        self._write({
-            "t": round(float(t), 6),
-            "q": [round(float(x), 7) for x in q],
-            "q_cmd": [round(float(x), 7) for x in q_cmd],
-            "pe": float(pe) if np.isfinite(pe) else None,
-            "re": float(re) if np.isfinite(re) else None,
-        })
+        self._write(
+            {
+                "t": round(float(t), 6),
+                "q": [round(float(x), 7) for x in q],
+                "q_cmd": [round(float(x), 7) for x in q_cmd],
+                "pe": float(pe) if np.isfinite(pe) else None,
+                "re": float(re) if np.isfinite(re) else None,
+            }
+        )
 
     def __call__(self, t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
         self.sample(t, q, q_cmd, pe, re)

@@ -27,7 +27,7 @@ from urctl import se3
 from urctl.backends.base import PEN, Robot, Tool
 from urctl.control.loop import Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
-from urctl.errors import RobotFaultError, InvalidInputError, UrctlError
+from urctl.errors import InvalidInputError, RobotFaultError, UrctlError
 from urctl.trajectory.cartesian import CartesianPath, PolylinePath
 
 Array = NDArray[np.float64]
@@ -124,15 +124,25 @@ def _pose(p: Array, R: Array) -> Array:
     return T
 
 
-def check_drawing(controller: Controller, strokes: list[Array], T_base_paper: Array, lift_m: float) -> None:
+def check_drawing(
+    controller: Controller, strokes: list[Array], T_base_paper: Array, lift_m: float
+) -> None:
     """Refuse before motion if any stroke point (at the paper and at the lift height) is
     unreachable or unsafe; names the stroke and point."""
     R = T_base_paper[:3, :3] @ R_PAPER_TCP
     for k, s in enumerate(strokes):
         pts = _paper_points(s, T_base_paper, 0.0)
         # Corners of the stroke's bounding box plus its ends cover the reach check cheaply.
-        idx = sorted({0, len(s) - 1, int(np.argmin(s[:, 0])), int(np.argmax(s[:, 0])),
-                      int(np.argmin(s[:, 1])), int(np.argmax(s[:, 1]))})
+        idx = sorted(
+            {
+                0,
+                len(s) - 1,
+                int(np.argmin(s[:, 0])),
+                int(np.argmax(s[:, 0])),
+                int(np.argmin(s[:, 1])),
+                int(np.argmax(s[:, 1])),
+            }
+        )
         for i in idx:
             for z in (0.0, lift_m):
                 p = pts[i] + z * T_base_paper[:3, 2]
@@ -143,7 +153,10 @@ def check_drawing(controller: Controller, strokes: list[Array], T_base_paper: Ar
 
 
 def trace_deviation_m(
-    trace_xy_m: Array, trace_t: Array, strokes_mm: list[Array], windows: list[tuple[int, float, float]]
+    trace_xy_m: Array,
+    trace_t: Array,
+    strokes_mm: list[Array],
+    windows: list[tuple[int, float, float]],
 ) -> float | None:
     """Largest distance (m) of recorded pen-down points from the stroke being drawn at that
     time (point-to-polyline distance in the paper plane). ``None`` without a trace."""
@@ -195,8 +208,12 @@ def run_drawing(
         raise InvalidInputError(f"first stroke {first_stroke} is outside 0..{len(strokes_mm) - 1}")
     robot.set_tool(settings.tool)
     ctl = Controller(
-        robot, method, params, T_tool0_tcp=settings.tool.T_tool0_tcp,
-        tcp_margin_m=-(settings.press_m + 0.002), observer=observer,
+        robot,
+        method,
+        params,
+        T_tool0_tcp=settings.tool.T_tool0_tcp,
+        tcp_margin_m=-(settings.press_m + 0.002),
+        observer=observer,
     )
     check_drawing(ctl, strokes_mm[first_stroke:], T_base_paper, settings.lift_m)
     R = T_base_paper[:3, :3] @ R_PAPER_TCP
@@ -230,29 +247,52 @@ def run_drawing(
                 if h < settings.lift_m - 1e-4 and h > -0.02:
                     T_up = T_now.copy()
                     T_up[:3, 3] += (settings.lift_m - h) * up
-                    results.append(ctl.require(ctl.follow(
-                        CartesianPath(T_now, T_up, speed=min(0.05, settings.travel_speed)),
-                        name="lift pen", settle=False)))
+                    results.append(
+                        ctl.require(
+                            ctl.follow(
+                                CartesianPath(T_now, T_up, speed=min(0.05, settings.travel_speed)),
+                                name="lift pen",
+                                settle=False,
+                            )
+                        )
+                    )
                 res = ctl.move_to(above, name=f"approach stroke {k}")
             else:
                 p0 = ctl.tcp_pose(ctl.q_cmd)[:3, 3]
                 travel += float(np.linalg.norm(p0 - above[:3, 3]))
-                res = ctl.move_to(above, straight=True, speed=settings.travel_speed,
-                                  name=f"travel to stroke {k}", settle=False)
+                res = ctl.move_to(
+                    above,
+                    straight=True,
+                    speed=settings.travel_speed,
+                    name=f"travel to stroke {k}",
+                    settle=False,
+                )
             results.append(ctl.require(res))
             down = _pose(pts[0] - settings.press_m * up, R)
-            results.append(ctl.require(ctl.follow(
-                CartesianPath(above, down, speed=min(0.05, settings.travel_speed)),
-                name=f"pen down {k}", settle=False)))
+            results.append(
+                ctl.require(
+                    ctl.follow(
+                        CartesianPath(above, down, speed=min(0.05, settings.travel_speed)),
+                        name=f"pen down {k}",
+                        settle=False,
+                    )
+                )
+            )
             emit("pen_down", stroke=k)
             t_start = robot.time
             stroke = PolylinePath(pts - settings.press_m * up, R, speed=settings.pen_speed)
             results.append(ctl.require(ctl.follow(stroke, name=f"stroke {k}", settle=False)))
             windows.append((k, t_start, robot.time))
             lift = _pose(pts[-1] + settings.lift_m * up, R)
-            results.append(ctl.require(ctl.follow(
-                CartesianPath(stroke.T_end, lift, speed=min(0.05, settings.travel_speed)),
-                name=f"pen up {k}", settle=False)))
+            results.append(
+                ctl.require(
+                    ctl.follow(
+                        CartesianPath(stroke.T_end, lift, speed=min(0.05, settings.travel_speed)),
+                        name=f"pen up {k}",
+                        settle=False,
+                    )
+                )
+            )
             emit("pen_up", stroke=k)
             emit("stroke_done", stroke=k)
             done = k + 1
@@ -272,29 +312,52 @@ def run_drawing(
     if deviation is None and windows:
         # No contact model: deviation of the measured TCP from the stroke while down.
         deviation = _tcp_deviation(ctl, results, strokes_mm, windows, T_base_paper)
-    down_len = sum(float(np.sum(np.linalg.norm(np.diff(np.asarray(s) * 1e-3, axis=0), axis=1)))
-                   for s in strokes_mm)
-    up_travel = sum(float(np.linalg.norm((np.asarray(strokes_mm[i + 1])[0] - np.asarray(strokes_mm[i])[-1]) * 1e-3))
-                    for i in range(len(strokes_mm) - 1))
+    down_len = sum(
+        float(np.sum(np.linalg.norm(np.diff(np.asarray(s) * 1e-3, axis=0), axis=1)))
+        for s in strokes_mm
+    )
+    up_travel = sum(
+        float(
+            np.linalg.norm(
+                (np.asarray(strokes_mm[i + 1])[0] - np.asarray(strokes_mm[i])[-1]) * 1e-3
+            )
+        )
+        for i in range(len(strokes_mm) - 1)
+    )
     del travel
     return DrawReport(
-        method=method, model=robot.model.name, backend=robot.name, success=success,
-        strokes=len(strokes_mm), strokes_done=done, first_stroke=first_stroke,
+        method=method,
+        model=robot.model.name,
+        backend=robot.name,
+        success=success,
+        strokes=len(strokes_mm),
+        strokes_done=done,
+        first_stroke=first_stroke,
         points=int(sum(len(s) for s in strokes_mm)),
-        pen_down_length_m=down_len, pen_up_travel_m=up_travel, plan_time_s=plan_time_s,
-        drawing_time_s=robot.time - t0, wall_time_s=time.perf_counter() - wall0,
+        pen_down_length_m=down_len,
+        pen_up_travel_m=up_travel,
+        plan_time_s=plan_time_s,
+        drawing_time_s=robot.time - t0,
+        wall_time_s=time.perf_counter() - wall0,
         max_path_deviation_m=deviation,
         max_tracking_error_m=max((r.max_tracking_error_m for r in results), default=0.0),
         max_joint_speed_ratio=max((r.max_joint_speed_ratio for r in results), default=0.0),
         min_table_clearance_m=min((r.min_table_clearance_m for r in results), default=float("nan")),
-        collisions=int(collisions["total"]) if collisions else 0, collision_detail=collisions,
-        message=message, stroke_windows=windows, moves=results, fault=fault,
+        collisions=int(collisions["total"]) if collisions else 0,
+        collision_detail=collisions,
+        message=message,
+        stroke_windows=windows,
+        moves=results,
+        fault=fault,
     )
 
 
 def _tcp_deviation(
-    ctl: Controller, results: list[MoveResult], strokes_mm: list[Array],
-    windows: list[tuple[int, float, float]], T_base_paper: Array,
+    ctl: Controller,
+    results: list[MoveResult],
+    strokes_mm: list[Array],
+    windows: list[tuple[int, float, float]],
+    T_base_paper: Array,
 ) -> float:
     """Deviation from the measured TCP while drawing (kinematic backend: no contact model)."""
     ts: list[float] = []

@@ -37,7 +37,14 @@ from urctl.kinematics.fk import fk
 
 Array = NDArray[np.float64]
 
-__all__ = ["CUBE_SIZE", "PickPlaceReport", "PickPlaceTask", "Waypoint", "plan_waypoints", "run_pick_place"]
+__all__ = [
+    "CUBE_SIZE",
+    "PickPlaceReport",
+    "PickPlaceTask",
+    "Waypoint",
+    "plan_waypoints",
+    "run_pick_place",
+]
 
 #: Edge of the simulated cube (m); the grasp frame is its centre.
 CUBE_SIZE = 0.04
@@ -145,7 +152,10 @@ def check_frames(task: PickPlaceTask, controller: Controller) -> None:
                 f"(cosine with down = {z_world:.2f}); rotate it so the tool approaches from above, "
                 "e.g. rx=3.14159 for straight down"
             )
-        for name, TT in ((label, T), (f"{label} + z_offset", _raised(T, task.z_offset, task.T_world_base))):
+        for name, TT in (
+            (label, T),
+            (f"{label} + z_offset", _raised(T, task.z_offset, task.T_world_base)),
+        ):
             try:
                 controller.check_goal(TT, f"{name} frame")
             except UnreachablePoseError as exc:
@@ -168,8 +178,12 @@ def run_pick_place(
     params = params or ControlParams()
     robot.set_tool(task.tool)
     ctl = Controller(
-        robot, method, params, T_tool0_tcp=task.tool.T_tool0_tcp,
-        T_world_base=task.T_world_base, observer=observer,
+        robot,
+        method,
+        params,
+        T_tool0_tcp=task.tool.T_tool0_tcp,
+        T_world_base=task.T_world_base,
+        observer=observer,
     )
     check_frames(task, ctl)
     has_object = spawn_object and hasattr(robot, "add_cube") and task.tool.kind == "gripper"
@@ -205,16 +219,18 @@ def run_pick_place(
                     on_event("fault", {"t": robot.time, "fault": exc.kind, "message": str(exc)})
             break
         results.append(res)
-        rows.append({
-            "name": wp.name,
-            "kind": wp.kind,
-            "converged": res.converged,
-            "position_error_m": res.position_error_m,
-            "rotation_error": res.rotation_error,
-            "duration_s": res.duration_s,
-            "steps": res.steps,
-            "t_start_s": res.log.t[0] if res.log.t else robot.time,
-        })
+        rows.append(
+            {
+                "name": wp.name,
+                "kind": wp.kind,
+                "converged": res.converged,
+                "position_error_m": res.position_error_m,
+                "rotation_error": res.rotation_error,
+                "duration_s": res.duration_s,
+                "steps": res.steps,
+                "t_start_s": res.log.t[0] if res.log.t else robot.time,
+            }
+        )
         if on_event:
             on_event("waypoint", {"name": wp.name, "t": robot.time, "converged": res.converged})
         if not res.converged:

@@ -97,12 +97,18 @@ def load_task_file(path: str | Path) -> dict[str, Any]:
                 or len(value) != 6
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
             ):
-                raise TaskFileError(f"{where}: {key} must be a list of 6 numbers {unit}, got {value!r}")
+                raise TaskFileError(
+                    f"{where}: {key} must be a list of 6 numbers {unit}, got {value!r}"
+                )
             if not all(math.isfinite(float(v)) for v in value):
                 raise TaskFileError(f"{where}: {key} must be finite numbers, got {value!r}")
             out[key] = [float(v) for v in value]
         elif kind == "float":
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if (
+                not isinstance(value, (int, float))
+                or isinstance(value, bool)
+                or not math.isfinite(value)
+            ):
                 raise TaskFileError(f"{where}: {key} must be a finite number, got {value!r}")
             out[key] = float(value)
         else:

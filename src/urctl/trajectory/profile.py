@@ -29,7 +29,11 @@ class Trapezoid:
             raise InvalidInputError("trajectory distance must be finite and >= 0")
         # Derived values, computed once: at() runs every control period.
         v = min(self.vmax, math.sqrt(self.distance * self.amax))
-        T = 0.0 if self.distance == 0.0 else 2.0 * v / self.amax + (self.distance - v * v / self.amax) / v
+        T = (
+            0.0
+            if self.distance == 0.0
+            else 2.0 * v / self.amax + (self.distance - v * v / self.amax) / v
+        )
         object.__setattr__(self, "_v", v)
         object.__setattr__(self, "_ta", v / self.amax)
         object.__setattr__(self, "_T", T)

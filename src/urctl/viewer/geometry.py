@@ -20,8 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import T_BASE_LINK_BASE, as_joints, dh_transforms, fk_all
-from urctl.models import URModel
-from urctl.models import JOINT_NAMES
+from urctl.models import JOINT_NAMES, URModel
 
 __all__ = [
     "LinkMesh",

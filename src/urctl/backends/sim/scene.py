@@ -43,8 +43,7 @@ from numpy.typing import NDArray
 from urctl.backends.base import Tool
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import T_BASE_LINK_BASE
-from urctl.models import URModel
-from urctl.models import JOINT_NAMES, LINK_NAMES
+from urctl.models import JOINT_NAMES, LINK_NAMES, URModel
 
 __all__ = [
     "ARM_JOINTS",
