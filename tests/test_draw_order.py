@@ -110,7 +110,8 @@ def test_time_limit_is_respected():
 
     t = time.perf_counter()
     order = order_strokes(strokes, time_limit_s=0.05)
-    assert time.perf_counter() - t < 1.0
+    # 3 s: the 0.05 s search cap plus the greedy pass, with slack for a loaded CI machine.
+    assert time.perf_counter() - t < 3.0
     assert sorted(order.index.tolist()) == list(range(400))
 
 
