@@ -145,17 +145,20 @@ if _HAVE:
         return 0
 
     @_njit(cache=True, nogil=True)
-    def _residual_ok(T, P, c1, s1, q2, q3, q4, c5, s5, c6, s6):  # type: ignore[no-untyped-def]  # pragma: no cover
-        """FK of the solution (sines of q1, q5, q6 reused) compared with T."""
+    def _residual_ok(T, P, c1, s1, q2, c3, s3, q4, c5, s5, c6, s6):  # type: ignore[no-untyped-def]  # pragma: no cover
+        """FK of the solution compared with T. The sines and cosines are those of the
+        returned angles: q1, q5, q6 (computed once per branch), q2 and q4 here, and q3's
+        exactly from its defining cosine (q3 = +-acos(c3), s3 = +-sqrt(1 - c3^2)); the sums
+        q2+q3 and q2+q3+q4 use the angle-sum identities."""
         d1, a2, a3, d4, d5, d6 = P[0], P[1], P[2], P[3], P[4], P[5]
-        t23 = q2 + q3
-        t234 = t23 + q4
         c2 = math.cos(q2)
         s2 = math.sin(q2)
-        c23 = math.cos(t23)
-        s23 = math.sin(t23)
-        c234 = math.cos(t234)
-        s234 = math.sin(t234)
+        c4 = math.cos(q4)
+        s4 = math.sin(q4)
+        c23 = c2 * c3 - s2 * s3
+        s23 = s2 * c3 + c2 * s3
+        c234 = c23 * c4 - s23 * s4
+        s234 = s23 * c4 + c23 * s4
         u = s1 * s5 + c1 * c234 * c5
         w = c1 * s5 - c234 * c5 * s1
         r00 = c6 * u - c1 * s234 * s6
@@ -208,7 +211,6 @@ if _HAVE:
             return 0
         phi = math.acos(min(1.0, max(-1.0, ratio)))
         psi = math.atan2(p5y, p5x)
-        sol = np.empty(6)
         for ish in range(2):
             q1 = psi + (phi if ish == 0 else -phi) + 0.5 * math.pi
             s1 = math.sin(q1)
@@ -277,11 +279,12 @@ if _HAVE:
                 r2 = T[2, 0] * e0 + T[2, 1] * e1 + T[2, 2] * e2
                 q234 = math.atan2(r2, c1 * r0 + s1 * r1)
                 beta = math.atan2(y1, x1)
-                # Trig of q1, q5, q6 from the angles themselves, for the FK check.
-                ck1 = math.cos(q1)
-                sk1 = math.sin(q1)
-                ck5 = math.cos(q5)
-                sk5 = math.sin(q5)
+                # Trig of the returned q1, q5, q6 for the FK check: c1, s1 are cos/sin(q1);
+                # c5, s5 are cos/sin(+-a5) (cos is even, sin odd: exact); q6's here.
+                ck1 = c1
+                sk1 = s1
+                ck5 = c5
+                sk5 = s5
                 ck6 = math.cos(q6)
                 sk6 = math.sin(q6)
                 for ie in range(2):
@@ -289,6 +292,8 @@ if _HAVE:
                     s3 = sin_a3 if ie == 0 else -sin_a3
                     q2 = beta - math.atan2(a3 * s3, a2 + a3 * c3)
                     q4 = q234 - q2 - q3
+                    slot = 4 * ish + 2 * iw + ie
+                    sol = out[slot]  # written in place, reset to NaN if rejected
                     sol[0] = _wrap1(q1)
                     sol[1] = _wrap1(q2)
                     sol[2] = q3
@@ -305,15 +310,13 @@ if _HAVE:
                                 sol[j] = v - 2.0 * math.pi
                             else:
                                 ok = False
+                    if ok and check:
+                        ok = _residual_ok(
+                            T, P, ck1, sk1, sol[1], c3, s3, sol[3], ck5, sk5, ck6, sk6
+                        )
                     if not ok:
-                        continue
-                    if check and not _residual_ok(
-                        T, P, ck1, sk1, sol[1], sol[2], sol[3], ck5, sk5, ck6, sk6
-                    ):
-                        continue
-                    slot = 4 * ish + 2 * iw + ie
-                    for j in range(6):
-                        out[slot, j] = sol[j]
+                        for j in range(6):
+                            sol[j] = np.nan
         return 0
 
     @_njit(cache=True, parallel=True, nogil=True)
