@@ -212,3 +212,36 @@ def test_resume_from_a_pen_down_pose_lifts_before_travelling():
     near = P[:, 2] < 0.003  # pen tip within 3 mm of the paper (the pen's 2 mm press plus 1 mm)
     # While that close, it must not slide sideways more than a pen line's width (0.5 mm).
     assert np.max(np.linalg.norm(P[near, :2] - P[0, :2], axis=1)) <= 5e-4
+
+
+@pytest.mark.sim
+def test_sim_pen_trace_matches_the_plan_both_ways():
+    """In simulation the recorded ink is the plan: every trace point is near a stroke
+    (deviation) and every stroke is inked along its whole length (coverage)."""
+    from urctl.backends.base import PEN
+    from urctl.backends.sim import SimRobot
+
+    robot = SimRobot(UR5, tool=PEN, q0=HOME)
+    try:
+        robot.add_paper(T_PAPER, 0.08, 0.08)
+        rep = run_drawing(robot, STROKES, T_PAPER, "ik")
+        assert rep.success, rep.message
+        assert rep.collisions == 0
+        # 0.5 mm: the issue's bound on the pen's distance from the plan while down.
+        assert rep.max_path_deviation_m is not None and rep.max_path_deviation_m <= 5e-4
+        trace = robot.pen_trace().points[:, :2] * 1000.0  # mm in the paper frame
+        assert len(trace) > 100
+        for stroke in STROKES:
+            # Sample each stroke every 0.5 mm and find the nearest ink.
+            pts = []
+            for i in range(len(stroke) - 1):
+                a, b = stroke[i], stroke[i + 1]
+                n = max(2, int(np.linalg.norm(b - a) / 0.5))
+                pts.append(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))
+            P = np.concatenate(pts)
+            d = np.min(np.linalg.norm(P[:, None, :] - trace[None, :, :], axis=2), axis=1)
+            # 1 mm: contact points are recorded per control period at 50 mm/s (0.1 mm
+            # apart) within the pen's 0.5 mm deviation; a gap would show as several mm.
+            assert d.max() <= 1.0, (stroke.tolist(), float(d.max()))
+    finally:
+        robot.close()
