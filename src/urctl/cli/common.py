@@ -241,3 +241,21 @@ def viewer_observer(viewer: Any, real_time: bool = True) -> Any:
             time.sleep(ahead)
 
     return observer
+
+
+def tracking_summary(robot: Any) -> dict[str, Any] | None:
+    """Joint tracking error and effort of a simulated run (None on other backends)."""
+    log_fn = getattr(robot, "tracking_log", None)
+    if log_fn is None:
+        return None
+    log = log_fn()
+    if len(log) == 0:
+        return None
+    err = np.abs(log.error)
+    eff = np.abs(log.effort)
+    return {
+        "periods": len(log),
+        "max_joint_error_rad": float(err.max()),
+        "rms_joint_error_rad": float(np.sqrt(np.mean(err * err))),
+        "max_effort_nm": [float(x) for x in eff.max(axis=0)],
+    }

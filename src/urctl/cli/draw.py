@@ -22,6 +22,7 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     speed_fraction,
+    tracking_summary,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_pose
@@ -292,11 +293,13 @@ def execute(
         logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
         raise
     finally:
+        tracking = tracking_summary(robot)
         robot.close()
         logger.close()
         if viewer is not None:
             viewer.close()
     report = rep.to_dict()
+    report["sim_tracking"] = tracking
     report["plan"] = state["plan"]
     report["out"] = str(out)
     report["pen_up_travel_m"] = state["plan"]["pen_up_travel_m"]

@@ -14,6 +14,7 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     speed_fraction,
+    tracking_summary,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
@@ -129,11 +130,13 @@ def cmd_move(args: argparse.Namespace) -> int:
         if video:
             report["video"] = video
     finally:
+        tracking = tracking_summary(robot)
         robot.close()
         logger.close()
         if viewer is not None:
             viewer.close()
     report["out"] = str(out)
+    report["sim_tracking"] = tracking
     write_json_atomic(out / "report.json", report)
     if args.json:
         print_json(report)

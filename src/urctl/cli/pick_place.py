@@ -18,6 +18,7 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     speed_fraction,
+    tracking_summary,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
@@ -205,11 +206,13 @@ def run_one(
         logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
         raise
     finally:
+        tracking = tracking_summary(robot)
         robot.close()
         logger.close()
         if viewer is not None:
             viewer.close()
     report = rep.to_dict()
+    report["sim_tracking"] = tracking
     report["tol_p"] = params.tol_p
     report["tol_r"] = params.tol_r
     report["speed_fraction"] = params.speed_fraction
