@@ -7,7 +7,7 @@ Speed limits are the joint maximum speeds in each robot's user manual.
 
 >>> import urctl
 >>> m = urctl.model("ur5")
->>> m.d[0], m.a[1]
+>>> float(m.d[0]), float(m.a[1])
 (0.089159, -0.425)
 """
 

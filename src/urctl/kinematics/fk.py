@@ -160,7 +160,7 @@ def fk(
     >>> import numpy as np, urctl
     >>> T = urctl.fk(urctl.model("ur5"), np.zeros(6))
     >>> np.round(T[:3, 3], 5).tolist()
-    [-0.81725, -0.19145, -0.005491]
+    [-0.81725, -0.19145, -0.00549]
     """
     if (
         frame == "tool0"
