@@ -287,10 +287,12 @@ if _HAVE:
                 sk5 = s5
                 ck6 = math.cos(q6)
                 sk6 = math.sin(q6)
+                # atan2 is odd in its first argument, so the elbow pair shares one call.
+                gamma = math.atan2(a3 * sin_a3, a2 + a3 * c3)
                 for ie in range(2):
                     q3 = a3c if ie == 0 else -a3c
                     s3 = sin_a3 if ie == 0 else -sin_a3
-                    q2 = beta - math.atan2(a3 * s3, a2 + a3 * c3)
+                    q2 = beta - (gamma if ie == 0 else -gamma)
                     q4 = q234 - q2 - q3
                     slot = 4 * ish + 2 * iw + ie
                     sol = out[slot]  # written in place, reset to NaN if rejected
