@@ -259,3 +259,16 @@ def tracking_summary(robot: Any) -> dict[str, Any] | None:
         "rms_joint_error_rad": float(np.sqrt(np.mean(err * err))),
         "max_effort_nm": [float(x) for x in eff.max(axis=0)],
     }
+
+
+def warn_unfired_fault(robot: Any) -> None:
+    """Tell the user when an injected fault was scheduled after the run ended."""
+    spec = getattr(robot, "spec", None)
+    if spec is not None and getattr(robot, "faulted_at", 1.0) is None:
+        import sys
+
+        when = f"step {spec.at_step}" if spec.at_step is not None else f"{spec.at_time_s:g} s"
+        sys.stderr.write(
+            f"urctl: warning: --inject {spec.kind} at {when} never fired: the run ended first "
+            f"(at {robot.time:.3f} s, step {robot.steps})\n"
+        )

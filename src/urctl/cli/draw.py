@@ -23,6 +23,7 @@ from urctl.cli.common import (
     preview_guard,
     speed_fraction,
     tracking_summary,
+    warn_unfired_fault,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_pose
@@ -294,6 +295,7 @@ def execute(
         raise
     finally:
         tracking = tracking_summary(robot)
+        warn_unfired_fault(robot)
         robot.close()
         logger.close()
         if viewer is not None:

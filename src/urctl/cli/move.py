@@ -15,6 +15,7 @@ from urctl.cli.common import (
     preview_guard,
     speed_fraction,
     tracking_summary,
+    warn_unfired_fault,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
@@ -131,6 +132,7 @@ def cmd_move(args: argparse.Namespace) -> int:
             report["video"] = video
     finally:
         tracking = tracking_summary(robot)
+        warn_unfired_fault(robot)
         robot.close()
         logger.close()
         if viewer is not None:

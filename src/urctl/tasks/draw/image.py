@@ -123,6 +123,8 @@ def load_image(
     decoding) or :class:`ImageDecodeError` (corrupt or unsupported bytes).
     """
     p = Path(path)
+    if p.exists() and not p.is_file():
+        raise ImageDecodeError(str(path), "it is a folder or a special file, not an image file")
     if not p.is_file():
         raise ImageNotFoundError(str(path))
     size = p.stat().st_size
