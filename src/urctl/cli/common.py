@@ -196,7 +196,7 @@ def maybe_video(robot: Any, path: str | None) -> Iterator[str | None]:
         robot.stop_video()
 
 
-def start_viewer(args: argparse.Namespace, model: Any) -> Any:
+def start_viewer(args: argparse.Namespace, model: Any, T_tool0_tcp: Any = None) -> Any:
     """The live browser viewer when ``--viewer`` was given (``urctl[viewer]``), else None."""
     if not getattr(args, "viewer", False):
         return None
@@ -204,7 +204,7 @@ def start_viewer(args: argparse.Namespace, model: Any) -> Any:
 
     port = int(getattr(args, "viewer_port", 8080))
     check_port_free("127.0.0.1", port)
-    return Viewer(model, port=port, open_browser=True)
+    return Viewer(model, port=port, open_browser=True, T_tool0_tcp=T_tool0_tcp)
 
 
 def chain_observers(*observers: Any) -> Any:

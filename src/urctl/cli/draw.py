@@ -204,7 +204,7 @@ def execute(
     traces: dict[int, list[list[float]]] = {}
     from urctl.cli.common import chain_observers, start_viewer, viewer_observer
 
-    viewer = start_viewer(args, m)
+    viewer = start_viewer(args, m, PEN.T_tool0_tcp)
     if viewer is not None:
         pts = [
             np.c_[s[:, :2] * 1e-3, np.zeros(len(s))] @ T_base_paper[:3, :3].T + T_base_paper[:3, 3]

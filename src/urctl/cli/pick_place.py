@@ -175,7 +175,7 @@ def run_one(
         preview_guard(
             args, robot, lambda r: run_pick_place(r, task, cfg["method"], params), tool=tool
         )
-        viewer = start_viewer(args, m)
+        viewer = start_viewer(args, m, tool.T_tool0_tcp)
         if viewer is not None:
             viewer.show_waypoints([w.T_base_tcp for w in _wps(task, m) if w.T_base_tcp is not None])
         logger.event(

@@ -496,6 +496,22 @@ class Viewer:
             origin_color=(255, 60, 60),
             visible=not np.allclose(self.T_tool0_tcp, np.eye(4)),
         )
+        p_tcp = self.T_tool0_tcp[:3, 3]
+        length = float(np.linalg.norm(p_tcp))
+        if length > 1e-3:
+            # The mounted tool, drawn as a dark bar from the flange to the TCP (a child of the
+            # tool0 frame, so it moves with it).
+            z = p_tcp / length
+            x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+            x = x / np.linalg.norm(x)
+            R = np.column_stack([x, np.cross(z, x), z])
+            sc.add_box(
+                "/frames/tool0/tool",
+                dimensions=(0.035, 0.035, length),
+                color=(40, 40, 45),
+                position=tuple(float(v) for v in p_tcp / 2.0),
+                wxyz=tuple(float(v) for v in matrix_to_wxyz(R)),
+            )
         self._link_handles = [
             sc.add_mesh_simple(
                 f"/robot/{link.name}",

@@ -172,13 +172,14 @@ def _main(argv: list[str] | None = None) -> int:
         import socket
         import time
 
+        from urctl.backends.base import PEN
         from urctl.models import model
         from urctl.viewer import Viewer
 
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
-        with Viewer(model("ur5"), port=port) as viewer:
+        with Viewer(model("ur5"), port=port, T_tool0_tcp=PEN.T_tool0_tcp) as viewer:
             demo_scene(viewer)
             time.sleep(0.5)  # let the display thread push the scene
             # full quality (shadows, environment map) takes ~20-40 s in software WebGL
