@@ -86,27 +86,16 @@ class FaultInjectingRobot:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._robot, name)
 
-    def servo(self, q_target: NDArray[np.float64]) -> None:
+    def _refuse_after_fault(self) -> None:
+        """Count and refuse any command once the fault has happened."""
         if self.faulted_at is not None:
             self.commands_after_fault += 1
             raise RobotFaultError(
                 self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted", self.faulted_at
             )
-        if self.spec.due(self._robot.time, self.steps + 1):
-            self.faulted_at = float(self._robot.time)
-            self.fault_step = self.steps + 1
-            self._robot.stop()
-            self._events.append(RobotEvent(self.faulted_at, "fault", {"kind": self.spec.kind}))
-            raise RobotFaultError(
-                self.spec.kind,
-                f"{_MESSAGES[self.spec.kind]} at t = {self.faulted_at:.3f} s (injected: {self.spec.kind})",
-                self.faulted_at,
-            )
-        self._robot.servo(q_target)
-        self.steps += 1
 
     def _check_due(self) -> None:
-        """Fire a fault that became due while the robot moved without servo calls."""
+        """Fire the fault if it is due before the next command: stop the robot, record it."""
         if self.faulted_at is None and self.spec.due(self._robot.time, self.steps + 1):
             self.faulted_at = float(self._robot.time)
             self.fault_step = self.steps + 1
@@ -118,22 +107,22 @@ class FaultInjectingRobot:
                 self.faulted_at,
             )
 
+    def servo(self, q_target: NDArray[np.float64]) -> None:
+        self._refuse_after_fault()
+        self._check_due()
+        self._robot.servo(q_target)
+        self.steps += 1
+
     def set_gripper(self, closed: bool) -> None:
         """Refused after a fault; a fault due by now fires first."""
-        if self.faulted_at is not None:
-            self.commands_after_fault += 1
-            raise RobotFaultError(
-                self.spec.kind, f"{_MESSAGES[self.spec.kind]}; no command accepted", self.faulted_at
-            )
+        self._refuse_after_fault()
         self._check_due()
         self._robot.set_gripper(closed)
         # Closing takes robot time without servo calls: a fault due meanwhile fires now.
         self._check_due()
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
-        if self.faulted_at is not None:
-            self.commands_after_fault += 1
-            raise RobotFaultError(self.spec.kind, _MESSAGES[self.spec.kind], self.faulted_at)
+        self._refuse_after_fault()
         self._robot.move_joints(path, speed, accel)
 
     def events(self) -> list[RobotEvent]:

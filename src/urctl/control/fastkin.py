@@ -47,6 +47,7 @@ class StepKinematics:
             np.stack([model.d, model.a, np.cos(model.alpha), np.sin(model.alpha), model.q_offset])
         )
         self.compiled = _kernels.HAVE_NUMBA and model.is_nominal_ur_geometry
+        self.safety = safety
         self.margin = safety.table_margin_m
         self.tcp_margin = safety.tcp_margin_m
 
@@ -89,13 +90,7 @@ class StepKinematics:
             )
         from urctl.control.safety import table_clearance
 
-        raise_cfg = SafetyConfig(
-            T_world_base=self.Tw,
-            table_margin_m=self.margin,
-            tcp_margin_m=self.tcp_margin,
-            T_tool0_tcp=self.T_tool0_tcp,
-        )
-        return float(table_clearance(self.model, q, raise_cfg))
+        return float(table_clearance(self.model, q, self.safety))
 
     @staticmethod
     def errors(st: StepState, T_goal: Array) -> tuple[float, float]:

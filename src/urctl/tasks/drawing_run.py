@@ -225,7 +225,6 @@ def run_drawing(
     message = ""
     success = True
     done = first_stroke
-    travel = 0.0
     fault: dict[str, Any] | None = None
 
     def emit(kind: str, **data: Any) -> None:
@@ -258,8 +257,6 @@ def run_drawing(
                     )
                 res = ctl.move_to(above, name=f"approach stroke {k}")
             else:
-                p0 = ctl.tcp_pose(ctl.q_cmd)[:3, 3]
-                travel += float(np.linalg.norm(p0 - above[:3, 3]))
                 res = ctl.move_to(
                     above,
                     straight=True,
@@ -324,7 +321,6 @@ def run_drawing(
         )
         for i in range(len(strokes_mm) - 1)
     )
-    del travel
     return DrawReport(
         method=method,
         model=robot.model.name,
