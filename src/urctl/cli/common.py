@@ -272,3 +272,34 @@ def warn_unfired_fault(robot: Any) -> None:
             f"urctl: warning: --inject {spec.kind} at {when} never fired: the run ended first "
             f"(at {robot.time:.3f} s, step {robot.steps})\n"
         )
+
+
+class RunResources:
+    """What a run command opens (robot, log, viewer), closed whatever happens.
+
+    Use as ``with RunResources(robot, logger) as run: run.viewer = start_viewer(...)``.
+    On Ctrl-C the log gets an ``interrupted`` event first; on the way out the simulated
+    tracking summary is kept in :attr:`sim_tracking`, an injected fault that never fired is
+    reported, then the robot, the log and the viewer are closed.
+    """
+
+    def __init__(self, robot: Any, logger: Any) -> None:
+        self.robot = robot
+        self.logger = logger
+        self.viewer: Any = None
+        self.sim_tracking: dict[str, Any] | None = None
+
+    def __enter__(self) -> RunResources:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is KeyboardInterrupt:
+            self.logger.event(
+                "interrupted", t=self.robot.time, message="Ctrl-C: the robot was stopped"
+            )
+        self.sim_tracking = tracking_summary(self.robot)
+        warn_unfired_fault(self.robot)
+        self.robot.close()
+        self.logger.close()
+        if self.viewer is not None:
+            self.viewer.close()

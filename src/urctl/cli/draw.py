@@ -22,8 +22,6 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     speed_fraction,
-    tracking_summary,
-    warn_unfired_fault,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_pose
@@ -198,19 +196,11 @@ def execute(
     args.backend = state.get("backend") or args.backend
     robot = make_robot(args, m, HOME, PEN)
     state["backend"] = args.backend
-    if hasattr(robot, "add_paper"):
-        robot.add_paper(T_base_paper, paper_mm[0] / 1000.0, paper_mm[1] / 1000.0)
     logger = RunLogger(out / "log.jsonl")
     traces: dict[int, list[list[float]]] = {}
-    from urctl.cli.common import chain_observers, start_viewer, viewer_observer
+    from urctl.cli.common import RunResources, chain_observers, start_viewer, viewer_observer
 
-    viewer = start_viewer(args, m, PEN.T_tool0_tcp)
-    if viewer is not None:
-        pts = [
-            np.c_[s[:, :2] * 1e-3, np.zeros(len(s))] @ T_base_paper[:3, :3].T + T_base_paper[:3, 3]
-            for s in strokes
-        ]
-        viewer.show_path(np.concatenate(pts))
+    viewer: Any = None
 
     def on_event(kind: str, data: dict[str, Any]) -> None:
         if kind == "stroke_done" and hasattr(robot, "pen_trace"):
@@ -234,7 +224,17 @@ def execute(
     windows_start: dict[int, float] = {}
     video = None if args.video is None else (args.video or str(out / "video.mp4"))
     show = (not args.json) if show_progress is None else show_progress
-    try:
+    with RunResources(robot, logger) as run:
+        if hasattr(robot, "add_paper"):
+            robot.add_paper(T_base_paper, paper_mm[0] / 1000.0, paper_mm[1] / 1000.0)
+        viewer = run.viewer = start_viewer(args, m, PEN.T_tool0_tcp)
+        if viewer is not None:
+            pts = [
+                np.c_[s[:, :2] * 1e-3, np.zeros(len(s))] @ T_base_paper[:3, :3].T
+                + T_base_paper[:3, 3]
+                for s in strokes
+            ]
+            viewer.show_path(np.concatenate(pts))
         preview_guard(
             args,
             robot,
@@ -290,18 +290,8 @@ def execute(
             message=rep.message,
             strokes_done=rep.strokes_done,
         )
-    except KeyboardInterrupt:
-        logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
-        raise
-    finally:
-        tracking = tracking_summary(robot)
-        warn_unfired_fault(robot)
-        robot.close()
-        logger.close()
-        if viewer is not None:
-            viewer.close()
     report = rep.to_dict()
-    report["sim_tracking"] = tracking
+    report["sim_tracking"] = run.sim_tracking
     report["plan"] = state["plan"]
     report["out"] = str(out)
     report["pen_up_travel_m"] = state["plan"]["pen_up_travel_m"]

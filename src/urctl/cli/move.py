@@ -5,17 +5,16 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import numpy as np
-
 from urctl.cli.common import (
     HOME,
+    RunResources,
     add_run_options,
+    chain_observers,
     make_robot,
     maybe_video,
     preview_guard,
     speed_fraction,
-    tracking_summary,
-    warn_unfired_fault,
+    viewer_observer,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
@@ -76,8 +75,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     out = make_run_dir(args.out, "move")
     robot = make_robot(args, m, q0, NO_TOOL)
     logger = RunLogger(out / "log.jsonl")
-    viewer = None
-    try:
+    with RunResources(robot, logger) as run:
         preview_guard(
             args,
             robot,
@@ -86,17 +84,8 @@ def cmd_move(args: argparse.Namespace) -> int:
             ),
             tool=NO_TOOL,
         )
-        viewer = _maybe_viewer(args, m)
-
-        from urctl.cli.common import viewer_observer
-
-        show = viewer_observer(viewer)
-
-        def observer(t: float, q: np.ndarray, qc: np.ndarray, pe: float, re: float) -> None:
-            logger(t, q, qc, pe, re)
-            if show is not None:
-                show(t, q, qc, pe, re)
-
+        viewer = run.viewer = _maybe_viewer(args, m)
+        observer = chain_observers(logger, viewer_observer(viewer))
         logger.event(
             "start",
             t=robot.time,
@@ -119,9 +108,6 @@ def cmd_move(args: argparse.Namespace) -> int:
                 "fault" if hasattr(exc, "kind") else "error", t=robot.time, message=str(exc)
             )
             raise
-        except KeyboardInterrupt:
-            logger.event("interrupted", t=robot.time)
-            raise
         logger.event("end", t=robot.time, converged=res.converged)
         report: dict[str, Any] = res.to_dict()
         report.update({"model": m.name, "backend": args.backend, "goal": args.to.strip()})
@@ -130,13 +116,7 @@ def cmd_move(args: argparse.Namespace) -> int:
         report["collision_detail"] = collisions
         if video:
             report["video"] = video
-    finally:
-        tracking = tracking_summary(robot)
-        warn_unfired_fault(robot)
-        robot.close()
-        logger.close()
-        if viewer is not None:
-            viewer.close()
+    tracking = run.sim_tracking
     report["out"] = str(out)
     report["sim_tracking"] = tracking
     write_json_atomic(out / "report.json", report)

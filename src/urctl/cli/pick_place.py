@@ -18,8 +18,6 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     speed_fraction,
-    tracking_summary,
-    warn_unfired_fault,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
@@ -165,17 +163,16 @@ def run_one(
     )
     params = ControlParams(speed_fraction=speed_fraction(args), tol_p=1e-4, tol_r=1e-3)
     m = cfg["model"]
-    from urctl.cli.common import chain_observers, start_viewer, viewer_observer
+    from urctl.cli.common import RunResources, chain_observers, start_viewer, viewer_observer
     from urctl.tasks.pick_place import plan_waypoints as _wps
 
     robot = make_robot(args, m, cfg["home"], tool)
     logger = RunLogger(out / "log.jsonl")
-    viewer = None
-    try:
+    with RunResources(robot, logger) as run:
         preview_guard(
             args, robot, lambda r: run_pick_place(r, task, cfg["method"], params), tool=tool
         )
-        viewer = start_viewer(args, m, tool.T_tool0_tcp)
+        viewer = run.viewer = start_viewer(args, m, tool.T_tool0_tcp)
         if viewer is not None:
             viewer.show_waypoints([w.T_base_tcp for w in _wps(task, m) if w.T_base_tcp is not None])
         logger.event(
@@ -203,18 +200,8 @@ def run_one(
                 on_event=lambda kind, data: logger.event(kind, **data),
             )
         logger.event("end", t=robot.time, success=rep.success, message=rep.message)
-    except KeyboardInterrupt:
-        logger.event("interrupted", t=robot.time, message="Ctrl-C: the robot was stopped")
-        raise
-    finally:
-        tracking = tracking_summary(robot)
-        warn_unfired_fault(robot)
-        robot.close()
-        logger.close()
-        if viewer is not None:
-            viewer.close()
     report = rep.to_dict()
-    report["sim_tracking"] = tracking
+    report["sim_tracking"] = run.sim_tracking
     report["tol_p"] = params.tol_p
     report["tol_r"] = params.tol_r
     report["speed_fraction"] = params.speed_fraction
