@@ -76,6 +76,48 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=cmd_draw)
 
 
+#: What a drawing's ``plan.json`` holds (what ``--resume`` needs to go on).
+PLAN_KEYS = (
+    "strokes",
+    "paper_mm",
+    "T_base_paper",
+    "method",
+    "model",
+    "pen_speed",
+    "lift",
+    "speed",
+    "plan",
+)
+
+
+def plan_state(
+    plan: Any,
+    T_base_paper: np.ndarray,
+    image: str,
+    *,
+    method: str,
+    model: str,
+    backend: str | None,
+    pen_speed: float,
+    lift: float,
+    speed: float,
+) -> dict[str, Any]:
+    """The ``plan.json`` document of a drawing: the plan, the paper frame and the settings."""
+    return {
+        "image": image,
+        "paper_mm": list(plan.paper_mm),
+        "T_base_paper": T_base_paper.tolist(),
+        "method": method,
+        "model": model,
+        "backend": backend,
+        "pen_speed": pen_speed,
+        "lift": lift,
+        "speed": speed,
+        "strokes": [s.tolist() for s in plan.strokes],
+        "plan": plan.summary(),
+    }
+
+
 def default_corner(paper_mm: tuple[float, float]) -> np.ndarray:
     """TCP pose vector at the corner of a sheet centred at (-0.5, 0) in base, pen down."""
     w, h = paper_mm
@@ -120,19 +162,17 @@ def cmd_draw(args: argparse.Namespace) -> int:
         _write_checked(args.svg_out, plan.write_svg)
     out = make_run_dir(args.out, "draw")
     plan.write_svg(out / "plan.svg")
-    state = {
-        "image": str(args.image),
-        "paper_mm": list(plan.paper_mm),
-        "T_base_paper": T_base_paper.tolist(),
-        "method": args.method,
-        "model": args.model,
-        "backend": args.backend,
-        "pen_speed": args.pen_speed,
-        "lift": args.lift,
-        "speed": speed_fraction(args),
-        "strokes": [s.tolist() for s in plan.strokes],
-        "plan": plan.summary(),
-    }
+    state = plan_state(
+        plan,
+        T_base_paper,
+        str(args.image),
+        method=args.method,
+        model=args.model,
+        backend=args.backend,
+        pen_speed=args.pen_speed,
+        lift=args.lift,
+        speed=speed_fraction(args),
+    )
     from urctl.reports.rundir import write_json_atomic
 
     write_json_atomic(out / "plan.json", state)
@@ -389,21 +429,7 @@ def _resume(args: argparse.Namespace) -> int:
         raise InvalidInputError(
             f"--resume {args.resume}: plan.json is unreadable ({exc})"
         ) from None
-    missing = [
-        k
-        for k in (
-            "strokes",
-            "paper_mm",
-            "T_base_paper",
-            "method",
-            "model",
-            "pen_speed",
-            "lift",
-            "speed",
-            "plan",
-        )
-        if k not in state
-    ]
+    missing = [k for k in PLAN_KEYS if k not in state]
     if not isinstance(state, dict) or missing:
         raise InvalidInputError(
             f"--resume {args.resume}: plan.json lacks {', '.join(missing) or 'its fields'}; "
@@ -456,19 +482,17 @@ def demo_drawings(
         plan = plan_drawing(str(assets[name]), paper=paper, margin_mm=10.0)
         plan.write_svg(out / "plan.svg")
         T = T_base_paper_from_tcp(default_corner(plan.paper_mm))
-        state = {
-            "image": str(assets[name]),
-            "paper_mm": list(plan.paper_mm),
-            "T_base_paper": T.tolist(),
-            "method": method,
-            "model": "ur5",
-            "backend": backend,
-            "pen_speed": 0.05,
-            "lift": 0.01,
-            "speed": 0.5,
-            "strokes": [s.tolist() for s in plan.strokes],
-            "plan": plan.summary(),
-        }
+        state = plan_state(
+            plan,
+            T,
+            str(assets[name]),
+            method=method,
+            model="ur5",
+            backend=backend,
+            pen_speed=0.05,
+            lift=0.01,
+            speed=0.5,
+        )
         write_json_atomic(out / "plan.json", state)
         ns = argparse.Namespace(
             backend=backend,
