@@ -28,7 +28,6 @@ Array layout (built by :class:`urctl.collision.checker.CollisionChecker`):
 from __future__ import annotations
 
 import math
-import os
 from typing import Any
 
 import numpy as np
@@ -39,15 +38,10 @@ from urctl.collision._primitives import seg_seg as _seg_seg
 from urctl.collision._primitives import seg_solid as _seg_solid
 from urctl.collision._primitives import slab_gap as _slab_gap
 from urctl.kinematics._frames import frames as _frames
+from urctl.kinematics._jit import HAVE_NUMBA
 
-try:  # pragma: no cover
-    if os.environ.get("URCTL_NO_NUMBA"):
-        raise ImportError
+if HAVE_NUMBA:  # pragma: no cover
     import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
 
 __all__ = [
     "GOLDEN_ITERATIONS",

@@ -8,16 +8,11 @@ along a line), and a cheap signed lower bound (slab gap) used to skip pairs.
 from __future__ import annotations
 
 import math
-import os
 
-try:  # pragma: no cover
-    if os.environ.get("URCTL_NO_NUMBA"):
-        raise ImportError
+from urctl.kinematics._jit import HAVE_NUMBA
+
+if HAVE_NUMBA:  # pragma: no cover
     import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
 
 #: Golden-section iterations along a segment for boxes and cylinders: the bracket shrinks to
 #: 0.618**26 ~ 4e-6 of the segment, i.e. < 2 um on a 0.5 m link.

@@ -62,6 +62,8 @@ __all__ = [
     "PAD_M",
     "Capsule",
     "arm_capsules",
+    "dh_fixed",
+    "dh_link_ends",
     "max_extent_from_joint",
     "object_capsules",
     "sim_radii",
@@ -193,8 +195,9 @@ def _uses_meshes(model: URModel) -> bool:
 # ---------------------------------------------------------------------------- DH models
 
 
-def _dh_fixed(d: float, a: float, alpha: float) -> Array:
-    """``Tz(d) Tx(a) Rx(alpha)``: pose of DH frame i in the frame turned by joint i."""
+def dh_fixed(d: float, a: float, alpha: float) -> Array:
+    """``Tz(d) Tx(a) Rx(alpha)``: pose of DH frame i in the frame turned by joint i (the constant
+    part of one standard DH transform)."""
     ca, sa = math.cos(alpha), math.sin(alpha)
     return np.array([[1, 0, 0, a], [0, ca, -sa, 0], [0, sa, ca, d], [0, 0, 0, 1.0]])
 
@@ -202,14 +205,33 @@ def _dh_fixed(d: float, a: float, alpha: float) -> Array:
 def sim_radii(model: URModel) -> tuple[float, float]:
     """Radii (m) of the simulated capsule arm's shoulder/elbow and wrist joint housings.
 
-    The same formula as ``urctl.backends.sim.scene._dh_robot`` (a test compares with the
-    compiled scene): ``0.055 * reach`` and ``0.042 * reach`` (reach at least 0.3 m), the big one
+    The simulator builds its capsule arm with these (``urctl.backends.sim.arm``; a test
+    compares with the compiled scene): ``0.055 * reach`` and ``0.042 * reach`` (reach at least 0.3 m), the big one
     at most ``0.45 d1 + 0.01``. Link tubes are ``0.85`` of these, housings ``1.1 r`` half long.
     """
     scale = max(model.reach, 0.3)
     r_big = min(0.055 * scale, 0.45 * abs(float(model.d[0])) + 0.01)
     r_small = min(0.042 * scale, r_big)
     return r_big, r_small
+
+
+def dh_link_ends(d: float, a: float, r: float, *, first: bool) -> list[tuple[float, float, float]]:
+    """End points (m) of the simulated capsule arm's link segments in the frame turned by joint i+1.
+
+    A link runs along that frame's z by ``d``, then along its x by ``a`` (one or two segments).
+    The shoulder column (``first``) starts above the base cylinder, which holds joint 1's
+    housing. A link with neither offset gets a 1 mm stub so it still has a segment. The
+    simulator builds its geoms from these points and the collision model its capsules.
+    """
+    z0 = min(0.45 * d + 0.85 * r, 0.95 * d) if first else 0.0
+    ends: list[tuple[float, float, float]] = [(0.0, 0.0, z0)]
+    if abs(d - z0) > 1e-9:
+        ends.append((0.0, 0.0, d))
+    if abs(a) > 1e-9:
+        ends.append((a, 0.0, d))
+    if len(ends) == 1:
+        ends.append((0.0, 0.0, 1e-3))
+    return ends
 
 
 def _dh_capsules(model: URModel) -> tuple[Capsule, ...]:
@@ -232,7 +254,7 @@ def _dh_capsules(model: URModel) -> tuple[Capsule, ...]:
         r = r_big if i < 3 else r_small
         d, a = float(model.d[i]), float(model.a[i])
         # geoms are built in the frame turned by joint i+1 (origin on its axis); map to frame i+1
-        T_inv = np.asarray(np.linalg.inv(_dh_fixed(d, a, float(model.alpha[i]))), dtype=np.float64)
+        T_inv = np.asarray(np.linalg.inv(dh_fixed(d, a, float(model.alpha[i]))), dtype=np.float64)
 
         if i > 0:
             h = 1.1 * r
@@ -242,14 +264,7 @@ def _dh_capsules(model: URModel) -> tuple[Capsule, ...]:
                     r + PAD_M, "skip" if i == 1 else "check",
                 )
             )  # fmt: skip
-        z0 = min(0.45 * d + 0.85 * r, 0.95 * d) if i == 0 else 0.0
-        ends: list[tuple[float, float, float]] = [(0.0, 0.0, z0)]
-        if abs(d - z0) > 1e-9:
-            ends.append((0.0, 0.0, d))
-        if abs(a) > 1e-9:
-            ends.append((a, 0.0, d))
-        if len(ends) == 1:
-            ends.append((0.0, 0.0, 1e-3))
+        ends = dh_link_ends(d, a, r, first=i == 0)
         for k in range(len(ends) - 1):
             part = "column" if i == 0 else "tube"
             name = f"{link}/{part}" if len(ends) == 2 else f"{link}/{part}{k}"
@@ -487,7 +502,7 @@ def max_extent_from_joint(model: URModel, capsules: tuple[Capsule, ...]) -> Arra
         if c.body == 0:
             continue
         k = c.body
-        T = _dh_fixed(float(model.d[k - 1]), float(model.a[k - 1]), float(model.alpha[k - 1]))
+        T = dh_fixed(float(model.d[k - 1]), float(model.a[k - 1]), float(model.alpha[k - 1]))
         pts = T[:3, :3] @ np.array([c.p0, c.p1]).T + T[:3, 3:4]
         local = float(np.max(np.linalg.norm(pts, axis=0))) + c.radius
         for i in range(k):

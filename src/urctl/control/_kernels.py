@@ -9,21 +9,15 @@ They compute the same quantities as :mod:`urctl.kinematics` and :mod:`urctl.se3`
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
 from urctl.kinematics._frames import frames as _frames_jit
 from urctl.kinematics._frames import frames_py as _frames
+from urctl.kinematics._jit import HAVE_NUMBA
 
-try:  # pragma: no cover
-    if os.environ.get("URCTL_NO_NUMBA"):
-        raise ImportError
+if HAVE_NUMBA:  # pragma: no cover
     import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
 
 
 def _state(q, dh, Ttcp, wz, scale, T, J):  # type: ignore[no-untyped-def]  # pragma: no cover

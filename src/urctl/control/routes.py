@@ -57,15 +57,16 @@ class RouteMixin:
         raise NotImplementedError
 
     def _nearest_ik(self, T_base_tool0: Array, q_prev: Array) -> Array:
-        """The IK solution (any branch) nearest ``q_prev``, for continuous path following."""
+        """The IK solution (any branch) nearest ``q_prev``, for continuous path following.
+
+        Each solution is taken at its 2 pi equivalent inside the joint limits nearest
+        ``q_prev`` (:func:`~urctl.kinematics.select.nearest_equivalent`) and distances are
+        measured there, so a solution that could only be reached by a 2 pi turn of a joint
+        near its limit does not win over a truly nearer one.
+        """
         sols = ik(self.model, T_base_tool0, q_prev)
-        d = np.mod(sols - q_prev + np.pi, 2.0 * np.pi) - np.pi
-        cand = q_prev + d
-        lo, hi = self.model.q_min, self.model.q_max
-        cand = np.where(
-            cand > hi, cand - 2.0 * np.pi, np.where(cand < lo, cand + 2.0 * np.pi, cand)
-        )
-        dist = np.sum(d * d, axis=-1)
+        cand = nearest_equivalent(sols, q_prev, self.model.q_min, self.model.q_max)
+        dist = np.sum((cand - q_prev) ** 2, axis=-1)
         dist = np.where(np.isfinite(dist), dist, np.inf)
         k = int(np.argmin(dist))
         if not np.isfinite(dist[k]):

@@ -35,6 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urctl.backends.sim._mj import mujoco
+from urctl.collision.geometry import dh_fixed as _dh_fixed
+from urctl.collision.geometry import dh_link_ends, sim_radii
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import T_BASE_LINK_BASE
 from urctl.models import JOINT_NAMES, LINK_NAMES, URModel
@@ -118,12 +120,6 @@ def _Rz(t: float) -> Array:
     return T
 
 
-def _dh_fixed(d: float, a: float, alpha: float) -> Array:
-    """``Tz(d) Tx(a) Rx(alpha)``: the constant part of one standard DH transform."""
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    return np.array([[1, 0, 0, a], [0, ca, -sa, 0], [0, sa, ca, d], [0, 0, 0, 1.0]])
-
-
 def _set_joint(joint: Any, model: URModel, i: int) -> None:
     e = effort_limits(model)[i]
     joint.range = [float(model.q_min[i]), float(model.q_max[i])]
@@ -171,9 +167,8 @@ def _urdf_arm(spec: Any, model: URModel, T_world_base: Array) -> None:
 def _dh_arm(spec: Any, model: URModel, T_world_base: Array) -> None:
     """A capsule arm from the DH table: body i sits at DH frame i-1 and turns about its z."""
     robot = spec.find_default("robot")
-    scale = max(model.reach, 0.3) / 1.0
-    r_big = min(0.055 * scale, 0.45 * abs(model.d[0]) + 0.01)
-    r_small = min(0.042 * scale, r_big)
+    scale = max(model.reach, 0.3)
+    r_big, r_small = sim_radii(model)
     mass = _MASS.get(model.name.split("-")[0], 20.0 * scale**2)
     parent = spec.worldbody.add_body(name="base", **pose_kwargs(T_world_base))
     _frame_site(parent, "base")
@@ -207,14 +202,7 @@ def _dh_arm(spec: Any, model: URModel, T_world_base: Array) -> None:
                 mass=m_geom,
                 material="ur_joint",
             )
-        z0 = min(0.45 * d + 0.85 * r, 0.95 * d) if i == 0 else 0.0
-        ends = [(0.0, 0.0, z0)]
-        if abs(d - z0) > 1e-9:
-            ends.append((0.0, 0.0, d))
-        if abs(a) > 1e-9:
-            ends.append((a, 0.0, d))
-        if len(ends) == 1:
-            ends.append((0.0, 0.0, 1e-3))
+        ends = dh_link_ends(float(d), float(a), r, first=i == 0)
         for k in range(len(ends) - 1):
             body.add_geom(
                 robot,
