@@ -41,6 +41,7 @@ LAYERS: dict[str, int] = {
     "reports": 11,
     "cli": 13,
     "controller": 13,
+    "__main__": 14,
 }
 
 #: A file longer than this does more than one job; split it by job.

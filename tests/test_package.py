@@ -43,3 +43,31 @@ def test_core_needs_numpy_only() -> None:
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_python_dash_m_urctl_is_the_cli():
+    """``python -m urctl`` runs the same command line as the ``urctl`` script."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "urctl",
+            "fk",
+            "--model",
+            "ur5",
+            "0",
+            "-1.57",
+            "1.57",
+            "-1.57",
+            "-1.57",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "tool0 in base" in out.stdout

@@ -1,0 +1,5 @@
+"""``python -m urctl``: the same command line as ``urctl``."""
+
+from urctl.cli.main import main
+
+raise SystemExit(main())
