@@ -7,6 +7,7 @@ import contextlib
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,9 @@ class RunOptions:
     viewer: bool = False
     viewer_port: int = 8080
     json: bool = False
+    dry_run: bool = False
+    #: with ``dry_run``: the backend the real run would use (``backend`` is then kinematic)
+    dry_run_for: str | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace, backend: str | None = None) -> RunOptions:
@@ -56,6 +60,8 @@ class RunOptions:
             viewer=bool(getattr(args, "viewer", False)),
             viewer_port=int(getattr(args, "viewer_port", 8080)),
             json=bool(getattr(args, "json", False)),
+            dry_run=bool(getattr(args, "dry_run", False)),
+            dry_run_for=getattr(args, "dry_run_for", None),
         )
 
 
@@ -73,7 +79,33 @@ def add_model(p: argparse.ArgumentParser) -> None:
 
 
 def add_json(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="print only JSON on stdout")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print only JSON on stdout (errors too: {"error": ..., "exit_code": ...})',
+    )
+
+
+def add_deg(p: argparse.ArgumentParser) -> None:
+    """``--deg``: joint angles and rotation vectors on the command line are in degrees."""
+    p.add_argument(
+        "--deg",
+        action="store_true",
+        help="joint angles and rotation vectors (rx,ry,rz) given on the command line are in "
+        "degrees (default radians); positions stay in metres",
+    )
+
+
+def add_dry_run(p: argparse.ArgumentParser) -> None:
+    """``--dry-run``: every check of a real run, executed on the kinematic backend."""
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check everything a real run checks (option ranges, reachability, collisions "
+        "with the scene) by running it on the kinematic backend; nothing moves on the chosen "
+        "backend and no run folder is kept unless --out is given; exits non-zero where the "
+        "real run would fail",
+    )
 
 
 def default_backend() -> str:
@@ -141,7 +173,15 @@ def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHO
         "disconnect|stall @12.5s or @step:3000 (tests and drills)",
     )
     p.add_argument("--viewer", action="store_true", help="show the run live in the browser viewer")
-    p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
+    p.add_argument(
+        "--viewer-port",
+        type=int,
+        default=8080,
+        metavar="PORT",
+        help="port of the browser viewer on 127.0.0.1 (default 8080)",
+    )
+    add_dry_run(p)
+    add_deg(p)
     add_scene(p)
     add_model(p)
     add_json(p)
@@ -188,20 +228,118 @@ def check_choice(value: str, choices: tuple[str, ...], what: str) -> str:
     return value
 
 
+def check_run_options(args: RunArgs) -> str:
+    """Check the run options that need no backend (backend name, ``--host``, ``--inject``,
+    ``--video``, ``--speed``, ``--viewer-port``) and return the backend's name. Call it
+    before creating the run folder, so bad input leaves no folder behind; parsed arguments
+    get their ``backend`` resolved."""
+    name = args.backend or default_backend()
+    check_choice(name, BACKEND_NAMES, "backend")
+    if isinstance(args, argparse.Namespace):
+        args.backend = name
+    inject = getattr(args, "inject", None)
+    if inject and name == "rtde":
+        raise InvalidInputError("--inject works with the simulated backends only (sim, kinematic)")
+    if inject:
+        from urctl.backends.faults import parse_inject
+
+        parse_inject(inject)
+    if name == "rtde" and not getattr(args, "host", None):
+        raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
+    if getattr(args, "video", None) is not None and name != "sim":
+        raise InvalidInputError(f"--video needs the sim backend (--backend sim), not {name}")
+    if name == "sim":
+        import importlib.util
+
+        if importlib.util.find_spec("mujoco") is None:
+            raise OptionalDependencyError("the simulation backend", "sim", "mujoco")
+    speed = getattr(args, "speed", None)
+    if speed is not None and not (np.isfinite(speed) and 0.0 < speed <= 1.0):
+        raise InvalidInputError(f"--speed: speed fraction must be in (0, 1], got {speed:g}")
+    port = getattr(args, "viewer_port", None)
+    if getattr(args, "viewer", False) and port is not None and not (0 < int(port) < 65536):
+        raise InvalidInputError(f"--viewer-port must be in 1-65535, got {port}")
+    return name
+
+
+def apply_dry_run(args: RunArgs) -> RunArgs:
+    """With ``--dry-run``: the same run on the kinematic backend (``args`` unchanged
+    otherwise). The chosen backend's options are checked first
+    (:func:`check_run_options`); its speed fraction is kept; the video, the viewer and the
+    preview are dropped (the kinematic backend has none); ``dry_run_for`` names the backend
+    the real run would use. Returns ``args`` itself (a Namespace is changed in place) or a
+    new :class:`RunOptions`."""
+    if not getattr(args, "dry_run", False):
+        return args
+    chosen = check_run_options(args)
+    changes: dict[str, Any] = {
+        "backend": "kinematic",
+        "dry_run_for": chosen,
+        "speed": speed_fraction(args),
+        "video": None,
+        "viewer": False,
+        "preview": False,
+        "host": None,
+    }
+    if isinstance(args, RunOptions):
+        import dataclasses
+
+        return dataclasses.replace(args, **changes)
+    for k, v in changes.items():
+        setattr(args, k, v)
+    return args
+
+
+def run_folder(args: RunArgs, kind: str) -> Path:
+    """The run folder: ``--out`` or a fresh ``runs/<kind>-<time>``; for a ``--dry-run``
+    without ``--out`` a temporary folder removed when the process ends. Call it only after
+    the input has been checked (:func:`check_run_options`)."""
+    from urctl.reports.rundir import make_run_dir
+
+    out = getattr(args, "out", None)
+    if getattr(args, "dry_run", False) and not out:
+        import atexit
+        import shutil
+        import tempfile
+
+        tmp = tempfile.mkdtemp(prefix=f"urctl-dry-run-{kind}-")
+        atexit.register(shutil.rmtree, tmp, True)
+        return Path(tmp)
+    return make_run_dir(out, kind)
+
+
+def print_outputs(out: Path | str, files: list[str | Path], *, dry_run: bool = False) -> None:
+    """Print the run folder and every file the run wrote (one line each, never wrapped)."""
+    from urctl.cli.output import console
+
+    c = console()
+    if dry_run and str(out).startswith(_tmp_root()):
+        c.print("dry run: nothing moved; no run folder kept (pass --out DIR to keep the log)")
+        return
+    c.print(f"run folder: {out}")
+    for f in files:
+        c.print(f"  wrote {f}")
+
+
+def _tmp_root() -> str:
+    import tempfile
+
+    return tempfile.gettempdir()
+
+
+def run_files(out: Path | str) -> list[str]:
+    """Every file in the run folder ``out`` (sorted, as paths), for :func:`print_outputs`."""
+    p = Path(out)
+    return sorted(str(f) for f in p.rglob("*") if f.is_file() and not f.name.endswith(".tmp"))
+
+
 def make_robot(args: RunArgs, model: Any, q0: np.ndarray, tool: Any, **extra: Any) -> Any:
     """Build the backend named by ``args.backend`` at joint angles ``q0`` with ``tool``
     (parsed arguments get their ``backend`` resolved to the one built)."""
     from urctl.backends import make_backend
 
-    name = args.backend or default_backend()
-    check_choice(name, BACKEND_NAMES, "backend")
-    if isinstance(args, argparse.Namespace):
-        args.backend = name
-    if getattr(args, "inject", None) and name == "rtde":
-        raise InvalidInputError("--inject works with the simulated backends only (sim, kinematic)")
+    name = check_run_options(args)
     if name == "rtde":
-        if not args.host:
-            raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
         return make_backend(
             "rtde",
             model,
@@ -211,11 +349,6 @@ def make_robot(args: RunArgs, model: Any, q0: np.ndarray, tool: Any, **extra: An
             gripper_output=getattr(args, "gripper_output", None),
             **extra,
         )
-    if name == "sim":
-        import importlib.util
-
-        if importlib.util.find_spec("mujoco") is None:
-            raise OptionalDependencyError("the simulation backend", "sim", "mujoco")
     spec = None
     inject = getattr(args, "inject", None)
     if inject:

@@ -25,12 +25,37 @@ _COMMANDS = [
     "urctl.cli.demo",
     "urctl.cli.view",
     "urctl.cli.teach",
+    "urctl.cli.pose",
+    "urctl.cli.models",
 ]
+
+
+#: Set by :func:`main` when ``--json`` is among the arguments: errors then also go to stdout
+#: as one JSON object, ``{"error": ..., "exit_code": ...}``.
+_JSON_ERRORS = False
+printed_before = 0
+
+
+def _error_json(message: str, exit_code: int) -> None:
+    """The error as a JSON object on stdout (under ``--json``), so scripts need not read stderr."""
+    from urctl.cli import output
+
+    if not _JSON_ERRORS or output.printed_json > printed_before:
+        return  # a report was printed: it carries the error itself (output.with_error)
+    import json
+
+    try:
+        sys.stdout.write(json.dumps({"error": message, "exit_code": exit_code}) + "\n")
+        sys.stdout.flush()
+    except (BrokenPipeError, ValueError):
+        pass
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, exit 2
-        sys.stderr.write(f"urctl: error: {message} (see '{self.prog} --help')\n")
+        line = f"{message} (see '{self.prog} --help')"
+        sys.stderr.write(f"urctl: error: {line}\n")
+        _error_json(line, 2)
         raise SystemExit(2)
 
 
@@ -55,9 +80,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global _JSON_ERRORS, printed_before
+    from urctl.cli import output
+
+    printed_before = output.printed_json
     args_in = protect_negative_numbers(list(sys.argv[1:] if argv is None else argv))
+    _JSON_ERRORS = "--json" in args_in[: args_in.index("--") if "--" in args_in else None]
     parser = build_parser()
     args = parser.parse_args(args_in)
+    _JSON_ERRORS = bool(getattr(args, "json", False))
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
@@ -66,19 +97,23 @@ def main(argv: list[str] | None = None) -> int:
     except UrctlError as exc:
         msg = str(exc).replace("\n", " ")
         sys.stderr.write(f"urctl: error: {msg}\n")
+        _error_json(msg, exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt:
-        sys.stderr.write("urctl: interrupted; the robot was stopped\n")
+        msg = "interrupted; the robot was stopped"
+        sys.stderr.write(f"urctl: {msg}\n")
+        _error_json(msg, 130)
         return 130
     except BrokenPipeError:
         return 0
     except Exception as exc:  # a bug, not bad input: one line unless URCTL_DEBUG is set
         if os.environ.get("URCTL_DEBUG"):
             raise
+        msg = f"internal error: {type(exc).__name__}: {exc}"
         sys.stderr.write(
-            f"urctl: internal error: {type(exc).__name__}: {exc} "
-            "(set URCTL_DEBUG=1 for the traceback and please report it)\n"
+            f"urctl: {msg} (set URCTL_DEBUG=1 for the traceback and please report it)\n"
         )
+        _error_json(msg, 4)
         return 4
 
 

@@ -8,20 +8,39 @@ from typing import Any
 
 from urctl.reports.jsonable import jsonable, to_json
 
-__all__ = ["console", "fmt", "jsonable", "print_json", "to_json"]
+__all__ = ["NO_WRAP_WIDTH", "console", "fmt", "jsonable", "print_json", "to_json", "with_error"]
+
+#: The console width when the output is not a terminal: wide enough never to wrap a line.
+NO_WRAP_WIDTH = 10_000
+
+
+#: How many JSON documents :func:`print_json` wrote (the error handler adds none after a
+#: report: a failed run's report carries its ``error`` and ``exit_code`` itself).
+printed_json = 0
 
 
 def print_json(obj: Any) -> None:
+    global printed_json
     sys.stdout.write(to_json(obj) + "\n")
     sys.stdout.flush()
+    printed_json += 1
+
+
+def with_error(report: dict[str, Any], exc: Exception) -> dict[str, Any]:
+    """``report`` with the ``error`` and ``exit_code`` of the error the run ends with."""
+    report["error"] = str(exc).replace("\n", " ")
+    report["exit_code"] = int(getattr(exc, "exit_code", 1))
+    return report
 
 
 def console(stderr: bool = False):  # type: ignore[no-untyped-def]
     from rich.console import Console
 
     stream = sys.stderr if stderr else sys.stdout
-    width = None if stream.isatty() else 110
-    return Console(stderr=stderr, highlight=False, width=width)
+    if stream.isatty():
+        return Console(stderr=stderr, highlight=False)
+    # not a terminal (a pipe, a file, a test): never wrap, so paths stay whole on one line
+    return Console(stderr=stderr, highlight=False, width=NO_WRAP_WIDTH, soft_wrap=True)
 
 
 def fmt(x: float, digits: int = 6) -> str:
