@@ -12,7 +12,14 @@ from numpy.typing import NDArray
 from urctl.tasks.draw._deps import cv2 as _cv2
 from urctl.tasks.draw.errors import NoEdgesError
 
-__all__ = ["auto_canny_thresholds", "detect_edges", "thin_edges"]
+__all__ = [
+    "TRACE_MODES",
+    "auto_canny_thresholds",
+    "centerlines",
+    "choose_trace_mode",
+    "detect_edges",
+    "thin_edges",
+]
 
 #: Gaussian blur sigma (px) before Canny: removes pixel noise and JPEG blocking.
 DEFAULT_BLUR_SIGMA_PX = 1.0
@@ -23,6 +30,17 @@ LOW_HIGH_RATIO = 0.5
 MIN_AUTO_HIGH = 30.0
 #: An image whose gray levels span less than this is treated as blank.
 BLANK_RANGE = 8
+#: How ``urctl draw --trace`` turns a raster into lines: ``edges`` (Canny outlines),
+#: ``centerline`` (skeletons of dark lines) or ``auto`` (:func:`choose_trace_mode`).
+TRACE_MODES = ("auto", "edges", "centerline")
+#: Line art has at most this share of mid-gray pixels (gray 64-191 after the light blur):
+#: anti-aliased line borders stay well under it, a photograph's shading is far above it.
+LINE_ART_MAX_MIDTONE_SHARE = 0.12
+#: ... at most this share of ink (pixels darker than Otsu's level): dark lines on light ground.
+LINE_ART_MAX_INK_SHARE = 0.3
+#: ... and lines at most this thick (90th percentile along their centre lines), as a share
+#: of the image's larger side (3 %: 15 px on a 512 px image; filled shapes are far thicker).
+LINE_ART_MAX_WIDTH_SHARE = 0.03
 
 
 def auto_canny_thresholds(gray: NDArray[np.uint8]) -> tuple[float, float]:
@@ -207,3 +225,31 @@ def centerlines(gray: NDArray[np.uint8], threshold: float | None = None) -> NDAr
             f"no ink darker than {float(threshold):.0f} found; give a darker threshold or image"
         )
     return lines
+
+
+def choose_trace_mode(gray: NDArray[np.uint8]) -> tuple[str, str]:
+    """``("centerline" | "edges", why)`` for ``--trace auto``: centre lines for line art
+    (dark thin lines on a light ground: few mid-grays, little ink, thin lines; see the
+    ``LINE_ART_*`` limits), edges for everything else (photos, filled silhouettes)."""
+    cv2 = _cv2()
+    g = np.asarray(gray)
+    if g.ndim != 2 or g.dtype != np.uint8 or int(g.max()) - int(g.min()) < BLANK_RANGE:
+        return "edges", "not line art (blank or not a grayscale image)"
+    b = cv2.GaussianBlur(g, (0, 0), DEFAULT_BLUR_SIGMA_PX)
+    mid = float(np.mean((b >= 64) & (b < 192)))
+    if mid > LINE_ART_MAX_MIDTONE_SHARE:
+        return "edges", f"a photo-like image ({mid:.0%} mid-gray pixels)"
+    t, _ = cv2.threshold(b, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    ink = b < float(t)
+    share = float(np.mean(ink))
+    if share > LINE_ART_MAX_INK_SHARE:
+        return "edges", f"not dark lines on a light ground ({share:.0%} of it is dark)"
+    skel = thin_edges(zhang_suen_thin(ink))
+    if not skel.any():
+        return "edges", "no dark lines found"
+    dist = cv2.distanceTransform(ink.astype(np.uint8), cv2.DIST_L2, 3)
+    width = 2.0 * float(np.percentile(dist[skel], 90))
+    limit = max(3.0, LINE_ART_MAX_WIDTH_SHARE * max(g.shape))
+    if width > limit:
+        return "edges", f"filled shapes, not thin lines (ink {width:.0f} px wide)"
+    return "centerline", f"line art (dark lines about {width:.0f} px wide on a light ground)"

@@ -20,7 +20,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.tasks.draw.edges import DEFAULT_BLUR_SIGMA_PX, centerlines, detect_edges
+from urctl.tasks.draw.edges import (
+    DEFAULT_BLUR_SIGMA_PX,
+    TRACE_MODES,
+    centerlines,
+    choose_trace_mode,
+    detect_edges,
+)
 from urctl.tasks.draw.errors import (
     DrawingInputError,
     ImageDecodeError,
@@ -88,6 +94,9 @@ class DrawingPlan:
     ``stage_times_s`` has each stage's wall time and ``cpu_s``, the process CPU time.
     ``edges`` and ``fit`` (raster input only) let the input edge map be drawn on the paper
     for comparison; ``input_strokes`` (SVG input only) are its flattened paths in paper mm.
+    ``trace_mode`` is how a raster was traced (``edges`` or ``centerline``, None for SVG)
+    and ``trace_reason`` why (``--trace auto``); ``skipped`` says what of an SVG was not
+    drawn and why (one line per kind of element).
     """
 
     strokes: list[Stroke]
@@ -101,6 +110,9 @@ class DrawingPlan:
     fit: PaperFit | None = None
     edges: NDArray[np.bool_] | None = None
     input_strokes: list[Stroke] | None = None
+    trace_mode: str | None = None
+    trace_reason: str = ""
+    skipped: list[str] = field(default_factory=list)
 
     @property
     def stroke_count(self) -> int:
@@ -125,6 +137,9 @@ class DrawingPlan:
             "input_order_travel_mm": self.input_order_travel_mm,
             "plan_time_s": self.plan_time_s,
             "stage_times_s": dict(self.stage_times_s),
+            "trace": self.trace_mode,
+            "trace_reason": self.trace_reason or None,
+            "skipped": list(self.skipped),
         }
 
     def strokes_json(self) -> dict[str, Any]:
@@ -274,8 +289,9 @@ def plan_drawing(
     an image array, fitted inside ``margin_mm`` of the paper keeping the aspect ratio.
 
     ``paper`` is a name (``a4``, ``letter``, ...), ``"WxH"`` in mm or a (w, h) pair in mm.
-    ``mode`` is ``"edges"`` (Canny outlines, for photos and silhouettes) or ``"centerline"``
-    (skeletons of dark lines, for line art: each line drawn once). ``canny_low``/``canny_high``
+    ``mode`` is ``"edges"`` (Canny outlines, for photos and silhouettes), ``"centerline"``
+    (skeletons of dark lines, for line art: each line drawn once) or ``"auto"`` (centre
+    lines for line art, else edges: :func:`~urctl.tasks.draw.edges.choose_trace_mode`). ``canny_low``/``canny_high``
     override the automatic edge thresholds. Lengths ``*_mm`` are
     on the paper. ``optimize`` orders the strokes (greedy + 2-opt/Or-opt + iterated local
     search); ``reloop`` also restarts closed strokes where cheapest. ``order_time_limit_s``
@@ -288,8 +304,8 @@ def plan_drawing(
     times: dict[str, float] = {}
     paper_mm = paper_size_mm(paper)
     check_margin(paper_mm, margin_mm)
-    if mode not in ("edges", "centerline"):
-        raise DrawingInputError(f"unknown mode {mode!r}; use 'edges' or 'centerline'")
+    if mode not in TRACE_MODES:
+        raise DrawingInputError(f"unknown trace mode {mode!r}; use {', '.join(TRACE_MODES)}")
 
     def finish(strokes: list[Stroke], name: str) -> DrawingPlan:
         return plan_strokes(
@@ -309,9 +325,13 @@ def plan_drawing(
 
     if isinstance(source, (str, os.PathLike)) and _is_svg(source):
         t = time.perf_counter()
-        raw = parse_svg(source, None)
+        skipped: list[str] = []
+        raw = parse_svg(source, None, skipped=skipped)
         if not raw:
-            raise NoEdgesError(f"SVG {str(source)!r} has no drawable shapes; add paths or lines")
+            why = f" (skipped: {'; '.join(skipped)})" if skipped else ""
+            raise NoEdgesError(
+                f"SVG {str(source)!r} has no shapes drawn as lines{why}; add stroked paths or lines"
+            )
         allp = np.concatenate(raw, axis=0)
         lo, hi = allp.min(axis=0), allp.max(axis=0)
         size = np.maximum(hi - lo, 1e-9)
@@ -329,6 +349,7 @@ def plan_drawing(
         plan = finish(strokes, str(source))
         plan.fit = None
         plan.input_strokes = strokes
+        plan.skipped = skipped
         return plan
     t = time.perf_counter()
     if isinstance(source, (str, os.PathLike)):
@@ -346,6 +367,9 @@ def plan_drawing(
     times["load_s"] = time.perf_counter() - t
     fit = fit_to_paper((gray.shape[1], gray.shape[0]), paper_mm, margin_mm)
     t = time.perf_counter()
+    reason = ""
+    if mode == "auto":
+        mode, reason = choose_trace_mode(gray)
     if mode == "centerline":
         edges = centerlines(gray)
     else:
@@ -358,6 +382,8 @@ def plan_drawing(
     plan = finish(strokes, name)
     plan.fit = fit
     plan.edges = edges
+    plan.trace_mode = mode
+    plan.trace_reason = reason
     return plan
 
 

@@ -36,6 +36,7 @@ __all__ = [
     "default_corner",
     "first_undone_stroke",
     "split_trace",
+    "tcp_trace_mm",
 ]
 
 Array = NDArray[np.float64]
@@ -48,6 +49,12 @@ DEFAULT_SHEET_CENTRE_M = (-0.5, 0.0)
 TRACE_GAP_MM = 1.5
 #: Pixels per mm of the drawn-picture renders (``drawn.png``, ``compare.png``).
 RENDER_PX_PER_MM = 4.0
+#: Without a contact model (kinematic, real robot) the pen counts as on the paper while the
+#: TCP (the free pen tip) is at most this high above the sheet (m); strokes are commanded
+#: 2 mm below it, pen-up moves 10 mm above, so 0.1 mm only adds the last instant of a lift.
+PEN_CONTACT_HEIGHT_M = 1e-4
+#: Consecutive trace points closer than this (mm) are thinned out of a logged trace.
+TRACE_STEP_MM = 0.05
 
 
 def default_corner(paper_mm: tuple[float, float]) -> Array:
@@ -193,6 +200,33 @@ class PlanState:
         return ControlParams(speed_fraction=self.speed)
 
 
+def tcp_trace_mm(
+    model: Any, q: Array, T_base_paper: Array, T_tool0_tcp: Array = PEN.T_tool0_tcp
+) -> list[list[float]]:
+    """The pen trace (``[[x, y], ...]`` mm in the paper frame) of joint samples ``q``
+    (``(n, 6)``): FK of each to the TCP, kept where the tip is on the paper (at most
+    :data:`PEN_CONTACT_HEIGHT_M` above it), thinned to :data:`TRACE_STEP_MM` steps. What a
+    backend without a contact model (kinematic, real robot) drew, from its logged joints."""
+    from urctl.kinematics import fk
+
+    Q = np.asarray(q, float).reshape(-1, 6)
+    if len(Q) == 0:
+        return []
+    p = fk(model, Q, frame="tcp", T_tool0_tcp=T_tool0_tcp)[:, :3, 3]
+    R, o = T_base_paper[:3, :3], T_base_paper[:3, 3]
+    local = (p - o) @ R  # base -> paper frame
+    pts = local[local[:, 2] <= PEN_CONTACT_HEIGHT_M][:, :2] * 1000.0
+    if len(pts) == 0:
+        return []
+    keep = [0]
+    for i in range(1, len(pts)):
+        if np.linalg.norm(pts[i] - pts[keep[-1]]) >= TRACE_STEP_MM:
+            keep.append(i)
+    if keep[-1] != len(pts) - 1:
+        keep.append(len(pts) - 1)
+    return np.round(pts[keep], 3).tolist()
+
+
 def first_undone_stroke(log_records: Iterable[dict[str, Any]]) -> int:
     """The first stroke index no ``stroke_done`` event of a run log marks as drawn."""
     done = {int(r["stroke"]) for r in log_records if r.get("event") == "stroke_done"}
@@ -314,18 +348,32 @@ class DrawSession:
         viewer: Any = None,
     ) -> DrawReport:
         """Draw on the session's robot. Events go to ``log``; a ``stroke_done`` event
-        carries the stroke's recorded pen trace (``trace_mm``, simulation), which is also
-        drawn in ``viewer`` (anything with ``add_trace_points``) when given."""
+        carries the stroke's pen trace (``trace_mm``): the simulation's recorded contact,
+        or on a backend without a contact model the TCP path from FK of the measured joints
+        while the tip was on the paper (:func:`tcp_trace_mm`). It is also drawn in
+        ``viewer`` (anything with ``add_trace_points``) when given."""
         robot = self.robot
         T = self.state.T_base_paper
         pen_down_at: dict[int, float] = {}
+        has_paper = isinstance(robot, SupportsPaper)
+        # joints measured from the pen going down to it coming up (backends without paper)
+        down: list[Array] = []
+        recording = [False]
+
+        def record(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+            if recording[0]:
+                down.append(np.array(q, float))
 
         def on_event(kind: str, data: dict[str, Any]) -> None:
-            if kind == "stroke_done" and isinstance(robot, SupportsPaper):
-                tr = robot.pen_trace()
+            if kind == "stroke_done":
                 k = data["stroke"]
-                sel = tr.time_s >= pen_down_at.get(k, -1.0)
-                pts = np.round(tr.points[sel][:, :2] * 1000.0, 3).tolist()
+                if has_paper:
+                    tr = robot.pen_trace()  # type: ignore[attr-defined]
+                    sel = tr.time_s >= pen_down_at.get(k, -1.0)
+                    pts = np.round(tr.points[sel][:, :2] * 1000.0, 3).tolist()
+                else:
+                    pts = tcp_trace_mm(robot.model, np.asarray(down), T)
+                    down.clear()
                 self.traces[k] = pts
                 log(kind, t=data["t"], stroke=k, trace_mm=pts)
                 if viewer is not None and pts:
@@ -334,9 +382,20 @@ class DrawSession:
                 return
             if kind == "pen_down":
                 pen_down_at[data["stroke"]] = data["t"]
+                if not has_paper:
+                    down.clear()
+                    down.append(robot.q())
+                    recording[0] = True
+            elif kind == "pen_up":
+                recording[0] = False
             log(kind, **data)
 
-        return self.run_on(robot, observer=observer, on_stroke=on_stroke, on_event=on_event)
+        def observe(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+            record(t, q, q_cmd, pe, re)
+            if observer is not None:
+                observer(t, q, q_cmd, pe, re)
+
+        return self.run_on(robot, observer=observe, on_stroke=on_stroke, on_event=on_event)
 
     def report(
         self,

@@ -213,40 +213,139 @@ def _read_svg_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes, str]
     return data, name
 
 
+#: Colours put on the root ``<svg>`` (when it sets none) to tell a shape whose stroke or
+#: fill nobody set (it inherits these) from one set to ``none``.
+_UNSET_STROKE = "#fe01fd"
+_UNSET_FILL = "#fd02fc"
+#: Marks the content of ``<symbol>`` elements, drawn only through a ``<use>``.
+_SYMBOL_MARK = "data-urctl-symbol"
+
+
+def _mark_unset(data: bytes) -> bytes:
+    """The SVG with the sentinel colours on its root and its symbols marked (see above)."""
+    root = ET.fromstring(data)
+    style = root.attrib.get("style", "")
+    attrs = b""
+    if "stroke" not in root.attrib and "stroke:" not in style.replace(" ", ""):
+        attrs += f' stroke="{_UNSET_STROKE}"'.encode()
+    if "fill" not in root.attrib and "fill:" not in style.replace(" ", ""):
+        attrs += f' fill="{_UNSET_FILL}"'.encode()
+    data = re.sub(
+        rb"<((?:[A-Za-z_][\w.-]*:)?svg)\b", lambda m: b"<" + m.group(1) + attrs, data, count=1
+    )
+    return re.sub(
+        rb"<((?:[A-Za-z_][\w.-]*:)?symbol)\b",
+        lambda m: b"<" + m.group(1) + f' {_SYMBOL_MARK}="1"'.encode(),
+        data,
+    )
+
+
+def _num(v: Any, default: float = 1.0) -> float:
+    try:
+        return float(str(v).strip().rstrip("%")) / (100.0 if str(v).strip().endswith("%") else 1.0)
+    except (TypeError, ValueError):
+        return default
+
+
+def _skip_reason(el: Any, in_use: bool) -> str | None:
+    """Why a shape is not drawn (None: it is): what the SVG shows decides. A shape shows a
+    line if its stroke is visible; a shape nobody styled (no stroke, no fill anywhere) is
+    drawn as a line too, the usual plotter convention."""
+    v = el.values
+    if v.get(_SYMBOL_MARK) and not in_use:
+        return "inside a <symbol> that no <use> shows"
+    if str(v.get("visibility", "")).strip() in ("hidden", "collapse"):
+        return "hidden (visibility: hidden)"
+    if _num(v.get("opacity", 1)) <= 0:
+        return "invisible (opacity 0)"
+    stroke = str(v.get("stroke", "none")).strip().lower()
+    fill = str(v.get("fill", "none")).strip().lower()
+    fill_set = (
+        fill not in ("none", "transparent", _UNSET_FILL) and _num(v.get("fill-opacity", 1)) > 0
+    )
+    if stroke == _UNSET_STROKE:
+        if fill_set:
+            return (
+                "fill-only (no stroke; a pen draws strokes: give it a stroke to draw its outline)"
+            )
+        return None
+    no_stroke = (
+        stroke in ("none", "transparent")
+        or _num(v.get("stroke-opacity", 1)) <= 0
+        or _num(v.get("stroke-width", 1)) <= 0
+        or (el.stroke is not None and el.stroke.value is not None and el.stroke.alpha == 0)
+    )
+    if no_stroke:
+        if fill_set:
+            return (
+                "fill-only (no stroke; a pen draws strokes: give it a stroke to draw its outline)"
+            )
+        return "with no visible stroke (stroke: none, width or opacity 0)"
+    return None
+
+
+def _tag(el: Any) -> str:
+    return str(el.values.get("tag") or type(el).__name__.lower())
+
+
 def parse_svg(
-    source: str | os.PathLike[str] | bytes, tolerance: float | None = None
+    source: str | os.PathLike[str] | bytes,
+    tolerance: float | None = None,
+    *,
+    skipped: list[str] | None = None,
 ) -> list[Array]:
-    """Polylines ``(n, 2)`` in document user units (y down) of every shape in an SVG.
+    """Polylines ``(n, 2)`` in document user units (y down) of every shape the SVG shows
+    as a line.
 
     ``source`` is a file path, SVG text or bytes. ``tolerance`` (user units) bounds the
-    flattening error; by default it is 1/2000 of the drawing's larger side. Raises
-    :class:`ImageNotFoundError`, :class:`ImageDecodeError` (not XML / not SVG) or
-    :class:`SvgParseError` (bad path data or attributes).
+    flattening error; by default it is 1/2000 of the drawing's larger side. Shapes whose
+    stroke is invisible (``stroke: none``, zero width or opacity, hidden, fill-only) and
+    ``<symbol>`` content outside a ``<use>`` are not drawn; with ``skipped`` given, one line
+    per kind of skipped element is appended to it (e.g. ``"1 <rect> fill-only ..."``), text
+    and images included. Raises :class:`ImageNotFoundError`, :class:`ImageDecodeError`
+    (not XML / not SVG) or :class:`SvgParseError` (bad path data or attributes).
     """
     data, name = _read_svg_bytes(source)
     se = _svgelements()
     try:
-        doc = se.SVG.parse(io.BytesIO(data), reify=False)
+        doc = se.SVG.parse(io.BytesIO(_mark_unset(data)), reify=False)
     except (ValueError, IndexError, ET.ParseError) as exc:
         raise SvgParseError(f"{name}: cannot read the SVG ({exc})") from None
     # svgelements maps the root viewBox to pixels; undo it to stay in the document's units.
     viewport = getattr(doc, "viewbox_transform", None)
     to_user = np.linalg.inv(_matrix3(se.Matrix(viewport))) if viewport else np.eye(3)
     items: list[tuple[list[list[Segment]], Array]] = []
-    for el in doc.elements():
-        if not isinstance(el, se.Shape) or isinstance(el, se.Text):
-            continue
-        try:
-            path = se.Path(el)
-        except (ValueError, IndexError) as exc:
-            raise SvgParseError(
-                f"{name}: a <{type(el).__name__.lower()}> is malformed ({exc})"
-            ) from None
-        M = to_user @ _matrix3(path.transform)
-        path.transform = se.Matrix()
-        sub = _segments_of(path)
-        if sub:
-            items.append((sub, M))
+    skips: dict[tuple[str, str], int] = {}
+
+    def walk(node: Any, in_use: bool) -> None:
+        for el in node:
+            if isinstance(el, se.Use):
+                walk(el, True)
+            elif isinstance(el, list):  # groups, nested svg
+                walk(el, in_use)
+            elif isinstance(el, (se.Text, se.Image)):
+                what = (
+                    "not drawn (convert text to paths)" if isinstance(el, se.Text) else "not drawn"
+                )
+                skips[(_tag(el), what)] = skips.get((_tag(el), what), 0) + 1
+            elif isinstance(el, se.Shape):
+                why = _skip_reason(el, in_use)
+                if why is not None:
+                    skips[(_tag(el), why)] = skips.get((_tag(el), why), 0) + 1
+                    continue
+                try:
+                    path = se.Path(el)
+                except (ValueError, IndexError) as exc:
+                    raise SvgParseError(f"{name}: a <{_tag(el)}> is malformed ({exc})") from None
+                M = to_user @ _matrix3(path.transform)
+                path.transform = se.Matrix()
+                sub = _segments_of(path)
+                if sub:
+                    items.append((sub, M))
+
+    walk(doc, False)
+    if skipped is not None:
+        skipped.extend(f"{n} <{tag}> {why}" for (tag, why), n in skips.items())
     if tolerance is None:
         ctrl = [
             np.array(seg[1:]) @ M[:2, :2].T + M[:2, 2]
