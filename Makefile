@@ -8,7 +8,7 @@ STAMP := $(VENV)/.urctl-installed
 export MUJOCO_GL ?= egl
 export PYTHONUNBUFFERED = 1
 
-.PHONY: demo test test-fast lint format bench mutate mutate-ci install clean
+.PHONY: demo test test-fast lint format docs docs-check bench mutate mutate-ci install clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,14 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/ruff format --check src tests benchmarks
 	$(VENV)/bin/mypy
+
+# API reference from the docstrings (pdoc) into build/docs; docs-check (CI) also fails on a
+# pdoc warning or a broken reference (docs/build_api.py; tolerated: docs/api_known_issues.txt).
+docs: $(STAMP)
+	$(PY) docs/build_api.py --out build/docs
+
+docs-check: $(STAMP)
+	$(PY) docs/build_api.py --out build/docs --check
 
 format: $(STAMP)
 	$(VENV)/bin/ruff format src tests benchmarks

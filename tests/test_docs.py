@@ -53,3 +53,68 @@ def test_readme_quickstart_has_exactly_two_commands() -> None:
     assert block is not None
     assert block.group(1).split("\n")[:2] == ["make demo", "make test"]
     assert [ln for ln in block.group(1).splitlines() if ln.strip()] == ["make demo", "make test"]
+
+
+def _build_api():
+    """docs/build_api.py as a module (it is a script, not part of the package)."""
+    import importlib.util
+
+    path = README.parent / "docs" / "build_api.py"
+    spec = importlib.util.spec_from_file_location("urctl_build_api", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_api_reference_check_flags_a_reference_that_does_not_resolve(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / "urctl_docfake.py").write_text(
+        '"""Uses :func:`urctl.fk`, :func:`urctl.no_such_function` and `urctl.se3.nope`.\n\n'
+        'Private names exist but have no page: :mod:`urctl.control._kernels`."""\n'
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    api = _build_api()
+    ok, problems = api.build(tmp_path / "out", ["urctl_docfake"])
+    assert ok == ["urctl_docfake"]
+    broken = sorted(p.split("`")[1] for p in problems if "does not resolve" in p)
+    assert broken == ["urctl.no_such_function", "urctl.se3.nope"]
+
+
+def test_api_reference_check_flags_links_to_missing_pages_and_anchors(tmp_path: Path) -> None:
+    (tmp_path / "a.html").write_text(
+        '<h1 id="top">a</h1><a href="b.html#gone">b</a><a href="#top">'
+    )
+    (tmp_path / "b.html").write_text('<a href="a.html#top">a</a><a href="c.html">c</a>')
+    problems = _build_api().check_links(tmp_path)
+    assert problems == [
+        "a.html: link to missing anchor b.html#gone",
+        "b.html: link to missing page c.html",
+    ]
+
+
+def test_api_reference_lists_every_public_module() -> None:
+    mods = _build_api().public_modules()
+    assert {"urctl", "urctl.se3", "urctl.kinematics.ik", "urctl.tasks.draw.plan"} <= set(mods)
+    assert not [m for m in mods if any(p.startswith("_") for p in m.split("."))]
+
+
+@pytest.mark.slow
+def test_api_reference_builds_without_new_problems(tmp_path: Path) -> None:
+    """What `make docs-check` (CI) runs: pdoc over every public module, warnings and broken
+    references fail unless listed in docs/api_known_issues.txt."""
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(README.parent / "docs" / "build_api.py"),
+            "--out",
+            str(tmp_path),
+            "--check",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "urctl" / "kinematics" / "ik.html").exists()

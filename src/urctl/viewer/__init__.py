@@ -47,5 +47,7 @@ def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 
-        return getattr(importlib.import_module(_LAZY[name]), name)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # later lookups (and pdoc, which reads __dict__) find it
+        return value
     raise AttributeError(f"module 'urctl.viewer' has no attribute {name!r}")
