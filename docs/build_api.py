@@ -88,6 +88,7 @@ def build(out: Path, modules: list[str] | None = None) -> tuple[list[str], list[
             show_source=False,
         )
         pdoc.pdoc(*ok, output_directory=out)
+        write_index(out, ok)
     for w in caught:
         msg = str(w.message).replace("\n", " ")
         if _ignorable(w):
@@ -95,6 +96,31 @@ def build(out: Path, modules: list[str] | None = None) -> tuple[list[str], list[
         problems.append(f"warning: {w.category.__name__}: {msg}")
     problems.extend(check_links(out))
     return ok, list(dict.fromkeys(problems))
+
+
+def write_index(out: Path, modules: list[str]) -> None:
+    """``index.html``: every documented module with the first line of its docstring."""
+    rows = []
+    for name in modules:
+        doc = (sys.modules[name].__doc__ or "").strip().splitlines()
+        first = html.escape(doc[0] if doc else "")
+        first = re.sub(r"(?::\w+:`~?|``)([^`]+)`{1,2}", r"<code>\1</code>", first)
+        href = name.replace(".", "/") + ".html"
+        depth = name.count(".")
+        rows.append(
+            f'<li style="margin-left:{depth * 1.5}em"><a href="{href}"><code>{name}</code></a>'
+            f" {first}</li>"
+        )
+    (out / "index.html").write_text(
+        '<!doctype html>\n<html><head><meta charset="utf-8"><title>urctl API reference</title>'
+        '</head><body style="font-family:sans-serif;max-width:60em;margin:2em auto">\n'
+        "<h1>urctl API reference</h1>\n<p>Generated from the docstrings by pdoc "
+        "(<code>make docs</code>). Layers, frames, units and conventions: "
+        '<code>docs/design.md</code> in the repository.</p>\n<ul style="list-style:none">\n'
+        + "\n".join(rows)
+        + "\n</ul></body></html>\n",
+        encoding="utf-8",
+    )
 
 
 def _ignorable(w: warnings.WarningMessage) -> bool:
@@ -114,8 +140,6 @@ def check_links(out: Path) -> list[str]:
     ids = {name: set(_ID.findall(text)) for name, text in pages.items()}
     problems = []
     for name, text in sorted(pages.items()):
-        if name in ("index.html", "search.js"):
-            continue
         plain = _A_CODE.sub("", text)
         for ref in sorted(set(_CODE.findall(plain))):
             if not _resolves(ref):  # private names resolve but have no page: not broken
