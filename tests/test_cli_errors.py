@@ -443,7 +443,12 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 @given(st.lists(finite, min_size=6, max_size=6), st.sampled_from([",", ", ", " ,", ",  "]))
 def test_pose_parser_round_trips_any_finite_numbers(vec, sep):
-    T = parse_pose(sep.join(repr(v) for v in vec))
+    text = sep.join(repr(v) for v in vec)
+    if np.linalg.norm(vec[3:]) > 2 * np.pi:  # more than a turn: refused (degrees, most likely)
+        with pytest.raises(InvalidInputError, match="more than one turn"):
+            parse_pose(text)
+        return
+    T = parse_pose(text)
     np.testing.assert_array_equal(T, se3.pose_from_vector(np.array(vec)))  # same numbers, same pose
 
 

@@ -165,6 +165,9 @@ def test_ik_human_shows_missing_branches(capsys):
 )  # fmt: skip
 def test_errors_are_one_line(capsys, argv, code, fragment):
     got, out, err = run(capsys, *argv)
+    if "--json" in argv:  # the error is also the one JSON object on stdout
+        assert json.loads(out) == {"error": err[len("urctl: error: ") : -1], "exit_code": code}
+        out = ""
     assert_one_line_error(got, out, err, code)
     assert fragment in err
 

@@ -97,7 +97,11 @@ def test_failed_move_exits_non_zero_with_the_report(capsys):
 def test_bad_input_is_one_line_and_non_zero(capsys, args, code, message):
     got, out, err = run(capsys, *args)
     assert got == code
-    assert out == ""  # no report when nothing moved
+    # no report when nothing moved; under --json the error is the one JSON object on stdout
+    assert json.loads(out) == {
+        "error": err[len("urctl: error: ") :].rstrip("\n"),
+        "exit_code": code,
+    }
     assert err.count("\n") == 1 and err.startswith("urctl: error:")
     assert message in err
     assert "Traceback" not in err
@@ -111,5 +115,5 @@ def test_the_installed_command_prints_no_traceback():
         timeout=60,
     )
     assert proc.returncode == 1
-    assert proc.stdout == ""
+    assert json.loads(proc.stdout)["exit_code"] == 1  # --json: the error as JSON too
     assert proc.stderr.count("\n") == 1 and "below the table" in proc.stderr

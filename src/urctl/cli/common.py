@@ -16,7 +16,7 @@ from urctl.backends import BACKEND_NAMES
 from urctl.backends.base import SupportsObstacles, SupportsTracking, SupportsVideo
 from urctl.backends.faults import FaultInjectingRobot
 from urctl.control.schemes import METHODS
-from urctl.errors import InvalidInputError, OptionalDependencyError
+from urctl.errors import InvalidInputError, OptionalDependencyError, UrctlError
 from urctl.models import MODEL_NAMES
 
 
@@ -290,6 +290,10 @@ def apply_dry_run(args: RunArgs) -> RunArgs:
     return args
 
 
+#: The temporary run folders of dry runs (removed at exit).
+_TEMP_RUN_FOLDERS: set[str] = set()
+
+
 def run_folder(args: RunArgs, kind: str) -> Path:
     """The run folder: ``--out`` or a fresh ``runs/<kind>-<time>``; for a ``--dry-run``
     without ``--out`` a temporary folder removed when the process ends. Call it only after
@@ -304,27 +308,25 @@ def run_folder(args: RunArgs, kind: str) -> Path:
 
         tmp = tempfile.mkdtemp(prefix=f"urctl-dry-run-{kind}-")
         atexit.register(shutil.rmtree, tmp, True)
+        _TEMP_RUN_FOLDERS.add(str(Path(tmp)))
         return Path(tmp)
     return make_run_dir(out, kind)
 
 
-def print_outputs(out: Path | str, files: list[str | Path], *, dry_run: bool = False) -> None:
-    """Print the run folder and every file the run wrote (one line each, never wrapped)."""
+def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:
+    """Print the run folder and every file the run wrote (one line each, never wrapped);
+    a dry run's temporary folder is not shown (it is removed at exit)."""
     from urctl.cli.output import console
 
     c = console()
-    if dry_run and str(out).startswith(_tmp_root()):
-        c.print("dry run: nothing moved; no run folder kept (pass --out DIR to keep the log)")
+    if dry_run:
+        c.print("dry run: every check passed on the kinematic backend; nothing moved")
+    if str(Path(out)) in _TEMP_RUN_FOLDERS:
+        c.print("no run folder kept (pass --out DIR to keep the dry run's log and report)")
         return
     c.print(f"run folder: {out}")
     for f in files:
         c.print(f"  wrote {f}")
-
-
-def _tmp_root() -> str:
-    import tempfile
-
-    return tempfile.gettempdir()
 
 
 def run_files(out: Path | str) -> list[str]:
@@ -490,6 +492,21 @@ def warn_unfired_fault(robot: Any) -> None:
         )
 
 
+def final_state(robot: Any) -> dict[str, Any]:
+    """``final_q`` (rad) and ``final_tcp_pose`` (UR pose vector, m and rad, of the tool's
+    TCP) of ``robot`` as lists; None where the robot cannot tell (e.g. after it
+    disconnected)."""
+    from urctl.se3 import pose_to_vector
+
+    out: dict[str, Any] = {"final_q": None, "final_tcp_pose": None}
+    try:
+        out["final_q"] = [float(v) for v in robot.q()]
+        out["final_tcp_pose"] = [float(v) for v in pose_to_vector(robot.tcp_pose())]
+    except (UrctlError, RuntimeError, OSError, ValueError):  # faulted or disconnected: null
+        pass
+    return out
+
+
 class RunResources:
     """What a run command opens (robot, log, viewer), closed whatever happens.
 
@@ -504,6 +521,8 @@ class RunResources:
         self.logger = logger
         self.viewer: Any = None
         self.sim_tracking: dict[str, Any] | None = None
+        #: ``final_q`` and ``final_tcp_pose`` read from the robot before it is closed
+        self.final: dict[str, Any] = {"final_q": None, "final_tcp_pose": None}
 
     def __enter__(self) -> RunResources:
         return self
@@ -514,6 +533,7 @@ class RunResources:
                 "interrupted", t=self.robot.time, message="Ctrl-C: the robot was stopped"
             )
         self.sim_tracking = tracking_summary(self.robot)
+        self.final = final_state(self.robot)
         warn_unfired_fault(self.robot)
         self.robot.close()
         self.logger.close()

@@ -5,51 +5,93 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+import numpy as np
+
 from urctl.backends.base import SupportsContacts
 from urctl.cli.common import (
     RunResources,
     add_obstacles,
     add_run_options,
+    apply_dry_run,
     chain_observers,
-    default_backend,
+    check_choice,
+    check_run_options,
     load_scene,
     make_robot,
     maybe_video,
     preview_guard,
+    print_outputs,
+    run_files,
+    run_folder,
     speed_fraction,
     viewer_observer,
 )
-from urctl.cli.output import console, print_json
-from urctl.cli.parse import parse_joints, parse_pose
+from urctl.cli.output import console, print_json, with_error
+from urctl.cli.parse import check_rotation_vector, parse_floats, parse_joints, parse_pose
 from urctl.control import Controller, ControlParams
 from urctl.control.schemes import check_method
-from urctl.errors import MoveFailedError, UrctlError
+from urctl.errors import InvalidInputError, MoveFailedError, UrctlError
 from urctl.models import model as get_model
+
+FRAMES = ("base", "tool")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("move", help="move the tool to a goal frame with one control scheme")
-    p.add_argument(
+    p = sub.add_parser(
+        "move",
+        help="move the tool to a goal frame (--to) or by an offset (--by) with one control scheme",
+    )
+    goal = p.add_mutually_exclusive_group(required=True)
+    goal.add_argument(
         "--to",
-        required=True,
         metavar="X,Y,Z,RX,RY,RZ",
-        help="goal TCP pose in base (metres, rotation vector in radians)",
+        help="goal TCP pose in base (metres, rotation vector in radians; degrees with --deg)",
+    )
+    goal.add_argument(
+        "--by",
+        metavar="DX,DY,DZ[,RX,RY,RZ]",
+        help="relative move from the current TCP pose: a translation (m) and optionally a "
+        "rotation vector (rad; degrees with --deg), in the axes of --frame",
+    )
+    p.add_argument(
+        "--frame",
+        default="base",
+        metavar="|".join(FRAMES),
+        help="axes of --by: base (translation and rotation about the base axes, the TCP "
+        "stays the rotation centre) or tool (in the TCP's own axes) (default base)",
     )
     p.add_argument(
         "--from-q",
         default=None,
         metavar="Q1,...,Q6",
-        help="start joint angles in radians (default home; simulated backends only)",
+        help="start joint angles in radians, degrees with --deg (default home "
+        "0,-pi/2,pi/2,-pi/2,-pi/2,0; simulated backends only)",
     )
     p.add_argument(
         "--straight",
         action="store_true",
         help="move the goal on a Cartesian straight line (at --tool-speed)",
     )
-    p.add_argument("--tool-speed", type=float, default=0.25, metavar="M/S")
-    p.add_argument("--tol-p", type=float, default=1e-4, metavar="M", help="position tolerance (m)")
     p.add_argument(
-        "--tol-r", type=float, default=1e-3, help="rotation tolerance (DESIGN.md metric)"
+        "--tool-speed",
+        type=float,
+        default=0.25,
+        metavar="M/S",
+        help="TCP speed of --straight moves (default 0.25 m/s)",
+    )
+    p.add_argument(
+        "--tol-p",
+        type=float,
+        default=1e-4,
+        metavar="M",
+        help="position tolerance (default 1e-4 m = 0.1 mm)",
+    )
+    p.add_argument(
+        "--tol-r",
+        type=float,
+        default=1e-3,
+        help="rotation tolerance, the Frobenius norm of R - R_goal, about 0.35 mrad per 1e-3 "
+        "(see docs/design.md) (default 1e-3)",
     )
     p.add_argument(
         "--out",
@@ -61,11 +103,60 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=cmd_move)
 
 
+def relative_goal(T_now: np.ndarray, by: np.ndarray, frame: str) -> np.ndarray:
+    """The goal ``by`` (``dx,dy,dz[,rx,ry,rz]``, m and rad) away from the TCP pose ``T_now``:
+    in ``base`` axes (translation added, rotation applied about the TCP) or in the ``tool``'s
+    own axes (``T_now @ T(by)``)."""
+    from urctl.se3 import so3_exp
+
+    d = np.asarray(by[:3], float)
+    R = so3_exp(np.asarray(by[3:], float)) if len(by) == 6 else np.eye(3)
+    T = np.array(T_now, dtype=float)
+    if frame == "tool":
+        step = np.eye(4)
+        step[:3, :3] = R
+        step[:3, 3] = d
+        return T @ step
+    out = T.copy()
+    out[:3, :3] = R @ T[:3, :3]
+    out[:3, 3] = T[:3, 3] + d
+    return out
+
+
+def _parse_by(text: str, deg: bool) -> np.ndarray:
+    vec = parse_floats(text, None, "--by", " dx,dy,dz or dx,dy,dz,rx,ry,rz (m, rad)")
+    if len(vec) not in (3, 6):
+        raise InvalidInputError(
+            f"--by needs 3 (dx,dy,dz in m) or 6 (and rx,ry,rz) comma-separated numbers, "
+            f"got {len(vec)}: {text.strip()!r}"
+        )
+    if len(vec) == 6:
+        if deg:
+            vec[3:] = np.radians(vec[3:])
+        check_rotation_vector(vec[3:], "--by")
+    return vec
+
+
+def _robot_joints(args: argparse.Namespace, m: Any) -> np.ndarray:
+    """The real robot's joints (a dry run on ``--backend rtde`` starts where the robot is)."""
+    from urctl.backends.base import NO_TOOL
+
+    robot = make_robot(args, m, m.home, NO_TOOL)
+    try:
+        return np.asarray(robot.q(), float)
+    finally:
+        robot.close()
+
+
 def cmd_move(args: argparse.Namespace) -> int:
     m = get_model(args.model)
     method = check_method(args.method)
-    goal = parse_pose(args.to, "--to")
-    q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q")
+    deg = bool(getattr(args, "deg", False))
+    frame = check_choice(args.frame, FRAMES, "--frame")
+    goal = parse_pose(args.to, "--to", deg=deg) if args.to is not None else None
+    by = _parse_by(args.by, deg) if args.by is not None else None
+    what = "--to" if by is None else "--by"
+    q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q", model=m, deg=deg)
     params = ControlParams(
         speed_fraction=speed_fraction(args),
         cart_speed=args.tool_speed,
@@ -73,16 +164,32 @@ def cmd_move(args: argparse.Namespace) -> int:
         tol_r=args.tol_r,
     )
     from urctl.backends.base import NO_TOOL
-    from urctl.reports.rundir import RunLogger, make_run_dir, write_json_atomic
+    from urctl.kinematics.fk import fk
+    from urctl.reports.rundir import RunLogger, write_json_atomic
 
     scene = load_scene(args)
+    backend = check_run_options(args)
+    if args.dry_run and backend == "rtde" and args.from_q is None:
+        q0 = _robot_joints(args, m)
+    apply_dry_run(args)  # a Namespace is changed in place
     # every check a run makes before it moves, before any run folder exists
     from urctl.backends.kinematic import KinematicRobot
 
-    if (args.backend or default_backend()) != "rtde":  # the robot's joints are known later
-        Controller(KinematicRobot(m, q0=q0), method, params, scene=scene).check_goal(goal, "--to")
-    out = make_run_dir(args.out, "move")
+    if args.backend != "rtde":  # the robot's joints are known later
+        if goal is None:
+            goal = relative_goal(fk(m, q0), by, frame)  # type: ignore[arg-type]
+        Controller(KinematicRobot(m, q0=q0), method, params, scene=scene).check_goal(goal, what)
+    out = run_folder(args, "move")
     robot = make_robot(args, m, q0, NO_TOOL)
+    if goal is None:  # --by on the real robot: from where it is now
+        goal = relative_goal(robot.tcp_pose(), by, frame)  # type: ignore[arg-type]
+    from urctl.se3 import pose_to_vector
+
+    goal_text = (
+        args.to.strip()
+        if args.to is not None
+        else ",".join(f"{v:.6f}" for v in pose_to_vector(goal))
+    )
     add_obstacles(robot, scene)
     logger = RunLogger(out / "log.jsonl")
     with RunResources(robot, logger) as run:
@@ -102,12 +209,12 @@ def cmd_move(args: argparse.Namespace) -> int:
             t=robot.time,
             task="move",
             method=method,
-            goal=args.to.strip(),
+            goal=goal_text,
             model=m.name,
             tool="none",
         )
         ctl = Controller(robot, method, params, observer=observer, scene=scene)
-        ctl.check_goal(goal, "--to")
+        ctl.check_goal(goal, what)
         if viewer is not None:
             viewer.show_waypoints([goal])
             if scene is not None:
@@ -131,22 +238,32 @@ def cmd_move(args: argparse.Namespace) -> int:
             raise
         logger.event("end", t=robot.time, converged=res.converged)
         report: dict[str, Any] = res.to_dict()
-        report.update({"model": m.name, "backend": args.backend, "goal": args.to.strip()})
+        report.update({"model": m.name, "backend": args.backend, "goal": goal_text})
+        if by is not None:
+            report["by"] = [float(v) for v in by]
+            report["frame"] = frame
         collisions = robot.collisions() if isinstance(robot, SupportsContacts) else None
-        report["collisions"] = collisions["total"] if collisions else 0
+        report["collisions"] = collisions["total"] if collisions else None
         report["collision_detail"] = collisions
         if video:
             report["video"] = video
     tracking = run.sim_tracking
+    report.update(run.final)
     report["out"] = str(out)
     report["sim_tracking"] = tracking
+    if args.dry_run:
+        report["dry_run"] = True
+        report["dry_run_for"] = args.dry_run_for
     write_json_atomic(out / "report.json", report)
+    report["files"] = run_files(out)
+    failure = None if res.converged else MoveFailedError(res.message)
     if args.json:
-        print_json(report)
+        print_json(with_error(report, failure) if failure else report)
     else:
         _print(report)
-    if not res.converged:
-        raise MoveFailedError(res.message)
+        print_outputs(out, report["files"], dry_run=args.dry_run)
+    if failure is not None:
+        raise failure
     return 0
 
 
@@ -159,7 +276,10 @@ def _maybe_viewer(args: argparse.Namespace, m: Any) -> Any:
 def _print(r: dict[str, Any]) -> None:
     from rich.table import Table
 
-    t = Table(title=f"urctl move ({r['method']}, {r['model']}, {r['backend']})", show_header=False)
+    dry = f", dry run for {r['dry_run_for']}" if r.get("dry_run") else ""
+    t = Table(
+        title=f"urctl move ({r['method']}, {r['model']}, {r['backend']}{dry})", show_header=False
+    )
     t.add_column("quantity")
     t.add_column("value", justify="right")
     ok = "[green]yes[/]" if r["converged"] else "[red]no[/]"
@@ -174,8 +294,14 @@ def _print(r: dict[str, Any]) -> None:
         ("min clearance (capsules)", f"{r['min_clearance_m'] * 1000:.1f} mm"),
         ("planned path", "yes" if r["planned"] else "no (direct)"),
         ("min manipulability", f"{r['min_manipulability']:.4f}"),
-        ("collisions", str(r["collisions"])),
+        ("collisions", "-" if r["collisions"] is None else str(r["collisions"])),
+        ("final q (rad)", _vec(r.get("final_q"))),
+        ("final TCP pose (m, rad)", _vec(r.get("final_tcp_pose"))),
     ]
     for a, b in rows:
         t.add_row(a, b)
     console().print(t)
+
+
+def _vec(v: Any) -> str:
+    return "-" if v is None else ",".join(f"{x:.4f}" for x in v)
