@@ -9,6 +9,9 @@ the paper, tool x along the paper's width. Default: a sheet on the table centred
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -18,18 +21,30 @@ from urctl.cli.common import (
     RunOptions,
     add_obstacles,
     add_run_options,
+    apply_dry_run,
+    check_choice,
+    check_run_options,
     load_scene,
     make_robot,
     maybe_video,
     preview_guard,
+    print_outputs,
+    run_files,
+    run_folder,
     speed_fraction,
 )
-from urctl.cli.output import console, print_json
-from urctl.cli.parse import parse_pose
+from urctl.cli.output import console, print_json, with_error
+from urctl.cli.parse import parse_pose_vector
 from urctl.errors import DrawingStoppedError, InvalidInputError
 from urctl.models import model as get_model
 from urctl.reports.rundir import write_json_atomic
-from urctl.tasks.draw.session import DrawSession, PlanState, default_corner, first_undone_stroke
+from urctl.tasks.draw.session import (
+    DrawSession,
+    PlanState,
+    check_fit,
+    default_corner,
+    first_undone_stroke,
+)
 
 __all__ = ["DRAW_METHODS", "cmd_draw", "default_corner", "demo_drawings", "execute", "register"]
 
@@ -42,10 +57,21 @@ def _setup_preview(robot: Any, session: DrawSession) -> None:
     add_obstacles(robot, session.scene)
 
 
+def _paper_help() -> str:
+    from urctl.tasks.draw.paper import PAPER_SIZES_MM
+
+    return (
+        f"paper: {', '.join(PAPER_SIZES_MM)} (add -landscape to turn it, e.g. a4-landscape) "
+        "or WxH in mm (default a4)"
+    )
+
+
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from urctl.tasks.draw.edges import TRACE_MODES
+
     p = sub.add_parser("draw", help="draw an image (PNG/JPEG edges or SVG paths) with a pen")
-    p.add_argument("image", nargs="?", help="PNG/JPEG (its edges are drawn) or SVG (its paths)")
-    p.add_argument("--paper", default="a4", help="a4, a5, letter or WxH in mm (default a4)")
+    p.add_argument("image", nargs="?", help="PNG/JPEG (its lines are drawn) or SVG (its paths)")
+    p.add_argument("--paper", default="a4", help=_paper_help())
     p.add_argument(
         "--margin", type=float, default=10.0, metavar="MM", help="free margin (default 10 mm)"
     )
@@ -56,12 +82,32 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="pen TCP pose touching the paper corner, in base (default: sheet centred 0.5 m in front)",
     )
     p.add_argument(
-        "--pen-speed", type=float, default=0.05, metavar="M/S", help="drawing speed (default 0.05)"
+        "--trace",
+        default="auto",
+        metavar="|".join(TRACE_MODES),
+        help="how a PNG/JPEG becomes lines: edges (outlines, for photos and filled shapes), "
+        "centerline (each dark line drawn once, for line art) or auto (centerline for dark "
+        "thin lines on a light ground, else edges; default)",
     )
     p.add_argument(
-        "--lift", type=float, default=0.01, metavar="M", help="pen-up height (default 0.01 m)"
+        "--pen-speed",
+        type=float,
+        default=0.05,
+        metavar="M/S",
+        help="drawing speed, 0.001-0.5 (default 0.05)",
     )
-    p.add_argument("--plan-only", action="store_true", help="plan and write plan.svg, no motion")
+    p.add_argument(
+        "--lift",
+        type=float,
+        default=0.01,
+        metavar="M",
+        help="pen-up height, 0.002-0.2 (default 0.01 m)",
+    )
+    p.add_argument(
+        "--plan-only",
+        action="store_true",
+        help="plan and write plan.svg, no motion (the options and the workspace fit are checked)",
+    )
     p.add_argument(
         "--strokes-out", default=None, metavar="FILE.json", help="write the strokes (mm) in order"
     )
@@ -87,12 +133,36 @@ def _plan(args: argparse.Namespace) -> Any:
 
     if not args.image:
         raise InvalidInputError("draw needs an IMAGE (PNG, JPEG or SVG), or --resume DIR")
-    return plan_drawing(args.image, paper=args.paper, margin_mm=args.margin)
+    return plan_drawing(
+        args.image, paper=args.paper, margin_mm=args.margin, mode=getattr(args, "trace", "auto")
+    )
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """The option ranges, before anything is planned or written."""
+    from urctl.control.schemes import ControlParams
+    from urctl.tasks.draw.edges import TRACE_MODES
+    from urctl.tasks.draw.run import DrawSettings
+
+    check_choice(getattr(args, "trace", "auto"), TRACE_MODES, "--trace mode")
+    DrawSettings(pen_speed=args.pen_speed, lift_m=args.lift)
+    speed = getattr(args, "speed", None)
+    if speed is not None and not (np.isfinite(speed) and 0.0 < speed <= 1.0):
+        raise InvalidInputError(f"--speed: speed fraction must be in (0, 1], got {speed:g}")
+    ControlParams(speed_fraction=speed_fraction(args))
+
+
+def _plan_notes(plan: Any) -> list[str]:
+    """What the user should know about the plan: how a raster was traced, what was skipped."""
+    notes = []
+    if plan.trace_mode:
+        why = f": {plan.trace_reason}" if plan.trace_reason else ""
+        notes.append(f"--trace {plan.trace_mode}{why}")
+    notes.extend(f"skipped {s}" for s in plan.skipped)
+    return notes
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
-    from urctl.reports.rundir import make_run_dir
-
     if args.method is None or args.method not in DRAW_METHODS:
         raise InvalidInputError(
             f"unknown drawing method {args.method!r}; choose one of: {', '.join(DRAW_METHODS)}"
@@ -104,22 +174,19 @@ def cmd_draw(args: argparse.Namespace) -> int:
         cfg = load_task_file(args.task)
     if args.resume:
         return _resume(args)
+    if not args.plan_only:
+        check_run_options(args)  # backend, --host, --video, --inject, --speed: no folder yet
+        apply_dry_run(args)
+    _check_options(args)
+    deg = bool(getattr(args, "deg", False))
+    corner_vec = parse_pose_vector(args.corner, "--corner", deg=deg) if args.corner else None
     plan = _plan(args)
-    corner_vec = (
-        parse_pose(args.corner, "--corner")
-        if args.corner
-        else (cfg["corner"] if "corner" in cfg else default_corner(plan.paper_mm))
-    )
+    if corner_vec is None:
+        corner_vec = cfg["corner"] if "corner" in cfg else default_corner(plan.paper_mm)
     from urctl.se3 import as_pose
     from urctl.tasks.draw import T_base_paper_from_tcp
 
     T_base_paper = T_base_paper_from_tcp(as_pose(np.asarray(corner_vec, float), "--corner"))
-    if args.strokes_out:
-        _write_checked(args.strokes_out, plan.write_strokes_json)
-    if args.svg_out:
-        _write_checked(args.svg_out, plan.write_svg)
-    out = make_run_dir(args.out, "draw")
-    plan.write_svg(out / "plan.svg")
     state = PlanState.from_plan(
         plan,
         T_base_paper,
@@ -132,31 +199,63 @@ def cmd_draw(args: argparse.Namespace) -> int:
         speed=speed_fraction(args),
         scene=load_scene(args, cfg),
     )
+    # the workspace fit, as the run checks it before moving: no folder for a drawing that
+    # cannot be drawn
+    check_fit(state)
+    if args.strokes_out:
+        _write_checked(args.strokes_out, plan.write_strokes_json)
+    if args.svg_out:
+        _write_checked(args.svg_out, plan.write_svg)
+    out = run_folder(args, "draw")
+    plan.write_svg(out / "plan.svg")
     write_json_atomic(out / "plan.json", state.to_dict())
+    notes = _plan_notes(plan)
     if args.plan_only:
         report = {
             "task": "draw",
             "plan_only": True,
             **plan.summary(),
+            "fits_workspace": True,
             "out": str(out),
-            "drawing_time_s": 0.0,
-            "max_path_deviation_m": None,
-            "collisions": 0,
         }
+        write_json_atomic(out / "report.json", report)
+        files = [str(f) for f in (args.strokes_out, args.svg_out) if f] + run_files(out)
+        report["files"] = files
         write_json_atomic(out / "report.json", report)
         if args.json:
             print_json(report)
         else:
-            console().print(
+            c = console()
+            for n in notes:
+                c.print(n)
+            c.print(
                 f"planned {plan.stroke_count} strokes, {plan.point_count} points; "
                 f"pen down {plan.pen_down_length_mm / 1000:.3f} m, pen-up travel "
                 f"{plan.pen_up_travel_mm / 1000:.3f} m, in {plan.plan_time_s:.2f} s; "
-                f"plan: {out / 'plan.svg'}"
+                "fits the workspace"
             )
+            print_outputs(out, files)
         return 0
+    if not args.json:
+        c = console()
+        for n in notes:
+            c.print(n)
     opts = RunOptions.from_args(args, state.backend)
-    report = execute(state, opts, out, first_stroke=0, edges_img=plan.edges_raster(4.0))
-    return _finish(report, opts, out)
+    extra = [str(f) for f in (args.strokes_out, args.svg_out) if f]
+    report = _execute_or_hint(state, opts, out, first_stroke=0, edges_img=plan.edges_raster(4.0))
+    return _finish(report, opts, out, extra_files=extra)
+
+
+def _execute_or_hint(state: PlanState, opts: RunOptions, out: Path, **kw: Any) -> dict[str, Any]:
+    """:func:`execute`; on Ctrl-C the ``--resume`` hint first (as a fault gives it)."""
+    try:
+        return execute(state, opts, out, **kw)
+    except KeyboardInterrupt:
+        console(stderr=True).print(
+            f"urctl: drawing interrupted: the robot was stopped and the log kept. "
+            f"Continue the drawing with: urctl draw --resume {out}"
+        )
+        raise
 
 
 def _write_checked(path: str, writer: Any) -> None:
@@ -167,6 +266,62 @@ def _write_checked(path: str, writer: Any) -> None:
         writer(p)
     except OSError as exc:
         raise InvalidInputError(f"cannot write {path!r}: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def _length_progress(enabled: bool, state: PlanState, first_stroke: int) -> Iterator[Any]:
+    """A progress bar in mm of pen-down path, advanced every control period while a stroke
+    is drawn (at the pen speed) and set exactly at each stroke's start; yields
+    ``(on_stroke, observer, on_event)`` or None when disabled or stderr is not a terminal."""
+    if not enabled or not sys.stderr.isatty():
+        yield None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    lengths = [
+        float(np.sum(np.linalg.norm(np.diff(np.asarray(s, float), axis=0), axis=1)))
+        for s in state.strokes
+    ]
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = float(cum[-1])
+    n = len(state.strokes)
+    now = {"k": first_stroke, "t0": None, "last": -1.0}
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} mm"),
+        TimeElapsedColumn(),
+        console=console(stderr=True),
+        transient=True,
+    ) as prog:
+        task_id = prog.add_task(f"draw {state.method}", total=total, completed=cum[first_stroke])
+
+        def on_stroke(k: int, n_: int) -> None:
+            now.update(k=k, t0=None)
+            prog.update(
+                task_id,
+                completed=cum[k],
+                description=f"draw {state.method}: stroke {k + 1}/{n}",
+            )
+
+        def on_event(kind: str, data: dict[str, Any]) -> None:
+            if kind == "pen_down":
+                now["t0"] = data["t"]
+            elif kind == "pen_up":
+                now["t0"] = None
+                prog.update(task_id, completed=cum[now["k"] + 1])
+
+        def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+            t0 = now["t0"]
+            if t0 is None or t - now["last"] < 0.05:  # a redraw every 50 ms of robot time
+                return
+            now["last"] = t
+            k = now["k"]
+            done = min(lengths[k], (t - t0) * state.pen_speed * 1000.0)
+            prog.update(task_id, completed=cum[k] + done)
+
+        yield on_stroke, observer, on_event
+        prog.update(task_id, completed=total)
 
 
 def execute(
@@ -184,19 +339,23 @@ def execute(
     the log, the viewer and the video around it."""
     from urctl.backends.base import PEN
     from urctl.cli.common import RunResources, chain_observers, start_viewer, viewer_observer
-    from urctl.cli.pick_place import progress
     from urctl.reports.runlog import LOG_NAME, RunLogger, read_log
 
     m = get_model(state.model)
     # bad --pen-speed, --lift or --speed values fail before the backend starts
     settings, params = state.settings(), state.params()
     state.backend = opts.backend
+    video = None if opts.video is None else (opts.video or str(out / "video.mp4"))
+    replaced_video = None
+    if video and first_stroke > 0 and Path(video).exists():
+        # a resumed drawing's video replaces the stopped run's partial one
+        Path(video).unlink()
+        replaced_video = video
     robot = make_robot(opts, m, m.home, PEN)
     session = DrawSession(robot, state, first_stroke, settings=settings, params=params)
     add_obstacles(robot, session.scene)
     log_path = out / LOG_NAME
     logger = RunLogger(log_path)
-    video = None if opts.video is None else (opts.video or str(out / "video.mp4"))
     show = (not opts.json) if show_progress is None else show_progress
     with RunResources(robot, logger) as run:
         session.prepare()
@@ -208,13 +367,20 @@ def execute(
         )
         logger.event("start", **session.start_event())
         with (
-            progress(show, len(state.strokes), f"draw {state.method}") as cb,
+            _length_progress(show, state, first_stroke) as bar,
             maybe_video(robot, video),
         ):
+            on_stroke, bar_obs, bar_event = bar if bar else (None, None, None)
+
+            def log(kind: str, **data: Any) -> None:
+                if bar_event is not None:
+                    bar_event(kind, data)
+                logger.event(kind, **data)
+
             rep = session.draw(
-                logger.event,
-                observer=chain_observers(logger, viewer_observer(viewer)),
-                on_stroke=(lambda k, n: cb(k, n, f"stroke {k + 1}/{n}")) if cb else None,
+                log,
+                observer=chain_observers(logger, viewer_observer(viewer), bar_obs),
+                on_stroke=on_stroke,
                 viewer=viewer,
             )
         logger.event(
@@ -235,34 +401,72 @@ def execute(
     )
     if video:
         report["video"] = video
+        if replaced_video:
+            report["video_replaced"] = True
+    if opts.dry_run:
+        report["dry_run"] = True
+        report["dry_run_for"] = opts.dry_run_for
     write_json_atomic(out / "report.json", report)
     return report
 
 
-def _finish(report: dict[str, Any], opts: RunOptions, out: Path) -> int:
+def _finish(
+    report: dict[str, Any], opts: RunOptions, out: Path, *, extra_files: list[str] | None = None
+) -> int:
+    files = list(extra_files or []) + run_files(out)
+    video = report.get("video")
+    if video and video not in files and Path(video).exists():
+        files.append(video)
+    report["files"] = files
+    write_json_atomic(out / "report.json", report)
+    err: Exception | None = None
+    if not report["success"]:
+        from urctl.cli.common import fault_exit
+
+        try:
+            fault_exit(report, f"Continue the drawing with: urctl draw --resume {out}")
+            err = DrawingStoppedError(report["message"], str(out))
+        except Exception as exc:  # the fault's error (exit 3)
+            err = exc
     if opts.json:
-        print_json(report)
+        print_json(with_error(report, err) if err is not None else report)
     else:
         c = console()
         ok = "[green]done[/]" if report["success"] else f"[red]stopped[/]: {report['message']}"
         dev = report.get("max_path_deviation_m")
+        clear = report.get("min_table_clearance_m")
+        dry = ""
+        if report.get("dry_run"):
+            dry = f"dry run for --backend {report.get('dry_run_for')} (on the kinematic backend, nothing moved): "
         c.print(
-            f"{ok}: {report['strokes_done']}/{report['strokes']} strokes ({report['points']} points), "
+            dry
+            + f"{ok}: {report['strokes_done']}/{report['strokes']} strokes ({report['points']} points), "
             f"pen down {report['pen_down_length_m']:.3f} m, pen-up travel {report['pen_up_travel_m']:.3f} m, "
             f"plan {report['plan_time_s']:.2f} s, drawing {report['drawing_time_s']:.1f} s robot time "
-            f"({report['wall_time_s']:.1f} s wall), max deviation "
+            f"({report['wall_time_s']:.1f} s wall), max pen deviation "
             + (f"{dev * 1000:.3f} mm" if dev is not None else "-")
             + f", collisions {report['collisions']}"
+            + (
+                f", min clearance with the pen up {clear * 1000:.1f} mm"
+                if clear is not None
+                else ""
+            )
         )
-        c.print(
-            f"report: {out}/report.json, plan: {out}/plan.svg"
-            + (f", drawn: {report['drawn_png']}" if report.get("drawn_png") else "")
-        )
-    if not report["success"]:
-        from urctl.cli.common import fault_exit
-
-        fault_exit(report, f"Continue the drawing with: urctl draw --resume {out}")
-        raise DrawingStoppedError(report["message"], str(out))
+        pen = report.get("pen") or {}
+        tip = pen.get("min_tip_height_m")
+        if tip is not None and tip < 0:
+            c.print(
+                f"pen: its tip went {-tip * 1000:.1f} mm into the paper while drawing "
+                f"(commanded {pen.get('press_m', 0) * 1000:.0f} mm: the sprung pen presses on "
+                "the paper; expected, not a collision)"
+            )
+        if report.get("drawn_png") is None:
+            c.print("drawn: nothing (no stroke was drawn)")
+        if report.get("video_replaced"):
+            c.print(f"video: {video} replaced the stopped run's partial video")
+        print_outputs(out, files, dry_run=bool(report.get("dry_run")))
+    if err is not None:
+        raise err
     return 0
 
 
@@ -277,8 +481,11 @@ def _resume(args: argparse.Namespace) -> int:
     if first >= n:
         console(stderr=True).print(f"all {n} strokes of {out} are already drawn")
         return 0
+    check_run_options(
+        argparse.Namespace(**{**vars(args), "backend": args.backend or state.backend})
+    )
     opts = RunOptions.from_args(args, args.backend or state.backend)
-    report = execute(state, opts, out, first_stroke=first)
+    report = _execute_or_hint(state, opts, out, first_stroke=first)
     report["resumed_from_stroke"] = first
     write_json_atomic(out / "report.json", report)
     return _finish(report, opts, out)

@@ -28,11 +28,13 @@ from urctl.collision import Scene
 from urctl.control.loop import Observer
 from urctl.control.schemes import ControlParams
 from urctl.errors import InvalidInputError, UrctlError
-from urctl.tasks.draw.run import DrawReport, DrawSettings, run_drawing
+from urctl.tasks.draw.run import DrawReport, DrawSettings, check_drawing, run_drawing
 
 __all__ = [
     "DrawSession",
     "PlanState",
+    "check_fit",
+    "clearance_fields",
     "default_corner",
     "first_undone_stroke",
     "split_trace",
@@ -227,6 +229,58 @@ def tcp_trace_mm(
     return np.round(pts[keep], 3).tolist()
 
 
+def check_fit(state: PlanState, first_stroke: int = 0) -> None:
+    """The checks a run makes before it moves, without a backend: the pen speed, lift and
+    speed fraction in range and every stroke reachable with the pen (at the paper and at the
+    lift height) clear of the scene, as :func:`~urctl.tasks.draw.run.run_drawing` checks
+    them. Raises the run's error (e.g. "the drawing does not fit the workspace")."""
+    from urctl.backends import make_backend
+    from urctl.control.loop import Controller
+    from urctl.models import model as get_model
+
+    settings, params = state.settings(), state.params()
+    m = get_model(state.model)
+    robot = make_backend("kinematic", m, q0=m.home, tool=settings.tool)
+    try:
+        ctl = Controller(
+            robot,
+            state.method,
+            params,
+            tool=settings.tool,
+            tcp_margin_m=-(settings.press_m + 0.002),
+            scene=state.scene(),
+        )
+        check_drawing(ctl, state.strokes[first_stroke:], state.T_base_paper, settings.lift_m)
+    finally:
+        robot.close()
+
+
+#: Moves of a drawing during which the pen tip touches (or is about to touch) the paper.
+_PEN_MOVES = ("pen down", "stroke ", "pen up", "lift pen")
+#: What a drawing report says about the pen tip's height below the paper.
+PEN_CONTACT_NOTE = (
+    "the sprung pen's tip is commanded press_m into the paper while drawing: its contact "
+    "with the paper is expected and not a collision; min_table_clearance_m is with the pen up"
+)
+
+
+def clearance_fields(rep: DrawReport, press_m: float) -> dict[str, Any]:
+    """The report's clearance fields, the pen apart: ``min_table_clearance_m`` over the moves
+    with the pen up (approach and travel; None if there were none) and ``pen`` with the
+    lowest tip height while drawing (negative: pressed into the paper, as intended)."""
+    up = [r.min_table_clearance_m for r in rep.moves if not r.name.startswith(_PEN_MOVES)]
+    down = [r.min_table_clearance_m for r in rep.moves if r.name.startswith(_PEN_MOVES)]
+    finite = [v for v in up if np.isfinite(v)]
+    return {
+        "min_table_clearance_m": min(finite) if finite else None,
+        "pen": {
+            "min_tip_height_m": min(down) if down else None,
+            "press_m": press_m,
+            "note": PEN_CONTACT_NOTE,
+        },
+    }
+
+
 def first_undone_stroke(log_records: Iterable[dict[str, Any]]) -> int:
     """The first stroke index no ``stroke_done`` event of a run log marks as drawn."""
     done = {int(r["stroke"]) for r in log_records if r.get("event") == "stroke_done"}
@@ -412,6 +466,7 @@ class DrawSession:
         ``sim_tracking`` is the simulation's joint-tracking summary, if any."""
         plan = self.state.plan
         report = rep.to_dict()
+        report.update(clearance_fields(rep, self.settings.press_m if self.settings else 0.0))
         report["sim_tracking"] = sim_tracking
         report["plan"] = plan
         report["out"] = str(out)
