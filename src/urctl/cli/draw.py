@@ -285,7 +285,9 @@ def _length_progress(enabled: bool, state: PlanState, first_stroke: int) -> Iter
     cum = np.concatenate([[0.0], np.cumsum(lengths)])
     total = float(cum[-1])
     n = len(state.strokes)
-    now = {"k": first_stroke, "t0": None, "last": -1.0}
+    cur = [first_stroke]  # the stroke being drawn
+    t_down: list[float | None] = [None]  # when its pen went down (None: pen up)
+    last = [-1.0]  # robot time of the last redraw
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -297,7 +299,7 @@ def _length_progress(enabled: bool, state: PlanState, first_stroke: int) -> Iter
         task_id = prog.add_task(f"draw {state.method}", total=total, completed=cum[first_stroke])
 
         def on_stroke(k: int, n_: int) -> None:
-            now.update(k=k, t0=None)
+            cur[0], t_down[0] = k, None
             prog.update(
                 task_id,
                 completed=cum[k],
@@ -306,17 +308,17 @@ def _length_progress(enabled: bool, state: PlanState, first_stroke: int) -> Iter
 
         def on_event(kind: str, data: dict[str, Any]) -> None:
             if kind == "pen_down":
-                now["t0"] = data["t"]
+                t_down[0] = float(data["t"])
             elif kind == "pen_up":
-                now["t0"] = None
-                prog.update(task_id, completed=cum[now["k"] + 1])
+                t_down[0] = None
+                prog.update(task_id, completed=cum[cur[0] + 1])
 
         def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
-            t0 = now["t0"]
-            if t0 is None or t - now["last"] < 0.05:  # a redraw every 50 ms of robot time
+            t0 = t_down[0]
+            if t0 is None or t - last[0] < 0.05:  # a redraw every 50 ms of robot time
                 return
-            now["last"] = t
-            k = now["k"]
+            last[0] = t
+            k = cur[0]
             done = min(lengths[k], (t - t0) * state.pen_speed * 1000.0)
             prog.update(task_id, completed=cum[k] + done)
 
