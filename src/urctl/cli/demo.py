@@ -82,10 +82,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             video=str(out / "video.mp4") if video_ok else None,
         )
         wall = time.perf_counter() - wall0
-        worst_p = (
-            max(w["position_error_m"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
-        )
-        worst_r = max(w["rotation_error"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
+        worst_p = max(w["position_error_m"] for w in rep["waypoints"]) if rep["waypoints"] else None
+        worst_r = max(w["rotation_error"] for w in rep["waypoints"]) if rep["waypoints"] else None
         rows.append(
             {
                 "task": "pick-place",
@@ -93,6 +91,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 "success": rep["success"],
                 "max_position_error_m": worst_p,
                 "max_rotation_error": worst_r,
+                "max_pen_deviation_m": None,  # no pen
                 "object_final_error_m": rep["object_final_error_m"],
                 "collisions": rep["collisions"],
                 "robot_time_s": rep["total_duration_s"],
@@ -132,11 +131,19 @@ def _drawings(root: Path, backend: str, video: bool, quiet: bool, c: Any) -> lis
     return demo_drawings(root, backend, video, quiet, c)
 
 
+def _finite(x: Any) -> bool:
+    return x is not None and bool(np.isfinite(x))
+
+
 def _table(rows: list[dict[str, Any]], backend: str) -> None:
+    """The comparison table; a column that does not apply to a row (waypoint errors of a
+    drawing, the pen of a pick-and-place) shows "-"."""
     from rich.table import Table
 
     t = Table(
-        title=f"urctl demo on the {backend} backend (original project: 2-15 min per pick-and-place)"
+        title=f"urctl demo on the {backend} backend (original project: 2-15 min per pick-and-place)",
+        caption="worst pos./rot. err: at the pick-and-place waypoints; pen dev.: the drawn line's "
+        "largest distance from the planned stroke",
     )
     for col in (
         "task",
@@ -144,6 +151,7 @@ def _table(rows: list[dict[str, Any]], backend: str) -> None:
         "ok",
         "worst pos. err",
         "worst rot. err",
+        "pen dev.",
         "object err",
         "collisions",
         "robot time",
@@ -157,9 +165,12 @@ def _table(rows: list[dict[str, Any]], backend: str) -> None:
             r["method"],
             "[green]yes[/]" if r["success"] else "[red]no[/]",
             f"{r['max_position_error_m'] * 1000:.3f} mm"
-            if np.isfinite(r["max_position_error_m"])
+            if _finite(r.get("max_position_error_m"))
             else "-",
-            f"{r['max_rotation_error']:.1e}" if np.isfinite(r["max_rotation_error"]) else "-",
+            f"{r['max_rotation_error']:.1e}" if _finite(r.get("max_rotation_error")) else "-",
+            f"{r['max_pen_deviation_m'] * 1000:.3f} mm"
+            if _finite(r.get("max_pen_deviation_m"))
+            else "-",
             f"{obj * 1000:.1f} mm" if obj is not None else "-",
             str(r["collisions"]),
             f"{r['robot_time_s']:.1f} s",

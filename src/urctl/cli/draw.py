@@ -513,7 +513,7 @@ def demo_drawings(
     for name, paper, method in (("smiley", "120x120", "ik"), ("logo", "150x150", "rr")):
         out = make_run_dir(str(root / f"draw-{name}"), "draw")
         wall0 = time.perf_counter()
-        plan = plan_drawing(str(assets[name]), paper=paper, margin_mm=10.0)
+        plan = plan_drawing(str(assets[name]), paper=paper, margin_mm=10.0, mode="auto")
         plan.write_svg(out / "plan.svg")
         T = T_base_paper_from_tcp(default_corner(plan.paper_mm))
         state = PlanState.from_plan(
@@ -546,9 +546,12 @@ def demo_drawings(
                 "task": f"draw {name}",
                 "method": method,
                 "success": rep["success"],
-                "max_position_error_m": dev if dev is not None else float("nan"),
-                "max_rotation_error": float("nan"),
+                # a drawing has no waypoint errors: its accuracy is the pen's deviation
+                "max_position_error_m": None,
+                "max_rotation_error": None,
+                "max_pen_deviation_m": dev,
                 "object_final_error_m": None,
+                "trace": plan.trace_mode,
                 "collisions": rep["collisions"],
                 "robot_time_s": rep["drawing_time_s"],
                 "wall_time_s": wall,

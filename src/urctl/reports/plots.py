@@ -9,7 +9,7 @@ import numpy as np
 
 from urctl.errors import OptionalDependencyError
 
-__all__ = ["plot_errors", "plot_joints"]
+__all__ = ["errors_figure", "joints_figure", "plot_errors", "plot_joints"]
 
 JOINT_NAMES = ("shoulder pan", "shoulder lift", "elbow", "wrist 1", "wrist 2", "wrist 3")
 
@@ -35,10 +35,20 @@ def _concat(moves: list[Any]) -> dict[str, np.ndarray]:
     return {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in parts.items()}
 
 
-def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, tol_r: float) -> Path:
-    """Position (mm) and rotation error vs robot time, one colour band per waypoint."""
+def _legends_outside(axes: tuple[Any, ...]) -> None:
+    """Each axis's legend to the right of the plot, outside it, so it never covers a curve
+    (constrained layout makes room for it)."""
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+
+
+def errors_figure(
+    moves: list[Any], title: str, tol_p: float, tol_r: float
+) -> tuple[Any, tuple[Any, Any]]:
+    """The figure of :func:`plot_errors` and its two axes (for tests and notebooks)."""
     plt = _plt()
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, constrained_layout=True)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(12, 6), sharex=True, constrained_layout=True)
     cmap = plt.get_cmap("tab10")
     for i, m in enumerate(moves):
         a = m.log.arrays()
@@ -57,24 +67,31 @@ def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, to
     ax2.set_ylabel("rotation error ||R - R_goal||_F")
     ax2.set_xlabel("robot time (s)")
     ax1.set_title(title)
-    for ax, ncol in ((ax1, 3), (ax2, 1)):
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=8, ncol=ncol)
+    _legends_outside((ax1, ax2))
+    for ax in (ax1, ax2):
         ax.grid(True, which="both", alpha=0.3)
+    return fig, (ax1, ax2)
+
+
+def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, tol_r: float) -> Path:
+    """Position (mm) and rotation error vs robot time, one colour band per waypoint; the
+    legends sit right of the plots."""
+    plt = _plt()
+    fig, _ = errors_figure(moves, title, tol_p, tol_r)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
 
 
-def plot_joints(
-    moves: list[Any], path: str | Path, title: str, qd_max: np.ndarray, speed_fraction: float
-) -> Path:
-    """Joint angles and speeds vs robot time, with the speed limits."""
+def joints_figure(
+    moves: list[Any], title: str, qd_max: np.ndarray, speed_fraction: float
+) -> tuple[Any, tuple[Any, Any]]:
+    """The figure of :func:`plot_joints` and its two axes (for tests and notebooks)."""
     plt = _plt()
     d = _concat(moves)
     t = d["t"]
     q = d["q_meas"].reshape(-1, 6)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, constrained_layout=True)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(12, 6.5), sharex=True, constrained_layout=True)
     cmap = plt.get_cmap("tab10")
     if len(t) > 1:
         dt = np.diff(t)
@@ -84,8 +101,13 @@ def plot_joints(
             ax1.plot(t, q[:, j], color=cmap(j), lw=1.4, label=JOINT_NAMES[j])
             ax2.plot(t[1:], qd[:, j], color=cmap(j), lw=1.0)
     lim = float(np.min(qd_max))
+    # labelled in the axis's unit (rad/s), degrees in brackets
     ax2.axhline(
-        lim, color="r", ls="--", lw=1, label=f"joint speed limit {np.degrees(lim):.0f} deg/s"
+        lim,
+        color="r",
+        ls="--",
+        lw=1,
+        label=f"joint speed limit {lim:.2f} rad/s ({np.degrees(lim):.0f} deg/s)",
     )
     ax2.axhline(-lim, color="r", ls="--", lw=1)
     ax2.axhline(
@@ -93,17 +115,26 @@ def plot_joints(
         color="orange",
         ls=":",
         lw=1,
-        label=f"x speed fraction {speed_fraction:g}",
+        label=f"limit x speed fraction {speed_fraction:g}: {lim * speed_fraction:.2f} rad/s",
     )
     ax2.axhline(-lim * speed_fraction, color="orange", ls=":", lw=1)
     ax1.set_ylabel("joint angle (rad)")
     ax2.set_ylabel("joint speed (rad/s)")
     ax2.set_xlabel("robot time (s)")
     ax1.set_title(title)
-    for ax, ncol in ((ax1, 3), (ax2, 1)):
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=8, ncol=ncol)
+    _legends_outside((ax1, ax2))
+    for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
+    return fig, (ax1, ax2)
+
+
+def plot_joints(
+    moves: list[Any], path: str | Path, title: str, qd_max: np.ndarray, speed_fraction: float
+) -> Path:
+    """Joint angles and speeds vs robot time, with the speed limits (in rad/s, the axis's
+    unit); the legends sit right of the plots."""
+    plt = _plt()
+    fig, _ = joints_figure(moves, title, qd_max, speed_fraction)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
