@@ -91,6 +91,8 @@ class URModel:
             backends and the viewer start when no joint angles are given
             (:data:`DEFAULT_HOME` unless set). Not checked against the limits (a model with
             narrowed limits may keep it).
+        payload_kg: the rated payload (kg) from Universal Robots' data sheets (None when
+            unknown).
     """
 
     name: str
@@ -107,6 +109,7 @@ class URModel:
     mesh_source: str | None = None
     calibrated: bool = field(default=False)
     home: NDArray[np.float64] = field(default_factory=lambda: DEFAULT_HOME)
+    payload_kg: float | None = None
     _nominal: bool = field(default=False, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -191,6 +194,18 @@ MODEL_NAMES: tuple[str, ...] = tuple(_TABLE)
 #: the arms accept much more. 4 rad/s^2 reaches the UR5's 3.14 rad/s in under a second.
 _DEFAULT_QDD = 4.0
 _MESHES = {"ur5": "example-robot-data"}
+#: Rated payloads (kg), Universal Robots' published data sheets.
+_PAYLOAD_KG = {
+    "ur3": 3.0,
+    "ur5": 5.0,
+    "ur10": 10.0,
+    "ur3e": 3.0,
+    "ur5e": 5.0,
+    "ur10e": 12.5,
+    "ur16e": 16.0,
+    "ur20": 20.0,
+    "ur30": 30.0,
+}
 _CACHE: dict[str, URModel] = {}
 
 
@@ -219,6 +234,7 @@ def model(name: str) -> URModel:
             control_rate_hz=125.0 if series == "cb3" else 500.0,
             series=series,
             mesh_source=_MESHES.get(key),
+            payload_kg=_PAYLOAD_KG.get(key),
         )
     return _CACHE[key]
 
@@ -257,4 +273,5 @@ def from_dh(
         mesh_source=None,
         calibrated=True,
         home=src.home,
+        payload_kg=src.payload_kg,
     )

@@ -1,0 +1,113 @@
+"""``urctl pose``: the current joint angles and TCP pose from a backend.
+
+On the simulated backends the arm stands at ``--from-q`` (default home); with
+``--backend rtde --host IP`` both are read from the robot (``getActualQ``,
+``getActualTCPPose``). Nothing moves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+import numpy as np
+
+from urctl.backends import BACKEND_NAMES
+from urctl.cli.common import (
+    add_deg,
+    add_json,
+    add_model,
+    check_choice,
+    check_run_options,
+    make_robot,
+)
+from urctl.cli.output import console, print_json
+from urctl.cli.parse import parse_joints
+from urctl.models import model as get_model
+from urctl.se3 import pose_to_vector
+
+TOOLS = ("none", "gripper", "pen")
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "pose",
+        help="print the current joint angles and TCP pose (from the robot with --backend rtde)",
+        description="Print the joint angles (rad) and the TCP pose in base (a UR pose vector "
+        "x,y,z,rx,ry,rz in m and rad, what the pendant shows) of a backend. Nothing moves.",
+    )
+    p.add_argument(
+        "--backend",
+        default=None,
+        metavar="|".join(BACKEND_NAMES),
+        help="sim, kinematic (the arm at --from-q) or rtde (the real robot at --host) "
+        "(default sim when MuJoCo is installed, else kinematic)",
+    )
+    p.add_argument("--host", default=None, help="robot IP address for --backend rtde")
+    p.add_argument(
+        "--from-q",
+        default=None,
+        metavar="Q1,...,Q6",
+        help="joint angles of the simulated arm, radians or degrees with --deg "
+        "(default home 0,-pi/2,pi/2,-pi/2,-pi/2,0)",
+    )
+    p.add_argument(
+        "--tool",
+        default="none",
+        metavar="|".join(TOOLS),
+        help="tool whose TCP is reported: none (tool0, default), gripper, pen",
+    )
+    add_deg(p)
+    add_model(p)
+    add_json(p)
+    p.set_defaults(func=cmd_pose)
+
+
+def cmd_pose(args: argparse.Namespace) -> int:
+    from urctl.backends.base import GRIPPER, NO_TOOL, PEN
+
+    m = get_model(args.model)
+    tool = {"none": NO_TOOL, "gripper": GRIPPER, "pen": PEN}[check_choice(args.tool, TOOLS, "tool")]
+    backend = check_run_options(args)
+    if args.from_q is not None and backend == "rtde":
+        from urctl.errors import InvalidInputError
+
+        raise InvalidInputError("--from-q sets the simulated arm; the robot's own joints are read")
+    q0 = (
+        m.home
+        if args.from_q is None
+        else parse_joints(args.from_q, "--from-q", model=m, deg=args.deg)
+    )
+    robot = make_robot(args, m, q0, tool)
+    try:
+        q = np.asarray(robot.q(), float)
+        reported = getattr(robot, "tcp_pose_vector", None)  # the robot's own vector (rtde)
+        vec = np.asarray(reported(), float) if reported else pose_to_vector(robot.tcp_pose())
+    finally:
+        robot.close()
+    report: dict[str, Any] = {
+        "model": m.name,
+        "backend": backend,
+        "tool": args.tool,
+        "q": [float(v) for v in q],
+        "tcp_pose": [float(v) for v in vec],
+    }
+    if backend == "rtde":
+        report["host"] = args.host
+    if args.json:
+        print_json(report)
+        return 0
+    c = console()
+    where = f"robot at {args.host}" if backend == "rtde" else f"{backend} backend"
+    c.print(f"[bold]{m.name}[/] ({where}), TCP of tool {args.tool}:")
+    c.print("q (rad)            = " + ",".join(f"{v:.6f}" for v in q))
+    c.print("q (deg)            = " + ",".join(f"{math.degrees(v):.3f}" for v in q))
+    c.print("tcp_pose (m, rad)  = " + ",".join(f"{v:.6f}" for v in vec))
+    c.print(
+        "tcp_pose (mm, deg) = "
+        + ",".join(f"{v * 1000:.2f}" for v in vec[:3])
+        + ","
+        + ",".join(f"{math.degrees(v):.3f}" for v in vec[3:])
+    )
+    return 0
