@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -195,3 +196,188 @@ def test_resume_in_sim_draws_every_stroke_once_on_paper(capsys, svg, tmp_path):
     # The pen-tip trace stays within 0.5 mm of the strokes (a pen line's width).
     assert rep["max_path_deviation_m"] is not None and rep["max_path_deviation_m"] <= 5e-4
     assert rep["collisions"] == 0
+
+
+# -- issue 16: honest outputs, checks before any folder, messages ------------------------
+
+
+def _dark(png: Path):
+    import cv2
+
+    img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
+    assert img is not None
+    return img < 128
+
+
+def test_kinematic_drawing_draws_what_the_pen_did(capsys, svg, tmp_path):
+    from urctl.tasks.draw import distance_to_strokes
+    from urctl.tasks.draw.session import PlanState
+
+    out = tmp_path / "k"
+    code, stdout, err = draw(capsys, svg, out, "--json")
+    assert code == 0, err
+    rep = json.loads(stdout)
+    traces = {
+        r["stroke"]: r["trace_mm"]
+        for r in read_log(out / "log.jsonl")
+        if r.get("event") == "stroke_done"
+    }
+    assert sorted(traces) == [0, 1, 2] and all(len(t) >= 2 for t in traces.values())
+    # the trace is the TCP path of the ideal backend: on the planned strokes, but for the
+    # corners the constant-speed path rounds (0.01 mm measured) and the 1e-3 mm rounding
+    # of the log; 0.05 mm allows both and is far below a pen line's 0.4 mm width
+    strokes = PlanState.load(out, "test").strokes
+    for k, t in traces.items():
+        assert float(np.max(distance_to_strokes(np.asarray(t), [strokes[k]]))) < 0.05
+        # and it covers the stroke end to end (within the 0.05 mm trace thinning step)
+        assert np.linalg.norm(np.asarray(t[0]) - strokes[k][0]) < 0.06
+        assert np.linalg.norm(np.asarray(t[-1]) - strokes[k][-1]) < 0.06
+    assert rep["trace_strokes"] == [0, 1, 2]
+    assert _dark(out / "drawn.png").sum() > 500  # pen lines, 4 px/mm, ~95 mm of strokes
+    cmp = _dark(out / "compare.png")
+    assert cmp[:, cmp.shape[1] // 2 + 10 :].sum() > 500  # the "drawn" half is not empty
+
+
+def test_the_pen_is_reported_apart_from_the_clearance(capsys, svg, tmp_path):
+    code, stdout, _err = draw(capsys, svg, tmp_path / "c", "--json")
+    rep = json.loads(stdout)
+    # the tip is commanded 2 mm into the paper (press_m): -2 mm, to 0.1 mm of control error
+    assert rep["pen"]["press_m"] == pytest.approx(0.002)
+    assert rep["pen"]["min_tip_height_m"] == pytest.approx(-0.002, abs=1e-4)
+    assert "expected" in rep["pen"]["note"]
+    # with the pen up the clearance is positive: the 10 mm lift, less 0.1 mm of control
+    assert rep["min_table_clearance_m"] > 0.0099
+    code, stdout, _err = draw(capsys, svg, tmp_path / "c2")
+    assert code == 0 and "into the paper" in stdout and "expected, not a collision" in stdout
+
+
+def test_the_run_prints_its_folder_and_every_file(capsys, svg, tmp_path):
+    out = tmp_path / "f"
+    code, stdout, err = draw(capsys, svg, out)
+    assert code == 0, err
+    assert f"run folder: {out}\n" in stdout
+    for name in ("plan.svg", "plan.json", "log.jsonl", "report.json", "drawn.png", "compare.png"):
+        assert f"  wrote {out / name}\n" in stdout
+    rep = json.loads((out / "report.json").read_text())
+    assert str(out / "drawn.png") in rep["files"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (["--pen-speed", "5"], "--pen-speed must be 0.001-0.5"),
+        (["--lift", "2"], "--lift must be 0.002-0.2"),
+        (["--corner=-3,0,0,3.14159,0,0"], "does not fit the workspace"),
+        (["--trace", "outline"], "--trace mode"),
+    ],
+)
+def test_plan_only_checks_the_options_and_the_fit(capsys, svg, tmp_path, extra, words):
+    out = tmp_path / "p"
+    code, _stdout, err = draw(capsys, svg, out, "--plan-only", *extra)
+    assert code != 0 and words in err
+    assert not out.exists()  # refused before any folder
+    # a run on a backend fails the same way
+    code2, _, err2 = draw(capsys, svg, tmp_path / "r", *extra)
+    assert code2 == code and words in err2
+
+
+def test_plan_only_report_has_no_run_fields(capsys, svg, tmp_path):
+    code, stdout, _err = draw(capsys, svg, tmp_path / "p", "--plan-only", "--json")
+    rep = json.loads(stdout)
+    assert code == 0 and rep["fits_workspace"] is True
+    for k in ("collisions", "max_path_deviation_m", "drawing_time_s"):
+        assert k not in rep  # nothing moved: these do not apply
+
+
+def test_dry_run_fails_where_a_run_would_and_keeps_nothing(capsys, svg, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    bad = "--corner=-3,0,0,3.14159,0,0"
+    base = ["draw", str(svg), "--paper", "80x80"]
+    code, _, err = run(capsys, *base, "--backend", "rtde", "--host", "10.0.0.9", "--dry-run", bad)
+    code_run, _, _ = run(capsys, *base, "--backend", "kinematic", bad)
+    assert code == code_run != 0 and "does not fit the workspace" in err
+    # a good drawing: checked on the kinematic backend, nothing kept without --out
+    code, stdout, err = run(capsys, *base, "--backend", "rtde", "--host", "10.0.0.9", "--dry-run")
+    assert code == 0, err
+    assert "dry run for --backend rtde" in stdout and "3/3 strokes" in stdout
+    assert not (tmp_path / "runs").exists()
+    # with --out the dry run's report is kept and says what it was
+    code, stdout, err = run(capsys, *base, "--dry-run", "--out", "d", "--json")
+    rep = json.loads(stdout)
+    assert code == 0 and rep["dry_run"] is True and rep["backend"] == "kinematic"
+
+
+@pytest.mark.parametrize("extra", [["--backend", "rtde"], ["--backend", "kinematic", "--video"]])
+def test_bad_input_leaves_no_run_folder(capsys, svg, tmp_path, monkeypatch, extra):
+    monkeypatch.chdir(tmp_path)
+    code, _stdout, err = run(capsys, "draw", str(svg), "--paper", "80x80", *extra)
+    assert code == 2 and err.startswith("urctl: error: ")
+    assert not (tmp_path / "runs").exists()
+    code, _stdout, err = run(capsys, "draw", str(svg), "--paper", "80x80", *extra, "--out", "o")
+    assert code == 2 and not (tmp_path / "o").exists()
+
+
+def test_ctrl_c_during_a_drawing_prints_the_resume_hint(capsys, svg, tmp_path, monkeypatch):
+    from urctl.tasks.draw import session
+
+    real = session.DrawSession.draw
+
+    def interrupted(self, log, **kw):  # Ctrl-C after the first stroke
+        def log2(kind, **data):
+            log(kind, **data)
+            if kind == "stroke_done":
+                raise KeyboardInterrupt
+
+        return real(self, log2, **kw)
+
+    monkeypatch.setattr(session.DrawSession, "draw", interrupted)
+    out = tmp_path / "i"
+    code, _stdout, err = draw(capsys, svg, out)
+    assert code == 130
+    assert f"Continue the drawing with: urctl draw --resume {out}" in err
+    monkeypatch.undo()
+    assert stroke_done(out) == [0]
+    code, _stdout, err = run(capsys, "draw", "--resume", str(out), "--json")
+    assert code == 0, err
+    assert sorted(stroke_done(out)) == [0, 1, 2]
+
+
+def test_help_lists_the_papers_the_error_accepts(capsys):
+    from urctl.tasks.draw.paper import PAPER_SIZES_MM
+
+    with pytest.raises(SystemExit):
+        main(["draw", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    code, _, err = run(capsys, "draw", "x.png", "--paper", "b7", "--plan-only")
+    assert code == 2
+    for name in PAPER_SIZES_MM:  # a3, legal, ...
+        assert name in help_text and name in err
+    assert "-landscape" in help_text and "-landscape" in err
+
+
+def test_progress_advances_with_path_length_within_a_stroke():
+    from urctl.cli.draw import LengthProgress
+    from urctl.tasks.draw.session import PlanState
+
+    state = PlanState(
+        strokes=[np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([[0.0, 5.0], [0.0, 15.0]])],
+        paper_mm=(120.0, 120.0),
+        T_base_paper=np.eye(4),
+        method="ik",
+        model="ur5",
+        pen_speed=0.05,
+        lift=0.01,
+        speed=0.5,
+        plan={},
+    )
+    seen = []
+    bar = LengthProgress(state, 0, lambda mm, what: seen.append(mm))
+    assert bar.total_mm == pytest.approx(110.0)
+    bar.on_stroke(0, 2)
+    bar.on_event("pen_down", {"t": 1.0})
+    for i in range(1, 11):  # 1 s of the 2 s stroke at 50 mm/s: half of it
+        bar.observe(1.0 + 0.1 * i, None, None, 0.0, 0.0)
+    assert bar.completed_mm == pytest.approx(50.0)  # mid-stroke, not stuck at 0
+    assert seen == sorted(seen) and len(seen) > 5
+    bar.on_event("pen_up", {"t": 3.1})
+    assert bar.completed_mm == pytest.approx(100.0)

@@ -268,26 +268,66 @@ def _write_checked(path: str, writer: Any) -> None:
         raise InvalidInputError(f"cannot write {path!r}: {exc.strerror or exc}") from None
 
 
+class LengthProgress:
+    """How far a drawing is, in mm of pen-down path: set at each stroke's start and end,
+    advanced every control period while a stroke is drawn (at the pen speed), so a long
+    stroke moves the bar too. ``redraw(completed_mm, label)`` is called on every change
+    (at most every 50 ms of robot time mid-stroke)."""
+
+    #: Robot time (s) between mid-stroke redraws.
+    REDRAW_S = 0.05
+
+    def __init__(self, state: PlanState, first_stroke: int, redraw: Any) -> None:
+        self.lengths = [
+            float(np.sum(np.linalg.norm(np.diff(np.asarray(s, float), axis=0), axis=1)))
+            for s in state.strokes
+        ]
+        self.cum = np.concatenate([[0.0], np.cumsum(self.lengths)])
+        self.total_mm = float(self.cum[-1])
+        self.pen_speed_mm_s = state.pen_speed * 1000.0
+        self.n = len(state.strokes)
+        self.k = first_stroke
+        self.t_down: float | None = None
+        self.last = -1.0
+        self.completed_mm = float(self.cum[first_stroke])
+        self.label = ""
+        self.redraw = redraw
+
+    def _set(self, mm: float) -> None:
+        self.completed_mm = mm
+        self.redraw(mm, self.label)
+
+    def on_stroke(self, k: int, n: int) -> None:
+        self.k, self.t_down = k, None
+        self.label = f"stroke {k + 1}/{n}"
+        self._set(float(self.cum[k]))
+
+    def on_event(self, kind: str, data: dict[str, Any]) -> None:
+        if kind == "pen_down":
+            self.t_down = float(data["t"])
+        elif kind == "pen_up":
+            self.t_down = None
+            self._set(float(self.cum[self.k + 1]))
+
+    def observe(self, t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+        if self.t_down is None or t - self.last < self.REDRAW_S:
+            return
+        self.last = t
+        done = min(self.lengths[self.k], (t - self.t_down) * self.pen_speed_mm_s)
+        self._set(float(self.cum[self.k]) + done)
+
+
 @contextlib.contextmanager
-def _length_progress(enabled: bool, state: PlanState, first_stroke: int) -> Iterator[Any]:
-    """A progress bar in mm of pen-down path, advanced every control period while a stroke
-    is drawn (at the pen speed) and set exactly at each stroke's start; yields
-    ``(on_stroke, observer, on_event)`` or None when disabled or stderr is not a terminal."""
+def _length_progress(
+    enabled: bool, state: PlanState, first_stroke: int
+) -> Iterator[LengthProgress | None]:
+    """A rich progress bar driven by :class:`LengthProgress` (None when disabled or stderr
+    is not a terminal)."""
     if not enabled or not sys.stderr.isatty():
         yield None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    lengths = [
-        float(np.sum(np.linalg.norm(np.diff(np.asarray(s, float), axis=0), axis=1)))
-        for s in state.strokes
-    ]
-    cum = np.concatenate([[0.0], np.cumsum(lengths)])
-    total = float(cum[-1])
-    n = len(state.strokes)
-    cur = [first_stroke]  # the stroke being drawn
-    t_down: list[float | None] = [None]  # when its pen went down (None: pen up)
-    last = [-1.0]  # robot time of the last redraw
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -296,34 +336,16 @@ def _length_progress(enabled: bool, state: PlanState, first_stroke: int) -> Iter
         console=console(stderr=True),
         transient=True,
     ) as prog:
-        task_id = prog.add_task(f"draw {state.method}", total=total, completed=cum[first_stroke])
-
-        def on_stroke(k: int, n_: int) -> None:
-            cur[0], t_down[0] = k, None
-            prog.update(
-                task_id,
-                completed=cum[k],
-                description=f"draw {state.method}: stroke {k + 1}/{n}",
-            )
-
-        def on_event(kind: str, data: dict[str, Any]) -> None:
-            if kind == "pen_down":
-                t_down[0] = float(data["t"])
-            elif kind == "pen_up":
-                t_down[0] = None
-                prog.update(task_id, completed=cum[cur[0] + 1])
-
-        def observer(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
-            t0 = t_down[0]
-            if t0 is None or t - last[0] < 0.05:  # a redraw every 50 ms of robot time
-                return
-            last[0] = t
-            k = cur[0]
-            done = min(lengths[k], (t - t0) * state.pen_speed * 1000.0)
-            prog.update(task_id, completed=cum[k] + done)
-
-        yield on_stroke, observer, on_event
-        prog.update(task_id, completed=total)
+        label = f"draw {state.method}"
+        task_id = prog.add_task(label, total=1.0)
+        bar = LengthProgress(
+            state,
+            first_stroke,
+            lambda mm, what: prog.update(task_id, completed=mm, description=f"{label}: {what}"),
+        )
+        prog.update(task_id, total=bar.total_mm, completed=bar.completed_mm)
+        yield bar
+        prog.update(task_id, completed=bar.total_mm)
 
 
 def execute(
@@ -372,17 +394,18 @@ def execute(
             _length_progress(show, state, first_stroke) as bar,
             maybe_video(robot, video),
         ):
-            on_stroke, bar_obs, bar_event = bar if bar else (None, None, None)
 
             def log(kind: str, **data: Any) -> None:
-                if bar_event is not None:
-                    bar_event(kind, data)
+                if bar is not None:
+                    bar.on_event(kind, data)
                 logger.event(kind, **data)
 
             rep = session.draw(
                 log,
-                observer=chain_observers(logger, viewer_observer(viewer), bar_obs),
-                on_stroke=on_stroke,
+                observer=chain_observers(
+                    logger, viewer_observer(viewer), bar.observe if bar else None
+                ),
+                on_stroke=bar.on_stroke if bar else None,
                 viewer=viewer,
             )
         logger.event(
