@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from urctl.cli.common import add_json, add_model, add_scene, check_choice, load_scene
+from urctl.cli.common import add_deg, add_json, add_model, add_scene, check_choice, load_scene
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import parse_joints, parse_pose
 from urctl.errors import InvalidInputError
@@ -28,23 +28,31 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--from-q",
         default=None,
         metavar="Q1,...,Q6",
-        help="start joint angles in radians (default home 0,-pi/2,pi/2,-pi/2,-pi/2,0)",
+        help="start joint angles in radians, degrees with --deg "
+        "(default home 0,-pi/2,pi/2,-pi/2,-pi/2,0)",
     )
     goal = p.add_mutually_exclusive_group(required=True)
     goal.add_argument(
-        "--to", metavar="X,Y,Z,RX,RY,RZ", help="goal TCP pose in base (m, rotation vector rad)"
+        "--to",
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="goal TCP pose in base (m, rotation vector rad; degrees with --deg)",
     )
-    goal.add_argument("--to-q", metavar="Q1,...,Q6", help="goal joint angles in radians")
+    goal.add_argument(
+        "--to-q", metavar="Q1,...,Q6", help="goal joint angles in radians (degrees with --deg)"
+    )
     p.add_argument(
         "--tool",
         default="none",
         metavar="|".join(TOOLS),
         help="mounted tool (its volume is checked; --to is its TCP): none (default), gripper, pen",
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same path)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="random seed (same seed, same path; default 0)"
+    )
     p.add_argument(
         "--timeout", type=float, default=1.0, metavar="S", help="planning time limit (default 1 s)"
     )
+    add_deg(p)
     add_scene(p)
     add_model(p)
     add_json(p)
@@ -56,11 +64,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from urctl.tools import GRIPPER, NO_TOOL, PEN
 
     m = get_model(args.model)
-    q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q")
+    deg = args.deg
+    q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q", model=m, deg=deg)
     tool = {"none": NO_TOOL, "gripper": GRIPPER, "pen": PEN}[check_choice(args.tool, TOOLS, "tool")]
     if not (np.isfinite(args.timeout) and 0 < args.timeout <= 600):
         raise InvalidInputError(f"--timeout must be in (0, 600] s, got {args.timeout}")
-    goal = parse_pose(args.to, "--to") if args.to is not None else parse_joints(args.to_q, "--to-q")
+    goal = (
+        parse_pose(args.to, "--to", deg=deg)
+        if args.to is not None
+        else parse_joints(args.to_q, "--to-q", model=m, deg=deg)
+    )
     scene = load_scene(args)
     path = plan(
         m,
@@ -71,7 +84,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
         seed=args.seed,
         timeout_s=args.timeout,
     )
-    report = {"model": m.name, "tool": tool.name, **path.to_dict()}
+    from urctl.kinematics.fk import fk
+    from urctl.se3 import pose_to_vector
+
+    q_end = np.asarray(path.q[-1], float)
+    report = {
+        "model": m.name,
+        "tool": tool.name,
+        **path.to_dict(),
+        # where the path ends (nothing moved: the planned end, not a measured one)
+        "final_q": [float(v) for v in q_end],
+        "final_tcp_pose": [float(v) for v in pose_to_vector(fk(m, q_end) @ tool.T_tool0_tcp)],
+    }
     if args.json:
         print_json(report)
         return 0
