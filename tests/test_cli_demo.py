@@ -77,3 +77,28 @@ def test_demo_refuses_an_unknown_scheme_before_running(capsys, tmp_path):
     assert code == 2 and out == ""
     assert err == "urctl: error: unknown method 'warp'; choose one of: ik, rr, tj, dls\n"
     assert not (tmp_path / "d").exists()
+
+
+def test_demo_reports_the_pen_apart_from_the_waypoint_errors(capsys, tmp_path):
+    root = tmp_path / "demo"
+    code, out, err = run(
+        capsys, "demo", "--backend", "kinematic", "--methods", "ik", "--out", str(root)
+    )
+    assert code == 0, err
+    text = (root / "summary.json").read_text()
+    assert "NaN" not in text  # fields that do not apply are null, never NaN
+    runs = {r["task"]: r for r in json.loads(text)["runs"]}
+    assert set(runs) == {"pick-place", "draw smiley", "draw logo"}
+    assert runs["pick-place"]["max_pen_deviation_m"] is None
+    for name in ("draw smiley", "draw logo"):
+        r = runs[name]
+        # a drawing has no waypoint errors; its accuracy is the pen's deviation, within a
+        # pen line's 0.5 mm on the ideal backend
+        assert r["max_position_error_m"] is None and r["max_rotation_error"] is None
+        assert r["max_pen_deviation_m"] is not None and 0 <= r["max_pen_deviation_m"] < 5e-4
+    assert runs["draw smiley"]["trace"] == "centerline"  # line art
+    assert runs["draw logo"]["trace"] == "edges"  # a filled silhouette
+    lines = [ln for ln in out.splitlines() if "draw smiley" in ln and "│" in ln]
+    assert "pen dev." in out and lines
+    cells = [c.strip() for c in lines[0].split("│")]
+    assert cells[4] == "-" and cells[5] == "-" and cells[6].endswith(" mm")  # pos, rot, pen

@@ -143,3 +143,37 @@ def test_centerline_mode_draws_each_line_once():
         plan_drawing(np.full((50, 50), 255, np.uint8), mode="centerline")
     with pytest.raises(UrctlError):
         plan_drawing(img, mode="sketch")
+
+
+def _line_art_4px():
+    """Line art as the issue drew it: a frame, a circle and text in 4 px black lines."""
+    img = np.full((300, 400), 255, np.uint8)
+    cv2.rectangle(img, (20, 20), (380, 280), 0, 4)
+    cv2.circle(img, (120, 150), 60, 0, 4)
+    cv2.putText(img, "Hi", (230, 190), cv2.FONT_HERSHEY_SIMPLEX, 3, 0, 4)
+    return img
+
+
+def test_auto_trace_chooses_centre_lines_for_line_art_and_edges_for_photos():
+    from urctl.tasks.draw.edges import choose_trace_mode
+
+    mode, why = choose_trace_mode(_line_art_4px())
+    assert mode == "centerline" and "line art" in why
+    assert choose_trace_mode(demo_images.line_art(512))[0] == "centerline"
+    assert choose_trace_mode(demo_images.photo(512))[0] == "edges"
+    assert choose_trace_mode(demo_images.logo(512))[0] == "edges"  # filled silhouette
+
+
+def test_auto_trace_draws_4px_lines_once():
+    img = _line_art_4px()
+    auto = plan_drawing(img, paper="a5", mode="auto")
+    edges = plan_drawing(img, paper="a5", mode="edges")
+    assert auto.trace_mode == "centerline" and edges.trace_mode == "edges"
+    assert auto.summary()["trace"] == "centerline" and auto.summary()["trace_reason"]
+    # the frame's 2 x (360 + 260) px perimeter, once: the lines' centres (the planned
+    # length within 3 %, for the corners and the pixel grid), where edges draw both sides
+    s = auto.fit.scale_mm_per_px
+    frame_mm = 2 * (360 + 260) * s
+    longest = max(float(np.sum(np.linalg.norm(np.diff(k, axis=0), axis=1))) for k in auto.strokes)
+    assert longest == pytest.approx(frame_mm, rel=0.03)
+    assert auto.pen_down_length_mm < 0.6 * edges.pen_down_length_mm

@@ -193,3 +193,85 @@ def test_use_references_css_and_the_viewbox_units():
     assert len(polys) == 1  # the referenced path once, moved by <use>; hidden ones not drawn
     # coordinates stay in viewBox units (not pixels), exactly (float rounding, 1e-9)
     np.testing.assert_allclose(polys[0], [[5, 0], [15, 10]], atol=1e-9)
+
+
+# -- issue 16: honour what the SVG shows, and say what was skipped ----------------------
+
+SHOWN = _svg(
+    "<style>.ink{stroke:black;fill:none} .gone{stroke:none}</style>"
+    '<defs><circle id="c" cx="0" cy="0" r="8" stroke="black" fill="none"/></defs>'
+    '<use href="#c" x="20" y="20"/>'
+    '<use xlink:href="#c" x="50" y="20"/>'
+    '<line x1="10" y1="80" x2="90" y2="80" style="stroke:none"/>'
+    '<line x1="10" y1="85" x2="90" y2="85" class="gone"/>'
+    '<rect x="60" y="60" width="20" height="20" fill="black"/>'
+    '<path d="M10 50 L40 50" class="ink"/>'
+    '<path d="M10 60 L40 60"/>'
+    '<text x="5" y="5">hi</text>',
+    extra='xmlns:xlink="http://www.w3.org/1999/xlink" viewBox="0 0 100 100"',
+)
+
+
+def test_use_elements_are_drawn_where_they_place_their_reference():
+    polys = parse_svg(SHOWN, TOL)
+    centres = sorted(tuple(np.round(p.mean(axis=0))) for p in polys if len(p) > 5)
+    # both <use> (href and xlink:href) draw the r=8 circle at their x, y (float rounding)
+    assert centres == [(20.0, 20.0), (50.0, 20.0)]
+
+
+def test_invisible_and_fill_only_shapes_are_skipped_and_said():
+    skipped: list[str] = []
+    polys = parse_svg(SHOWN, TOL, skipped=skipped)
+    ys = sorted(float(p[0, 1]) for p in polys if len(p) == 2)
+    # drawn: the CSS-stroked path and the unstyled one (plotter convention); not the
+    # stroke:none lines (style and CSS class) nor the filled square
+    assert ys == [50.0, 60.0]
+    assert not any(np.allclose(p.min(axis=0), [60, 60]) for p in polys)
+    text = "; ".join(skipped)
+    assert "2 <line> with no visible stroke" in text
+    assert "1 <rect> fill-only" in text and "give it a stroke" in text
+    assert "1 <text> not drawn" in text
+
+
+@pytest.mark.parametrize(
+    ("attrs", "drawn"),
+    [
+        ('stroke="black"', True),
+        ('stroke="black" stroke-width="0"', False),
+        ('stroke="black" stroke-opacity="0"', False),
+        ('stroke="black" visibility="hidden"', False),
+        ('stroke="black" opacity="0"', False),
+        ('stroke="none"', False),
+        ('fill="red"', False),
+        ('stroke="red" fill="red"', True),
+        ("", True),
+    ],
+)
+def test_stroke_visibility_decides(attrs, drawn):
+    polys = parse_svg(_svg(f'<path d="M0 0 L10 0" {attrs}/>', 'viewBox="0 0 10 10"'), TOL)
+    assert (len(polys) == 1) is drawn
+
+
+def test_inherited_stroke_and_symbols_only_through_use():
+    svg = _svg(
+        '<g stroke="blue"><path d="M0 0 L10 0"/></g>'
+        '<symbol id="s"><path d="M0 5 L10 5" stroke="black"/></symbol>'
+        '<use href="#s" y="2"/>',
+        'viewBox="0 0 20 20"',
+    )
+    skipped: list[str] = []
+    polys = parse_svg(svg, TOL, skipped=skipped)
+    # the group's stroke is inherited; the symbol is drawn once, where <use> puts it
+    assert sorted(float(p[0, 1]) for p in polys) == [0.0, 7.0]
+    assert skipped == ["1 <path> inside a <symbol> that no <use> shows"]
+
+
+def test_plan_of_an_svg_lists_what_was_skipped(tmp_path):
+    from urctl.tasks.draw import plan_drawing
+
+    p = tmp_path / "s.svg"
+    p.write_text(SHOWN)
+    plan = plan_drawing(p, paper="a5")
+    assert plan.stroke_count == 4  # two circles, two lines
+    assert plan.summary()["skipped"] == plan.skipped and len(plan.skipped) == 3
+    assert plan.trace_mode is None  # an SVG is not traced

@@ -66,3 +66,44 @@ def test_plots_of_a_run_that_never_moved_do_not_crash(tmp_path):
     e = plot_errors([FakeMove("home")], tmp_path / "e.png", "t", 1e-4, 1e-3)
     j = plot_joints([], tmp_path / "j.png", "t", UR5.qd_max, 0.5)
     assert e.stat().st_size > 0 and j.stat().st_size > 0
+
+
+def _overlap(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+@pytest.mark.parametrize("which", ["errors", "joints"])
+def test_legends_do_not_cover_the_curves(which):
+    import matplotlib.pyplot as plt
+
+    from urctl.reports.plots import errors_figure, joints_figure
+
+    moves = _moves(n_moves=9)  # as many waypoints as a pick-and-place
+    fig, axes = (
+        errors_figure(moves, "t", 1e-4, 1e-3)
+        if which == "errors"
+        else joints_figure(moves, "t", UR5.qd_max, 0.5)
+    )
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in axes:
+        leg = ax.get_legend()
+        assert leg is not None
+        # the legend box lies outside every plotting area (beside them)
+        for other in axes:
+            assert not _overlap(leg.get_window_extent(r), other.get_window_extent(r))
+    plt.close(fig)
+
+
+def test_joint_speed_limit_is_labelled_in_the_axis_unit():
+    import matplotlib.pyplot as plt
+
+    from urctl.reports.plots import joints_figure
+
+    fig, (_, ax2) = joints_figure(_moves(), "t", UR5.qd_max, 0.5)
+    assert "rad/s" in ax2.get_ylabel()
+    labels = [t.get_text() for t in ax2.get_legend().get_texts()]
+    lim = float(np.min(UR5.qd_max))
+    assert f"joint speed limit {lim:.2f} rad/s" in labels[0]
+    assert f"{0.5 * lim:.2f} rad/s" in labels[1]
+    plt.close(fig)
