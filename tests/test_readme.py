@@ -278,7 +278,10 @@ def _serve(argv: tuple[str, ...], cwd: Path) -> tuple[int, str, str]:
     try:
         for line in proc.stderr:  # blocks until a line or EOF
             err.append(line)
-            if f"http://127.0.0.1:{port}" in line or time.monotonic() > deadline:
+            # `view` and a kept run viewer say "(Ctrl-C to stop)" once they only serve
+            if f"http://127.0.0.1:{port}" in line and "Ctrl-C to stop" in line:
+                break
+            if time.monotonic() > deadline:
                 break
         proc.send_signal(signal.SIGINT)
         out, rest = proc.communicate(timeout=30)

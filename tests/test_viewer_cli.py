@@ -1,0 +1,145 @@
+"""The run commands' viewer options: the URL on stderr, --no-browser, --keep-viewer until Ctrl-C."""
+
+from __future__ import annotations
+
+import _thread
+import argparse
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+import urctl
+from urctl.cli import view as cli_view
+
+pytest.importorskip("viser")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _answers(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=2) as r:
+            return int(r.status) == 200
+    except OSError:
+        return False
+
+
+def _args(**kw: object) -> argparse.Namespace:
+    base = {"viewer": True, "viewer_port": _free_port(), "no_browser": True, "keep_viewer": False}
+    base.update(kw)
+    return argparse.Namespace(**base)
+
+
+def test_no_viewer_unless_asked() -> None:
+    assert cli_view.start_run_viewer(_args(viewer=False), urctl.model("ur5")) is None
+    cli_view.release_run_viewer(None)  # a run without a viewer releases nothing
+
+
+def test_run_viewer_prints_its_url_and_opens_no_browser_with_no_browser(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    opened: list[str] = []
+    monkeypatch.setattr("webbrowser.open", lambda url, *a, **k: opened.append(url))
+    args = _args()
+    v = cli_view.start_run_viewer(args, urctl.model("ur5"))
+    try:
+        err = capsys.readouterr().err
+        assert f"urctl viewer: http://127.0.0.1:{args.viewer_port}" in err
+        assert "closes when the run ends" in err
+        assert _answers(v.url)
+        time.sleep(0.2)  # the browser would be opened from a thread
+        assert opened == []
+    finally:
+        cli_view.release_run_viewer(v)
+    assert not _answers(v.url)  # closed with the run
+    assert cli_view._KEPT == []
+
+
+def test_keep_viewer_implies_viewer_and_is_served_until_ctrl_c(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    args = _args(viewer=False, keep_viewer=True)
+    v = cli_view.start_run_viewer(args, urctl.model("ur5"))
+    assert v is not None
+    cli_view.release_run_viewer(v)  # the run ended: kept
+    assert _answers(v.url)
+    # Ctrl-C from another thread once the hold has started (0.5 s: the hold waits in
+    # 0.5 s slices, so this lands while it serves)
+    threading.Timer(0.5, _thread.interrupt_main).start()
+    t0 = time.monotonic()
+    cli_view.hold_kept_viewers()
+    assert time.monotonic() - t0 >= 0.4
+    err = capsys.readouterr().err
+    assert "kept up after the run until Ctrl-C" in err
+    assert f"still serving {v.url} (Ctrl-C to stop)" in err
+    assert not _answers(v.url)
+    assert cli_view._KEPT == []
+
+
+def test_ctrl_c_during_the_run_closes_a_kept_viewer_at_once() -> None:
+    v = cli_view.start_run_viewer(_args(keep_viewer=True), urctl.model("ur5"))
+    cli_view.release_run_viewer(v, interrupted=True)
+    assert cli_view._KEPT == []
+    assert not _answers(v.url)
+    cli_view.hold_kept_viewers()  # nothing kept: returns at once
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child process")
+def test_move_with_keep_viewer_prints_its_report_then_serves_until_ctrl_c(tmp_path: Path) -> None:
+    port = _free_port()
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    code = "import sys; from urctl.cli.main import main; sys.exit(main())"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            code,
+            "move",
+            "--to=-0.4,0.3,0.2,3.14,0,0",
+            "--backend",
+            "kinematic",
+            "--viewer-port",
+            str(port),
+            "--no-browser",
+            "--keep-viewer",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
+    try:
+        assert proc.stderr is not None
+        seen = []
+        for line in proc.stderr:
+            seen.append(line)
+            if "still serving" in line:
+                break
+        assert any(f"http://127.0.0.1:{port}" in ln for ln in seen), "".join(seen)
+        assert _answers(f"http://127.0.0.1:{port}")  # up after the run
+        assert (tmp_path / "run" / "report.json").exists()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0
+    assert "converged" in out  # the report was printed before the viewer held
