@@ -381,3 +381,21 @@ def test_progress_advances_with_path_length_within_a_stroke():
     assert seen == sorted(seen) and len(seen) > 5
     bar.on_event("pen_up", {"t": 3.1})
     assert bar.completed_mm == pytest.approx(100.0)
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_video_path_is_printed_and_a_resume_replaces_the_partial_video(capsys, svg, tmp_path):
+    out = tmp_path / "v"
+    base = ["draw", str(svg), "--paper", "80x80", "--backend", "sim", "--out", str(out)]
+    # stalled mid-stroke 1 (see the sim resume test above): a partial video is left
+    code, stdout, err = run(capsys, *base, "--video", "--inject", "stall@3.5s")
+    assert code == 3 and f"  wrote {out / 'video.mp4'}\n" in stdout
+    partial = (out / "video.mp4").stat()
+    code, stdout, err = run(capsys, "draw", "--resume", str(out), "--video")
+    assert code == 0, err
+    assert "replaced the stopped run's partial video" in stdout
+    assert f"  wrote {out / 'video.mp4'}\n" in stdout
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["video_replaced"] is True and rep["video"] == str(out / "video.mp4")
+    assert (out / "video.mp4").stat().st_mtime_ns > partial.st_mtime_ns
