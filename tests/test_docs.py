@@ -78,7 +78,7 @@ def test_api_reference_check_flags_a_reference_that_does_not_resolve(
     api = _build_api()
     ok, problems = api.build(tmp_path / "out", ["urctl_docfake"])
     assert ok == ["urctl_docfake"]
-    broken = sorted(p.split("`")[1] for p in problems if "does not resolve" in p)
+    broken = sorted({p.split("`")[1] for p in problems if "does not resolve" in p})
     assert broken == ["urctl.no_such_function", "urctl.se3.nope"]
 
 
@@ -118,3 +118,55 @@ def test_api_reference_builds_without_new_problems(tmp_path: Path) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "urctl" / "kinematics" / "ik.html").exists()
+
+
+def _markdown_files() -> list[Path]:
+    return [README, *sorted((README.parent / "docs").glob("*.md"))]
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a Markdown heading: lower case, punctuation dropped, spaces to '-'."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
+
+
+def test_relative_links_in_the_docs_point_at_files_and_headings_that_exist() -> None:
+    for md in _markdown_files():
+        text = md.read_text(encoding="utf-8")
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+://", target):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = md if not path else (md.parent / path).resolve()
+            assert dest.exists(), f"{md.name}: link to missing {target}"
+            if anchor and dest.suffix == ".md":
+                heads = re.findall(r"^#+ (.+)$", dest.read_text(encoding="utf-8"), flags=re.M)
+                assert anchor in {_anchor(h) for h in heads}, f"{md.name}: no heading #{anchor}"
+
+
+def test_no_user_facing_text_cites_a_design_note_the_repository_lacks() -> None:
+    """The README and every --help point at docs/design.md, which exists (DESIGN.md does not)."""
+    from urctl.cli.main import build_parser
+
+    assert (README.parent / "docs" / "design.md").exists()
+    texts = {md.name: md.read_text(encoding="utf-8") for md in _markdown_files()}
+    parser = build_parser()
+    texts["urctl --help"] = parser.format_help()
+    for action in parser._actions:
+        if isinstance(getattr(action, "choices", None), dict):
+            for name, sub in action.choices.items():
+                texts[f"urctl {name} --help"] = sub.format_help()
+    for where, text in texts.items():
+        assert not re.search(r"(?<![/\w])DESIGN\.md", text), f"{where} cites DESIGN.md"
+
+
+def test_design_note_covers_what_users_and_contributors_look_up() -> None:
+    text = (README.parent / "docs" / "design.md").read_text(encoding="utf-8")
+    for heading in ("Layers", "Units", "Frames and poses", "Errors and exit codes"):
+        assert re.search(rf"^## {heading}", text, flags=re.M), heading
+    # the exit codes main() documents are the ones the note lists
+    from urctl.cli import main
+
+    for code in re.findall(r"\b(\d+) [a-z]", main.__doc__ or ""):
+        assert f"| {code} |" in text, f"exit code {code} missing from docs/design.md"
+    assert "plan.svg" in text and '"units": "mm"' in text
