@@ -330,7 +330,7 @@ def plan_drawing(
         if not raw:
             why = f" (skipped: {'; '.join(skipped)})" if skipped else ""
             raise NoEdgesError(
-                f"SVG {str(source)!r} has no shapes drawn as lines{why}; add stroked paths or lines"
+                f"SVG {str(source)!r} has no drawable shapes{why}; add stroked paths or lines"
             )
         allp = np.concatenate(raw, axis=0)
         lo, hi = allp.min(axis=0), allp.max(axis=0)
