@@ -181,8 +181,8 @@ def test_malformed_task_file_names_the_key_and_line(capsys, tmp_path):
     assert code == 2 and stdout == ""
     assert (
         err
-        == f"urctl: error: {task}:4: target must be a list of 6 numbers x, y, z, rx, ry, rz (m, rad), "
-        "got [1, 2, 3]\n"
+        == f"urctl: error: {task}:4: target must be a list of 6 numbers x, y, z, rx, ry, rz (m, rad) "
+        'or the command line\'s comma form "x,y,z,rx,ry,rz", got [1, 2, 3]\n'
     )
     assert not (tmp_path / "o").exists()  # refused before the run folder was made
 

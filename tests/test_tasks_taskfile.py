@@ -55,7 +55,7 @@ def test_an_empty_file_is_an_empty_task(tmp_path):
         ("start = [1, 2, 3]\n", 1, ["start must be a list of 6 numbers"]),
         ('\n\ntarget = [1, 2, 3, 4, 5, "6"]\n', 3, ["target must be a list of 6 numbers"]),
         ("home = [0, 0, 0, 0, 0, true]\n", 1, ["home must be a list of 6 numbers", "q1..q6"]),
-        ('corner = "0,0,0,0,0,0"\n', 1, ["corner must be a list of 6 numbers"]),
+        ('corner = "0,0,0,0"\n', 1, ["corner must be a list of 6 numbers", "comma form"]),
         ("start = [0, 0, nan, 0, 0, 0]\n", 1, ["start must be finite"]),
         ("start = [0, 0, inf, 0, 0, 0]\n", 1, ["start must be finite"]),
         ('tool = "none"\nz_offset = "high"\n', 2, ["z_offset must be a finite number"]),
@@ -127,12 +127,12 @@ def test_update_creates_then_replaces_keeping_other_lines(tmp_path):
     update_task_file(p, "start", [0.1, 0.2, 0.3, 3.14159, 0.0, 0.0])
     assert load_task_file(p)["start"] == [0.1, 0.2, 0.3, 3.14159, 0.0, 0.0]
     p.write_text(p.read_text() + '# my comment\nmethod = "dls"\n')
-    update_task_file(p, "target", [1, 2, 3, 4, 5, 6])
+    update_task_file(p, "target", [1, 2, 3, 0.4, 0.5, 0.6])
     update_task_file(p, "start", [-0.5, 0.0, 0.1, 0.0, 3.14159, 0.0])
     text = p.read_text()
     assert "# my comment" in text and text.count("start =") == 1
     cfg = load_task_file(p)
-    assert cfg["method"] == "dls" and cfg["target"] == [1, 2, 3, 4, 5, 6]
+    assert cfg["method"] == "dls" and cfg["target"] == [1, 2, 3, 0.4, 0.5, 0.6]
     assert cfg["start"] == [-0.5, 0.0, 0.1, 0.0, 3.14159, 0.0]
     assert sorted(x.name for x in tmp_path.iterdir()) == ["task.toml"]  # no .tmp left
 
@@ -143,7 +143,14 @@ def test_update_refuses_keys_that_are_not_frames(tmp_path):
     assert not (tmp_path / "t.toml").exists()
 
 
-@given(st.lists(st.floats(-10, 10, allow_nan=False), min_size=6, max_size=6))
+# rotation components within +-3.6 rad: the vector stays under 2 pi (3.6 * sqrt(3) = 6.24),
+# longer ones are refused when read back
+@given(
+    st.tuples(
+        st.lists(st.floats(-10, 10, allow_nan=False), min_size=3, max_size=3),
+        st.lists(st.floats(-3.6, 3.6, allow_nan=False), min_size=3, max_size=3),
+    ).map(lambda pr: pr[0] + pr[1])
+)
 def test_update_round_trips_to_six_decimals(tmp_path_factory, vec):
     p = tmp_path_factory.mktemp("tf") / "task.toml"
     update_task_file(p, "corner", vec)

@@ -329,10 +329,22 @@ def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -
         c.print(f"  wrote {f}")
 
 
-def run_files(out: Path | str) -> list[str]:
-    """Every file in the run folder ``out`` (sorted, as paths), for :func:`print_outputs`."""
+def run_files(out: Path | str, *also: str | Path) -> list[str]:
+    """Every file in the run folder ``out`` and ``also`` (sorted, as paths, once each), for
+    :func:`print_outputs` and a report's ``files``."""
     p = Path(out)
-    return sorted(str(f) for f in p.rglob("*") if f.is_file() and not f.name.endswith(".tmp"))
+    found = {str(f) for f in p.rglob("*") if f.is_file() and not f.name.endswith(".tmp")}
+    return sorted(found | {str(a) for a in also})
+
+
+def write_report(out: Path, report: dict[str, Any], *also: str | Path) -> dict[str, Any]:
+    """Write ``report.json`` into ``out`` with ``files``: every file of the run folder (the
+    report itself included) and ``also`` (e.g. a video written elsewhere)."""
+    from urctl.reports.rundir import write_json_atomic
+
+    report["files"] = run_files(out, out / "report.json", *also)
+    write_json_atomic(out / "report.json", report)
+    return report
 
 
 def make_robot(args: RunArgs, model: Any, q0: np.ndarray, tool: Any, **extra: Any) -> Any:

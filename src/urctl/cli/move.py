@@ -21,10 +21,10 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     print_outputs,
-    run_files,
     run_folder,
     speed_fraction,
     viewer_observer,
+    write_report,
 )
 from urctl.cli.output import console, print_json, with_error
 from urctl.cli.parse import check_rotation_vector, parse_floats, parse_joints, parse_pose
@@ -165,7 +165,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     )
     from urctl.backends.base import NO_TOOL
     from urctl.kinematics.fk import fk
-    from urctl.reports.rundir import RunLogger, write_json_atomic
+    from urctl.reports.rundir import RunLogger
 
     scene = load_scene(args)
     backend = check_run_options(args)
@@ -254,8 +254,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     if args.dry_run:
         report["dry_run"] = True
         report["dry_run_for"] = args.dry_run_for
-    write_json_atomic(out / "report.json", report)
-    report["files"] = run_files(out)
+    write_report(out, report, *([video] if video else []))
     failure = None if res.converged else MoveFailedError(res.message)
     if args.json:
         print_json(with_error(report, failure) if failure else report)

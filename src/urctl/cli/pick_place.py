@@ -20,7 +20,7 @@ from urctl.cli.common import (
     preview_guard,
     speed_fraction,
 )
-from urctl.cli.output import console, print_json
+from urctl.cli.output import console, print_json, with_error
 from urctl.cli.parse import parse_joints, parse_pose
 from urctl.control import ControlParams
 from urctl.control.schemes import METHODS, check_method
@@ -36,10 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "pick-place", help="pick an object at a start frame and place it at a target frame"
     )
     p.add_argument(
-        "--start", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the pickup, in base (m, rad)"
+        "--start",
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="TCP frame at the pickup, in base (m, rad; degrees with --deg)",
     )
     p.add_argument(
-        "--target", metavar="X,Y,Z,RX,RY,RZ", help="TCP frame at the place, in base (m, rad)"
+        "--target",
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="TCP frame at the place, in base (m, rad; degrees with --deg)",
     )
     p.add_argument("--task", metavar="FILE.toml", help="task file with start, target and options")
     p.add_argument(
@@ -52,7 +56,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--tool", default=None, metavar="gripper|none", help="tool on the flange (default gripper)"
     )
-    p.add_argument("--home", default=None, metavar="Q1,...,Q6", help="home joint angles (rad)")
+    p.add_argument(
+        "--home",
+        default=None,
+        metavar="Q1,...,Q6",
+        help="home joint angles, rad or deg with --deg (default the model's home "
+        "0,-pi/2,pi/2,-pi/2,-pi/2,0)",
+    )
     p.add_argument(
         "--out", default=None, metavar="DIR", help="report folder (default runs/pick-place-<time>)"
     )
@@ -60,53 +70,72 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=cmd_pick_place, method=None)
 
 
-def _check_home(home: np.ndarray, model_name: str) -> None:
-    """--home must be inside the joint limits (one-line error naming the joint)."""
-    from urctl.errors import JointLimitError
-
-    m = get_model(model_name)
-    for j in range(6):
-        if not (m.q_min[j] <= home[j] <= m.q_max[j]):
-            raise JointLimitError(
-                j, float(home[j]), float(m.q_min[j]), float(m.q_max[j]), "home angle"
-            )
-
-
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
-    """Merge the task file and the command line (the command line wins); check everything."""
-    from urctl.tasks.taskfile import load_task_file
+    """Merge the task file and the command line (the command line wins); check everything.
 
-    cfg: dict[str, Any] = load_task_file(args.task) if args.task else {}
+    Errors about a value from the task file name the file, the line and its key; errors
+    about a command-line value name the flag."""
+    from urctl.tasks.taskfile import TaskConfig, load_task_file
+
+    cfg = load_task_file(args.task) if args.task else TaskConfig()
+    deg = bool(getattr(args, "deg", False))
     start = (
-        parse_pose(args.start, "--start")
+        parse_pose(args.start, "--start", deg=deg)
         if args.start
         else (pose_from_vector(cfg["start"]) if "start" in cfg else None)
     )
     target = (
-        parse_pose(args.target, "--target")
+        parse_pose(args.target, "--target", deg=deg)
         if args.target
         else (pose_from_vector(cfg["target"]) if "target" in cfg else None)
     )
     if start is None or target is None:
-        missing = " and ".join(
-            n for n, v in (("--start", start), ("--target", target)) if v is None
+        names = [n for n, v in (("start", start), ("target", target)) if v is None]
+        if args.task:
+            keys = " and ".join(f"{n} = [x, y, z, rx, ry, rz]" for n in names)
+            raise InvalidInputError(
+                f"task file {args.task} has no {' or '.join(names)}: add {keys} (m, rad) to it, "
+                f"or pass {' and '.join('--' + n for n in names)}"
+            )
+        raise InvalidInputError(
+            f"pick-place needs {' and '.join('--' + n for n in names)} "
+            "(or a --task file that has them)"
         )
-        raise InvalidInputError(f"pick-place needs {missing} (or a --task file that has them)")
-    method = check_method(args.method or cfg.get("method", "ik"))
-    tool = check_choice(args.tool or cfg.get("tool", "gripper"), TOOLS, "tool")
-    z_offset = args.z_offset if args.z_offset is not None else cfg.get("z_offset", 0.15)
-    if not (0.0 < z_offset <= 0.5):
-        raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
+    method = check_method(args.method) if args.method else cfg.get("method", "ik")
+    if args.tool:
+        tool = check_choice(args.tool, TOOLS, "tool")
+    else:
+        tool = cfg.get("tool", "gripper")
+        if tool not in TOOLS:
+            raise cfg.error(
+                "tool", f"tool must be one of {', '.join(TOOLS)} for pick-place, got {tool!r}"
+            )
+    if args.z_offset is not None:
+        z_offset = args.z_offset
+        if not (0.0 < z_offset <= 0.5):
+            raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
+    else:
+        z_offset = cfg.get("z_offset", 0.15)  # checked by the loader, naming its line
     model_name = args.model if args.model != "ur5" or "model" not in cfg else cfg["model"]
+    m = get_model(model_name)
     if args.home:
-        home = parse_joints(args.home, "--home")
+        home = parse_joints(args.home, "--home", model=m, deg=deg)
     elif "home" in cfg:
         home = np.array(cfg["home"], float)
+        bad = [j for j in range(6) if not (m.q_min[j] <= home[j] <= m.q_max[j])]
+        if bad:  # the file's own model was checked by the loader; --model may differ
+            j = bad[0]
+            raise cfg.error(
+                "home",
+                f"home joint {j + 1} = {home[j]:g} rad is outside the {m.name}'s limits "
+                f"[{m.q_min[j]:.4g}, {m.q_max[j]:.4g}]",
+            )
     else:
-        home = get_model(model_name).home.copy()
-    _check_home(home, model_name)
+        home = m.home.copy()
     if args.backend is None and "backend" in cfg:
         args.backend = cfg["backend"]
+    if "speed" in cfg and getattr(args, "speed", None) is None:
+        args.speed = cfg["speed"]
     return {
         "start": start,
         "target": target,
@@ -114,7 +143,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
         "tool": tool,
         "z_offset": float(z_offset),
         "home": home,
-        "model": get_model(model_name),
+        "model": m,
         "scene": load_scene(args, cfg),
     }
 
@@ -209,6 +238,7 @@ def run_one(
             )
         logger.event("end", t=robot.time, success=rep.success, message=rep.message)
     report = rep.to_dict()
+    report.update(run.final)
     report["sim_tracking"] = run.sim_tracking
     report["tol_p"] = params.tol_p
     report["tol_r"] = params.tol_r
@@ -235,21 +265,41 @@ def run_one(
 
 
 def cmd_pick_place(args: argparse.Namespace) -> int:
-    from urctl.reports.rundir import make_run_dir
+    from urctl.cli.common import (
+        apply_dry_run,
+        check_run_options,
+        print_outputs,
+        run_folder,
+        write_report,
+    )
 
     cfg = resolve(args)
-    out = make_run_dir(args.out, "pick-place")
+    check_run_options(args)  # bad --backend/--host/--video/--inject: no run folder
+    apply_dry_run(args)
+    out = run_folder(args, "pick-place")
     video = None if args.video is None else (args.video or str(out / "video.mp4"))
     report = run_one(cfg, args, out, show_progress=not args.json, video=video)
-    if args.json:
-        print_json(report)
-    else:
-        print_report(report)
+    if args.dry_run:
+        report["dry_run"] = True
+        report["dry_run_for"] = args.dry_run_for
+    write_report(out, report, *([video] if video else []))
+    failure: UrctlError | None = None
     if not report["success"]:
         from urctl.cli.common import fault_exit
 
-        fault_exit(report, f"Check the robot, then run the task again (report in {out}).")
-        raise PickPlaceFailedError(report["message"], str(out))
+        try:
+            fault_exit(report, f"Check the robot, then run the task again (report in {out}).")
+        except UrctlError as exc:
+            failure = exc
+        else:
+            failure = PickPlaceFailedError(report["message"], str(out))
+    if args.json:
+        print_json(with_error(report, failure) if failure else report)
+    else:
+        print_report(report)
+        print_outputs(out, report["files"], dry_run=args.dry_run)
+    if failure is not None:
+        raise failure
     return 0
 
 
@@ -280,10 +330,8 @@ def print_report(r: dict[str, Any]) -> None:
         f"min clearance {r['min_table_clearance_m'] * 1000:.1f} mm, collisions {r['collisions']}"
         + (f", object {obj * 1000:.1f} mm from target" if obj is not None else "")
     )
-    c.print(
-        f"report: {r['out']}/report.json, plots: {', '.join(Path(p).name for p in r['plots'])}"
-        + (f", video: {r['video']}" if r.get("video") else "")
-    )
+    if r.get("final_tcp_pose"):
+        c.print("final TCP pose (m, rad): " + ",".join(f"{v:.4f}" for v in r["final_tcp_pose"]))
 
 
 __all__ = ["METHODS", "cmd_pick_place", "run_one"]

@@ -12,7 +12,10 @@ Example::
     tool = "gripper"       # gripper | none
     home = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
 
-Every error names the file, the key and its line.
+Poses may also be written in the command line's comma form, ``start = "-0.45,0.25,0.02,3.14159,0,0"``.
+Angles are radians (task files have no degrees switch: write ``-1.5708`` for -90 degrees).
+
+Every error names the file, the line and the key (never a command-line flag).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["KNOWN_KEYS", "TaskFileError", "load_task_file", "update_task_file"]
+__all__ = ["KNOWN_KEYS", "TaskConfig", "TaskFileError", "load_task_file", "update_task_file"]
 
 POSE_KEYS = ("start", "target", "corner")
 KNOWN_KEYS = {
@@ -52,18 +55,171 @@ KNOWN_KEYS = {
 }
 #: Refuse task files bigger than this (a task file is a few lines).
 MAX_BYTES = 1_000_000
+#: The tools a task file may name (pick-place: gripper, none; draw: pen).
+TOOLS = ("gripper", "none", "pen")
+#: Ranges of the numeric options (inclusive unless marked open): (low, high, unit, open low).
+RANGES: dict[str, tuple[float, float, str, bool]] = {
+    "z_offset": (0.0, 0.5, "m", True),
+    "speed": (0.0, 1.0, "(a fraction of the joint speed limits)", True),
+    "pen_speed": (0.001, 0.5, "m/s", False),
+    "lift": (0.002, 0.2, "m", False),
+    "margin": (0.0, math.inf, "mm", False),
+}
+_TWO_PI = 2.0 * math.pi
+
+
+class TaskConfig(dict[str, Any]):
+    """The checked values of a task file (a plain dict of its keys), plus where each key
+    is: :meth:`where` gives ``"file:line"`` for error messages about a value."""
+
+    def __init__(self, path: str = "", lines: dict[str, str] | None = None) -> None:
+        super().__init__()
+        self.path = path
+        self.lines: dict[str, str] = dict(lines or {})
+
+    def where(self, key: str) -> str:
+        """``file:line`` of ``key`` (the file alone when the line is unknown)."""
+        return self.lines.get(key, self.path)
+
+    def error(self, key: str, message: str) -> TaskFileError:
+        """A :class:`TaskFileError` ``"file:line: message"`` about ``key``'s value."""
+        return TaskFileError(f"{self.where(key)}: {message}")
 
 
 def _line_of(text: str, key: str) -> int | None:
-    m = re.search(rf"^[ \t]*{re.escape(key)}[ \t]*=", text, flags=re.MULTILINE)
+    k = re.escape(key)
+    m = re.search(
+        rf"^[ \t]*({k}|\"{k}\"|'{k}')[ \t]*=|^[ \t]*\[[ \t]*{k}[ \t]*\]", text, flags=re.MULTILINE
+    )
     return None if m is None else text.count("\n", 0, m.start()) + 1
 
 
-def load_task_file(path: str | Path) -> dict[str, Any]:
+def _numbers(value: Any) -> list[float] | None:
+    """Six numbers from a TOML list or the CLI's comma form ``"a,b,c,d,e,f"`` (else None)."""
+    if isinstance(value, str):
+        parts = [p.strip() for p in value.strip().strip(",").split(",")]
+        try:
+            nums = [float(p) for p in parts]
+        except ValueError:
+            return None
+        return nums if len(nums) == 6 else None
+    if (
+        isinstance(value, list)
+        and len(value) == 6
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
+        return [float(v) for v in value]
+    return None
+
+
+def _looks_like_degrees(values: list[float]) -> bool:
+    a = [abs(v) for v in values]
+    return any(v > _TWO_PI for v in a) and all(v <= 360.0 for v in a)
+
+
+_DEG_HINT = "; it looks like degrees: task files take radians (e.g. -1.5708 for -90 degrees)"
+
+
+def _check_value(key: str, kind: str, value: Any, where: str, model_name: str) -> Any:
+    """The checked value of one known key (raises TaskFileError naming ``where`` and ``key``)."""
+    if kind in ("pose", "joints"):
+        unit = "x, y, z, rx, ry, rz (m, rad)" if kind == "pose" else "q1..q6 (rad)"
+        form = ' or the command line\'s comma form "x,y,z,rx,ry,rz"' if kind == "pose" else ""
+        nums = _numbers(value)
+        if nums is None:
+            raise TaskFileError(
+                f"{where}: {key} must be a list of 6 numbers {unit}{form}, got {value!r}"
+            )
+        if not all(math.isfinite(v) for v in nums):
+            raise TaskFileError(f"{where}: {key} must be finite numbers, got {value!r}")
+        if kind == "pose":
+            angle = math.sqrt(sum(v * v for v in nums[3:]))
+            if angle > _TWO_PI + 1e-9:
+                hint = (
+                    _DEG_HINT.replace("-1.5708 for -90", "3.14159 for 180") if angle <= 624 else ""
+                )
+                raise TaskFileError(
+                    f"{where}: {key} must have a rotation vector of at most 2 pi rad, got "
+                    f"{angle:.4g} rad{hint}"
+                )
+        else:
+            _check_home(key, nums, where, model_name)
+        return nums
+    if kind == "float":
+        if (
+            not isinstance(value, (int, float))
+            or isinstance(value, bool)
+            or not math.isfinite(value)
+        ):
+            raise TaskFileError(f"{where}: {key} must be a finite number, got {value!r}")
+        if key in RANGES:
+            lo, hi, unit, open_low = RANGES[key]
+            if not ((lo < value if open_low else lo <= value) and value <= hi):
+                span = (
+                    f"at least {lo:g}"
+                    if math.isinf(hi)
+                    else f"in {'(' if open_low else '['}{lo:g}, {hi:g}]"
+                )
+                raise TaskFileError(f"{where}: {key} must be {span} {unit}, got {value!r}")
+        return float(value)
+    if not isinstance(value, str):
+        raise TaskFileError(f"{where}: {key} must be a string, got {value!r}")
+    if key == "model":  # as --model: case and dashes do not matter (UR5e, ur-5e)
+        from urctl.models import model
+
+        try:
+            return model(value).name
+        except InvalidInputError:
+            pass
+    choices = _choices(key)
+    if choices and value not in choices:
+        low = value.strip().lower()
+        hint = f" (write {low!r})" if low in choices else ""
+        raise TaskFileError(
+            f"{where}: {key} must be one of {', '.join(choices)}, got {value!r}{hint}"
+        )
+    return value
+
+
+def _choices(key: str) -> tuple[str, ...]:
+    if key == "method":
+        from urctl.control.schemes import METHODS
+
+        return tuple(METHODS)
+    if key == "model":
+        from urctl.models import MODEL_NAMES
+
+        return MODEL_NAMES
+    if key == "backend":
+        from urctl.backends import BACKEND_NAMES
+
+        return tuple(BACKEND_NAMES)
+    if key == "tool":
+        return TOOLS
+    return ()
+
+
+def _check_home(key: str, q: list[float], where: str, model_name: str) -> None:
+    from urctl.models import MODEL_NAMES, model
+
+    m = model(model_name if model_name in MODEL_NAMES else "ur5")
+    for j in range(6):
+        if not (m.q_min[j] <= q[j] <= m.q_max[j]):
+            hint = _DEG_HINT if _looks_like_degrees(q) else ""
+            raise TaskFileError(
+                f"{where}: {key} must be inside the {m.name}'s joint limits: joint {j + 1} = "
+                f"{q[j]:g} rad is outside [{m.q_min[j]:.4g}, {m.q_max[j]:.4g}]{hint}"
+            )
+
+
+def load_task_file(path: str | Path) -> TaskConfig:
     """Read and check a task file; returns the known keys with checked values.
 
-    Poses are lists of 6 finite numbers (UR pose vectors), ``home`` 6 joint angles (rad).
-    Raises :class:`TaskFileError` naming the key and line when something is wrong.
+    Poses are lists of 6 finite numbers (UR pose vectors; the CLI's comma string is
+    accepted too) with rotation vectors of at most 2 pi, ``home`` 6 joint angles (rad)
+    inside the model's limits, ``method``/``model``/``backend``/``tool`` one of their
+    choices, numbers inside their ranges (:data:`RANGES`). Raises :class:`TaskFileError`
+    naming the file, the line and the key when something is wrong.
     """
     p = Path(path)
     if not p.is_file():
@@ -78,10 +234,11 @@ def load_task_file(path: str | Path) -> dict[str, Any]:
         data = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise TaskFileError(f"task file {str(p)!r} is not valid TOML: {exc}") from None
-    out: dict[str, Any] = {}
+    lines = {k: f"{p}:{n}" for k in data if (n := _line_of(text, k)) is not None}
+    out = TaskConfig(str(p), lines)
+    model_name = data.get("model") if isinstance(data.get("model"), str) else "ur5"
     for key, value in data.items():
-        line = _line_of(text, key)
-        where = f"{p}:{line}" if line else str(p)
+        where = out.where(key)
         kind = KNOWN_KEYS.get(key)
         if kind == "obstacles":
             from urctl.tasks.scenefile import scene_from_toml
@@ -95,31 +252,7 @@ def load_task_file(path: str | Path) -> dict[str, Any]:
             raise TaskFileError(
                 f"{where}: unknown key {key!r}; known keys: {', '.join(sorted(KNOWN_KEYS))}"
             )
-        if kind in ("pose", "joints"):
-            unit = "x, y, z, rx, ry, rz (m, rad)" if kind == "pose" else "q1..q6 (rad)"
-            if (
-                not isinstance(value, list)
-                or len(value) != 6
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-            ):
-                raise TaskFileError(
-                    f"{where}: {key} must be a list of 6 numbers {unit}, got {value!r}"
-                )
-            if not all(math.isfinite(float(v)) for v in value):
-                raise TaskFileError(f"{where}: {key} must be finite numbers, got {value!r}")
-            out[key] = [float(v) for v in value]
-        elif kind == "float":
-            if (
-                not isinstance(value, (int, float))
-                or isinstance(value, bool)
-                or not math.isfinite(value)
-            ):
-                raise TaskFileError(f"{where}: {key} must be a finite number, got {value!r}")
-            out[key] = float(value)
-        else:
-            if not isinstance(value, str):
-                raise TaskFileError(f"{where}: {key} must be a string, got {value!r}")
-            out[key] = value
+        out[key] = _check_value(key, kind, value, where, str(model_name))
     return out
 
 
