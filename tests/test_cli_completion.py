@@ -65,6 +65,7 @@ def test_bash_completes_options_and_their_values() -> None:
     assert _complete(["urctl", "fk", "--model", "ur1"]) == ["ur10", "ur10e", "ur16e"]
     assert _complete(["urctl", "pick-place", "--backend", "k"]) == ["kinematic"]
     assert _complete(["urctl", "completion", ""]) == ["bash", "zsh"]
+    assert _complete(["urctl", "draw", "x.png", "--paper", "a4"]) == ["a4", "a4-landscape"]
     # --opt=value: bash splits at '=' (COMP_WORDBREAKS)
     assert _complete(["urctl", "move", "--backend", "=", "si"]) == ["sim"]
 

@@ -73,6 +73,10 @@ def _value_words(action: argparse.Action) -> list[str] | None:
         from urctl.models import MODEL_NAMES
 
         return list(MODEL_NAMES)
+    if action.dest == "paper":
+        from urctl.tasks.draw.paper import PAPER_SIZES_MM
+
+        return [n for name in PAPER_SIZES_MM for n in (name, f"{name}-landscape")]
     mv = action.metavar
     if isinstance(mv, str) and "|" in mv and re.fullmatch(r"[a-z0-9_|-]+", mv):
         return mv.split("|")
