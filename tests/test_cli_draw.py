@@ -399,3 +399,29 @@ def test_video_path_is_printed_and_a_resume_replaces_the_partial_video(capsys, s
     rep = json.loads((out / "report.json").read_text())
     assert rep["video_replaced"] is True and rep["video"] == str(out / "video.mp4")
     assert (out / "video.mp4").stat().st_mtime_ns > partial.st_mtime_ns
+
+
+def test_dry_run_of_a_resume_leaves_the_folder_as_it_was(capsys, svg, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "s"
+    code, _, err = draw(capsys, svg, out, "--inject", "stall@step:3000")
+    assert code == 3, err
+    before = (out / "log.jsonl").read_text()
+    code, stdout, err = run(capsys, "draw", "--resume", str(out), "--dry-run")
+    assert code == 0, err
+    assert "dry run for --backend kinematic" in stdout
+    assert (out / "log.jsonl").read_text() == before  # the real resume still has it all to do
+
+
+def test_corner_in_degrees_with_deg(capsys, svg, tmp_path):
+    rad = tmp_path / "rad"
+    deg = tmp_path / "deg"
+    assert draw(capsys, svg, rad, "--plan-only", "--corner=-0.54,-0.04,0,3.14159265,0,0")[0] == 0
+    assert draw(capsys, svg, deg, "--plan-only", "--deg", "--corner=-0.54,-0.04,0,180,0,0")[0] == 0
+    T_rad = json.loads((rad / "plan.json").read_text())["T_base_paper"]
+    T_deg = json.loads((deg / "plan.json").read_text())["T_base_paper"]
+    np.testing.assert_allclose(T_deg, T_rad, atol=1e-8)  # pi written to 9 digits
+    code, _, err = draw(
+        capsys, svg, tmp_path / "no", "--plan-only", "--corner=-0.54,-0.04,0,180,0,0"
+    )
+    assert code == 2 and "--deg" in err and not (tmp_path / "no").exists()

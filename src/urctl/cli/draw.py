@@ -506,10 +506,22 @@ def _resume(args: argparse.Namespace) -> int:
     if first >= n:
         console(stderr=True).print(f"all {n} strokes of {out} are already drawn")
         return 0
-    check_run_options(
-        argparse.Namespace(**{**vars(args), "backend": args.backend or state.backend})
-    )
-    opts = RunOptions.from_args(args, args.backend or state.backend)
+    args.backend = args.backend or state.backend
+    check_run_options(args)  # resolves the backend
+    if getattr(args, "dry_run", False):
+        # the dry run goes on in a copy: the real folder's log must not mark strokes drawn
+        import atexit
+        import shutil
+        import tempfile
+
+        tmp = Path(tempfile.mkdtemp(prefix="urctl-dry-run-draw-"))
+        atexit.register(shutil.rmtree, tmp, True)
+        for name in ("plan.json", LOG_NAME):
+            if (out / name).exists():
+                shutil.copy2(out / name, tmp / name)
+        out = tmp
+        apply_dry_run(args)
+    opts = RunOptions.from_args(args, args.backend)
     report = _execute_or_hint(state, opts, out, first_stroke=first)
     report["resumed_from_stroke"] = first
     write_json_atomic(out / "report.json", report)
