@@ -17,8 +17,12 @@ How a command runs (see :func:`variants`):
 - a command that needs a robot (``--host``, ``--backend rtde``) runs against an address where
   nothing listens (``127.0.0.1``): it must fail within seconds with exit 3 and a message naming
   the address, never hang or crash;
-- a command that serves until Ctrl-C (``view``, ``--keep-viewer``) runs on a free port
-  without a browser until it prints its URL, then gets SIGINT and must exit 0.
+- a command that serves until Ctrl-C (``view``, ``--keep-viewer``, or a README comment
+  saying "until Ctrl-C") runs (the viewer on a free port, without a browser) until it
+  prints "Ctrl-C to stop", then gets SIGINT and must exit 0.
+
+A README command that needs more (say, one talking to an emulator started by the README
+line before it) needs a rule here: extend :func:`variants`.
 
 The output check is a key line per subcommand (:data:`EXPECT`); a subcommand without one
 must exit 0 and print something, and ``--json`` output must be one JSON document.
@@ -59,6 +63,8 @@ EXPECT: dict[str, str] = {
     "view": r"http://127\.0\.0\.1:\d+",
     "completion": r"complete -F _urctl urctl",
 }
+#: What a serving command prints once it only serves (then it gets SIGINT).
+_SERVING = re.compile(r"Ctrl-C to (stop|quit)", re.I)
 #: What a robot command run against nothing must say (stderr) and its exit code.
 NO_ROBOT_EXIT = 3
 NO_ROBOT_HOST = "127.0.0.1"
@@ -171,7 +177,7 @@ def variants(cmd: Command) -> list[Variant]:
                 why=f"needs a robot: run against {NO_ROBOT_HOST}, where nothing listens",
             )
         ]
-    serve = cmd.sub == "view" or "--keep-viewer" in argv
+    serve = cmd.sub == "view" or "--keep-viewer" in argv or "until Ctrl-C" in cmd.comment
     kind = "serve" if serve else "run"
     opts = _options(cmd.sub)
     quick = (
@@ -260,9 +266,11 @@ def _ensure_inputs(v: Variant, clone: Path) -> None:
 def _serve(argv: tuple[str, ...], cwd: Path) -> tuple[int, str, str]:
     """Run a serving command until it prints its URL, then Ctrl-C it: (exit, stdout, stderr)."""
     port = str(_free_port())
-    extra = ("--port", port) if argv[1] == "view" else ("--viewer-port", port, "--no-browser")
-    if argv[1] == "view" and "--no-browser" not in argv:
-        extra += ("--no-browser",)
+    extra: tuple[str, ...] = ()
+    if argv[1] == "view":
+        extra = ("--port", port, "--no-browser")
+    elif "--keep-viewer" in argv or "--viewer" in argv:
+        extra = ("--viewer-port", port, "--no-browser")
     proc = subprocess.Popen(
         [sys.executable, "-c", _RUN_URCTL, *argv[1:], *extra],
         cwd=cwd,
@@ -279,7 +287,7 @@ def _serve(argv: tuple[str, ...], cwd: Path) -> tuple[int, str, str]:
         for line in proc.stderr:  # blocks until a line or EOF
             err.append(line)
             # `view` and a kept run viewer say "(Ctrl-C to stop)" once they only serve
-            if f"http://127.0.0.1:{port}" in line and "Ctrl-C to stop" in line:
+            if _SERVING.search(line):
                 break
             if time.monotonic() > deadline:
                 break
