@@ -172,7 +172,7 @@ def _table(rows: list[dict[str, Any]], backend: str) -> None:
             if _finite(r.get("max_pen_deviation_m"))
             else "-",
             f"{obj * 1000:.1f} mm" if obj is not None else "-",
-            str(r["collisions"]),
+            "-" if r["collisions"] is None else str(r["collisions"]),
             f"{r['robot_time_s']:.1f} s",
             f"{r['wall_time_s']:.1f} s",
         )

@@ -32,6 +32,7 @@ from urctl.cli.common import (
     run_files,
     run_folder,
     speed_fraction,
+    write_report,
 )
 from urctl.cli.output import console, print_json, with_error
 from urctl.cli.parse import parse_pose_vector
@@ -431,6 +432,7 @@ def execute(
     if opts.dry_run:
         report["dry_run"] = True
         report["dry_run_for"] = opts.dry_run_for
+    report.update(getattr(run, "final", {}))  # final_q, final_tcp_pose
     write_json_atomic(out / "report.json", report)
     return report
 
@@ -438,12 +440,9 @@ def execute(
 def _finish(
     report: dict[str, Any], opts: RunOptions, out: Path, *, extra_files: list[str] | None = None
 ) -> int:
-    files = list(extra_files or []) + run_files(out)
     video = report.get("video")
-    if video and video not in files and Path(video).exists():
-        files.append(video)
-    report["files"] = files
-    write_json_atomic(out / "report.json", report)
+    also = list(extra_files or []) + ([video] if video and Path(video).exists() else [])
+    files = write_report(out, report, *also)["files"]
     err: Exception | None = None
     if not report["success"]:
         from urctl.cli.common import fault_exit
@@ -470,7 +469,11 @@ def _finish(
             f"plan {report['plan_time_s']:.2f} s, drawing {report['drawing_time_s']:.1f} s robot time "
             f"({report['wall_time_s']:.1f} s wall), max pen deviation "
             + (f"{dev * 1000:.3f} mm" if dev is not None else "-")
-            + f", collisions {report['collisions']}"
+            + (
+                f", collisions {report['collisions']}"
+                if report.get("collisions") is not None
+                else ", collisions not measured (no contact model on this backend)"
+            )
             + (
                 f", min clearance with the pen up {clear * 1000:.1f} mm"
                 if clear is not None
