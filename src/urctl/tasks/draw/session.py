@@ -487,7 +487,11 @@ class DrawSession:
                 report["drawn_png"] = str(out / "drawn.png")
                 report["trace_strokes"] = sorted(all_traces)
                 if edges_img is not None:
-                    side_by_side(edges_img, drawn, out / "compare.png")
+                    trace = plan.get("trace")
+                    label = {"edges": "input edges", "centerline": "input centre lines"}.get(
+                        str(trace), "input paths" if "trace" in plan else "input"
+                    )
+                    side_by_side(edges_img, drawn, out / "compare.png", labels=(label, "drawn"))
                     report["compare_png"] = str(out / "compare.png")
             else:
                 report["drawn_png"] = None
