@@ -313,6 +313,11 @@ def run_folder(args: RunArgs, kind: str) -> Path:
     return make_run_dir(out, kind)
 
 
+def is_temporary(out: Path | str) -> bool:
+    """True for a dry run's temporary run folder (removed at exit)."""
+    return str(Path(out)) in _TEMP_RUN_FOLDERS
+
+
 def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:
     """Print the run folder and every file the run wrote (one line each, never wrapped);
     a dry run's temporary folder is not shown (it is removed at exit)."""

@@ -268,6 +268,7 @@ def cmd_pick_place(args: argparse.Namespace) -> int:
     from urctl.cli.common import (
         apply_dry_run,
         check_run_options,
+        is_temporary,
         print_outputs,
         run_folder,
         write_report,
@@ -284,15 +285,18 @@ def cmd_pick_place(args: argparse.Namespace) -> int:
         report["dry_run_for"] = args.dry_run_for
     write_report(out, report, *([video] if video else []))
     failure: UrctlError | None = None
+    where = (
+        "no folder kept: a dry run; pass --out DIR to keep it" if is_temporary(out) else str(out)
+    )
     if not report["success"]:
         from urctl.cli.common import fault_exit
 
         try:
-            fault_exit(report, f"Check the robot, then run the task again (report in {out}).")
+            fault_exit(report, f"Check the robot, then run the task again (report in {where}).")
         except UrctlError as exc:
             failure = exc
         else:
-            failure = PickPlaceFailedError(report["message"], str(out))
+            failure = PickPlaceFailedError(report["message"], where)
     if args.json:
         print_json(with_error(report, failure) if failure else report)
     else:
