@@ -303,3 +303,66 @@ def test_json_report_in_sim_has_the_cube_and_contacts(capsys, tmp_path):
     assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= {
         p.name for p in out.iterdir()
     }
+
+
+# -- task-file messages: the file, its line and its key; the CLI flag only for CLI values ----
+
+
+@pytest.mark.parametrize(
+    ("extra", "line", "words"),
+    [
+        ('method = "RR"\n', 3, ["method must be one of", "(write 'rr')"]),
+        ("home = [0, -90, 90, -90, -90, 0]\n", 3, ["home", "like degrees", "radians"]),
+        ("z_offset = 1\n", 3, ["z_offset must be in (0, 0.5] m"]),
+        ('tool = "pen"\n', 3, ["tool must be one of gripper, none for pick-place"]),
+    ],
+)
+def test_task_file_errors_name_file_line_and_key(capsys, tmp_path, extra, line, words):
+    task = tmp_path / "job.toml"
+    task.write_text(f"start = [{START}]\ntarget = [{TARGET}]\n{extra}")
+    out = tmp_path / "o"
+    code, stdout, err = run(
+        capsys, "pick-place", "--task", str(task), "--backend", "kinematic", "--out", str(out)
+    )
+    assert code == 2 and stdout == ""
+    assert err.startswith(f"urctl: error: {task}:{line}: "), err
+    for w in words:
+        assert w in err, err
+    assert "--z-offset" not in err and "--method" not in err and "--home" not in err
+    assert not out.exists()
+
+
+def test_task_file_in_the_comma_form_runs(capsys, tmp_path):
+    task = tmp_path / "job.toml"
+    task.write_text(f'start = "{START}"\ntarget = "{TARGET}"\n')
+    code, stdout, err = run(
+        capsys, "pick-place", "--task", str(task), "--backend", "kinematic",
+        "--out", str(tmp_path / "o"), "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    assert json.loads(stdout)["success"] is True
+
+
+def test_a_task_file_without_target_says_what_to_add(capsys, tmp_path):
+    task = tmp_path / "job.toml"
+    task.write_text(f"start = [{START}]\n")
+    code, _, err = run(capsys, "pick-place", "--task", str(task), "--backend", "kinematic")
+    assert code == 2
+    assert f"task file {task} has no target" in err and "target = [x, y, z, rx, ry, rz]" in err
+    assert "needs --target (or a --task file" not in err
+
+
+def test_the_report_has_the_final_state_and_lists_its_files(capsys, tmp_path):
+    out = tmp_path / "o"
+    code, stdout, err = run(
+        capsys, "pick-place", "--start", START, "--target", TARGET, "--backend", "kinematic",
+        "--out", str(out),
+    )  # fmt: skip
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    assert len(rep["final_q"]) == 6 and len(rep["final_tcp_pose"]) == 6
+    assert str(out / "report.json") in rep["files"] and str(out / "errors.png") in rep["files"]
+    lines = stdout.splitlines()
+    assert f"run folder: {out}" in lines
+    for f in rep["files"]:
+        assert f"  wrote {f}" in lines

@@ -249,3 +249,52 @@ def test_loader_never_leaks_other_exceptions_on_odd_files(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(TaskFileError, match="does not exist"):
         load_task_file(fifo)
+
+
+# -- value checks: every error names the file, the line and the file's key ------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "words"),
+    [
+        ('start = [0, 0, 0.3, 3.14, 0, 0]\nmethod = "RR"\n', 2, ["method must be one of", "'rr'"]),
+        ('method = "warp"\n', 1, ["method must be one of ik, rr, tj, dls"]),
+        ("\nhome = [0, -90, 90, -90, -90, 0]\n", 2, ["home", "joint 2", "like degrees"]),
+        ("z_offset = 1\n", 1, ["z_offset must be in (0, 0.5] m"]),
+        ("speed = 0\n", 1, ["speed must be in (0, 1]"]),
+        ("pen_speed = 5\n", 1, ["pen_speed must be in [0.001, 0.5] m/s"]),
+        ("lift = 2\n", 1, ["lift must be in [0.002, 0.2] m"]),
+        ("margin = -1\n", 1, ["margin must be at least 0 mm"]),
+        ('tool = "hammer"\n', 1, ["tool must be one of gripper, none, pen"]),
+        ('backend = "gazebo"\n', 1, ["backend must be one of"]),
+        ('model = "ur99"\n', 1, ["model must be one of ur3"]),
+        ("target = [0, 0, 0.3, 180, 0, 0]\n", 1, ["rotation vector", "like degrees"]),
+        ('corner = "0,0,0,0,0,400"\n', 1, ["rotation vector"]),
+    ],
+)
+def test_bad_values_name_the_file_line_and_key_never_a_flag(tmp_path, text, line, words):
+    p = _write(tmp_path, text)
+    with pytest.raises(TaskFileError) as exc:
+        load_task_file(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}:{line}: "), msg
+    for w in words:
+        assert w in msg, msg
+    assert "--" not in msg  # the file's key, not the command-line flag
+
+
+def test_poses_in_the_command_line_comma_form(tmp_path):
+    cfg = load_task_file(
+        _write(tmp_path, 'start = "-0.45,0.25,0.02,3.14159,0,0"\ncorner = " 0, 0, 0, 0, 0, 1 ,"\n')
+    )
+    assert cfg["start"] == [-0.45, 0.25, 0.02, 3.14159, 0.0, 0.0]
+    assert cfg["corner"] == [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+
+def test_the_loaded_config_knows_where_each_key_is(tmp_path):
+    p = _write(tmp_path, GOOD)
+    cfg = load_task_file(p)
+    assert cfg.where("method") == f"{p}:4" and cfg.where("absent") == str(p)
+    assert str(cfg.error("tool", "tool must be gripper")) == f"{p}:7: tool must be gripper"
+    cfg = load_task_file(_write(tmp_path, 'model = "UR5e"\n', "m.toml"))
+    assert cfg["model"] == "ur5e"  # as --model: case does not matter
