@@ -47,7 +47,7 @@ from urctl.tasks.draw.session import (
     first_undone_stroke,
 )
 
-__all__ = ["DRAW_METHODS", "cmd_draw", "default_corner", "demo_drawings", "execute", "register"]
+__all__ = ["DRAW_METHODS", "cmd_draw", "default_corner", "execute", "register"]
 
 DRAW_METHODS = ("ik", "rr", "dls")
 
@@ -529,78 +529,3 @@ def _resume(args: argparse.Namespace) -> int:
     report["resumed_from_stroke"] = first
     write_json_atomic(out / "report.json", report)
     return _finish(report, opts, out)
-
-
-def demo_drawings(
-    root: Path, backend: str, video: bool, quiet: bool, c: Any
-) -> list[dict[str, Any]]:
-    """The demo's drawings: the smiley and the logo silhouette shipped with urctl."""
-    import time
-
-    import urctl.tasks.draw as draw_pkg
-    from urctl.reports.rundir import make_run_dir
-    from urctl.tasks.draw import T_base_paper_from_tcp, plan_drawing
-
-    asset_dir = Path(draw_pkg.__file__).parent / "assets"
-    assets = {name: asset_dir / f"{name}.png" for name in ("smiley", "logo")}
-    if not all(p.is_file() for p in assets.values()):
-        from urctl.tasks.draw.demo_images import write_assets
-
-        assets = {p.stem: p for p in write_assets(root / "images")}
-    rows = []
-    for name, paper, method in (("smiley", "120x120", "ik"), ("logo", "150x150", "rr")):
-        out = make_run_dir(str(root / f"draw-{name}"), "draw")
-        wall0 = time.perf_counter()
-        plan = plan_drawing(str(assets[name]), paper=paper, margin_mm=10.0, mode="auto")
-        plan.write_svg(out / "plan.svg")
-        T = T_base_paper_from_tcp(default_corner(plan.paper_mm))
-        state = PlanState.from_plan(
-            plan,
-            T,
-            str(assets[name]),
-            method=method,
-            model="ur5",
-            backend=backend,
-            pen_speed=0.05,
-            lift=0.01,
-            speed=0.5,
-        )
-        write_json_atomic(out / "plan.json", state.to_dict())
-        opts = RunOptions(
-            backend=backend, json=quiet, video=(str(out / "video.mp4") if video else None)
-        )
-        rep = execute(
-            state,
-            opts,
-            out,
-            first_stroke=0,
-            edges_img=plan.edges_raster(4.0),
-            show_progress=not quiet,
-        )
-        wall = time.perf_counter() - wall0
-        dev = rep.get("max_path_deviation_m")
-        rows.append(
-            {
-                "task": f"draw {name}",
-                "method": method,
-                "success": rep["success"],
-                # a drawing has no waypoint errors: its accuracy is the pen's deviation
-                "max_position_error_m": None,
-                "max_rotation_error": None,
-                "max_pen_deviation_m": dev,
-                "object_final_error_m": None,
-                "trace": plan.trace_mode,
-                "collisions": rep["collisions"],
-                "robot_time_s": rep["drawing_time_s"],
-                "wall_time_s": wall,
-                "max_joint_speed_ratio": rep["max_joint_speed_ratio"],
-                "out": str(out),
-                "message": rep["message"],
-                "strokes": rep["strokes"],
-            }
-        )
-        c.print(
-            f"  draw {name} ({method}): {'ok' if rep['success'] else 'FAILED ' + rep['message']} "
-            f"({rep['strokes']} strokes, {rep['drawing_time_s']:.1f} s robot time, {wall:.1f} s wall)"
-        )
-    return rows
