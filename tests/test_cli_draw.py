@@ -425,3 +425,34 @@ def test_corner_in_degrees_with_deg(capsys, svg, tmp_path):
         capsys, svg, tmp_path / "no", "--plan-only", "--corner=-0.54,-0.04,0,180,0,0"
     )
     assert code == 2 and "--deg" in err and not (tmp_path / "no").exists()
+
+
+def test_a_task_file_sets_the_drawing_options(capsys, svg, tmp_path):
+    task = tmp_path / "t.toml"
+    task.write_text(
+        'corner = "-0.55,-0.05,0,3.14159,0,0"\npaper = "70x70"\npen_speed = 0.08\n'
+        'lift = 0.02\nmethod = "rr"\n'
+    )
+    out = tmp_path / "p"
+    code, _, err = run(
+        capsys, "draw", str(svg), "--task", str(task), "--plan-only", "--out", str(out)
+    )
+    assert code == 0, err
+    doc = json.loads((out / "plan.json").read_text())
+    assert (doc["paper_mm"], doc["method"], doc["pen_speed"], doc["lift"]) == (
+        [70.0, 70.0],
+        "rr",
+        0.08,
+        0.02,
+    )
+    assert doc["T_base_paper"][0][3] == pytest.approx(-0.55)
+    # the command line wins over the file
+    out2 = tmp_path / "p2"
+    args = ["draw", str(svg), "--task", str(task), "--plan-only", "--out", str(out2)]
+    assert run(capsys, *args, "--paper", "90x90", "--method", "dls")[0] == 0
+    doc = json.loads((out2 / "plan.json").read_text())
+    assert doc["paper_mm"] == [90.0, 90.0] and doc["method"] == "dls"
+    # a scheme draw does not take is refused naming the file's line
+    task.write_text('paper = "70x70"\nmethod = "tj"\n')
+    code, _, err = run(capsys, "draw", str(svg), "--task", str(task), "--plan-only")
+    assert code == 2 and f"{task}:2:" in err and "ik | rr | dls" in err

@@ -123,7 +123,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="continue an interrupted drawing in DIR from its first unfinished stroke",
     )
     p.add_argument(
-        "--task", default=None, metavar="FILE.toml", help="task file with corner and options"
+        "--task",
+        default=None,
+        metavar="FILE.toml",
+        help="task file: corner, paper, margin, pen_speed, lift, method, model, backend, speed "
+        "and [[obstacles]] (options given on the command line win)",
     )
     add_run_options(p, DRAW_METHODS)
     p.set_defaults(func=cmd_draw)
@@ -163,16 +167,45 @@ def _plan_notes(plan: Any) -> list[str]:
     return notes
 
 
-def cmd_draw(args: argparse.Namespace) -> int:
-    if args.method is None or args.method not in DRAW_METHODS:
-        raise InvalidInputError(
-            f"unknown drawing method {args.method!r}; choose one of: {', '.join(DRAW_METHODS)}"
+#: The draw options a task file may set, with their command-line defaults: a task file's
+#: value is used where the option was left at its default.
+_TASK_OPTIONS = (
+    ("paper", "a4"),
+    ("margin", 10.0),
+    ("pen_speed", 0.05),
+    ("lift", 0.01),
+    ("method", "ik"),
+    ("model", "ur5"),
+    ("backend", None),
+    ("speed", None),
+)
+
+
+def _apply_task(args: argparse.Namespace, cfg: Any) -> None:
+    """Take the task file's draw options (command-line options win); a task file meant for
+    another tool or scheme is refused naming its line."""
+    if "tool" in cfg and cfg["tool"] != "pen":
+        raise cfg.error("tool", f"draw uses the pen, not tool = {cfg['tool']!r}; drop the key")
+    if "method" in cfg and cfg["method"] not in DRAW_METHODS:
+        raise cfg.error(
+            "method", f"draw takes method = {' | '.join(DRAW_METHODS)}, not {cfg['method']!r}"
         )
+    for key, default in _TASK_OPTIONS:
+        if key in cfg and getattr(args, key, default) == default:
+            setattr(args, key, cfg[key])
+
+
+def cmd_draw(args: argparse.Namespace) -> int:
     cfg: dict[str, Any] = {}
     if args.task:
         from urctl.tasks.taskfile import load_task_file
 
         cfg = load_task_file(args.task)
+        _apply_task(args, cfg)
+    if args.method is None or args.method not in DRAW_METHODS:
+        raise InvalidInputError(
+            f"unknown drawing method {args.method!r}; choose one of: {', '.join(DRAW_METHODS)}"
+        )
     if args.resume:
         return _resume(args)
     if not args.plan_only:
