@@ -146,3 +146,15 @@ def test_bad_input_leaves_no_run_folder(capsys, cwd, argv, words):
     assert not list(cwd.iterdir())  # no runs/<kind>-<time> folder
     code, out, err = run(capsys, *argv, "--out", str(cwd / "given"))
     assert code == 2 and not (cwd / "given").exists()  # nor the --out folder
+
+
+def test_pick_place_dry_run_on_the_robot_moves_nothing(capsys, monkeypatch):
+    sc = StandinController(model="ur5", series="cb3")
+    monkeypatch.setattr(rtde_mod, "INTERFACE_FACTORY", sc.interfaces)
+    code, out, err = run(
+        capsys, *PP, "--backend", "rtde", "--host", "10.0.0.9", "--dry-run", "--json"
+    )
+    assert code == 0, err
+    r = json.loads(out)
+    assert r["dry_run_for"] == "rtde" and r["success"] is True
+    assert not [c for c in sc.commands() if c in ("servoJ", "moveJ", "speedJ", "moveL")]

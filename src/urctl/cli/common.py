@@ -294,6 +294,18 @@ def apply_dry_run(args: RunArgs) -> RunArgs:
 _TEMP_RUN_FOLDERS: set[str] = set()
 
 
+def read_robot_joints(args: RunArgs, model: Any) -> np.ndarray:
+    """The real robot's joint angles (rad), read over RTDE and disconnected again (a dry
+    run for ``--backend rtde`` starts where the robot is). Nothing moves."""
+    from urctl.backends.base import NO_TOOL
+
+    robot = make_robot(args, model, model.home, NO_TOOL)
+    try:
+        return np.asarray(robot.q(), dtype=np.float64)
+    finally:
+        robot.close()
+
+
 def run_folder(args: RunArgs, kind: str) -> Path:
     """The run folder: ``--out`` or a fresh ``runs/<kind>-<time>``; for a ``--dry-run``
     without ``--out`` a temporary folder removed when the process ends. Call it only after

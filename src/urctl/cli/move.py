@@ -21,6 +21,7 @@ from urctl.cli.common import (
     maybe_video,
     preview_guard,
     print_outputs,
+    read_robot_joints,
     run_folder,
     speed_fraction,
     viewer_observer,
@@ -137,17 +138,6 @@ def _parse_by(text: str, deg: bool) -> np.ndarray:
     return vec
 
 
-def _robot_joints(args: argparse.Namespace, m: Any) -> np.ndarray:
-    """The real robot's joints (a dry run on ``--backend rtde`` starts where the robot is)."""
-    from urctl.backends.base import NO_TOOL
-
-    robot = make_robot(args, m, m.home, NO_TOOL)
-    try:
-        return np.asarray(robot.q(), float)
-    finally:
-        robot.close()
-
-
 def cmd_move(args: argparse.Namespace) -> int:
     m = get_model(args.model)
     method = check_method(args.method)
@@ -170,7 +160,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     scene = load_scene(args)
     backend = check_run_options(args)
     if args.dry_run and backend == "rtde" and args.from_q is None:
-        q0 = _robot_joints(args, m)
+        q0 = read_robot_joints(args, m)
     apply_dry_run(args)  # a Namespace is changed in place
     # every check a run makes before it moves, before any run folder exists
     from urctl.backends.kinematic import KinematicRobot
@@ -239,6 +229,9 @@ def cmd_move(args: argparse.Namespace) -> int:
         logger.event("end", t=robot.time, converged=res.converged)
         report: dict[str, Any] = res.to_dict()
         report.update({"model": m.name, "backend": args.backend, "goal": goal_text})
+        if not report.get("planned"):  # a direct move: no planner ran, no planned path
+            report["plan_time_s"] = None
+            report["path_length_rad"] = None
         if by is not None:
             report["by"] = [float(v) for v in by]
             report["frame"] = frame

@@ -177,8 +177,10 @@ def run_one(
     *,
     show_progress: bool,
     video: str | None,
+    q_start: Any = None,
 ) -> dict[str, Any]:
-    """Run one pick-and-place, write its folder (log.jsonl, report.json, plots, video)."""
+    """Run one pick-and-place, write its folder (log.jsonl, report.json, plots, video);
+    a simulated arm starts at ``q_start`` (default the task's home)."""
     from urctl.backends.base import GRIPPER, NO_TOOL
     from urctl.reports.rundir import RunLogger, write_json_atomic
     from urctl.tasks.pick_place import PickPlaceTask, plan_waypoints, run_pick_place
@@ -197,7 +199,7 @@ def run_one(
     from urctl.tasks.pick_place import plan_waypoints as _wps
 
     scene = cfg.get("scene")
-    robot = make_robot(args, m, cfg["home"], tool)
+    robot = make_robot(args, m, cfg["home"] if q_start is None else q_start, tool)
     add_obstacles(robot, scene)
     logger = RunLogger(out / "log.jsonl")
     with RunResources(robot, logger) as run:
@@ -270,16 +272,20 @@ def cmd_pick_place(args: argparse.Namespace) -> int:
         check_run_options,
         is_temporary,
         print_outputs,
+        read_robot_joints,
         run_folder,
         write_report,
     )
 
     cfg = resolve(args)
-    check_run_options(args)  # bad --backend/--host/--video/--inject: no run folder
+    backend = check_run_options(args)  # bad --backend/--host/--video/--inject: no run folder
+    q_start = None
+    if args.dry_run and backend == "rtde":  # the real run starts where the robot is
+        q_start = read_robot_joints(args, cfg["model"])
     apply_dry_run(args)
     out = run_folder(args, "pick-place")
     video = None if args.video is None else (args.video or str(out / "video.mp4"))
-    report = run_one(cfg, args, out, show_progress=not args.json, video=video)
+    report = run_one(cfg, args, out, show_progress=not args.json, video=video, q_start=q_start)
     if args.dry_run:
         report["dry_run"] = True
         report["dry_run_for"] = args.dry_run_for
