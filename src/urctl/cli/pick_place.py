@@ -337,7 +337,12 @@ def print_report(r: dict[str, Any]) -> None:
     c.print(
         f"{ok}; robot time {r['total_duration_s']:.2f} s, wall {r['wall_time_s']:.2f} s, "
         f"max joint speed {r['max_joint_speed_ratio']:.2f} x limit, "
-        f"min clearance {r['min_table_clearance_m'] * 1000:.1f} mm, collisions {r['collisions']}"
+        f"min clearance {r['min_table_clearance_m'] * 1000:.1f} mm, "
+        + (
+            f"collisions {r['collisions']}"
+            if r["collisions"] is not None
+            else "collisions not measured (no contact model on this backend)"
+        )
         + (f", object {obj * 1000:.1f} mm from target" if obj is not None else "")
     )
     if r.get("final_tcp_pose"):

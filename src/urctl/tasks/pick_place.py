@@ -88,7 +88,7 @@ class PickPlaceReport:
     wall_time_s: float
     max_joint_speed_ratio: float
     min_table_clearance_m: float
-    collisions: int
+    collisions: int | None  # None: the backend has no contact model (not measured)
     object_final_error_m: float | None
     waypoints: list[dict[str, Any]]
     message: str = ""
@@ -271,7 +271,7 @@ def run_pick_place(
         wall_time_s=time.perf_counter() - wall0,
         max_joint_speed_ratio=max((r.max_joint_speed_ratio for r in results), default=0.0),
         min_table_clearance_m=min((r.min_table_clearance_m for r in results), default=float("nan")),
-        collisions=int(collisions["total"]) if collisions else 0,
+        collisions=int(collisions["total"]) if collisions else None,
         collision_detail=collisions,
         object_final_error_m=obj_err,
         waypoints=rows,
