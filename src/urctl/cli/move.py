@@ -91,7 +91,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--tol-r",
         type=float,
         default=1e-3,
-        help="rotation tolerance, the Frobenius norm of R - R_goal, about 0.35 mrad per 1e-3 "
+        help="rotation tolerance, the Frobenius norm of R - R_goal (2 sqrt 2 sin(angle/2): 1e-3 "
+        "is 0.71 mrad, 0.04 deg) "
         "(see docs/design.md) (default 1e-3)",
     )
     p.add_argument(
