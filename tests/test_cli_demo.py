@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from urctl.cli.main import main
 from urctl.control.schemes import METHODS
 
@@ -79,6 +81,7 @@ def test_demo_refuses_an_unknown_scheme_before_running(capsys, tmp_path):
     assert not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow  # a pick-and-place and both drawings with their plots: ~10 s
 def test_demo_reports_the_pen_apart_from_the_waypoint_errors(capsys, tmp_path):
     root = tmp_path / "demo"
     code, out, err = run(
