@@ -38,6 +38,8 @@ class RunOptions:
     inject: str | None = None
     viewer: bool = False
     viewer_port: int = 8080
+    no_browser: bool = False
+    keep_viewer: bool = False
     json: bool = False
     dry_run: bool = False
     #: with ``dry_run``: the backend the real run would use (``backend`` is then kinematic)
@@ -57,8 +59,10 @@ class RunOptions:
             gripper_output=getattr(args, "gripper_output", None),
             video=getattr(args, "video", None),
             inject=getattr(args, "inject", None),
-            viewer=bool(getattr(args, "viewer", False)),
+            viewer=bool(getattr(args, "viewer", False) or getattr(args, "keep_viewer", False)),
             viewer_port=int(getattr(args, "viewer_port", 8080)),
+            no_browser=bool(getattr(args, "no_browser", False)),
+            keep_viewer=bool(getattr(args, "keep_viewer", False)),
             json=bool(getattr(args, "json", False)),
             dry_run=bool(getattr(args, "dry_run", False)),
             dry_run_for=getattr(args, "dry_run_for", None),
@@ -172,14 +176,9 @@ def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHO
         help="inject a fault in the simulated backends: protective-stop|emergency-stop|"
         "disconnect|stall @12.5s or @step:3000 (tests and drills)",
     )
-    p.add_argument("--viewer", action="store_true", help="show the run live in the browser viewer")
-    p.add_argument(
-        "--viewer-port",
-        type=int,
-        default=8080,
-        metavar="PORT",
-        help="port of the browser viewer on 127.0.0.1 (default 8080)",
-    )
+    from urctl.cli.view import add_viewer_options
+
+    add_viewer_options(p)  # --viewer, --viewer-port, --no-browser, --keep-viewer
     add_dry_run(p)
     add_deg(p)
     add_scene(p)
@@ -257,7 +256,8 @@ def check_run_options(args: RunArgs) -> str:
     if speed is not None and not (np.isfinite(speed) and 0.0 < speed <= 1.0):
         raise InvalidInputError(f"--speed: speed fraction must be in (0, 1], got {speed:g}")
     port = getattr(args, "viewer_port", None)
-    if getattr(args, "viewer", False) and port is not None and not (0 < int(port) < 65536):
+    wanted = getattr(args, "viewer", False) or getattr(args, "keep_viewer", False)
+    if wanted and port is not None and not (0 < int(port) < 65536):
         raise InvalidInputError(f"--viewer-port must be in 1-65535, got {port}")
     return name
 
@@ -278,6 +278,7 @@ def apply_dry_run(args: RunArgs) -> RunArgs:
         "speed": speed_fraction(args),
         "video": None,
         "viewer": False,
+        "keep_viewer": False,
         "preview": False,
         "host": None,
     }
@@ -445,14 +446,11 @@ def maybe_video(robot: Any, path: str | None) -> Iterator[str | None]:
 
 
 def start_viewer(args: RunArgs, model: Any, T_tool0_tcp: Any = None) -> Any:
-    """The live browser viewer when ``--viewer`` was given (``urctl[viewer]``), else None."""
-    if not getattr(args, "viewer", False):
-        return None
-    from urctl.viewer import Viewer, check_port_free
+    """The live browser viewer when ``--viewer`` (or ``--keep-viewer``) was given
+    (``urctl[viewer]``), else None; its URL is printed on stderr."""
+    from urctl.cli.view import start_run_viewer
 
-    port = int(getattr(args, "viewer_port", 8080))
-    check_port_free("127.0.0.1", port)
-    return Viewer(model, port=port, open_browser=True, T_tool0_tcp=T_tool0_tcp)
+    return start_run_viewer(args, model, T_tool0_tcp)
 
 
 def chain_observers(*observers: Any) -> Any:
@@ -566,5 +564,6 @@ class RunResources:
         warn_unfired_fault(self.robot)
         self.robot.close()
         self.logger.close()
-        if self.viewer is not None:
-            self.viewer.close()
+        from urctl.cli.view import release_run_viewer
+
+        release_run_viewer(self.viewer, interrupted=exc_type is KeyboardInterrupt)

@@ -25,6 +25,7 @@ _COMMANDS = [
     "urctl.cli.demo",
     "urctl.cli.view",
     "urctl.cli.teach",
+    "urctl.cli.completion",
     "urctl.cli.pose",
     "urctl.cli.models",
 ]
@@ -115,6 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         _error_json(msg, 4)
         return 4
+    finally:  # --keep-viewer: serve the finished run's viewer until Ctrl-C
+        from urctl.cli.view import hold_kept_viewers
+
+        hold_kept_viewers()
 
 
 if __name__ == "__main__":
