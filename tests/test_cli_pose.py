@@ -180,6 +180,15 @@ def test_bad_by_is_refused_before_any_run_folder(capsys, tmp_path, by, words):
     assert not (tmp_path / "m").exists()
 
 
+def test_frame_is_for_by_only(capsys, tmp_path):
+    code, _, err = run(
+        capsys, "move", "--backend", "kinematic", "--to", "-0.4,0.3,0.2,3.14,0,0",
+        "--frame", "tool", "--out", str(tmp_path / "m"),
+    )  # fmt: skip
+    assert code == 2 and "--frame applies to --by only" in err
+    assert not (tmp_path / "m").exists()
+
+
 def test_move_needs_to_or_by(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["move", "--backend", "kinematic"])

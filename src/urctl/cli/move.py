@@ -147,6 +147,8 @@ def cmd_move(args: argparse.Namespace) -> int:
     goal = parse_pose(args.to, "--to", deg=deg) if args.to is not None else None
     by = _parse_by(args.by, deg) if args.by is not None else None
     what = "--to" if by is None else "--by"
+    if by is None and frame != "base":
+        raise InvalidInputError("--frame applies to --by only; --to is always in base")
     q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q", model=m, deg=deg)
     params = ControlParams(
         speed_fraction=speed_fraction(args),
