@@ -13,7 +13,8 @@ How a command runs (see :func:`variants`):
   ``--backend kinematic``, ``--plan-only``, ``--dry-run``, ``completion``, ...);
 - a command that would run on the default backend (``sim`` when MuJoCo is installed) runs
   quickly with ``--backend kinematic`` added, and as written in the ``slow`` set;
-  ``--video`` and ``demo`` run only in the ``slow`` set;
+  ``--video``, ``demo`` and whole ``pick-place``/``draw`` runs (:data:`HEAVY`) run as written
+  in the ``slow`` set only, to keep the default run under a minute;
 - a command that needs a robot (``--host``, ``--backend rtde``) runs against an address where
   nothing listens (``127.0.0.1``): it must fail within seconds with exit 3 and a message naming
   the address, never hang or crash;
@@ -68,6 +69,9 @@ _SERVING = re.compile(r"Ctrl-C to (stop|quit)", re.I)
 #: What a robot command run against nothing must say (stderr) and its exit code.
 NO_ROBOT_EXIT = 3
 NO_ROBOT_HOST = "127.0.0.1"
+#: Subcommands whose runs take seconds even on the kinematic backend: run as written, in the
+#: slow set only (their --plan-only and --dry-run forms stay quick).
+HEAVY = {"pick-place", "draw"}
 #: Quick runs; a slow one (the simulator, videos, the demo) gets the slow bound.
 FAST_TIMEOUT_S = 120
 SLOW_TIMEOUT_S = 900
@@ -193,6 +197,8 @@ def variants(cmd: Command) -> list[Variant]:
         if cmd.sub == "demo":
             why += "; run without its videos (tests/test_sim_video.py covers recording)"
         return [Variant(cmd, slow_argv, kind, slow=True, why=why)]
+    if cmd.sub in HEAVY and not ("--plan-only" in argv or "--dry-run" in argv):
+        return [Variant(cmd, argv, kind, slow=True, why=f"a whole {cmd.sub} run takes 5-40 s")]
     if quick:
         return [Variant(cmd, argv, kind)]
     return [
@@ -394,3 +400,6 @@ def test_variants_classify_backend_robot_and_serving_commands() -> None:
     assert v("urctl teach --host 192.168.1.10 --save t.toml --name start")[0][0] == "robot"
     assert v("urctl view --no-browser") == [("serve", False, ())]
     assert v("urctl demo") == [("run", True, ("--no-video",))]
+    assert v("urctl pick-place --task task.toml") == [("run", True, ())]
+    assert v("urctl draw x.png --plan-only") == [("run", False, ())]
+    assert v("urctl move --to=-0.4,0.3,0.2,3.14,0,0 --keep-viewer")[0][0] == "serve"

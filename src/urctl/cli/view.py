@@ -149,12 +149,12 @@ def hold_kept_viewers() -> None:
     kept = list(_KEPT)
     _KEPT.clear()
     urls = ", ".join(v.url for v in kept)
-    print(
-        f"urctl viewer: the run is over; still serving {urls} (Ctrl-C to stop)",
-        file=sys.stderr,
-        flush=True,
-    )
-    try:
+    try:  # Ctrl-C may come as soon as the line is out, even before print() returns
+        print(
+            f"urctl viewer: the run is over; still serving {urls} (Ctrl-C to stop)",
+            file=sys.stderr,
+            flush=True,
+        )
         kept[0].wait_closed()
     except KeyboardInterrupt:
         pass
