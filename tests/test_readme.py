@@ -63,6 +63,8 @@ EXPECT: dict[str, str] = {
     "plan": r"path: (direct|planned)",
     "view": r"http://127\.0\.0\.1:\d+",
     "completion": r"complete -F _urctl urctl",
+    "pose": r"tcp_pose",
+    "models": r"(?m)^\W*ur5\b",
 }
 #: What a serving command prints once it only serves (then it gets SIGINT).
 _SERVING = re.compile(r"Ctrl-C to (stop|quit)", re.I)
