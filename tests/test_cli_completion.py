@@ -90,3 +90,33 @@ def test_zsh_script_wraps_the_bash_one() -> None:
 def test_completion_command_prints_the_script(capsys: pytest.CaptureFixture[str]) -> None:
     completion.cmd_completion(argparse.Namespace(shell="bash"))
     assert "complete -F _urctl urctl" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(shutil.which("zsh") is None, reason="needs zsh")
+def test_zsh_script_registers_and_completes_through_bashcompinit(tmp_path) -> None:
+    """In zsh (compinit, then the script sourced) urctl is completed by the script's function.
+
+    zsh's own completion filters candidates by what was typed, so its ``compgen -W`` gives
+    every word; the values offered after each option are what is checked here."""
+    script = tmp_path / "urctl.zsh"
+    script.write_text(completion.script(_parser(), "zsh"))
+    prog = (
+        f"autoload -U compinit; compinit -u -D; source {script}; "
+        'print -r -- "comps: $_comps[urctl]"; '
+        't() { emulate -L sh; COMP_WORDS=("$@"); COMP_CWORD=$(( $# - 1 )); _urctl; '
+        'print -r -- "${COMPREPLY[*]}"; }; '
+        't urctl ""; t urctl move --method ""; t urctl fk --model ""'
+    )
+    out = subprocess.run(
+        ["zsh", "-f", "-c", prog],
+        capture_output=True,
+        text=True,
+        timeout=20,
+        env={"HOME": str(tmp_path), "PATH": "/usr/bin:/bin"},
+    )
+    assert out.returncode == 0, out.stderr
+    comps, subs, methods, models = out.stdout.splitlines()
+    assert comps == "comps: _bash_complete -F _urctl"
+    assert {"move", "pick-place", "completion"} <= set(subs.split())
+    assert methods.split() == ["ik", "rr", "tj", "dls"]
+    assert "ur5e" in models.split()
