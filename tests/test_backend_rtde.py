@@ -551,7 +551,11 @@ def test_cli_move_protective_stop_exits_3_with_one_line(standin, capsys):
     standin.inject("protective_stop", after="servoJ", count=40)
     code = main([*MOVE, "--method", "dls", "--speed", "0.25"])
     out, err = capsys.readouterr()
-    assert code == 3 and out == ""
+    # no report (the move was stopped); under --json the error is the one object on stdout
+    assert code == 3 and json.loads(out) == {
+        "error": err[len("urctl: error: ") : -1],
+        "exit_code": 3,
+    }
     assert err.startswith("urctl: error: robot at 10.1.2.3 stopped")
     assert "protective stop" in err and len(err.strip().splitlines()) == 1
     assert len(servo_calls(standin)) == 40 and standin.motion_after_fault() == []
