@@ -170,3 +170,52 @@ def test_design_note_covers_what_users_and_contributors_look_up() -> None:
     for code in re.findall(r"\b(\d+) [a-z]", main.__doc__ or ""):
         assert f"| {code} |" in text, f"exit code {code} missing from docs/design.md"
     assert "plan.svg" in text and '"units": "mm"' in text
+
+
+def _synopsis_lines() -> list[list[str]]:
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## The command line") :]
+    block = re.search(r"```text\n(.*?)```", section, flags=re.S)
+    assert block is not None, "the command line section has no synopsis block"
+    return [ln.split() for ln in block.group(1).splitlines() if ln.startswith("urctl ")]
+
+
+def test_readme_synopsis_lists_only_options_that_exist_with_their_choices() -> None:
+    """Every `--option` of the README's synopsis exists on that subcommand, and an option
+    shown with `a|b|c` values offers those (e.g. draw's --method is ik|rr|dls, not tj)."""
+    from urctl.cli.main import build_parser
+
+    parser = build_parser()
+    subs = next(a for a in parser._actions if isinstance(getattr(a, "choices", None), dict))
+    for words in _synopsis_lines():
+        sub = subs.choices[words[1]]
+        actions = {o: a for a in sub._actions for o in a.option_strings}
+        for i, w in enumerate(words):
+            opt = re.match(r"\[?(--[a-z][a-z-]*)", w)
+            if not opt:
+                continue
+            name = opt.group(1)
+            assert name in actions, f"README synopsis: urctl {words[1]} has no {name}"
+            nxt = words[i + 1].strip("[]") if i + 1 < len(words) else ""
+            meta = actions[name].metavar
+            if "|" in nxt and isinstance(meta, str) and "|" in meta and "," not in nxt:
+                assert nxt.split("|") == meta.split("|"), f"{words[1]} {name}: {nxt} vs {meta}"
+
+
+def test_plan_svg_and_strokes_json_use_the_frames_the_design_note_gives(tmp_path: Path) -> None:
+    """docs/design.md: strokes are paper mm from the corner, y up; plan.svg is W mm x H mm
+    with viewBox 0 0 W H and a point (x, y) drawn at (x, H - y)."""
+    pytest.importorskip("cv2")
+    import json
+
+    from urctl.tasks.draw.plan import plan_strokes
+
+    plan = plan_strokes([[[10.0, 20.0], [30.0, 40.0]]], "a4")  # already paper mm
+    doc = plan.strokes_json()
+    assert doc["units"] == "mm" and doc["paper"] == [210.0, 297.0]
+    (x0, y0), (x1, y1) = doc["strokes"][0][0], doc["strokes"][0][-1]
+    assert sorted([(x0, y0), (x1, y1)]) == [(10.0, 20.0), (30.0, 40.0)]  # kept, not flipped
+    svg = plan.write_svg(tmp_path / "plan.svg").read_text(encoding="utf-8")
+    assert 'width="210mm" height="297mm" viewBox="0 0 210 297"' in svg
+    assert f"{x0:.3f},{297 - y0:.3f}" in svg and f"{x1:.3f},{297 - y1:.3f}" in svg
+    json.dumps(doc)  # plain JSON
