@@ -22,7 +22,8 @@ How a command runs (see :func:`variants`):
   saying "until Ctrl-C") runs (the viewer on a free port, without a browser) until it
   prints "Ctrl-C to stop", then gets SIGINT and must exit 0.
 
-A README command that needs more (say, one talking to an emulator started by the README
+A line with shell syntax (``|``, ``&``, ``;``) is reported as skipped, with the reason;
+``urctl ... > FILE`` runs without the redirection. A README command that needs more (say, one talking to an emulator started by the README
 line before it) needs a rule here: extend :func:`variants`.
 
 The output check is a key line per subcommand (:data:`EXPECT`); a subcommand without one
@@ -99,7 +100,7 @@ class Variant:
 
     command: Command
     argv: tuple[str, ...]
-    kind: str  # "run", "robot" (against nothing) or "serve" (until SIGINT)
+    kind: str  # "run", "robot" (against nothing), "serve" (until SIGINT) or "skip"
     slow: bool = False
     why: str = ""
     extra: tuple[str, ...] = field(default=())
@@ -124,7 +125,6 @@ def readme_commands(text: str | None = None) -> list[Command]:
         comment = s.split("#", 1)[1].strip() if "  #" in s or " # " in s else ""
         if ">" in tokens:  # `urctl completion bash > FILE`: the output is checked instead
             tokens = tokens[: tokens.index(">")]
-        assert not set(tokens) & {"|", "&", ";", "<"}, f"README:{i}: shell syntax not runnable here"
         out.append(Command(i, s, tuple(tokens), comment))
     return out
 
@@ -173,6 +173,8 @@ def _replace_value(argv: tuple[str, ...], opt: str, value: str) -> tuple[str, ..
 def variants(cmd: Command) -> list[Variant]:
     """The runs of ``cmd`` this test makes (see the module docstring)."""
     argv = cmd.argv
+    if set(argv) & {"|", "&", ";", "<", "&&", "||"}:
+        return [Variant(cmd, argv, "skip", why="pipes, & or ; need a shell: not run here")]
     backend = _value(argv, "--backend")
     if _value(argv, "--host") is not None or backend == "rtde":
         return [
@@ -349,6 +351,8 @@ def test_readme_command_on_the_simulator(v: Variant, clone: Path) -> None:
 
 
 def _run_variant(v: Variant, clone: Path) -> None:
+    if v.kind == "skip":
+        pytest.skip(f"README:{v.command.lineno}: {v.why}")
     if v.kind == "serve":
         pytest.importorskip("viser")
     _ensure_inputs(v, clone)
@@ -402,6 +406,7 @@ def test_variants_classify_backend_robot_and_serving_commands() -> None:
     assert v("urctl teach --host 192.168.1.10 --save t.toml --name start")[0][0] == "robot"
     assert v("urctl view --no-browser") == [("serve", False, ())]
     assert v("urctl demo") == [("run", True, ("--no-video",))]
+    assert v("urctl controller & sleep 1")[0][0] == "skip"
     assert v("urctl pick-place --task task.toml") == [("run", True, ())]
     assert v("urctl draw x.png --plan-only") == [("run", False, ())]
     assert v("urctl move --to=-0.4,0.3,0.2,3.14,0,0 --keep-viewer")[0][0] == "serve"
