@@ -55,7 +55,7 @@ def test_an_empty_file_is_an_empty_task(tmp_path):
         ("start = [1, 2, 3]\n", 1, ["start must be a list of 6 numbers"]),
         ('\n\ntarget = [1, 2, 3, 4, 5, "6"]\n', 3, ["target must be a list of 6 numbers"]),
         ("home = [0, 0, 0, 0, 0, true]\n", 1, ["home must be a list of 6 numbers", "q1..q6"]),
-        ('corner = "0,0,0,0,0,0"\n', 1, ["corner must be a list of 6 numbers"]),
+        ('corner = "0,0,0,0"\n', 1, ["corner must be a list of 6 numbers", "comma form"]),
         ("start = [0, 0, nan, 0, 0, 0]\n", 1, ["start must be finite"]),
         ("start = [0, 0, inf, 0, 0, 0]\n", 1, ["start must be finite"]),
         ('tool = "none"\nz_offset = "high"\n', 2, ["z_offset must be a finite number"]),
@@ -127,12 +127,12 @@ def test_update_creates_then_replaces_keeping_other_lines(tmp_path):
     update_task_file(p, "start", [0.1, 0.2, 0.3, 3.14159, 0.0, 0.0])
     assert load_task_file(p)["start"] == [0.1, 0.2, 0.3, 3.14159, 0.0, 0.0]
     p.write_text(p.read_text() + '# my comment\nmethod = "dls"\n')
-    update_task_file(p, "target", [1, 2, 3, 4, 5, 6])
+    update_task_file(p, "target", [1, 2, 3, 0.4, 0.5, 0.6])
     update_task_file(p, "start", [-0.5, 0.0, 0.1, 0.0, 3.14159, 0.0])
     text = p.read_text()
     assert "# my comment" in text and text.count("start =") == 1
     cfg = load_task_file(p)
-    assert cfg["method"] == "dls" and cfg["target"] == [1, 2, 3, 4, 5, 6]
+    assert cfg["method"] == "dls" and cfg["target"] == [1, 2, 3, 0.4, 0.5, 0.6]
     assert cfg["start"] == [-0.5, 0.0, 0.1, 0.0, 3.14159, 0.0]
     assert sorted(x.name for x in tmp_path.iterdir()) == ["task.toml"]  # no .tmp left
 
@@ -143,7 +143,14 @@ def test_update_refuses_keys_that_are_not_frames(tmp_path):
     assert not (tmp_path / "t.toml").exists()
 
 
-@given(st.lists(st.floats(-10, 10, allow_nan=False), min_size=6, max_size=6))
+# rotation components within +-3.6 rad: the vector stays under 2 pi (3.6 * sqrt(3) = 6.24),
+# longer ones are refused when read back
+@given(
+    st.tuples(
+        st.lists(st.floats(-10, 10, allow_nan=False), min_size=3, max_size=3),
+        st.lists(st.floats(-3.6, 3.6, allow_nan=False), min_size=3, max_size=3),
+    ).map(lambda pr: pr[0] + pr[1])
+)
 def test_update_round_trips_to_six_decimals(tmp_path_factory, vec):
     p = tmp_path_factory.mktemp("tf") / "task.toml"
     update_task_file(p, "corner", vec)
@@ -242,3 +249,52 @@ def test_loader_never_leaks_other_exceptions_on_odd_files(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(TaskFileError, match="does not exist"):
         load_task_file(fifo)
+
+
+# -- value checks: every error names the file, the line and the file's key ------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "words"),
+    [
+        ('start = [0, 0, 0.3, 3.14, 0, 0]\nmethod = "RR"\n', 2, ["method must be one of", "'rr'"]),
+        ('method = "warp"\n', 1, ["method must be one of ik, rr, tj, dls"]),
+        ("\nhome = [0, -90, 90, -90, -90, 0]\n", 2, ["home", "joint 2", "like degrees"]),
+        ("z_offset = 1\n", 1, ["z_offset must be in (0, 0.5] m"]),
+        ("speed = 0\n", 1, ["speed must be in (0, 1]"]),
+        ("pen_speed = 5\n", 1, ["pen_speed must be in [0.001, 0.5] m/s"]),
+        ("lift = 2\n", 1, ["lift must be in [0.002, 0.2] m"]),
+        ("margin = -1\n", 1, ["margin must be at least 0 mm"]),
+        ('tool = "hammer"\n', 1, ["tool must be one of gripper, none, pen"]),
+        ('backend = "gazebo"\n', 1, ["backend must be one of"]),
+        ('model = "ur99"\n', 1, ["model must be one of ur3"]),
+        ("target = [0, 0, 0.3, 180, 0, 0]\n", 1, ["rotation vector", "like degrees"]),
+        ('corner = "0,0,0,0,0,400"\n', 1, ["rotation vector"]),
+    ],
+)
+def test_bad_values_name_the_file_line_and_key_never_a_flag(tmp_path, text, line, words):
+    p = _write(tmp_path, text)
+    with pytest.raises(TaskFileError) as exc:
+        load_task_file(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}:{line}: "), msg
+    for w in words:
+        assert w in msg, msg
+    assert "--" not in msg  # the file's key, not the command-line flag
+
+
+def test_poses_in_the_command_line_comma_form(tmp_path):
+    cfg = load_task_file(
+        _write(tmp_path, 'start = "-0.45,0.25,0.02,3.14159,0,0"\ncorner = " 0, 0, 0, 0, 0, 1 ,"\n')
+    )
+    assert cfg["start"] == [-0.45, 0.25, 0.02, 3.14159, 0.0, 0.0]
+    assert cfg["corner"] == [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+
+def test_the_loaded_config_knows_where_each_key_is(tmp_path):
+    p = _write(tmp_path, GOOD)
+    cfg = load_task_file(p)
+    assert cfg.where("method") == f"{p}:4" and cfg.where("absent") == str(p)
+    assert str(cfg.error("tool", "tool must be gripper")) == f"{p}:7: tool must be gripper"
+    cfg = load_task_file(_write(tmp_path, 'model = "UR5e"\n', "m.toml"))
+    assert cfg["model"] == "ur5e"  # as --model: case does not matter

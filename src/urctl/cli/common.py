@@ -7,6 +7,7 @@ import contextlib
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,7 +16,7 @@ from urctl.backends import BACKEND_NAMES
 from urctl.backends.base import SupportsObstacles, SupportsTracking, SupportsVideo
 from urctl.backends.faults import FaultInjectingRobot
 from urctl.control.schemes import METHODS
-from urctl.errors import InvalidInputError, OptionalDependencyError
+from urctl.errors import InvalidInputError, OptionalDependencyError, UrctlError
 from urctl.models import MODEL_NAMES
 
 
@@ -37,7 +38,12 @@ class RunOptions:
     inject: str | None = None
     viewer: bool = False
     viewer_port: int = 8080
+    no_browser: bool = False
+    keep_viewer: bool = False
     json: bool = False
+    dry_run: bool = False
+    #: with ``dry_run``: the backend the real run would use (``backend`` is then kinematic)
+    dry_run_for: str | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace, backend: str | None = None) -> RunOptions:
@@ -53,9 +59,13 @@ class RunOptions:
             gripper_output=getattr(args, "gripper_output", None),
             video=getattr(args, "video", None),
             inject=getattr(args, "inject", None),
-            viewer=bool(getattr(args, "viewer", False)),
+            viewer=bool(getattr(args, "viewer", False) or getattr(args, "keep_viewer", False)),
             viewer_port=int(getattr(args, "viewer_port", 8080)),
+            no_browser=bool(getattr(args, "no_browser", False)),
+            keep_viewer=bool(getattr(args, "keep_viewer", False)),
             json=bool(getattr(args, "json", False)),
+            dry_run=bool(getattr(args, "dry_run", False)),
+            dry_run_for=getattr(args, "dry_run_for", None),
         )
 
 
@@ -73,7 +83,33 @@ def add_model(p: argparse.ArgumentParser) -> None:
 
 
 def add_json(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="print only JSON on stdout")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print only JSON on stdout (errors too: {"error": ..., "exit_code": ...})',
+    )
+
+
+def add_deg(p: argparse.ArgumentParser) -> None:
+    """``--deg``: joint angles and rotation vectors on the command line are in degrees."""
+    p.add_argument(
+        "--deg",
+        action="store_true",
+        help="joint angles and rotation vectors (rx,ry,rz) given on the command line are in "
+        "degrees (default radians); positions stay in metres",
+    )
+
+
+def add_dry_run(p: argparse.ArgumentParser) -> None:
+    """``--dry-run``: every check of a real run, executed on the kinematic backend."""
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check everything a real run checks (option ranges, reachability, collisions "
+        "with the scene) by running it on the kinematic backend; nothing moves on the chosen "
+        "backend and no run folder is kept unless --out is given; exits non-zero where the "
+        "real run would fail",
+    )
 
 
 def default_backend() -> str:
@@ -140,8 +176,11 @@ def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHO
         help="inject a fault in the simulated backends: protective-stop|emergency-stop|"
         "disconnect|stall @12.5s or @step:3000 (tests and drills)",
     )
-    p.add_argument("--viewer", action="store_true", help="show the run live in the browser viewer")
-    p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
+    from urctl.cli.view import add_viewer_options
+
+    add_viewer_options(p)  # --viewer, --viewer-port, --no-browser, --keep-viewer
+    add_dry_run(p)
+    add_deg(p)
     add_scene(p)
     add_model(p)
     add_json(p)
@@ -188,20 +227,151 @@ def check_choice(value: str, choices: tuple[str, ...], what: str) -> str:
     return value
 
 
+def check_run_options(args: RunArgs) -> str:
+    """Check the run options that need no backend (backend name, ``--host``, ``--inject``,
+    ``--video``, ``--speed``, ``--viewer-port``) and return the backend's name. Call it
+    before creating the run folder, so bad input leaves no folder behind; parsed arguments
+    get their ``backend`` resolved."""
+    name = args.backend or default_backend()
+    check_choice(name, BACKEND_NAMES, "backend")
+    if isinstance(args, argparse.Namespace):
+        args.backend = name
+    inject = getattr(args, "inject", None)
+    if inject and name == "rtde":
+        raise InvalidInputError("--inject works with the simulated backends only (sim, kinematic)")
+    if inject:
+        from urctl.backends.faults import parse_inject
+
+        parse_inject(inject)
+    if name == "rtde" and not getattr(args, "host", None):
+        raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
+    if getattr(args, "video", None) is not None and name != "sim":
+        raise InvalidInputError(f"--video needs the sim backend (--backend sim), not {name}")
+    if name == "sim":
+        import importlib.util
+
+        if importlib.util.find_spec("mujoco") is None:
+            raise OptionalDependencyError("the simulation backend", "sim", "mujoco")
+    speed = getattr(args, "speed", None)
+    if speed is not None and not (np.isfinite(speed) and 0.0 < speed <= 1.0):
+        raise InvalidInputError(f"--speed: speed fraction must be in (0, 1], got {speed:g}")
+    port = getattr(args, "viewer_port", None)
+    wanted = getattr(args, "viewer", False) or getattr(args, "keep_viewer", False)
+    if wanted and port is not None and not (0 < int(port) < 65536):
+        raise InvalidInputError(f"--viewer-port must be in 1-65535, got {port}")
+    return name
+
+
+def apply_dry_run(args: RunArgs) -> RunArgs:
+    """With ``--dry-run``: the same run on the kinematic backend (``args`` unchanged
+    otherwise). The chosen backend's options are checked first
+    (:func:`check_run_options`); its speed fraction is kept; the video, the viewer and the
+    preview are dropped (the kinematic backend has none); ``dry_run_for`` names the backend
+    the real run would use. Returns ``args`` itself (a Namespace is changed in place) or a
+    new :class:`RunOptions`."""
+    if not getattr(args, "dry_run", False):
+        return args
+    chosen = check_run_options(args)
+    changes: dict[str, Any] = {
+        "backend": "kinematic",
+        "dry_run_for": chosen,
+        "speed": speed_fraction(args),
+        "video": None,
+        "viewer": False,
+        "keep_viewer": False,
+        "preview": False,
+        "host": None,
+    }
+    if isinstance(args, RunOptions):
+        import dataclasses
+
+        return dataclasses.replace(args, **changes)
+    for k, v in changes.items():
+        setattr(args, k, v)
+    return args
+
+
+#: The temporary run folders of dry runs (removed at exit).
+_TEMP_RUN_FOLDERS: set[str] = set()
+
+
+def read_robot_joints(args: RunArgs, model: Any) -> np.ndarray:
+    """The real robot's joint angles (rad), read over RTDE and disconnected again (a dry
+    run for ``--backend rtde`` starts where the robot is). Nothing moves."""
+    from urctl.backends.base import NO_TOOL
+
+    robot = make_robot(args, model, model.home, NO_TOOL)
+    try:
+        return np.asarray(robot.q(), dtype=np.float64)
+    finally:
+        robot.close()
+
+
+def run_folder(args: RunArgs, kind: str) -> Path:
+    """The run folder: ``--out`` or a fresh ``runs/<kind>-<time>``; for a ``--dry-run``
+    without ``--out`` a temporary folder removed when the process ends. Call it only after
+    the input has been checked (:func:`check_run_options`)."""
+    from urctl.reports.rundir import make_run_dir
+
+    out = getattr(args, "out", None)
+    if getattr(args, "dry_run", False) and not out:
+        import atexit
+        import shutil
+        import tempfile
+
+        tmp = tempfile.mkdtemp(prefix=f"urctl-dry-run-{kind}-")
+        atexit.register(shutil.rmtree, tmp, True)
+        _TEMP_RUN_FOLDERS.add(str(Path(tmp)))
+        return Path(tmp)
+    return make_run_dir(out, kind)
+
+
+def is_temporary(out: Path | str) -> bool:
+    """True for a dry run's temporary run folder (removed at exit)."""
+    return str(Path(out)) in _TEMP_RUN_FOLDERS
+
+
+def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:
+    """Print the run folder and every file the run wrote (one line each, never wrapped);
+    a dry run's temporary folder is not shown (it is removed at exit)."""
+    from urctl.cli.output import console
+
+    c = console()
+    if dry_run:
+        c.print("dry run: every check passed on the kinematic backend; nothing moved")
+    if str(Path(out)) in _TEMP_RUN_FOLDERS:
+        c.print("no run folder kept (pass --out DIR to keep the dry run's log and report)")
+        return
+    c.print(f"run folder: {out}")
+    for f in files:
+        c.print(f"  wrote {f}")
+
+
+def run_files(out: Path | str, *also: str | Path) -> list[str]:
+    """Every file in the run folder ``out`` and ``also`` (sorted, as paths, once each), for
+    :func:`print_outputs` and a report's ``files``."""
+    p = Path(out)
+    found = {str(f) for f in p.rglob("*") if f.is_file() and not f.name.endswith(".tmp")}
+    return sorted(found | {str(a) for a in also})
+
+
+def write_report(out: Path, report: dict[str, Any], *also: str | Path) -> dict[str, Any]:
+    """Write ``report.json`` into ``out`` with ``files``: every file of the run folder (the
+    report itself included) and ``also`` (e.g. a video written elsewhere)."""
+    from urctl.reports.rundir import write_json_atomic
+
+    report["files"] = run_files(out, out / "report.json", *also)
+    write_json_atomic(out / "report.json", report)
+    return report
+
+
 def make_robot(args: RunArgs, model: Any, q0: np.ndarray, tool: Any, **extra: Any) -> Any:
     """Build the backend named by ``args.backend`` at joint angles ``q0`` with ``tool``
     (parsed arguments get their ``backend`` resolved to the one built)."""
     from urctl.backends import make_backend
 
-    name = args.backend or default_backend()
-    check_choice(name, BACKEND_NAMES, "backend")
-    if isinstance(args, argparse.Namespace):
-        args.backend = name
-    if getattr(args, "inject", None) and name == "rtde":
-        raise InvalidInputError("--inject works with the simulated backends only (sim, kinematic)")
+    name = check_run_options(args)
     if name == "rtde":
-        if not args.host:
-            raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
         return make_backend(
             "rtde",
             model,
@@ -211,11 +381,6 @@ def make_robot(args: RunArgs, model: Any, q0: np.ndarray, tool: Any, **extra: An
             gripper_output=getattr(args, "gripper_output", None),
             **extra,
         )
-    if name == "sim":
-        import importlib.util
-
-        if importlib.util.find_spec("mujoco") is None:
-            raise OptionalDependencyError("the simulation backend", "sim", "mujoco")
     spec = None
     inject = getattr(args, "inject", None)
     if inject:
@@ -281,14 +446,11 @@ def maybe_video(robot: Any, path: str | None) -> Iterator[str | None]:
 
 
 def start_viewer(args: RunArgs, model: Any, T_tool0_tcp: Any = None) -> Any:
-    """The live browser viewer when ``--viewer`` was given (``urctl[viewer]``), else None."""
-    if not getattr(args, "viewer", False):
-        return None
-    from urctl.viewer import Viewer, check_port_free
+    """The live browser viewer when ``--viewer`` (or ``--keep-viewer``) was given
+    (``urctl[viewer]``), else None; its URL is printed on stderr."""
+    from urctl.cli.view import start_run_viewer
 
-    port = int(getattr(args, "viewer_port", 8080))
-    check_port_free("127.0.0.1", port)
-    return Viewer(model, port=port, open_browser=True, T_tool0_tcp=T_tool0_tcp)
+    return start_run_viewer(args, model, T_tool0_tcp)
 
 
 def chain_observers(*observers: Any) -> Any:
@@ -357,6 +519,21 @@ def warn_unfired_fault(robot: Any) -> None:
         )
 
 
+def final_state(robot: Any) -> dict[str, Any]:
+    """``final_q`` (rad) and ``final_tcp_pose`` (UR pose vector, m and rad, of the tool's
+    TCP) of ``robot`` as lists; None where the robot cannot tell (e.g. after it
+    disconnected)."""
+    from urctl.se3 import pose_to_vector
+
+    out: dict[str, Any] = {"final_q": None, "final_tcp_pose": None}
+    try:
+        out["final_q"] = [float(v) for v in robot.q()]
+        out["final_tcp_pose"] = [float(v) for v in pose_to_vector(robot.tcp_pose())]
+    except (UrctlError, RuntimeError, OSError, ValueError):  # faulted or disconnected: null
+        pass
+    return out
+
+
 class RunResources:
     """What a run command opens (robot, log, viewer), closed whatever happens.
 
@@ -371,6 +548,8 @@ class RunResources:
         self.logger = logger
         self.viewer: Any = None
         self.sim_tracking: dict[str, Any] | None = None
+        #: ``final_q`` and ``final_tcp_pose`` read from the robot before it is closed
+        self.final: dict[str, Any] = {"final_q": None, "final_tcp_pose": None}
 
     def __enter__(self) -> RunResources:
         return self
@@ -381,8 +560,10 @@ class RunResources:
                 "interrupted", t=self.robot.time, message="Ctrl-C: the robot was stopped"
             )
         self.sim_tracking = tracking_summary(self.robot)
+        self.final = final_state(self.robot)
         warn_unfired_fault(self.robot)
         self.robot.close()
         self.logger.close()
-        if self.viewer is not None:
-            self.viewer.close()
+        from urctl.cli.view import release_run_viewer
+
+        release_run_viewer(self.viewer, interrupted=exc_type is KeyboardInterrupt)

@@ -28,14 +28,17 @@ from urctl.collision import Scene
 from urctl.control.loop import Observer
 from urctl.control.schemes import ControlParams
 from urctl.errors import InvalidInputError, UrctlError
-from urctl.tasks.draw.run import DrawReport, DrawSettings, run_drawing
+from urctl.tasks.draw.run import DrawReport, DrawSettings, check_drawing, run_drawing
 
 __all__ = [
     "DrawSession",
     "PlanState",
+    "check_fit",
+    "clearance_fields",
     "default_corner",
     "first_undone_stroke",
     "split_trace",
+    "tcp_trace_mm",
 ]
 
 Array = NDArray[np.float64]
@@ -48,6 +51,12 @@ DEFAULT_SHEET_CENTRE_M = (-0.5, 0.0)
 TRACE_GAP_MM = 1.5
 #: Pixels per mm of the drawn-picture renders (``drawn.png``, ``compare.png``).
 RENDER_PX_PER_MM = 4.0
+#: Without a contact model (kinematic, real robot) the pen counts as on the paper while the
+#: TCP (the free pen tip) is at most this high above the sheet (m); strokes are commanded
+#: 2 mm below it, pen-up moves 10 mm above, so 0.1 mm only adds the last instant of a lift.
+PEN_CONTACT_HEIGHT_M = 1e-4
+#: Consecutive trace points closer than this (mm) are thinned out of a logged trace.
+TRACE_STEP_MM = 0.05
 
 
 def default_corner(paper_mm: tuple[float, float]) -> Array:
@@ -193,6 +202,85 @@ class PlanState:
         return ControlParams(speed_fraction=self.speed)
 
 
+def tcp_trace_mm(
+    model: Any, q: Array, T_base_paper: Array, T_tool0_tcp: Array = PEN.T_tool0_tcp
+) -> list[list[float]]:
+    """The pen trace (``[[x, y], ...]`` mm in the paper frame) of joint samples ``q``
+    (``(n, 6)``): FK of each to the TCP, kept where the tip is on the paper (at most
+    :data:`PEN_CONTACT_HEIGHT_M` above it), thinned to :data:`TRACE_STEP_MM` steps. What a
+    backend without a contact model (kinematic, real robot) drew, from its logged joints."""
+    from urctl.kinematics import fk
+
+    Q = np.asarray(q, float).reshape(-1, 6)
+    if len(Q) == 0:
+        return []
+    p = fk(model, Q, frame="tcp", T_tool0_tcp=T_tool0_tcp)[:, :3, 3]
+    R, o = T_base_paper[:3, :3], T_base_paper[:3, 3]
+    local = (p - o) @ R  # base -> paper frame
+    pts = local[local[:, 2] <= PEN_CONTACT_HEIGHT_M][:, :2] * 1000.0
+    if len(pts) == 0:
+        return []
+    keep = [0]
+    for i in range(1, len(pts)):
+        if np.linalg.norm(pts[i] - pts[keep[-1]]) >= TRACE_STEP_MM:
+            keep.append(i)
+    if keep[-1] != len(pts) - 1:
+        keep.append(len(pts) - 1)
+    return np.round(pts[keep], 3).tolist()
+
+
+def check_fit(state: PlanState, first_stroke: int = 0) -> None:
+    """The checks a run makes before it moves, without a backend: the pen speed, lift and
+    speed fraction in range and every stroke reachable with the pen (at the paper and at the
+    lift height) clear of the scene, as :func:`~urctl.tasks.draw.run.run_drawing` checks
+    them. Raises the run's error (e.g. "the drawing does not fit the workspace")."""
+    from urctl.backends import make_backend
+    from urctl.control.loop import Controller
+    from urctl.models import model as get_model
+
+    settings, params = state.settings(), state.params()
+    m = get_model(state.model)
+    robot = make_backend("kinematic", m, q0=m.home, tool=settings.tool)
+    try:
+        ctl = Controller(
+            robot,
+            state.method,
+            params,
+            tool=settings.tool,
+            tcp_margin_m=-(settings.press_m + 0.002),
+            scene=state.scene(),
+        )
+        check_drawing(ctl, state.strokes[first_stroke:], state.T_base_paper, settings.lift_m)
+    finally:
+        robot.close()
+
+
+#: Moves of a drawing during which the pen tip touches (or is about to touch) the paper.
+_PEN_MOVES = ("pen down", "stroke ", "pen up", "lift pen")
+#: What a drawing report says about the pen tip's height below the paper.
+PEN_CONTACT_NOTE = (
+    "the sprung pen's tip is commanded press_m into the paper while drawing: its contact "
+    "with the paper is expected and not a collision; min_table_clearance_m is with the pen up"
+)
+
+
+def clearance_fields(rep: DrawReport, press_m: float) -> dict[str, Any]:
+    """The report's clearance fields, the pen apart: ``min_table_clearance_m`` over the moves
+    with the pen up (approach and travel; None if there were none) and ``pen`` with the
+    lowest tip height while drawing (negative: pressed into the paper, as intended)."""
+    up = [r.min_table_clearance_m for r in rep.moves if not r.name.startswith(_PEN_MOVES)]
+    down = [r.min_table_clearance_m for r in rep.moves if r.name.startswith(_PEN_MOVES)]
+    finite = [v for v in up if np.isfinite(v)]
+    return {
+        "min_table_clearance_m": min(finite) if finite else None,
+        "pen": {
+            "min_tip_height_m": min(down) if down else None,
+            "press_m": press_m,
+            "note": PEN_CONTACT_NOTE,
+        },
+    }
+
+
 def first_undone_stroke(log_records: Iterable[dict[str, Any]]) -> int:
     """The first stroke index no ``stroke_done`` event of a run log marks as drawn."""
     done = {int(r["stroke"]) for r in log_records if r.get("event") == "stroke_done"}
@@ -314,18 +402,32 @@ class DrawSession:
         viewer: Any = None,
     ) -> DrawReport:
         """Draw on the session's robot. Events go to ``log``; a ``stroke_done`` event
-        carries the stroke's recorded pen trace (``trace_mm``, simulation), which is also
-        drawn in ``viewer`` (anything with ``add_trace_points``) when given."""
+        carries the stroke's pen trace (``trace_mm``): the simulation's recorded contact,
+        or on a backend without a contact model the TCP path from FK of the measured joints
+        while the tip was on the paper (:func:`tcp_trace_mm`). It is also drawn in
+        ``viewer`` (anything with ``add_trace_points``) when given."""
         robot = self.robot
         T = self.state.T_base_paper
         pen_down_at: dict[int, float] = {}
+        has_paper = isinstance(robot, SupportsPaper)
+        # joints measured from the pen going down to it coming up (backends without paper)
+        down: list[Array] = []
+        recording = [False]
+
+        def record(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+            if recording[0]:
+                down.append(np.array(q, float))
 
         def on_event(kind: str, data: dict[str, Any]) -> None:
-            if kind == "stroke_done" and isinstance(robot, SupportsPaper):
-                tr = robot.pen_trace()
+            if kind == "stroke_done":
                 k = data["stroke"]
-                sel = tr.time_s >= pen_down_at.get(k, -1.0)
-                pts = np.round(tr.points[sel][:, :2] * 1000.0, 3).tolist()
+                if has_paper:
+                    tr = robot.pen_trace()  # type: ignore[attr-defined]
+                    sel = tr.time_s >= pen_down_at.get(k, -1.0)
+                    pts = np.round(tr.points[sel][:, :2] * 1000.0, 3).tolist()
+                else:
+                    pts = tcp_trace_mm(robot.model, np.asarray(down), T)
+                    down.clear()
                 self.traces[k] = pts
                 log(kind, t=data["t"], stroke=k, trace_mm=pts)
                 if viewer is not None and pts:
@@ -334,9 +436,20 @@ class DrawSession:
                 return
             if kind == "pen_down":
                 pen_down_at[data["stroke"]] = data["t"]
+                if not has_paper:
+                    down.clear()
+                    down.append(robot.q())
+                    recording[0] = True
+            elif kind == "pen_up":
+                recording[0] = False
             log(kind, **data)
 
-        return self.run_on(robot, observer=observer, on_stroke=on_stroke, on_event=on_event)
+        def observe(t: float, q: Any, q_cmd: Any, pe: float, re: float) -> None:
+            record(t, q, q_cmd, pe, re)
+            if observer is not None:
+                observer(t, q, q_cmd, pe, re)
+
+        return self.run_on(robot, observer=observe, on_stroke=on_stroke, on_event=on_event)
 
     def report(
         self,
@@ -353,6 +466,9 @@ class DrawSession:
         ``sim_tracking`` is the simulation's joint-tracking summary, if any."""
         plan = self.state.plan
         report = rep.to_dict()
+        report.update(clearance_fields(rep, self.settings.press_m if self.settings else 0.0))
+        if rep.collision_detail is None:  # no contact model (kinematic, robot): not measured
+            report["collisions"] = None
         report["sim_tracking"] = sim_tracking
         report["plan"] = plan
         report["out"] = str(out)
@@ -371,7 +487,11 @@ class DrawSession:
                 report["drawn_png"] = str(out / "drawn.png")
                 report["trace_strokes"] = sorted(all_traces)
                 if edges_img is not None:
-                    side_by_side(edges_img, drawn, out / "compare.png")
+                    trace = plan.get("trace")
+                    label = {"edges": "input edges", "centerline": "input centre lines"}.get(
+                        str(trace), "input paths" if "trace" in plan else "input"
+                    )
+                    side_by_side(edges_img, drawn, out / "compare.png", labels=(label, "drawn"))
                     report["compare_png"] = str(out / "compare.png")
             else:
                 report["drawn_png"] = None
