@@ -1,6 +1,6 @@
 """Lie-group math on SO(3) and SE(3), batched over leading axes, numpy only.
 
-Conventions (see DESIGN.md):
+Conventions (see docs/design.md):
 
 * A pose ``T_a_b`` is a ``(..., 4, 4)`` float64 homogeneous matrix: frame b in frame a.
 * A twist is ordered ``[v; w]`` as in Murray-Li-Sastry (MLS): linear part first.
@@ -296,7 +296,7 @@ def as_pose(x: ArrayLike, name: str = "pose") -> Array:
 
 
 def rotation_error(R: ArrayLike, R_goal: ArrayLike) -> Array:
-    """DESIGN.md rotation error ``sqrt(trace((R - R_goal)(R - R_goal)^T))`` (Frobenius norm, unitless).
+    """docs/design.md rotation error ``sqrt(trace((R - R_goal)(R - R_goal)^T))`` (Frobenius norm, unitless).
 
     Accepts rotation matrices ``(..., 3, 3)`` or poses ``(..., 4, 4)``. It equals
     ``2 sqrt(2) sin(theta / 2)`` for a relative rotation angle ``theta``.
@@ -310,7 +310,7 @@ def rotation_error(R: ArrayLike, R_goal: ArrayLike) -> Array:
 
 
 def position_error(T: ArrayLike, T_goal: ArrayLike) -> Array:
-    """DESIGN.md position error ``||p - p_goal||`` in metres, for poses ``(..., 4, 4)`` or points ``(..., 3)``."""
+    """docs/design.md position error ``||p - p_goal||`` in metres, for poses ``(..., 4, 4)`` or points ``(..., 3)``."""
     a = np.asarray(T, dtype=np.float64)
     b = np.asarray(T_goal, dtype=np.float64)
     pa = a[..., :3, 3] if a.shape[-2:] == (4, 4) else a

@@ -203,7 +203,7 @@ def _dls6(J, v, lam2):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 def _pose_errors(T, G):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """DESIGN.md position (m) and rotation (Frobenius) errors of T against G."""
+    """docs/design.md position (m) and rotation (Frobenius) errors of T against G."""
     pe = 0.0
     for i in range(3):
         d = T[i, 3] - G[i, 3]

@@ -96,7 +96,7 @@ class StepKinematics:
 
     @staticmethod
     def errors(st: StepState, T_goal: Array) -> tuple[float, float]:
-        """DESIGN.md position (m) and rotation errors of the TCP against ``T_goal``."""
+        """docs/design.md position (m) and rotation errors of the TCP against ``T_goal``."""
         if _kernels.HAVE_NUMBA:
             pe, re = _kernels.pose_errors(st.T_tcp, T_goal)
             return float(pe), float(re)

@@ -36,7 +36,7 @@ class MoveLog:
 
 @dataclass
 class MoveResult:
-    """Outcome of one move. Errors use DESIGN.md metrics at the last measured pose."""
+    """Outcome of one move. Errors use docs/design.md metrics at the last measured pose."""
 
     name: str
     method: str

@@ -53,8 +53,8 @@ class ControlParams:
         tj_gain: K for ``tj`` (the step rule above keeps it stable at a higher gain).
         max_speed: TCP linear speed cap of the commanded twist, m/s.
         max_angular_speed: TCP angular speed cap, rad/s.
-        tol_p: position tolerance, m (DESIGN.md metric ``||p - p_goal||``).
-        tol_r: rotation tolerance (DESIGN.md metric, Frobenius norm of ``R - R_goal``).
+        tol_p: position tolerance, m (docs/design.md metric ``||p - p_goal||``).
+        tol_r: rotation tolerance (docs/design.md metric, Frobenius norm of ``R - R_goal``).
         singular_threshold: below this singularity measure the rr gain is reduced.
         damping_threshold: below this singularity measure dls damping switches on.
         max_damping: lambda at a singularity (units of the twist: m/s, rad/s).

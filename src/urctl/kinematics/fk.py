@@ -1,6 +1,6 @@
 """Forward kinematics of UR arms from the DH table, batched with numpy.
 
-Frames (DESIGN.md): ``base`` is the controller's base frame; DH frame i is the frame after
+Frames (docs/design.md): ``base`` is the controller's base frame; DH frame i is the frame after
 joint i; DH frame 6 is ``tool0`` (flange, z out of it); ``ee_link`` is tool0 with x out of
 the flange; ``tcp`` is ``tool0 @ T_tool0_tcp``; ROS ``base_link`` is base rotated by pi
 about z.

@@ -53,7 +53,7 @@ Array = NDArray[np.float64]
 #: Largest FK position residual (m) of a returned solution. Rounding in the closed form is
 #: ~1e-15 m; 1e-9 m leaves room for poses within a hair of a boundary, where acos amplifies it.
 IK_CHECK_TOL_M = 1e-9
-#: Largest FK rotation residual (DESIGN.md metric) of a returned solution; same reasoning.
+#: Largest FK rotation residual (docs/design.md metric) of a returned solution; same reasoning.
 IK_CHECK_TOL_ROT = 1e-9
 #: Below this ``|sin q5|`` the wrist is treated as singular (see module docstring).
 WRIST_SINGULAR_SIN = 1e-10

@@ -5,8 +5,6 @@ spatial twist of ``tool0`` expressed in ``base``; the body Jacobian ``J_b = Ad(T
 maps them to the body twist in ``tool0`` (or in ``tcp`` when ``T_tool0_tcp`` is given).
 """
 
-from __future__ import annotations
-
 from typing import NamedTuple
 
 import numpy as np
