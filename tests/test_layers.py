@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "kinematics": 3,
     "collision": 4,
     "backends": 5,
+    "calibration": 5,
     "trajectory": 6,
     "planning": 7,
     "control": 8,
