@@ -68,7 +68,12 @@ MOTION = {"servoJ", "moveJ", "speedJ", "moveL", "servoL"}
 #: Faults the client can see in the state it reads right away; a motion command after one
 #: of them is a violation. (``stall``/``stale`` show only over several periods.)
 IMMEDIATE = {"protective_stop", "emergency_stop", "disconnect", "program_stopped"}
+#: ur_rtde 1.6's argument ranges (rtde_control_interface.h), checked as the library does
+#: (``verifyValueIsWithin`` throws ``std::range_error``, ``ValueError`` in Python).
+UR_JOINT_VELOCITY_MAX = 3.14
+UR_JOINT_ACCELERATION_MAX = 40.0
 FAULT_KINDS = (
+    "speed_slider",
     "protective_stop",
     "emergency_stop",
     "disconnect",
@@ -132,6 +137,8 @@ class StandinController:
         q0: start joints (rad).
         refuse: constructors raise ur_rtde's "could not connect" error.
         remote_control: when False the control interface raises ur_rtde's remote-control error.
+        version: the controller software version the interfaces report (default 5.12 for
+            ``series="e"``, 3.15 for ``"cb3"``).
     """
 
     model: str = "ur5e"
@@ -142,9 +149,14 @@ class StandinController:
     log: list[Call] = field(default_factory=list)
     violations: list[str] = field(default_factory=list)
     reads: dict[str, int] = field(default_factory=dict)
+    version: tuple[int, int, int, int] | None = None
 
     def __post_init__(self) -> None:
         self.period = 0.002 if self.series == "e" else 0.008
+        if self.version is None:
+            self.version = (5, 12, 0, 0) if self.series == "e" else (3, 15, 7, 0)
+        self.speed_slider = 1.0
+        self.step_time_calls = 0
         self.t = 0.0
         self.q = np.array(self.q0, dtype=float)
         self.qd = np.zeros(6)
@@ -206,7 +218,11 @@ class StandinController:
         class RTDEIOInterface(_IO):
             _ctl = ctl
 
-        return RtdeInterfaces(RTDEControlInterface, RTDEReceiveInterface, RTDEIOInterface)
+        def version(host: str) -> tuple[int, ...]:
+            assert ctl.version is not None
+            return tuple(ctl.version)
+
+        return RtdeInterfaces(RTDEControlInterface, RTDEReceiveInterface, RTDEIOInterface, version)
 
     def move_by_hand(self, q: list[float]) -> None:
         """Freedrive: put the arm at ``q`` (rad), as a person would (only in teach mode)."""
@@ -273,6 +289,8 @@ class StandinController:
             self.following = False
         elif k == "program_stopped":
             self.program_running = False
+        elif k == "speed_slider":
+            self.speed_slider = 0.5
         self._halt()
 
     def _halt(self) -> None:
@@ -319,6 +337,15 @@ class StandinController:
         elif np.any(np.abs(arr) > 2 * math.pi + 1e-12):
             self.violations.append(f"{what}: target {arr.tolist()} outside +-2 pi")
         return arr
+
+
+def _verify(value: float, lo: float, hi: float) -> None:
+    """ur_rtde's ``verifyValueIsWithin``: NaN is ``std::invalid_argument``, out of range
+    ``std::range_error`` (both ``ValueError`` through pybind11), same text."""
+    if math.isnan(value):
+        raise ValueError("The value is considered NaN")
+    if not lo <= value <= hi:
+        raise ValueError(f"The value is not within [{lo:g};{hi:g}]")
 
 
 def _trapezoid_s(t: float, dist: float, v: float, a: float) -> float:
@@ -422,6 +449,8 @@ class _Control(_Base):
             c.violations.append(f"servoJ lookahead_time {lookahead_time} outside 0.03-0.2 s")
         if not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
             c.violations.append(f"servoJ gain {gain} outside 100-2000")
+        _verify(speed, 0.0, UR_JOINT_VELOCITY_MAX)
+        _verify(acceleration, 0.0, UR_JOINT_ACCELERATION_MAX)
         if not c.connected:
             return False
         if c.movej is not None:
@@ -447,6 +476,10 @@ class _Control(_Base):
     ) -> bool:
         c = self._rec("moveJ", list(q), speed, acceleration, asynchronous)
         arr = c._check_q(q, "moveJ")
+        if not 0.0 <= speed <= UR_JOINT_VELOCITY_MAX:
+            c.violations.append(f"moveJ speed {speed} outside ur_rtde's [0, 3.14] rad/s")
+        _verify(speed, 0.0, UR_JOINT_VELOCITY_MAX)
+        _verify(acceleration, 0.0, UR_JOINT_ACCELERATION_MAX)
         if c.servoing:
             c.violations.append("moveJ while a servo stream is active (no servoStop)")
         if not c.connected:
@@ -498,7 +531,13 @@ class _Control(_Base):
         return self._rec("isProgramRunning").program_running
 
     def getStepTime(self) -> float:
-        return self._rec("getStepTime").period
+        # As ur_rtde 1.6 against a controller: 0.0 on the first call (the reply register
+        # is written after the real-time command returned), and always 0.0 on CB3.
+        c = self._rec("getStepTime")
+        c.step_time_calls += 1
+        if c.series == "cb3" or c.step_time_calls == 1:
+            return 0.0
+        return c.period
 
     def getAsyncOperationProgress(self) -> int:
         c = self._rec("getAsyncOperationProgress")
@@ -570,6 +609,10 @@ class _Receive(_Base):
     def isEmergencyStopped(self) -> bool:
         c = self._rec("isEmergencyStopped")
         return bool(self._data("es", c.emergency))
+
+    def getTargetSpeedFraction(self) -> float:
+        c = self._rec("getTargetSpeedFraction")
+        return float(self._data("speed_slider", c.speed_slider))
 
 
 class _IO(_Base):

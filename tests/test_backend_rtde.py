@@ -246,8 +246,11 @@ FAULTS = [
     ("disconnect", "disconnect", 0),
     ("program_stopped", "program_stopped", 0),
     ("overrun", "stall", 0),
-    # Seen only over the detection window of stall_periods (10 at 500 Hz = 20 ms).
-    ("stale", "disconnect", 9),
+    ("speed_slider", "stall", 0),
+    # Seen only over the detection window of stall_periods (10 at 500 Hz = 20 ms). The
+    # stand-in freezes the last timestamp read, which is the one robot time read at the end
+    # of the fault's own period, so the stale count starts one period later.
+    ("stale", "disconnect", 10),
     ("stall", "stall", 10),
 ]
 
@@ -281,7 +284,18 @@ def test_fault_mid_stream_stops_within_one_period(injected, kind, extra):
     # the log is intact: one observer sample per servo() call up to the fault (the overrun
     # is found in the call after the late period, before its servoJ)
     assert len(samples) == n_servo + (injected == "overrun")
-    assert np.allclose(np.diff(samples), r.control_period, atol=1e-12)
+    gaps = np.diff(samples)
+    if injected == "overrun":
+        # robot time is the controller's clock: the late period shows its real length
+        # (virtual clock, exact to rounding)
+        assert gaps[-1] == pytest.approx(r.control_period + 0.1, abs=1e-12)
+        gaps = gaps[:-1]
+    if injected == "stale":
+        # no fresh data reaches the client: the controller's clock, as read, stands still
+        k = int(np.flatnonzero(gaps == 0.0)[0])
+        assert k >= N - 2 and np.all(gaps[k:] == 0.0)
+        gaps = gaps[:k]
+    assert np.allclose(gaps, r.control_period, atol=1e-12)
     events = r.events()
     assert events[-1].kind == "fault" and events[-1].data["kind"] == kind
     # stopped: servoStop right after the fault (not possible on a lost connection)

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.probe import CHECK_CONNECTION, probe_controller
 from urctl.errors import BackendError, OptionalDependencyError
 
@@ -20,18 +21,29 @@ __all__ = [
     "Connection",
     "RtdeInterfaces",
     "library_error",
+    "library_said",
+    "one_line",
     "open_connection",
+    "rate_of",
+    "series_of",
     "ur_rtde_interfaces",
 ]
 
 
 class RtdeInterfaces(NamedTuple):
     """Factories with ur_rtde's constructor signatures: ``control(host, frequency)``,
-    ``receive(host, frequency)``, ``io(host)``; e.g. the three ur_rtde classes."""
+    ``receive(host, frequency)``, ``io(host)``; e.g. the three ur_rtde classes.
+
+    ``version(host)``, when given, answers the controller's software version
+    ``(major, minor, bugfix, build)`` without a port probe (a stand-in's way of saying which
+    controller it is); ur_rtde's own interfaces leave it ``None`` and the version comes from
+    the probe's RTDE handshake.
+    """
 
     control: Callable[..., Any]
     receive: Callable[..., Any]
     io: Callable[..., Any]
+    version: Callable[[str], tuple[int, ...]] | None = None
 
 
 def ur_rtde_interfaces() -> RtdeInterfaces:
@@ -49,10 +61,33 @@ def ur_rtde_interfaces() -> RtdeInterfaces:
     )
 
 
-def library_error(host: str, part: str, exc: BaseException) -> BackendError:
-    """A one-line BackendError for an exception from a ur_rtde constructor."""
-    msg = str(exc).strip().replace("\n", " ") or type(exc).__name__
+def one_line(text: str) -> str:
+    """``text`` with its line breaks folded into one line."""
+    return " ".join(text.split())
+
+
+def library_said(lines: list[str]) -> str:
+    """What ur_rtde printed, as the tail of a one-line message (empty when nothing)."""
+    if not lines:
+        return ""
+    uniq = list(dict.fromkeys(one_line(x) for x in lines if x.strip()))
+    shown = " | ".join(uniq[-4:])
+    return f" (ur_rtde printed: {shown})" if shown else ""
+
+
+def library_error(
+    host: str, part: str, exc: BaseException, said: list[str] | None = None
+) -> BackendError:
+    """A one-line BackendError for an exception from a ur_rtde constructor (with what the
+    library printed meanwhile, ``said``)."""
+    msg = one_line(str(exc)) or type(exc).__name__
     low = msg.lower()
+    tail = library_said(said or [])
+    err = _library_error(host, part, msg, low)
+    return BackendError(f"{err}{tail}") if tail else err
+
+
+def _library_error(host: str, part: str, msg: str, low: str) -> BackendError:
     if "remote control" in low:
         return BackendError(
             f"the robot at {host} is not in Remote Control: on the pendant (e-Series) switch "
@@ -79,10 +114,16 @@ class Connection:
 
     Attributes:
         ctrl, rcv, io: the control, receive and IO interfaces (``io`` ``None`` unless asked).
-        rate_hz: the servo rate (Hz): given, probed or read from ``getStepTime``; ``None``
-            when none of them said.
-        controller_version: from the port probe, ``None`` without one.
+        rate_hz: the servo rate (Hz): given, or from the controller version (500 Hz for
+            PolyScope 5+, 125 Hz for CB3, the rule ur_rtde itself uses); ``None`` when
+            neither is known. Never ``getStepTime``: it answers 0.0 on its first call (the
+            reply register is written after the real-time command returns) and always 0.0
+            on CB3.
+        controller_version: from the port probe (or the interfaces' ``version``), ``None``
+            without one.
         series: ``"e"`` or ``"cb3"`` as detected, ``None`` when not detected.
+        captured: the process's fd 1/2 are being captured for this connection
+            (:data:`~urctl.backends.rtde.capture.library_output`, released on close).
     """
 
     ctrl: Any
@@ -91,6 +132,17 @@ class Connection:
     rate_hz: float | None
     controller_version: tuple[int, ...] | None
     series: str | None
+    captured: bool = False
+
+
+def series_of(version: tuple[int, ...]) -> str:
+    """``"e"`` for PolyScope 5+ (e-Series), ``"cb3"`` for 3.x (ur_rtde's own rule)."""
+    return "e" if int(version[0]) > 3 else "cb3"
+
+
+def rate_of(version: tuple[int, ...]) -> float:
+    """The servo rate (Hz) of a controller of that version: 500 e-Series, 125 CB3."""
+    return 500.0 if series_of(version) == "e" else 125.0
 
 
 def _quiet(fn: Callable[..., Any], *args: Any) -> Any:
@@ -109,10 +161,13 @@ def open_connection(
     *,
     ports: tuple[int, int | None, int | None],
     with_io: bool,
+    capture_output: bool | None = None,
 ) -> Connection:
     """Probe ``host``'s ports (when ``probe``; default: only for ur_rtde's own interfaces),
     then open the receive and control interfaces (and IO when ``with_io``) at ``frequency``
-    (Hz; ``None`` = the probed rate, else ur_rtde's own choice, then ``getStepTime``).
+    (Hz; ``None`` = the rate of the controller's version, else ur_rtde's own choice).
+    ``capture_output`` (default: for ur_rtde's own interfaces) captures what the library
+    prints (:mod:`urctl.backends.rtde.capture`) from before its constructors run.
 
     ``interfaces`` ``None`` uses ``urctl.backends.rtde.INTERFACE_FACTORY`` when set, else
     ur_rtde. On a failure the interfaces opened so far are closed and a one-line
@@ -126,9 +181,12 @@ def open_connection(
         ifc = factory() if factory is not None else ur_rtde_interfaces()
         if probe is None:
             probe = factory is None
+        own = factory is None
     else:
         ifc = RtdeInterfaces(*interfaces)
         probe = bool(probe)
+        own = False
+    capture = own if capture_output is None else bool(capture_output)
     version: tuple[int, ...] | None = None
     rate: float | None = float(frequency) if frequency is not None else None
     series: str | None = None
@@ -142,18 +200,46 @@ def open_connection(
             script_port=script_port,
         )
         version = info.version
-        series = info.series
+    elif ifc.version is not None:
+        got = _quiet(ifc.version, host)
+        if isinstance(got, tuple) and got and all(isinstance(v, int) for v in got):
+            version = got
+    if version is not None:
+        series = series_of(version)
         if rate is None:
-            rate = info.rate_hz
+            rate = rate_of(version)
+    if capture:
+        library_output.acquire()
+    try:
+        return _open(host, ifc, rate, version, series, with_io, capture)
+    except BaseException:
+        if capture:
+            library_output.release()
+        raise
+
+
+def _open(
+    host: str,
+    ifc: RtdeInterfaces,
+    rate: float | None,
+    version: tuple[int, ...] | None,
+    series: str | None,
+    with_io: bool,
+    capture: bool,
+) -> Connection:
+    def fail(part: str, exc: BaseException) -> BackendError:
+        said = library_output.drain() if capture else []
+        return library_error(host, part, exc, said)
+
     try:
         rcv = ifc.receive(host, -1.0 if rate is None else rate)
     except Exception as exc:  # ur_rtde raises RuntimeError; be broad for one clear line
-        raise library_error(host, "receive", exc) from None
+        raise fail("receive", exc) from None
     try:
         ctrl = ifc.control(host, -1.0 if rate is None else rate)
     except Exception as exc:
         _quiet(rcv.disconnect)
-        raise library_error(host, "control", exc) from None
+        raise fail("control", exc) from None
     io = None
     if with_io:
         try:
@@ -162,10 +248,5 @@ def open_connection(
             _quiet(ctrl.stopScript)
             _quiet(ctrl.disconnect)
             _quiet(rcv.disconnect)
-            raise library_error(host, "IO", exc) from None
-    if rate is None:
-        step = _quiet(ctrl.getStepTime)
-        if isinstance(step, (int, float)) and step > 0:
-            rate = 1.0 / float(step)
-            series = "e" if rate > 200.0 else "cb3"
-    return Connection(ctrl, rcv, io, rate, version, series)
+            raise fail("IO", exc) from None
+    return Connection(ctrl, rcv, io, rate, version, series, capture)

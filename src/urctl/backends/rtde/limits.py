@@ -21,6 +21,8 @@ from urctl.models import URModel
 __all__ = [
     "SPEED_CHECK_SLACK",
     "STEP_CHECK_SLACK_RAD",
+    "UR_JOINT_ACCELERATION_MAX",
+    "UR_JOINT_VELOCITY_MAX",
     "check_gripper_output",
     "check_move_path",
     "check_range",
@@ -28,6 +30,14 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+#: The largest moveJ/servoJ joint speed (rad/s) ur_rtde accepts: ``UR_JOINT_VELOCITY_MAX``
+#: in its rtde_control_interface.h (1.4-1.6); above it ``verifyValueIsWithin`` throws
+#: ``std::range_error`` (``ValueError`` in Python). It is below a UR5e's pi rad/s, so
+#: ``--speed 1.0`` is capped here.
+UR_JOINT_VELOCITY_MAX = 3.14
+#: The largest joint acceleration (rad/s^2) it accepts (``UR_JOINT_ACCELERATION_MAX``).
+UR_JOINT_ACCELERATION_MAX = 40.0
 
 #: Relative slack on the streamed speed check: the first step of a stream is measured from
 #: the actual joints read a moment earlier, which carry encoder noise (~1e-5 rad).

@@ -8,7 +8,10 @@ streaming servo targets, running a moveJ, freedrive); stopping sends ``servoStop
 
 from __future__ import annotations
 
+import ctypes
 import math
+import threading
+import time as _time
 from collections.abc import Callable
 from datetime import timedelta
 from enum import Enum
@@ -19,8 +22,17 @@ from numpy.typing import NDArray
 
 from urctl import se3
 from urctl.backends.base import NO_TOOL, RobotEvent, Tool, check_servo_target
-from urctl.backends.rtde.interfaces import RtdeInterfaces, open_connection
+from urctl.backends.rtde import dashboard
+from urctl.backends.rtde.capture import library_output
+from urctl.backends.rtde.interfaces import (
+    RtdeInterfaces,
+    library_said,
+    one_line,
+    open_connection,
+)
 from urctl.backends.rtde.limits import (
+    UR_JOINT_ACCELERATION_MAX,
+    UR_JOINT_VELOCITY_MAX,
     check_gripper_output,
     check_move_path,
     check_range,
@@ -30,6 +42,7 @@ from urctl.backends.rtde.probe import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
 from urctl.backends.rtde.status import (
     LINK_ERRORS,
     REJECTED_ERRORS,
+    Fault,
     StallWatch,
     fault_advice,
     read_fault,
@@ -62,6 +75,36 @@ SERVO_STOP_DECEL = 10.0
 #: Largest gap (s) between two servo targets while the arm moves before the stream counts
 #: as stalled (the client fell behind; a garbage-collection pause, a busy machine).
 MAX_STREAM_GAP_S = 0.05
+#: Bound (s) on one blocking ur_rtde command (servoStop, stopJ, setTcp, teachMode, moveJ's
+#: start, stopScript, a digital output): the library itself waits up to 300 s
+#: (``UR_EXECUTION_TIMEOUT``) for the script's "done". The call runs in a worker thread
+#: and the robot's state is checked once per control period meanwhile, so a fault ends
+#: the wait within a period; a call still busy after this long is a fault.
+COMMAND_TIMEOUT_S = 2.0
+#: close() returns within this (s), also after a lost connection (ur_rtde's disconnect()
+#: sleeps 500 ms per interface; they are run in parallel).
+CLOSE_BUDGET_S = 0.9
+#: How long (s) a dashboard query may take (stopping the program after a lost link,
+#: explaining a program-stopped fault).
+DASHBOARD_TIMEOUT_S = 0.25
+#: Slider positions below this count as "speed slider below 100 %" (RTDE
+#: target_speed_fraction, 0..1).
+FULL_SPEED_FRACTION = 0.999
+
+#: ur_rtde objects that are never destroyed: their destructor calls disconnect() again,
+#: which sleeps 500 ms with the GIL held, and after a lost link it can wait forever on the
+#: library's own reconnecting thread. Kept alive (one extra reference each) instead.
+_KEPT: list[Any] = []
+
+
+def _keep_forever(obj: Any) -> None:
+    if obj is None:
+        return
+    _KEPT.append(obj)
+    try:
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+    except (AttributeError, OSError):  # not CPython: the list's reference is all we have
+        pass
 
 
 class ControlMode(Enum):
@@ -165,6 +208,14 @@ class RtdeRobot:
         self._ctrl: Any = None
         self._rcv: Any = None
         self._io: Any = None
+        #: a blocking ur_rtde call still running in its worker thread (abandoned by a fault)
+        self._inflight: threading.Thread | None = None
+        self._teardown: threading.Thread | None = None
+        self._captured = False
+        self._library_lines: list[str] = []
+        self.dashboard_port = dashboard_port
+        #: control periods that started late (the caller's work took longer than a period)
+        self.overruns = 0
 
         conn = open_connection(
             self.host,
@@ -176,6 +227,7 @@ class RtdeRobot:
             with_io=gripper_output is not None,
         )
         self._ctrl, self._rcv, self._io = conn.ctrl, conn.rcv, conn.io
+        self._captured = conn.captured
         self.controller_version: tuple[int, ...] | None = conn.controller_version
         detected_series = conn.series
         rate = conn.rate_hz if conn.rate_hz is not None else float(model.control_rate_hz)
@@ -198,11 +250,16 @@ class RtdeRobot:
         if isinstance(n_stall, bool) or not isinstance(n_stall, int) or n_stall < 2:
             raise InvalidInputError(f"stall_periods must be an integer >= 2, got {stall_periods!r}")
         self.stall_periods = n_stall
-        self._q_ref = self._read_q()
-        self._stall = StallWatch(
-            self._q_ref, self._timestamp(), self.stall_periods, self.control_period
-        )
-        self._t_start_prev: timedelta | None = None
+        try:
+            self._q_ref = self._read_q()
+            self._ts0 = self._timestamp()
+        except BaseException:
+            self.close()
+            raise
+        self._stall = StallWatch(self._q_ref, self._ts0, self.stall_periods, self.control_period)
+        #: start of the open control period (steady clock, as ur_rtde's initPeriod gives it)
+        self._t_period: Any = None
+        self._dt_td = timedelta(seconds=self.control_period)
         self._moving = False
         self._tool = tool
         version = self._version_list()
@@ -218,7 +275,13 @@ class RtdeRobot:
     # -- protocol ---------------------------------------------------------------------------
     @property
     def time(self) -> float:
-        """Robot time (s): control periods streamed plus the measured ``moveJ`` durations."""
+        """Robot time (s) since connecting, from the controller's own RTDE ``timestamp``
+        (``getTimestamp``); without one, the control periods streamed plus the measured
+        ``moveJ`` durations."""
+        if self._ts0 is not None:
+            ts = self._timestamp()
+            if ts is not None:
+                return max(0.0, ts - self._ts0)
         return self._periods * self.control_period + self._move_time
 
     @property
@@ -234,11 +297,18 @@ class RtdeRobot:
         return self._vec6(self._rcv.getActualQd, "getActualQd")
 
     def servo(self, q_target: NDArray[np.float64]) -> None:
-        """Stream one joint target (rad, ``(6,)``) with ``servoJ`` and return after one
-        control period (``waitPeriod``). Raises :class:`~urctl.errors.JointLimitError` /
+        """Stream one joint target (rad, ``(6,)``) with ``servoJ`` and return at the end of
+        the control period (``waitPeriod``). Raises :class:`~urctl.errors.JointLimitError` /
         :class:`~urctl.errors.SafetyError` (nothing sent) for a target outside the joint
         limits or a step faster than ``speed_fraction`` of the speed limits, and
-        :class:`~urctl.errors.RobotFaultError` when the robot faults."""
+        :class:`~urctl.errors.RobotFaultError` when the robot faults.
+
+        The period is the whole iteration of the caller's loop: it opens when the previous
+        call's ``waitPeriod`` ends (at ``t_start + period``, on a fixed schedule), so the
+        caller's own work between two calls is inside it, and this call's ``waitPeriod``
+        closes it. A call that comes later than a period after the open one started begins
+        a new schedule (counted in :attr:`overruns`); later than ``max_stream_gap_s`` while
+        the arm moves is a stall fault."""
         self._usable()
         q_t = check_servo_target(self.model, q_target, "servo target")
         step = q_t - self._q_ref
@@ -248,18 +318,25 @@ class RtdeRobot:
             self._stop_motion()
             raise
         ctrl = self._ctrl
-        t_start = self._call(ctrl.initPeriod)
-        if self._moving and self._t_start_prev is not None:
-            gap = _seconds(t_start - self._t_start_prev)
-            if gap > self.max_stream_gap_s:
+        now = self._call(ctrl.initPeriod)
+        t_start = self._t_period
+        if t_start is None:
+            t_start = now
+        else:
+            late = _seconds(now - t_start)
+            if self._moving and late > self.max_stream_gap_s:
                 self._raise_fault(
                     FaultKind.STALL,
-                    f"the servo stream fell behind: {gap * 1000:.0f} ms between two targets "
+                    f"the servo stream fell behind: {late * 1000:.0f} ms between two targets "
                     f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms)",
                     advice="stream_gap",
                 )
+            if late > self.control_period:
+                if self._moving:
+                    self.overruns += 1
+                t_start = now
         if self._mode is ControlMode.MOVEJ:
-            self._call(ctrl.stopJ, STOPJ_DECEL, False)
+            self._blocking(ctrl.stopJ, STOPJ_DECEL, False)
         ok = self._call(
             ctrl.servoJ,
             [float(v) for v in q_t],
@@ -272,13 +349,14 @@ class RtdeRobot:
         self._mode = ControlMode.SERVO
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
         self._q_ref = q_t
-        self._t_start_prev = t_start
+        self._t_period = t_start
         if ok is False:
             self._check_faults()
             self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
         self._check_faults()
         self._check_stall(commanded_moving=self._moving)
         self._call(ctrl.waitPeriod, t_start)
+        self._t_period = t_start + self._dt_td
         self._periods += 1
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
@@ -293,15 +371,12 @@ class RtdeRobot:
         """
         self._usable()
         P = check_move_path(self.model, path, speed, accel)
-        v_cap = self.speed_fraction * float(np.min(self.model.qd_max))
-        a_cap = float(np.min(self.model.qdd_max))
-        v = min(float(speed), v_cap)
-        a = min(float(accel), a_cap)
+        v, a = self.movej_caps(speed, accel)
         ctrl = self._ctrl
-        self._call(ctrl.servoStop, SERVO_STOP_DECEL)
+        self._blocking(ctrl.servoStop, SERVO_STOP_DECEL)
         self._mode = ControlMode.IDLE
         self._moving = False
-        self._t_start_prev = None
+        self._t_period = None
         try:
             for q_goal in P:
                 self._move_to_waypoint(q_goal, v, a)
@@ -319,8 +394,8 @@ class RtdeRobot:
         q_from = self._read_q()
         expected = _trapezoid_time(float(np.max(np.abs(q_goal - q_from))), v, a)
         ts0 = self._timestamp()
-        ok = self._call(ctrl.moveJ, [float(x) for x in q_goal], v, a, True)
         self._mode = ControlMode.MOVEJ
+        ok = self._blocking(ctrl.moveJ, [float(x) for x in q_goal], v, a, True)
         if ok is False:
             self._check_faults()
             self._raise_fault(FaultKind.PROGRAM_STOPPED, "moveJ was not accepted")
@@ -353,6 +428,17 @@ class RtdeRobot:
         data = {"q": q_goal.tolist(), "speed": v, "accel": a, "duration_s": took}
         self._events.append(RobotEvent(self.time, "move_joints", data))
 
+    def movej_caps(self, speed: float, accel: float) -> tuple[float, float]:
+        """The moveJ speed (rad/s) and acceleration (rad/s^2) actually sent for the asked
+        ``speed``/``accel``: at most ``speed_fraction`` x the slowest joint's speed limit
+        and the model's acceleration limit, and never above what ur_rtde accepts
+        (:data:`~urctl.backends.rtde.limits.UR_JOINT_VELOCITY_MAX` 3.14 rad/s,
+        :data:`~urctl.backends.rtde.limits.UR_JOINT_ACCELERATION_MAX` 40 rad/s^2; a UR5e's
+        pi rad/s would make it raise)."""
+        v_cap = min(self.speed_fraction * float(np.min(self.model.qd_max)), UR_JOINT_VELOCITY_MAX)
+        a_cap = min(float(np.min(self.model.qdd_max)), UR_JOINT_ACCELERATION_MAX)
+        return min(float(speed), v_cap), min(float(accel), a_cap)
+
     def stop(self) -> None:
         """Stop motion now: ``servoStop`` while streaming, ``stopJ`` during a moveJ. A no-op
         when idle, after a fault (the arm was stopped when it was found) or after close."""
@@ -380,7 +466,7 @@ class RtdeRobot:
             note = "no gripper output configured (gripper_output=None)"
             self._events.append(RobotEvent(self.time, kind, {"sent": False, "note": note}))
             return
-        ok = self._call(self._io.setStandardDigitalOut, int(self.gripper_output), bool(closed))
+        ok = self._blocking(self._io.setStandardDigitalOut, int(self.gripper_output), bool(closed))
         if ok is False:
             self._check_faults()
             raise BackendError(
@@ -396,24 +482,46 @@ class RtdeRobot:
         return list(self._events)
 
     def close(self) -> None:
-        """Stop any motion, stop the control script and disconnect; safe to call twice."""
+        """Stop any motion, stop the control script and disconnect; safe to call twice.
+
+        Returns within :data:`CLOSE_BUDGET_S` (about 0.9 s), also after a lost connection:
+        the interfaces are disconnected in parallel worker threads, and one that does not
+        finish in time (ur_rtde's disconnect waits on its receive thread, which may be busy
+        reconnecting) is left to finish alone and never destroyed. After a lost
+        connection or an abandoned command the script is stopped through the dashboard
+        server (``stop``, then ``programState`` to confirm), not through ur_rtde.
+        """
         if self._closed:
             return
+        t_end = _time.monotonic() + CLOSE_BUDGET_S
         self._closed = True
         lost = self._fault is not None and self._fault.kind == FaultKind.DISCONNECT
-        if self._ctrl is not None:
-            if not lost and self._fault is None and self._mode in _MOVING:
-                self._stop_motion()
-            if self._mode is ControlMode.TEACH and not lost:
-                self._quiet(self._ctrl.endTeachMode)
-            if not lost:
-                self._quiet(self._ctrl.stopScript)
-            self._quiet(self._ctrl.disconnect)
-        if self._io is not None:
-            self._quiet(self._io.disconnect)
-        if self._rcv is not None:
-            self._quiet(self._rcv.disconnect)
-        self._mode = ControlMode.IDLE
+        try:
+            if self._ctrl is not None and not lost and self._settle_inflight(0.1):
+                if self._fault is None and self._mode in _MOVING:
+                    self._stop_motion()
+                if self._mode is ControlMode.TEACH:
+                    self._bounded_quiet(self._ctrl.endTeachMode, timeout=0.3)
+                if self._inflight is None:
+                    self._bounded_quiet(self._ctrl.stopScript, timeout=0.3)
+            self._start_teardown()
+            if self._teardown is not None:
+                self._teardown.join(max(0.0, t_end - _time.monotonic() - 0.1))
+            if lost or self._inflight is not None:
+                self._stop_program_by_dashboard(t_end)
+        finally:
+            self._mode = ControlMode.IDLE
+            self._collect_library_lines()
+            if self._captured:
+                self._captured = False
+                library_output.release()
+
+    def script_running(self) -> bool | None:
+        """Whether the controller runs a program, asked through the dashboard server
+        (``programState``); ``None`` when it did not answer or no dashboard port is set."""
+        if self.dashboard_port is None:
+            return None
+        return dashboard.program_running(self.host, self.dashboard_port, DASHBOARD_TIMEOUT_S)
 
     def tcp_pose(self) -> Array:
         """``T_base_tcp`` (4x4, m): :meth:`tcp_pose_vector` as a pose matrix."""
@@ -430,7 +538,7 @@ class RtdeRobot:
         self._usable()
         if self._mode in _MOVING:
             self._stop_motion()
-        if self._call(self._ctrl.teachMode) is False:
+        if self._blocking(self._ctrl.teachMode) is False:
             self._check_faults()
             raise BackendError(f"the robot at {self.host} refused freedrive (teachMode)")
         self._mode = ControlMode.TEACH
@@ -440,7 +548,7 @@ class RtdeRobot:
         """Leave freedrive (``endTeachMode``); a no-op when not in freedrive."""
         if self._mode is not ControlMode.TEACH or self._closed:
             return
-        self._quiet(self._ctrl.endTeachMode)
+        self._bounded_quiet(self._ctrl.endTeachMode)
         self._mode = ControlMode.IDLE
         self._q_ref = self._read_q()
         self._events.append(RobotEvent(self.time, "teach_mode", {"on": False}))
@@ -464,6 +572,10 @@ class RtdeRobot:
         }
 
     # -- internals --------------------------------------------------------------------------
+    def _asks_dashboard(self) -> bool:
+        """Dashboard queries only for ur_rtde's own connections (not a stand-in)."""
+        return self._captured and self.dashboard_port is not None
+
     def _version_list(self) -> list[int] | None:
         return list(self.controller_version) if self.controller_version else None
 
@@ -477,13 +589,24 @@ class RtdeRobot:
         """Call ur_rtde; an exception from it (lost connection, script gone) is a fault."""
         try:
             return fn(*args)
-        except LINK_ERRORS as exc:
-            self._raise_fault(
-                FaultKind.DISCONNECT, f"{getattr(fn, '__name__', 'call')} failed: {exc}"
-            )
-        except REJECTED_ERRORS as exc:
-            name = getattr(fn, "__name__", "call")
-            self._raise_fault(FaultKind.COMMAND_REJECTED, f"{name} was refused by ur_rtde: {exc}")
+        except Exception as exc:
+            self._library_exception(fn, exc)
+
+    def _library_exception(self, fn: Callable[..., Any], exc: Exception) -> NoReturn:
+        """Every exception ur_rtde raises as a fault: a lost link (``RuntimeError``,
+        ``OSError``) is ``disconnect``; anything else (``ValueError`` for its
+        ``std::range_error``/``invalid_argument`` checks, ``TypeError``, ``IndexError``,
+        ``OverflowError``, ...) is ``command_rejected`` and the arm is stopped."""
+        name = getattr(fn, "__name__", "call")
+        text = one_line(str(exc)) or type(exc).__name__
+        if isinstance(exc, LINK_ERRORS):
+            self._raise_fault(FaultKind.DISCONNECT, f"{name} failed: {text}")
+        if isinstance(exc, REJECTED_ERRORS):
+            self._raise_fault(FaultKind.COMMAND_REJECTED, f"{name} was refused by ur_rtde: {text}")
+        self._raise_fault(
+            FaultKind.COMMAND_REJECTED,
+            f"{name} raised {type(exc).__name__} in ur_rtde: {text}",
+        )
 
     @staticmethod
     def _quiet(fn: Callable[..., Any], *args: Any) -> Any:
@@ -492,12 +615,150 @@ class RtdeRobot:
         except Exception:
             return None
 
+    def _run_worker(
+        self, fn: Callable[..., Any], args: tuple[Any, ...]
+    ) -> tuple[threading.Thread, threading.Event, dict[str, Any]]:
+        box: dict[str, Any] = {}
+        done = threading.Event()
+
+        def run() -> None:
+            try:
+                box["result"] = fn(*args)
+            except BaseException as exc:  # handed to the caller
+                box["error"] = exc
+            finally:
+                done.set()
+
+        th = threading.Thread(
+            target=run, name=f"urctl-rtde-{getattr(fn, '__name__', 'call')}", daemon=True
+        )
+        th.start()
+        return th, done, box
+
+    def _blocking(
+        self, fn: Callable[..., Any], *args: Any, timeout: float = COMMAND_TIMEOUT_S
+    ) -> Any:
+        """A blocking ur_rtde command, bounded: it runs in a worker thread while the robot's
+        state is checked once per control period. A fault found meanwhile, or the command
+        still busy after ``timeout`` s, raises (the worker is abandoned; no other command
+        is sent through ur_rtde while it runs)."""
+        if not self._settle_inflight(self.control_period):
+            name = getattr(fn, "__name__", "call")
+            self._raise_fault(
+                FaultKind.STALL,
+                f"{name} not sent: an earlier ur_rtde command is still waiting for the controller",
+            )
+        th, done, box = self._run_worker(fn, args)
+        t_end = _time.monotonic() + timeout
+        while not done.wait(self.control_period):
+            found = read_fault(self._ctrl, self._rcv)
+            if found is None and _time.monotonic() > t_end:
+                found = Fault(
+                    FaultKind.STALL,
+                    f"{getattr(fn, '__name__', 'call')} got no answer from the controller "
+                    f"within {timeout:g} s",
+                )
+            if found is not None:
+                if not done.is_set():
+                    self._inflight = th
+                self._raise_fault(*found)
+        if "error" in box:
+            err = box["error"]
+            if not isinstance(err, Exception):
+                raise err
+            self._library_exception(fn, err)
+        return box.get("result")
+
+    def _bounded_quiet(self, fn: Callable[..., Any], *args: Any, timeout: float = 0.5) -> Any:
+        """Best effort: ``fn(*args)`` in a worker, at most ``timeout`` s, errors swallowed."""
+        if not self._settle_inflight(0.0):
+            return None
+        th, done, box = self._run_worker(fn, args)
+        if not done.wait(timeout):
+            self._inflight = th
+            return None
+        return box.get("result")
+
+    def _settle_inflight(self, wait_s: float) -> bool:
+        """True when no abandoned ur_rtde command is still running (waits ``wait_s``)."""
+        th = self._inflight
+        if th is None:
+            return True
+        th.join(wait_s)
+        if th.is_alive():
+            return False
+        self._inflight = None
+        return True
+
+    def _start_teardown(self) -> None:
+        """Disconnect the three interfaces in parallel worker threads (once). Stops the
+        library's own reconnecting (its receive thread ends once ``disconnect`` has set its
+        stop flag); an interface whose disconnect is still busy at process exit is never
+        destroyed (its destructor would wait for it again)."""
+        if self._teardown is not None:
+            return
+        objs = [o for o in (self._ctrl, self._io, self._rcv) if o is not None]
+        for o in objs:
+            _keep_forever(o)
+        if not objs:
+            return
+
+        def teardown() -> None:
+            threads = [
+                threading.Thread(target=self._quiet, args=(o.disconnect,), daemon=True)
+                for o in objs
+            ]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(CLOSE_BUDGET_S)
+
+        self._teardown = threading.Thread(target=teardown, name="urctl-rtde-close", daemon=True)
+        self._teardown.start()
+
+    def _stop_program_by_dashboard(self, t_end: float) -> None:
+        """After a lost link: ``stop`` through the dashboard, then confirm with
+        ``programState`` (twice at most, within the close budget)."""
+        if self.dashboard_port is None or not self._captured:
+            return
+        for _ in range(2):
+            left = t_end - _time.monotonic()
+            if left <= 0.02:
+                return
+            to = min(DASHBOARD_TIMEOUT_S, left / 2)
+            dashboard.dashboard_command(self.host, "stop", self.dashboard_port, to)
+            left = t_end - _time.monotonic()
+            if left <= 0.02:
+                return
+            state = dashboard.program_running(self.host, self.dashboard_port, min(to, left))
+            if state is not True:
+                return
+
+    def _collect_library_lines(self) -> list[str]:
+        """What ur_rtde printed since the last look, also recorded as a ``library_output``
+        event (and logged on the ``urctl.rtde`` logger by the capture)."""
+        if not self._captured:
+            return []
+        lines = library_output.drain()
+        if lines:
+            self._library_lines.extend(lines)
+            self._events.append(RobotEvent(self._time_quiet(), "library_output", {"lines": lines}))
+        return lines
+
+    def _time_quiet(self) -> float:
+        try:
+            return self.time
+        except Exception:
+            return self._periods * self.control_period + self._move_time
+
     def _vec6(self, fn: Callable[[], Any], what: str) -> Array:
         try:
             v = np.asarray(fn(), dtype=np.float64)
-        except (*LINK_ERRORS, *REJECTED_ERRORS) as exc:
+        except Exception as exc:
+            said = library_said(self._collect_library_lines())
             raise BackendError(
-                f"reading {what} from the robot at {self.host} failed: {exc}"
+                f"reading {what} from the robot at {self.host} failed: "
+                f"{one_line(str(exc)) or type(exc).__name__}{said}"
             ) from None
         if v.shape != (6,) or not np.all(np.isfinite(v)):
             raise BackendError(
@@ -525,7 +786,7 @@ class RtdeRobot:
 
     def _send_tcp(self, tool: Tool) -> None:
         vec = se3.pose_to_vector(np.asarray(tool.T_tool0_tcp, dtype=np.float64))
-        ok = self._call(self._ctrl.setTcp, [float(v) for v in vec])
+        ok = self._blocking(self._ctrl.setTcp, [float(v) for v in vec])
         if ok is False:
             self._check_faults()
             raise BackendError(
@@ -535,23 +796,33 @@ class RtdeRobot:
         self._events.append(RobotEvent(self.time, "tool", {"name": tool.name, "tcp": vec.tolist()}))
 
     def _stop_motion(self) -> None:
-        """servoStop / stopJ according to the mode; errors are swallowed (best effort)."""
+        """servoStop / stopJ according to the mode, bounded; errors are swallowed (best
+        effort). Skipped while an abandoned command still runs in ur_rtde."""
         if self._ctrl is None:
             return
         if self._mode is ControlMode.SERVO:
-            self._quiet(self._ctrl.servoStop, SERVO_STOP_DECEL)
+            self._bounded_quiet(self._ctrl.servoStop, SERVO_STOP_DECEL)
         elif self._mode is ControlMode.MOVEJ:
-            self._quiet(self._ctrl.stopJ, STOPJ_DECEL, False)
+            self._bounded_quiet(self._ctrl.stopJ, STOPJ_DECEL, False)
         if self._mode is not ControlMode.TEACH:
             self._mode = ControlMode.IDLE
         self._moving = False
-        self._t_start_prev = None
+        self._t_period = None
 
     def _check_faults(self) -> None:
         """Read the robot's state (cached RTDE data, no round trip) and raise on a fault."""
         found = read_fault(self._ctrl, self._rcv)
         if found is not None:
             self._raise_fault(*found)
+        rcv_speed = getattr(self._rcv, "getTargetSpeedFraction", None)
+        if rcv_speed is not None and self._mode is not ControlMode.TEACH:
+            frac = self._quiet(rcv_speed)
+            if isinstance(frac, (int, float)) and frac < FULL_SPEED_FRACTION:
+                self._raise_fault(
+                    FaultKind.STALL,
+                    f"the speed slider is at {frac * 100:.0f} % (target_speed_fraction)",
+                    advice="speed_slider",
+                )
 
     def _check_stall(self, commanded_moving: bool) -> None:
         found = self._stall.update(self._read_q(), self._timestamp(), commanded_moving)
@@ -559,13 +830,29 @@ class RtdeRobot:
             self._raise_fault(*found)
 
     def _raise_fault(self, kind: FaultKind, detail: str, advice: str | None = None) -> NoReturn:
-        """Stop the arm (unless the connection is gone), record a ``fault`` event, raise."""
-        t = self.time
-        msg = f"robot at {self.host} stopped at t={t:.3f} s: {detail}; {fault_advice(kind, advice)}"
+        """Stop the arm (unless the connection is gone), record a ``fault`` event, raise.
+
+        A lost link starts the teardown at once (ur_rtde would otherwise reconnect and
+        upload its script again by itself). The message is one line and ends with what
+        ur_rtde printed meanwhile."""
+        t = self._time_quiet()
         if kind != FaultKind.DISCONNECT:
             self._stop_motion()
         else:
             self._mode = ControlMode.IDLE
+            self._start_teardown()
+        if kind == FaultKind.PROGRAM_STOPPED and advice is None and self._asks_dashboard():
+            if (
+                dashboard.remote_control(self.host, self.dashboard_port or 0, DASHBOARD_TIMEOUT_S)
+                is False
+            ):
+                detail += "; the dashboard says the robot is not in Remote Control"
+                advice = "remote_control"
+        said = library_said(self._collect_library_lines())
+        msg = (
+            f"robot at {self.host} stopped at t={t:.3f} s: {one_line(detail)}; "
+            f"{fault_advice(kind, advice)}{said}"
+        )
         self._fault = RobotFaultError(kind, msg, t)
         self._events.append(RobotEvent(t, "fault", {"kind": kind, "message": msg}))
         raise self._fault

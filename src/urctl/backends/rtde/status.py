@@ -83,6 +83,14 @@ _FAULT_ADVICE: dict[str, str] = {
         "the ur_rtde control script is not running on the controller any more (stopped from "
         "the pendant, or replaced by another program); check the pendant, then rerun"
     ),
+    "speed_slider": (
+        "the speed slider on the pendant is below 100 %, so the arm does not follow the "
+        "planned timing; set it to 100 % and rerun"
+    ),
+    "remote_control": (
+        "the robot was switched out of Remote Control on the pendant, which stops external "
+        "programs; switch back to Remote Control and rerun"
+    ),
     "stream_gap": (
         "the client did not send servo targets in time; close other heavy programs, do not "
         "run the robot from a loaded or sleeping machine, and rerun"
@@ -144,8 +152,9 @@ def read_fault(ctrl: Any, rcv: Any) -> Fault | None:
             )
         if not ctrl.isProgramRunning():
             return Fault(FaultKind.PROGRAM_STOPPED, "isProgramRunning() is false")
-    except (*LINK_ERRORS, *REJECTED_ERRORS) as exc:
-        return Fault(FaultKind.DISCONNECT, f"reading the robot state failed: {exc}")
+    except Exception as exc:  # whatever ur_rtde raises while reading its cached state
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        return Fault(FaultKind.DISCONNECT, f"reading the robot state failed: {text}")
     return None
 
 

@@ -1,0 +1,67 @@
+"""The UR dashboard server (port 29999) from Python, with socket timeouts (no ur_rtde).
+
+Used where ur_rtde cannot be trusted to answer in time: after a lost connection
+(:meth:`~urctl.backends.rtde.RtdeRobot.close` stops the program with ``stop`` and confirms
+with ``programState`` that no script is left running) and to explain a program-stopped fault
+(``is in remote control``). Each call opens its own connection, reads the banner, sends one
+line and reads one line back, all within ``timeout_s``.
+"""
+
+from __future__ import annotations
+
+import socket
+import time as _time
+
+__all__ = ["dashboard_command", "program_running", "remote_control"]
+
+
+def dashboard_command(
+    host: str, command: str, port: int = 29999, timeout_s: float = 0.3
+) -> str | None:
+    """Send ``command`` to the dashboard server at ``host:port`` and return its one-line
+    reply (stripped), or ``None`` when the server did not answer within ``timeout_s``."""
+    deadline = _time.monotonic() + timeout_s
+
+    def left() -> float:
+        return max(0.01, deadline - _time.monotonic())
+
+    try:
+        with socket.create_connection((host, port), timeout=left()) as s:
+            f = s.makefile("rb")
+            s.settimeout(left())
+            f.readline()  # "Connected: Universal Robots Dashboard Server"
+            s.sendall(command.encode() + b"\n")
+            s.settimeout(left())
+            line = f.readline()
+    except OSError:
+        return None
+    if not line:
+        return None
+    return line.decode("utf-8", errors="replace").strip()
+
+
+def program_running(host: str, port: int = 29999, timeout_s: float = 0.3) -> bool | None:
+    """Whether the controller runs a program (``programState`` says ``PLAYING`` or
+    ``PAUSED``); ``None`` when the dashboard did not answer."""
+    reply = dashboard_command(host, "programState", port, timeout_s)
+    if reply is None:
+        return None
+    word = reply.split()[0].upper() if reply.split() else ""
+    if word in ("PLAYING", "PAUSED"):
+        return True
+    if word == "STOPPED":
+        return False
+    return None
+
+
+def remote_control(host: str, port: int = 29999, timeout_s: float = 0.3) -> bool | None:
+    """The answer to ``is in remote control`` (``None``: no clear answer)."""
+    reply = dashboard_command(host, "is in remote control", port, timeout_s)
+    if reply is None:
+        return None
+    low = reply.strip().lower()
+    if low.startswith("true"):
+        return True
+    if low.startswith("false"):
+        return False
+    return None
