@@ -25,6 +25,7 @@ _COMMANDS = [
     "urctl.cli.demo",
     "urctl.cli.view",
     "urctl.cli.teach",
+    "urctl.cli.controller",
 ]
 
 

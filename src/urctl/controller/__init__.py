@@ -1,0 +1,75 @@
+"""``urctl controller``: a Universal Robots controller emulator on one host address.
+
+The real ur_rtde library (and any RTDE client) connects to it as to a robot: RTDE on
+30004, the dashboard server on 29999, the script port on 30003 (ur_rtde's
+``rtde_control.script`` is recognised and its register protocol emulated; no URScript
+runs), the primary interface on 30001 (KinematicsInfo with the served calibration), and
+a small fault/control line port (30010). A urctl backend moves the arm: the MuJoCo
+simulation by default, or the ideal kinematic one.
+
+Start it from the command line (``urctl controller --help``) or with
+:func:`build_controller` and :meth:`Controller.start`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from urctl.controller.core import Controller, default_version, parse_version
+from urctl.controller.faults import KINDS, Injection, parse_injection
+
+__all__ = [
+    "KINDS",
+    "Controller",
+    "Injection",
+    "build_controller",
+    "default_version",
+    "parse_injection",
+    "parse_version",
+]
+
+
+def build_controller(
+    model: str = "ur5e",
+    backend: str = "sim",
+    host: str = "127.0.0.1",
+    version: str | None = None,
+    calibration: str | None = None,
+    injections: list[Injection] | None = None,
+    unlock_delay: float = 5.0,
+    control_port: int = 30010,
+) -> Controller:
+    """A controller for ``model`` (or the calibrated model in the ``calibration`` cal.toml
+    file) whose arm is the ``backend`` (``"sim"`` or ``"kinematic"``) at the model's home.
+
+    Not started: call :meth:`Controller.start`.
+    """
+    from urctl.errors import InvalidInputError
+    from urctl.models import model as get_model
+
+    if calibration:
+        from urctl.calibration import load
+
+        m = load(calibration)
+    else:
+        m = get_model(model)
+    robot: Any
+    if backend == "sim":
+        from urctl.backends.sim import SimRobot
+
+        robot = SimRobot(m, control_rate_hz=m.control_rate_hz)
+    elif backend == "kinematic":
+        from urctl.backends.kinematic import KinematicRobot
+
+        robot = KinematicRobot(m, control_rate_hz=m.control_rate_hz)
+    else:
+        raise InvalidInputError(f"unknown backend {backend!r}; choose sim or kinematic")
+    return Controller(
+        robot,
+        m,
+        host=host,
+        version=parse_version(version) if version else None,
+        injections=injections,
+        unlock_delay=unlock_delay,
+        control_port=control_port,
+    )

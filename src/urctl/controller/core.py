@@ -1,0 +1,483 @@
+"""The emulated UR controller: a real-time control loop over a urctl backend, serving the
+RTDE (30004), dashboard (29999), script (30003) and primary (30001) ports on one host.
+
+The loop runs at the model's control rate (500 Hz e-Series, 125 Hz CB3) paced by the wall
+clock: period ``k`` ends at ``t0 + k * period``, robot time (RTDE ``timestamp``) is
+``k * period``. Each period it reads the command registers (:mod:`.script`), streams the
+commanded joints to the backend (``robot.servo``), computes the RTDE outputs (TCP pose
+from the model's forward kinematics, the calibrated model's with ``--calibration``) and
+sends every started output recipe that is due. If the loop falls more than 50 ms behind
+(the machine was busy), it re-anchors its clock instead of racing to catch up; the count
+of such slips is in ``state``.
+
+Run it with ``urctl controller`` (a separate process: ur_rtde holds the GIL in its
+constructors, so a client in the same Python process would stall the loop).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl.backends.base import Robot
+from urctl.controller import dashboard
+from urctl.controller.faults import Injection, serve_control
+from urctl.controller.rtde_server import RtdeConnection
+from urctl.controller.script import ControlScript
+from urctl.controller.state import (
+    ROBOT_POWER_OFF,
+    SAFETY_NORMAL,
+    SAFETY_PROTECTIVE_STOP,
+    SAFETY_ROBOT_EMERGENCY_STOP,
+    ControllerState,
+)
+from urctl.controller.tcp import TcpServer
+from urctl.errors import InvalidInputError
+from urctl.kinematics.fk import fk
+from urctl.models import URModel
+from urctl.se3 import pose_to_vector
+
+Array = NDArray[np.float64]
+log = logging.getLogger("urctl.controller")
+
+RTDE_PORT = 30004
+DASHBOARD_PORT = 29999
+SCRIPT_PORT = 30003
+PRIMARY_PORT = 30001
+CONTROL_PORT = 30010
+#: Re-anchor the loop clock when it is this far behind (s).
+MAX_LAG_S = 0.05
+#: Primary-interface robot state messages per second.
+PRIMARY_RATE_HZ = 10.0
+#: Joint mode code "running" (RTDE joint_mode, every joint).
+JOINT_RUNNING = 253
+
+
+def default_version(model: URModel) -> tuple[int, int, int, int]:
+    """A controller version matching the model's series (ur_rtde picks 500/125 Hz by it)."""
+    return (5, 12, 0, 1101534) if model.series == "e" else (3, 15, 7, 106331)
+
+
+def parse_version(text: str) -> tuple[int, int, int, int]:
+    """``"5.12.0"`` or ``"5.12.0.1101534"`` -> four integers."""
+    parts = text.strip().split(".")
+    try:
+        nums = [int(p) for p in parts]
+    except ValueError:
+        raise InvalidInputError(
+            f"--version {text!r}: write MAJOR.MINOR.BUGFIX[.BUILD], e.g. 5.12.0"
+        ) from None
+    if not 3 <= len(nums) <= 4 or any(n < 0 for n in nums):
+        raise InvalidInputError(
+            f"--version {text!r}: write MAJOR.MINOR.BUGFIX[.BUILD], e.g. 5.12.0"
+        )
+    if len(nums) == 3:
+        nums.append(1101534 if nums[0] >= 5 else 106331)
+    return (nums[0], nums[1], nums[2], nums[3])
+
+
+@dataclass
+class ServoStats:
+    """Arrival times (perf_counter, s) of servoJ packets, to measure the client's period."""
+
+    arrivals: list[float] = field(default_factory=list)
+    max_kept: int = 60000
+
+    def add(self, t: float) -> None:
+        if len(self.arrivals) >= self.max_kept:
+            del self.arrivals[: self.max_kept // 2]
+        self.arrivals.append(t)
+
+    def summary(self) -> dict[str, Any]:
+        a = np.asarray(self.arrivals)
+        if a.size < 3:
+            return {"count": int(a.size)}
+        d = np.diff(a)
+        return {
+            "count": int(a.size),
+            "mean_period_s": float(np.mean(d)),
+            "median_period_s": float(np.median(d)),
+            "p99_period_s": float(np.percentile(d, 99)),
+            "max_period_s": float(np.max(d)),
+            "span_s": float(a[-1] - a[0]),
+        }
+
+
+class Controller:
+    """The emulator: state, control loop and servers for one host address.
+
+    Args:
+        robot: the backend moving the arm (``SimRobot`` or ``KinematicRobot``), built with
+            ``control_rate_hz=model.control_rate_hz``.
+        model: the model the controller computes poses with (calibrated with
+            ``--calibration``); also the one served on the primary interface.
+        host: the address to bind (any of 127.0.0.0/8 for local tests).
+        version: controller version (ur_rtde reads it; major 5 is e-Series).
+        injections: faults due at robot times after the first script start.
+        unlock_delay: seconds after a protective stop before the dashboard unlocks it.
+        control_port: the fault/control line port (0: none).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        model: URModel,
+        host: str = "127.0.0.1",
+        version: tuple[int, int, int, int] | None = None,
+        injections: list[Injection] | None = None,
+        unlock_delay: float = 5.0,
+        control_port: int = CONTROL_PORT,
+    ) -> None:
+        self.robot = robot
+        self.model = model
+        self.host = host
+        self.period = float(robot.control_period)
+        self.rate_hz = 1.0 / self.period
+        self.state = ControllerState(version=version or default_version(model))
+        self.state.robot_model_name = (
+            model.name.upper().removesuffix("E") if model.series == "e" else model.name.upper()
+        )
+        self.unlock_delay = float(unlock_delay)
+        self.injections = sorted(injections or [], key=lambda i: i.at_s)
+        self.control_port = control_port
+        self.script = ControlScript(
+            self.state, robot.q(), model.qd_max, self.period, self._script_protective_stop
+        )
+        self.servo = ServoStats()
+        self.k = 0
+        self.slips = 0
+        self.first_script_time: float | None = None
+        self._stop = threading.Event()
+        self._rtde: list[RtdeConnection] = []
+        self._servers: list[TcpServer] = []
+        self._loop_thread: threading.Thread | None = None
+        self._prev_pose: Array | None = None
+        self._exec_time = 0.0
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def robot_time(self) -> float:
+        return self.k * self.period
+
+    def ports(self) -> dict[str, int]:
+        ports = {
+            "rtde": RTDE_PORT,
+            "dashboard": DASHBOARD_PORT,
+            "script": SCRIPT_PORT,
+            "primary": PRIMARY_PORT,
+        }
+        if self.control_port:
+            ports["control"] = self.control_port
+        return ports
+
+    def start(self) -> None:
+        """Bind every port and start the loop (raises ``OSError`` if a port is taken)."""
+        # warm up: the first forward kinematics may compile or load numba kernels (~1 s),
+        # which must not happen inside the first control period
+        self._outputs(self.robot.q())
+        self._prev_pose = None
+        refuse = self._refusing
+        specs = [
+            ("rtde", RTDE_PORT, self._serve_rtde, refuse),
+            ("dashboard", DASHBOARD_PORT, lambda s: dashboard.serve(s, self), refuse),
+            ("script", SCRIPT_PORT, self._serve_script, refuse),
+            ("primary", PRIMARY_PORT, self._serve_primary, refuse),
+        ]
+        if self.control_port:
+            specs.append(
+                ("control", self.control_port, lambda s: serve_control(s, self), lambda: False)
+            )
+        try:
+            for name, port, handler, ref in specs:
+                self._servers.append(TcpServer(name, self.host, port, handler, ref))
+        except OSError:
+            for s in self._servers:
+                s.close()
+            raise
+        for s in self._servers:
+            s.start()
+        self._loop_thread = threading.Thread(target=self._loop, name="control-loop", daemon=True)
+        self._loop_thread.start()
+
+    def request_stop(self) -> None:
+        self._stop.set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until :meth:`request_stop` (or ``timeout``); whether it was requested."""
+        return self._stop.wait(timeout)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._loop_thread is not None:
+            self._loop_thread.join(timeout=2.0)
+        for s in self._servers:
+            s.close()
+        self.robot.close()
+
+    def _refusing(self) -> bool:
+        return time.monotonic() < self.state.refuse_until
+
+    # ------------------------------------------------------------------ the loop
+    def _loop(self) -> None:
+        t0 = time.perf_counter()
+        k0 = 0
+        while not self._stop.is_set():
+            start = time.perf_counter()
+            with self.state.lock:
+                self._tick()
+            self._exec_time = time.perf_counter() - start
+            deadline = t0 + (self.k - k0) * self.period
+            now = time.perf_counter()
+            if now < deadline:
+                time.sleep(deadline - now)
+            elif now - deadline > MAX_LAG_S:
+                self.slips += 1
+                t0, k0 = now, self.k
+
+    def _tick(self) -> None:
+        robot = self.robot
+        q_meas = robot.q()
+        self.script.tick(q_meas)
+        q_cmd = np.clip(self.script.q_cmd, self.model.q_min, self.model.q_max)
+        robot.servo(q_cmd)
+        self.k += 1
+        self._fire_injections()
+        values = self._outputs(q_cmd)
+        for conn in list(self._rtde):
+            conn.publish(self.k, values)
+
+    def _outputs(self, q_cmd: Array) -> dict[str, Any]:
+        st = self.state
+        q = self.robot.q()
+        T_tcp = self.script.T_tool0_tcp
+        pose = pose_to_vector(fk(self.model, q) @ T_tcp)
+        target_pose = pose_to_vector(fk(self.model, q_cmd) @ T_tcp)
+        # linear TCP speed by finite difference; the angular part is not computed (zero)
+        speed = np.zeros(6)
+        if self._prev_pose is not None:
+            speed[:3] = (pose[:3] - self._prev_pose[:3]) / self.period
+        self._prev_pose = pose
+        slider = st.speed_slider
+        values: dict[str, Any] = {
+            "timestamp": self.robot_time,
+            "actual_q": q.tolist(),
+            "actual_qd": self.robot.qd().tolist(),
+            "target_q": q_cmd.tolist(),
+            "target_qd": self.script.qd_cmd.tolist(),
+            "actual_TCP_pose": pose.tolist(),
+            "target_TCP_pose": target_pose.tolist(),
+            "actual_TCP_speed": speed.tolist(),
+            "target_TCP_speed": speed.tolist(),
+            "robot_mode": st.robot_mode,
+            "safety_mode": st.safety_mode,
+            "safety_status": st.safety_mode,
+            "robot_status_bits": st.robot_status_bits,
+            "safety_status_bits": st.safety_status_bits,
+            "runtime_state": st.runtime_state,
+            "speed_scaling": slider,
+            "target_speed_fraction": slider,
+            "actual_digital_output_bits": st.digital_out,
+            "joint_mode": [JOINT_RUNNING] * 6,
+            "joint_temperatures": [30.0] * 6,
+            "actual_main_voltage": 48.0,
+            "actual_robot_voltage": 48.0 if st.robot_mode != ROBOT_POWER_OFF else 0.0,
+            "actual_execution_time": self._exec_time,
+            "actual_tool_accelerometer": [0.0, 0.0, 9.81],
+        }
+        for i in range(48):
+            values[f"output_int_register_{i}"] = st.out_int[i]
+            values[f"output_double_register_{i}"] = st.out_double[i]
+        return values
+
+    # ------------------------------------------------------------------ faults
+    def _fire_injections(self) -> None:
+        if self.first_script_time is None:
+            return
+        while (
+            self.injections and self.robot_time >= self.first_script_time + self.injections[0].at_s
+        ):
+            inj = self.injections.pop(0)
+            log.warning("injected fault %s at robot time %.3f s", inj.kind, self.robot_time)
+            self.fault(inj.kind, inj.arg)
+
+    def fault(self, kind: str, arg: float | None = None) -> None:
+        """Raise a controller-level fault now (see :mod:`urctl.controller.faults`)."""
+        st = self.state
+        with st.lock:
+            q = self.robot.q()
+            if kind == "protective_stop":
+                st.safety_mode = SAFETY_PROTECTIVE_STOP
+                st.protective_stop_time = self.robot_time
+                self.stop_program("protective stop")
+            elif kind == "emergency_stop":
+                st.safety_mode = SAFETY_ROBOT_EMERGENCY_STOP
+                st.robot_mode = ROBOT_POWER_OFF
+                self.stop_program("emergency stop")
+            elif kind == "program_stopped":
+                self.stop_program("stopped from the pendant")
+            elif kind == "remote_control_off":
+                st.remote_control = False
+                self.stop_program("switched to Local control")
+            elif kind == "speed_slider":
+                st.speed_slider = 0.5 if arg is None else float(arg)
+            elif kind == "connection_drop":
+                st.refuse_until = time.monotonic() + (arg or 0.0)
+            else:
+                raise InvalidInputError(f"unknown fault {kind!r}")
+            if kind in ("protective_stop", "emergency_stop"):
+                self.script.hold(q)
+        if kind == "connection_drop":
+            for s in self._servers:
+                if s.name != "control":
+                    s.drop_clients()
+
+    def clear(self, kind: str) -> None:
+        """Undo a fault the pendant would undo (button released, mode switched back)."""
+        st = self.state
+        with st.lock:
+            if kind == "emergency_stop":
+                if st.safety_mode == SAFETY_ROBOT_EMERGENCY_STOP:
+                    st.safety_mode = SAFETY_NORMAL  # robot stays POWER_OFF until power on
+            elif kind == "remote_control_off":
+                st.remote_control = True
+            elif kind == "speed_slider":
+                st.speed_slider = 1.0
+            elif kind == "protective_stop":
+                if st.safety_mode == SAFETY_PROTECTIVE_STOP:
+                    st.safety_mode = SAFETY_NORMAL
+            else:
+                raise InvalidInputError(
+                    f"cannot clear {kind!r}; clear emergency_stop, remote_control_off, "
+                    "speed_slider or protective_stop"
+                )
+
+    def _script_protective_stop(self, reason: str) -> None:
+        self.fault("protective_stop")
+
+    def stop_program(self, reason: str) -> None:
+        """Stop the running program (if any); the arm holds where it is."""
+        with self.state.lock:
+            if self.state.program_running:
+                log.info("program stopped: %s", reason)
+            self.script.stop(self.robot.q())
+            self.robot.stop()
+
+    def hand(self, q: list[float]) -> None:
+        """Move the arm by hand to ``q`` (rad): only in teach mode (freedrive)."""
+        with self.state.lock:
+            if not self.script.teach:
+                raise InvalidInputError("hand: the robot is not in teach mode (teachMode first)")
+            qa = np.clip(np.asarray(q, dtype=np.float64), self.model.q_min, self.model.q_max)
+            reset = getattr(self.robot, "reset", None)
+            if reset is not None:
+                reset(qa)
+            self.script.hold(qa)
+
+    # ------------------------------------------------------------------ servers
+    def _serve_rtde(self, sock: Any) -> None:
+        conn = RtdeConnection(sock, self)
+        with self.state.lock:
+            self._rtde.append(conn)
+        conn.serve()
+
+    def rtde_closed(self, conn: RtdeConnection) -> None:
+        conn.release()
+        with self.state.lock:
+            if conn in self._rtde:
+                self._rtde.remove(conn)
+
+    def rtde_inputs(self, names: list[str], values: list[Any], t_arrival: float) -> None:
+        with self.state.lock:
+            self.state.write_inputs(names, values)
+            if names and names[0] == "input_int_register_0" and values[0] == 11:
+                self.servo.add(t_arrival)
+
+    def _serve_script(self, sock: Any) -> None:
+        buf = b""
+        while True:
+            chunk = sock.recv(65536)
+            if not chunk:
+                return
+            buf += chunk
+            text = buf.decode("utf-8", "replace")
+            lines = [ln for ln in text.splitlines() if ln.strip()]
+            if not lines:
+                continue
+            first = lines[0].strip()
+            if first.startswith(("def ", "sec ")):
+                if lines[-1].strip() == "end" and text.endswith("\n"):
+                    self.script_received(text)
+                    buf = b""
+            elif text.endswith("\n"):
+                log.info("script port: single commands are not executed: %r", text.strip()[:80])
+                buf = b""
+
+    def script_received(self, text: str) -> None:
+        """A program arrived on the script port: the rtde_control script starts (it
+        replaces a running program); any other program is not executed."""
+        st = self.state
+        with st.lock:
+            if not st.remote_control:
+                log.warning("script ignored: the robot is in Local control")
+                return
+            if "def rtde_control" not in text and "RTDE Control Script" not in text:
+                log.warning("script port: only ur_rtde's rtde_control script is emulated; ignored")
+                return
+            if not st.can_move:
+                log.warning("script ignored: the robot cannot move (safety stop or power off)")
+                return
+            self.script.start(self.robot.q())
+            st.script_uploaded += 1
+            if self.first_script_time is None:
+                self.first_script_time = self.robot_time
+
+    def _serve_primary(self, sock: Any) -> None:
+        message = primary_message(self.model, self.state.version)
+        if message is None:  # hook: no encoder available, keep the port open and silent
+            while sock.recv(4096):
+                pass
+            return
+        hello, state_msg = message
+        sock.sendall(hello + state_msg)
+        while not self._stop.wait(1.0 / PRIMARY_RATE_HZ):
+            sock.sendall(state_msg)
+
+    # ------------------------------------------------------------------ inspection
+    def snapshot(self) -> dict[str, Any]:
+        st = self.state
+        with st.lock:
+            return {
+                "time_s": self.robot_time,
+                "q": self.robot.q().tolist(),
+                "robot_mode": st.robot_mode,
+                "safety_mode": st.safety_mode,
+                "program_running": st.program_running,
+                "remote_control": st.remote_control,
+                "speed_slider": st.speed_slider,
+                "digital_out": st.digital_out,
+                "teach": self.script.teach,
+                "scripts_uploaded": st.script_uploaded,
+                "loop_slips": self.slips,
+                "control_rate_hz": self.rate_hz,
+                "servo": self.servo.summary(),
+            }
+
+
+def primary_message(
+    model: URModel, version: tuple[int, int, int, int]
+) -> tuple[bytes, bytes] | None:
+    """The primary interface's version message and robot state message (with the
+    KinematicsInfo sub-package of ``model``), from :mod:`urctl.calibration.primary`; ``None``
+    when that module is not available (the port then stays silent)."""
+    try:
+        from urctl.calibration.primary import robot_state_message, version_message
+    except ImportError:
+        return None
+    hello = version_message(version[0], version[1], version[2], version[3])
+    return hello, robot_state_message(model)

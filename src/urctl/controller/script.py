@@ -1,0 +1,259 @@
+"""The register protocol of ur_rtde's ``rtde_control.script``, emulated (no URScript runs).
+
+ur_rtde uploads ``rtde_control.script`` on port 30003 and then talks to it through RTDE
+registers (read from the script text shipped in ur_rtde 1.6.x):
+
+- the command id in ``input_int_register_0`` (0 = none), its arguments in
+  ``input_double_register_0..``, the async flag of moves and stops in
+  ``input_int_register_1``;
+- ``output_int_register_0``: 1 ready for a command, 2 done with it. Real-time commands
+  (servoJ 11, speedJ 9, getStepTime 26, ...) are processed and answered 1 at once; the
+  others are processed once (the script blocks inside a synchronous move) and answered 2,
+  and the client then writes 0, which the script answers 1;
+- ``output_int_register_2``: the async progress word: bits 24-30 the operation id (counts
+  up when an async operation starts), bits 16-23 a write counter, bit 15 set while an async
+  operation runs, bits 0-14 its progress.
+
+Emulated commands: moveJ 1 (sync and async), servoJ 11, servoStop 16, teachMode 18,
+endTeachMode 19, getStepTime 26, setTcp 29, triggerProtectiveStop 31, stopL 33 and
+stopJ 34 (both as ``stopj``), stopScript 255. Any other command is answered as done (or
+ready, if real-time) without effect, and named once in the controller's log.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from urctl.controller.motion import JointMove, JointStop, servo_step
+from urctl.controller.state import ControllerState
+from urctl.se3 import pose_from_vector
+
+Array = NDArray[np.float64]
+log = logging.getLogger("urctl.controller")
+
+MOVEJ = 1
+SERVOJ = 11
+SERVO_STOP = 16
+TEACH_MODE = 18
+END_TEACH_MODE = 19
+GET_STEPTIME = 26
+SET_TCP = 29
+PROTECTIVE_STOP = 31
+STOPL = 33
+STOPJ = 34
+STOP_SCRIPT = 255
+#: The script's real-time command ids (processed every cycle, answered "ready").
+REALTIME = frozenset({24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71})
+#: servoStop's default deceleration when the client sends none (rad/s^2).
+DEFAULT_STOP_DECEL = 10.0
+READY, DONE = 1, 2
+
+
+class ControlScript:
+    """The running ``rtde_control`` script: reads the command registers each control period
+    and produces the commanded joints (:attr:`q_cmd`, :attr:`qd_cmd`).
+
+    ``on_protective_stop`` is called for triggerProtectiveStop (the controller owns the
+    safety state).
+    """
+
+    def __init__(
+        self,
+        state: ControllerState,
+        q0: Array,
+        qd_max: Array,
+        period: float,
+        on_protective_stop: Callable[[str], None],
+    ) -> None:
+        self.state = state
+        self.period = period
+        self.qd_max = np.asarray(qd_max, dtype=np.float64)
+        self.q_cmd = np.asarray(q0, dtype=np.float64).copy()
+        self.qd_cmd = np.zeros(6)
+        self.T_tool0_tcp = np.eye(4)
+        self.teach = False
+        self.servo_target: Array | None = None
+        self.motion: Any = None  # JointMove / JointStop running (sync or async)
+        self.blocking = False  # the script is inside a synchronous command
+        self.motion_async = False
+        self.executing = False
+        self._async_wr = 0
+        self._async_op = 0
+        self._unknown: set[int] = set()
+        self._on_protective_stop = on_protective_stop
+        self.servo_arrivals: list[float] = []
+
+    # ------------------------------------------------------------------ program
+    def start(self, q: Array) -> None:
+        """A freshly uploaded script starts: ready for a command, nothing moving."""
+        self.state.program_running = True
+        self.state.program_name = "rtde_control"
+        self.executing = False
+        self.blocking = False
+        self.motion = None
+        self.servo_target = None
+        self.teach = False
+        self.hold(q)
+        self._async_write(-1)  # reset_async_progress()
+        self.state.out_int[0] = READY
+
+    def stop(self, q: Array) -> None:
+        """The program stops (stopScript, dashboard stop, a safety stop): motion ends where
+        the arm is. The registers keep their last values, as on the real controller."""
+        self.state.program_running = False
+        if self.motion is not None and self.motion_async:
+            self._async_write(-1)
+        self.motion = None
+        self.blocking = False
+        self.servo_target = None
+        self.teach = False
+        self.hold(q)
+
+    def hold(self, q: Array) -> None:
+        self.q_cmd = np.asarray(q, dtype=np.float64).copy()
+        self.qd_cmd = np.zeros(6)
+
+    # ------------------------------------------------------------------ one period
+    def tick(self, q_meas: Array) -> None:
+        """One control period: read the command registers (if the program runs and may
+        move) and advance the commanded joints."""
+        st = self.state
+        if not st.program_running:
+            return
+        if not st.can_move:
+            # a safety stop stops the program through the controller; until then hold
+            self.hold(q_meas)
+            return
+        self._read_command(q_meas)
+        self._advance(q_meas)
+
+    def _read_command(self, q_meas: Array) -> None:
+        st = self.state
+        if self.blocking:
+            if self.motion is None or self.motion.done:
+                self.blocking = False
+                self.motion = None
+                st.out_int[0] = DONE
+            return
+        cmd = st.in_int(0)
+        if cmd in REALTIME:
+            self._realtime(cmd)
+            st.out_int[0] = READY
+        elif cmd == 0:
+            self.executing = False
+            st.out_int[0] = READY
+        elif not self.executing:
+            self.executing = True
+            self._process(cmd, q_meas)
+
+    def _advance(self, q_meas: Array) -> None:
+        if self.teach:
+            self.hold(q_meas)  # freedrive: the arm goes where the hand puts it
+            return
+        dt = self.period
+        if self.motion is not None:
+            self.q_cmd, self.qd_cmd = self.motion.step(dt)
+            if self.motion.done and not self.blocking:
+                if self.motion_async:
+                    self._async_write(-1)  # signal_async_operation_finished()
+                self.motion = None
+        elif self.servo_target is not None:
+            qd_max = self.qd_max * max(self.state.speed_slider, 0.0)
+            self.q_cmd, self.qd_cmd = servo_step(self.q_cmd, self.servo_target, qd_max, dt)
+        else:
+            self.qd_cmd = np.zeros(6)
+
+    # ------------------------------------------------------------------ commands
+    def _args(self, n: int) -> Array:
+        return np.array([self.state.in_double(i) for i in range(n)])
+
+    def _realtime(self, cmd: int) -> None:
+        st = self.state
+        if cmd == SERVOJ:
+            if self.servo_target is None:  # servo thread starts; a running move ends
+                self._end_motion()
+            self.servo_target = self._args(6)
+        elif cmd == GET_STEPTIME:
+            # CB3 answers 0.0 (the e-Series-only script line is stripped there).
+            st.out_double[0] = self.period if st.is_e_series else 0.0
+        elif cmd not in self._unknown:
+            self._unknown.add(cmd)
+            log.info("real-time command %d is not emulated (answered ready)", cmd)
+
+    def _process(self, cmd: int, q_meas: Array) -> None:
+        st = self.state
+        done = True
+        if cmd == MOVEJ:
+            q, v, a = self._args(6), st.in_double(6), st.in_double(7)
+            is_async = st.in_int(1) == 1
+            self._end_motion()
+            self.servo_target = None
+            s = st.speed_slider
+            self.motion = JointMove(self.q_cmd, q, v * s, a * s * s)
+            self.motion_async = is_async
+            if is_async:
+                self._async_write(0)  # signal_async_operation_started()
+            else:
+                self.blocking = True
+                done = False
+        elif cmd in (STOPJ, STOPL):
+            decel = st.in_double(0) or DEFAULT_STOP_DECEL
+            is_async = st.in_int(1) == 1
+            self._end_motion()
+            self.servo_target = None
+            self.motion = JointStop(self.q_cmd, self.qd_cmd, decel)
+            self.motion_async = is_async
+            if is_async:
+                self._async_write(0)
+            else:
+                self.blocking = True
+                done = False
+        elif cmd == SERVO_STOP:
+            decel = st.in_double(0) or DEFAULT_STOP_DECEL
+            self.servo_target = None
+            self._end_motion()
+            self.motion = JointStop(self.q_cmd, self.qd_cmd, decel)
+            self.motion_async = False
+            self.blocking = True
+            done = False
+        elif cmd == TEACH_MODE:
+            self._end_motion()
+            self.servo_target = None
+            self.teach = True
+        elif cmd == END_TEACH_MODE:
+            self.teach = False
+            self.hold(q_meas)
+        elif cmd == SET_TCP:
+            self.T_tool0_tcp = pose_from_vector(self._args(6))
+        elif cmd == PROTECTIVE_STOP:
+            self._on_protective_stop("triggerProtectiveStop")
+            done = False
+        elif cmd == STOP_SCRIPT:
+            self.stop(q_meas)
+            done = False
+        elif cmd not in self._unknown:
+            self._unknown.add(cmd)
+            log.info("command %d is not emulated (answered done)", cmd)
+        if done:
+            st.out_int[0] = DONE
+
+    def _end_motion(self) -> None:
+        """stop_async_move(): a running async move or stop ends here (signals finished)."""
+        if self.motion is not None and self.motion_async:
+            self._async_write(-1)
+        self.motion = None
+
+    def _async_write(self, value: int) -> None:
+        """write_async_progress_register(value): 0 starts an operation, < 0 ends it."""
+        self._async_wr = 0 if self._async_wr >= 127 else self._async_wr + 1
+        if value == 0:
+            self._async_op = 0 if self._async_op >= 127 else self._async_op + 1
+        reg = self._async_wr * 65536 + self._async_op * 16777216
+        if value >= 0:
+            reg += (value & 0x7FFF) + 32768
+        self.state.out_int[2] = reg
