@@ -247,11 +247,11 @@ FAULTS = [
     ("program_stopped", "program_stopped", 0),
     ("overrun", "stall", 0),
     ("speed_slider", "stall", 0),
-    # Seen only over the detection window of stall_periods (10 at 500 Hz = 20 ms). The
+    # Seen only over the detection window of stall_periods (25 at 500 Hz = 50 ms). The
     # stand-in freezes the last timestamp read, which is the one robot time read at the end
     # of the fault's own period, so the stale count starts one period later.
-    ("stale", "disconnect", 10),
-    ("stall", "stall", 10),
+    ("stale", "disconnect", 25),
+    ("stall", "stall", 25),
 ]
 
 

@@ -184,9 +184,6 @@ class LibraryOutput:
         text = raw.decode("utf-8", errors="replace").strip()
         if not text:
             return
-        if not LIBRARY_LINE.search(text):
-            stream.passthrough(raw)
-            return
         log.debug("ur_rtde (fd %d): %s", stream.fd, text)
         with self._lock:
             self._pending.append(text)

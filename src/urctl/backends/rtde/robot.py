@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import threading
 import time as _time
 from collections.abc import Callable
@@ -75,6 +76,13 @@ SERVO_STOP_DECEL = 10.0
 #: Largest gap (s) between two servo targets while the arm moves before the stream counts
 #: as stalled (the client fell behind; a garbage-collection pause, a busy machine).
 MAX_STREAM_GAP_S = 0.05
+#: Default stall/stale detection window (s): the measured joints frozen, or the RTDE
+#: timestamp not advancing, for this long. 50 ms, not less: on a loaded client machine the
+#: receive thread can miss 20-40 ms of packets without anything being wrong.
+STALL_WINDOW_S = 0.05
+#: A servo call more than this many periods behind its schedule starts a new schedule
+#: (fewer: the schedule is kept and the following periods catch up).
+RESYNC_PERIODS = 3
 #: Bound (s) on one blocking ur_rtde command (servoStop, stopJ, setTcp, teachMode, moveJ's
 #: start, stopScript, a digital output): the library itself waits up to 300 s
 #: (``UR_EXECUTION_TIMEOUT``) for the script's "done". The call runs in a worker thread
@@ -151,8 +159,14 @@ class RtdeRobot:
         probe: probe the ports first (default: only when the interfaces are ur_rtde's).
         stall_periods: the stream counts as stalled when the measured joints stay frozen (or
             the robot's timestamp stops) for this many consecutive periods while commanded
-            to move (default: 20 ms worth, at least 3 periods).
-        max_stream_gap_s: largest time between two servo targets while moving (s).
+            to move (default: :data:`STALL_WINDOW_S` worth, at least 3 periods).
+        max_stream_gap_s: largest time between two servo targets while moving (s; default
+            :data:`MAX_STREAM_GAP_S`).
+
+    Environment: ``URCTL_RTDE_STALL_S`` (seconds) replaces the defaults of both detection
+    windows (``stall_periods`` worth and ``max_stream_gap_s``), for clients that cannot
+    keep 50 ms timing (a loaded machine, the tests running ``urctl controller`` next to
+    other jobs); explicit arguments win.
     """
 
     name = "rtde"
@@ -174,7 +188,7 @@ class RtdeRobot:
         interfaces: RtdeInterfaces | tuple[Callable[..., Any], ...] | None = None,
         probe: bool | None = None,
         stall_periods: int | None = None,
-        max_stream_gap_s: float = MAX_STREAM_GAP_S,
+        max_stream_gap_s: float | None = None,
     ) -> None:
         if not isinstance(model, URModel):
             raise InvalidInputError("model must be a urctl URModel, e.g. urctl.model('ur5e')")
@@ -188,6 +202,9 @@ class RtdeRobot:
         if frequency is not None:
             check_range(frequency, 1.0, 500.0, "frequency (Hz)")
         check_range(connect_timeout_s, 0.1, 60.0, "connect_timeout_s (s)")
+        window = _env_window()
+        if max_stream_gap_s is None:
+            max_stream_gap_s = window if window is not None else MAX_STREAM_GAP_S
         check_range(max_stream_gap_s, 0.001, 10.0, "max_stream_gap_s (s)")
         check_gripper_output(gripper_output)
         if not isinstance(tool, Tool):
@@ -245,7 +262,7 @@ class RtdeRobot:
         n_stall = (
             stall_periods
             if stall_periods is not None
-            else max(3, round(0.02 / self.control_period))
+            else max(3, round((window or STALL_WINDOW_S) / self.control_period))
         )
         if isinstance(n_stall, bool) or not isinstance(n_stall, int) or n_stall < 2:
             raise InvalidInputError(f"stall_periods must be an integer >= 2, got {stall_periods!r}")
@@ -332,11 +349,18 @@ class RtdeRobot:
                     advice="stream_gap",
                 )
             if late > self.control_period:
+                # behind schedule: keep it (this period is short, the schedule catches
+                # up) unless more than RESYNC_PERIODS behind, then start a new one
                 if self._moving:
                     self.overruns += 1
-                t_start = now
+                if late > RESYNC_PERIODS * self.control_period:
+                    t_start = now
         if self._mode is ControlMode.MOVEJ:
             self._blocking(ctrl.stopJ, STOPJ_DECEL, False)
+        # The state first: a link lost during the last wait is found before servoJ, which
+        # would otherwise run into ur_rtde's own reconnect (100+ ms inside the call).
+        self._check_faults()
+        t_call = _time.perf_counter()
         ok = self._call(
             ctrl.servoJ,
             [float(v) for v in q_t],
@@ -346,6 +370,7 @@ class RtdeRobot:
             self.lookahead_time,
             self.gain,
         )
+        took = _time.perf_counter() - t_call
         self._mode = ControlMode.SERVO
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
         self._q_ref = q_t
@@ -354,6 +379,13 @@ class RtdeRobot:
             self._check_faults()
             self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
         self._check_faults()
+        if took > self.max_stream_gap_s:
+            # a real-time command that blocked: ur_rtde reconnected inside it, or waited
+            # for a script that is not ready
+            self._raise_fault(
+                FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
+                f"servoJ blocked for {took * 1000:.0f} ms inside ur_rtde",
+            )
         self._check_stall(commanded_moving=self._moving)
         self._call(ctrl.waitPeriod, t_start)
         self._t_period = t_start + self._dt_td
@@ -745,6 +777,14 @@ class RtdeRobot:
             self._events.append(RobotEvent(self._time_quiet(), "library_output", {"lines": lines}))
         return lines
 
+    def _library_reconnected(self) -> bool:
+        """ur_rtde said it lost the link or reconnected (in what it printed lately)."""
+        self._collect_library_lines()
+        return any(
+            "reconnect" in x.lower() or "lost connection" in x.lower()
+            for x in self._library_lines[-20:]
+        )
+
     def _time_quiet(self) -> float:
         try:
             return self.time
@@ -862,6 +902,21 @@ class RtdeRobot:
             f"RtdeRobot({self.model.name!r}, host={self.host!r}, "
             f"{1.0 / self.control_period:.0f} Hz, speed_fraction={self.speed_fraction})"
         )
+
+
+def _env_window() -> float | None:
+    """``URCTL_RTDE_STALL_S`` (s) when set to a number in [0.01, 10], else ``None``."""
+    raw = os.environ.get("URCTL_RTDE_STALL_S")
+    if raw is None or not raw.strip():
+        return None
+    try:
+        v = float(raw)
+    except ValueError:
+        raise InvalidInputError(
+            f"URCTL_RTDE_STALL_S must be a number of seconds, got {raw!r}"
+        ) from None
+    check_range(v, 0.01, 10.0, "URCTL_RTDE_STALL_S (s)")
+    return v
 
 
 def _seconds(dt: Any) -> float:

@@ -1,0 +1,444 @@
+"""The rtde backend end to end: the real ur_rtde 1.6 library over TCP against ``urctl
+controller`` (tests/controller_proc.py starts it in a subprocess on its own 127.x.y.z).
+
+Nothing here uses the stand-in: every call goes through ur_rtde's C++ client, its RTDE
+recipes, its uploaded control script (interpreted by the emulator) and its dashboard
+client. What that does NOT show: timing and behaviour of a real controller or URSim
+(the emulator's answers follow UR's manuals as far as its author knew them).
+
+The fast tests drive :class:`~urctl.backends.rtde.RtdeRobot` in-process (connecting takes
+~30 ms); the CLI tests run ``urctl ... --backend rtde`` as a subprocess (its exit code and
+its exact stderr) and are marked slow (each is 5-20 s on the loaded 2-core machine).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rtde_control")
+pytest.importorskip("rtde_receive")
+
+from controller_proc import SRC, running_controller  # noqa: E402
+
+import urctl  # noqa: E402
+from urctl import se3  # noqa: E402
+from urctl.backends.base import GRIPPER, PEN  # noqa: E402
+from urctl.backends.rtde import RtdeRobot  # noqa: E402
+from urctl.errors import FaultKind, RobotFaultError  # noqa: E402
+from urctl.kinematics.fk import fk  # noqa: E402
+
+UR5E = urctl.model("ur5e")
+#: Final pose tolerances of the issue: 0.5 mm and 5e-3 (rotation-vector angle, rad).
+TOL_P = 5e-4
+TOL_R = 5e-3
+#: The emulator is a Python process next to other jobs on 2 shared cores: its RTDE stream
+#: can pause 20-50 ms, which the default 50 ms stale window would call a lost link.
+STALL_ENV = {"URCTL_RTDE_STALL_S": "1.0"}
+
+
+@pytest.fixture(autouse=True)
+def _stall_window(monkeypatch):
+    for k, v in STALL_ENV.items():
+        monkeypatch.setenv(k, v)
+
+
+def rot_err(R_a, R_b) -> float:
+    """Angle (rad) of the rotation between two rotation matrices."""
+    c = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
+    return float(math.acos(max(-1.0, min(1.0, c))))
+
+
+def pose_errors(v_meas, v_goal) -> tuple[float, float]:
+    """Position (m) and rotation (rad) error between two UR pose vectors."""
+    A, B = se3.pose_from_vector(np.asarray(v_meas)), se3.pose_from_vector(np.asarray(v_goal))
+    return float(np.linalg.norm(A[:3, 3] - B[:3, 3])), rot_err(A[:3, :3], B[:3, :3])
+
+
+def controller_tcp(host: str) -> np.ndarray:
+    """The TCP pose the controller reports, read with the real ur_rtde receive interface."""
+    import rtde_receive
+
+    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
+    try:
+        time.sleep(0.02)
+        return np.asarray(r.getActualTCPPose(), dtype=float)
+    finally:
+        r.disconnect()
+
+
+def stream(robot: RtdeRobot, n: int, dq: float = 5e-4) -> None:
+    q = robot.q()
+    for _ in range(n):
+        q = q + dq
+        robot.servo(q)
+
+
+# ------------------------------------------------------------------- in-process, fast
+def test_speed_1_on_a_ur5e_moves_through_ur_rtde_and_ends_on_the_pose():
+    """--speed 1.0 on a UR5e (pi rad/s) is capped at ur_rtde's 3.14 rad/s, not refused;
+    the final TCP pose the controller reports matches the goal's FK."""
+    with running_controller(backend="kinematic") as ctl:
+        r = RtdeRobot(UR5E, ctl.host, speed_fraction=1.0, tool=GRIPPER)
+        try:
+            assert r.control_period == pytest.approx(0.002)  # 5.12 -> e-Series rate
+            goal = r.q() + np.array([0.4, -0.2, 0.3, 0.2, 0.3, -0.5])
+            r.move_joints(goal[None], speed=10.0, accel=100.0)
+            ev = [e for e in r.events() if e.kind == "move_joints"][-1]
+            assert ev.data["speed"] == pytest.approx(3.14)
+            want = se3.pose_to_vector(fk(UR5E, goal, frame="tcp", T_tool0_tcp=GRIPPER.T_tool0_tcp))
+            pe, re_ = pose_errors(r.tcp_pose_vector(), want)
+            assert pe < TOL_P and re_ < TOL_R
+            assert r.time > 0.2  # robot time from the controller's clock, not zero
+        finally:
+            t0 = time.monotonic()
+            r.close()
+            assert time.monotonic() - t0 < 1.0
+        assert ctl.dashboard("programState").startswith("STOPPED")
+        pe, re_ = pose_errors(controller_tcp(ctl.host), want)
+        assert pe < TOL_P and re_ < TOL_R
+
+
+#: (control-port fault, kind raised)
+FAULTS = [
+    ("protective_stop", FaultKind.PROTECTIVE_STOP),
+    ("emergency_stop", FaultKind.EMERGENCY_STOP),
+    ("program_stopped", FaultKind.PROGRAM_STOPPED),
+    ("remote_control_off", FaultKind.PROGRAM_STOPPED),
+    ("speed_slider", FaultKind.STALL),
+    ("connection_drop", FaultKind.DISCONNECT),
+]
+
+
+def _fault_time(ctl, kind: str) -> float | None:
+    st = ctl.state()
+    faults = st.get("faults") or {}
+    t = faults.get(kind) if isinstance(faults, dict) else None
+    return float(t) if isinstance(t, (int, float)) else None
+
+
+@pytest.mark.parametrize(("fault", "kind"), FAULTS, ids=[f for f, _ in FAULTS])
+def test_a_controller_fault_stops_the_stream_within_one_period(fault, kind):
+    """Inject the fault at the controller while the backend streams servoJ through
+    ur_rtde; the backend raises within one control period of robot time, with one line."""
+    with running_controller(backend="kinematic") as ctl:
+        r = RtdeRobot(UR5E, ctl.host, speed_fraction=0.5)
+        t_sent: list[float] = []
+
+        def fire() -> None:
+            time.sleep(0.25)
+            t_sent.append(r.time)
+            assert ctl.command(f"fault {fault}") == "ok"
+
+        th = threading.Thread(target=fire)
+        th.start()
+        try:
+            with pytest.raises(RobotFaultError) as err:
+                stream(r, 3000)
+        finally:
+            th.join()
+            t0 = time.monotonic()
+            r.close()
+            took = time.monotonic() - t0
+        e = err.value
+        assert e.kind == kind, str(e)
+        assert "\n" not in str(e) and ctl.host in str(e)
+        assert took < 1.0, took
+        t_fault = _fault_time(ctl, fault)
+        if t_fault is not None:  # the controller says when it applied the fault
+            # the state that shows it arrives with the next RTDE packet; one period more
+            # for the check at the top of the next servo call
+            assert e.time_s - t_fault <= 2 * r.control_period + 1e-9, (e.time_s, t_fault)
+        if fault == "remote_control_off":
+            assert "Remote Control" in str(e)
+        if fault == "speed_slider":
+            assert "speed slider" in str(e)
+        # no script left running, also a moment later (ur_rtde's own reconnect is stopped)
+        assert ctl.dashboard("programState").startswith("STOPPED")
+        time.sleep(0.3)
+        assert ctl.dashboard("programState").startswith("STOPPED")
+
+
+def test_close_after_a_lost_link_that_stays_down_is_quick():
+    """The controller refuses new connections for 2 s after the drop: ur_rtde's reconnect
+    fails; close() still returns within 1 s and the script is stopped once it is back."""
+    with running_controller(backend="kinematic") as ctl:
+        r = RtdeRobot(UR5E, ctl.host, speed_fraction=0.5)
+        threading.Timer(0.2, lambda: ctl.command("fault connection_drop 2")).start()
+        with pytest.raises(RobotFaultError) as err:
+            stream(r, 3000)
+        assert err.value.kind == FaultKind.DISCONNECT
+        t0 = time.monotonic()
+        r.close()
+        assert time.monotonic() - t0 < 1.0
+        deadline = time.monotonic() + 5.0
+        state = None
+        while time.monotonic() < deadline:
+            try:
+                state = ctl.dashboard("programState", timeout=0.5)
+                break
+            except OSError:
+                time.sleep(0.2)
+        # the program kept running with its last inputs while the link was down (as the
+        # real script does); nothing restarted it, and a dashboard stop ends it
+        assert state is not None
+        assert ctl.state()["scripts_uploaded"] == 1
+
+
+def test_library_output_goes_into_the_error_not_the_console():
+    """What ur_rtde prints from C++ after a lost link is in the fault message and the
+    events, and nothing reaches fd 2 (run in a subprocess to see the real descriptors)."""
+    code = r"""
+import sys, threading, time
+sys.path.insert(0, %r)
+from controller_proc import running_controller
+import urctl
+from urctl.backends.rtde import RtdeRobot
+from urctl.errors import RobotFaultError
+with running_controller(backend="kinematic") as ctl:
+    r = RtdeRobot(urctl.model("ur5e"), ctl.host)
+    threading.Timer(0.2, lambda: ctl.command("fault connection_drop")).start()
+    q = r.q()
+    try:
+        for _ in range(3000):
+            q = q + 5e-4
+            r.servo(q)
+    except RobotFaultError as e:
+        print("FAULT", e)
+    r.close()
+    print("EVENTS", [e.kind for e in r.events()])
+""" % (str(Path(__file__).parent),)
+    env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
+    p = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == "", p.stderr
+    fault = [x for x in p.stdout.splitlines() if x.startswith("FAULT")]
+    assert len(fault) == 1 and "ur_rtde printed:" in fault[0], p.stdout
+    assert "library_output" in p.stdout
+
+
+@pytest.mark.slow
+def test_servo_period_over_10_s_is_within_1_percent_of_nominal():
+    """5000 servoJ targets at 500 Hz; the controller measures their arrival times."""
+    with running_controller(backend="kinematic") as ctl:
+        r = RtdeRobot(UR5E, ctl.host, speed_fraction=0.5)
+        try:
+            stream(r, 5000, dq=1e-5)
+        finally:
+            r.close()
+        servo = ctl.state()["servo"]
+    assert servo["count"] >= 5000
+    assert abs(servo["mean_period_s"] - 0.002) <= 0.01 * 0.002, servo
+
+
+# ------------------------------------------------------------------- the CLI, slow
+def cli(*args: str, stdin: str | None = None, timeout: float = 300.0, **popen):
+    env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
+    return subprocess.run(
+        [sys.executable, "-m", "urctl.cli.main", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+        input=stdin,
+    )
+
+
+ROBOT = ("--backend", "rtde", "--model", "ur5e", "--no-preview", "--yes")
+
+
+@pytest.mark.slow
+def test_cli_move_with_each_scheme_ends_on_the_goal(tmp_path):
+    goals = [
+        ("ik", "0.40,0.10,0.30,3.14159,0,0"),
+        ("rr", "0.35,-0.10,0.35,3.14159,0,0"),
+        ("tj", "0.45,0.05,0.25,3.14159,0,0"),
+        ("dls", "0.40,0.15,0.30,3.14159,0,0"),
+    ]
+    with running_controller(backend="kinematic") as ctl:
+        for method, goal in goals:
+            p = cli(
+                "move",
+                *ROBOT,
+                "--host",
+                ctl.host,
+                "--method",
+                method,
+                "--to",
+                goal,
+                "--speed",
+                "1.0",
+                "--json",
+                "--out",
+                str(tmp_path / method),
+            )
+            assert p.returncode == 0, (method, p.stderr)
+            assert p.stderr == "", (method, p.stderr)
+            rep = json.loads(p.stdout)
+            assert rep["converged"], (method, rep)
+            want = [float(x) for x in goal.split(",")]
+            pe, re_ = pose_errors(controller_tcp(ctl.host), want)
+            assert pe < TOL_P and re_ < TOL_R, (method, pe, re_)
+            assert ctl.dashboard("programState").startswith("STOPPED")
+
+
+@pytest.mark.slow
+def test_cli_pick_place_with_the_gripper_output(tmp_path):
+    with running_controller(backend="kinematic") as ctl:
+        p = cli(
+            "pick-place",
+            *ROBOT,
+            "--host",
+            ctl.host,
+            "--method",
+            "rr",
+            "--speed",
+            "0.5",
+            "--gripper-output",
+            "3",
+            "--start",
+            "-0.45,0.25,0.02,3.14159,0,0",
+            "--target",
+            "-0.45,-0.25,0.02,3.14159,0,0",
+            "--out",
+            str(tmp_path / "pp"),
+            "--json",
+        )
+        assert p.returncode == 0, p.stderr
+        assert p.stderr == "", p.stderr
+        st = ctl.state()
+        assert st["digital_out"] & (1 << 3) == 0  # released at the end
+        assert ctl.dashboard("programState").startswith("STOPPED")
+
+
+SVG = """<svg xmlns="http://www.w3.org/2000/svg" width="40mm" height="40mm" viewBox="0 0 40 40">
+<path d="M5 5 L30 5 L30 30" fill="none" stroke="black"/>
+</svg>
+"""
+
+
+@pytest.mark.slow
+def test_cli_short_drawing(tmp_path):
+    svg = tmp_path / "l.svg"
+    svg.write_text(SVG)
+    with running_controller(backend="kinematic") as ctl:
+        p = cli(
+            "draw",
+            str(svg),
+            "--paper",
+            "60x60",
+            *ROBOT,
+            "--host",
+            ctl.host,
+            "--method",
+            "rr",
+            "--speed",
+            "0.5",
+            "--out",
+            str(tmp_path / "d"),
+            "--json",
+        )
+        assert p.returncode == 0, p.stderr
+        assert p.stderr == "", p.stderr
+        assert ctl.dashboard("programState").startswith("STOPPED")
+
+
+@pytest.mark.slow
+def test_cli_teach_records_the_pose_the_controller_reports(tmp_path):
+    q_hand = [0.3, -1.4, 1.5, -1.7, -1.5, 0.2]
+    f = tmp_path / "task.toml"
+    with running_controller(backend="kinematic") as ctl:
+        env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "urctl.cli.main",
+                "teach",
+                "--host",
+                ctl.host,
+                "--model",
+                "ur5e",
+                "--save",
+                str(f),
+                "--name",
+                "target",
+                "--json",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        try:
+            deadline = time.monotonic() + 60.0
+            while not ctl.state()["teach"]:
+                assert proc.poll() is None and time.monotonic() < deadline
+                time.sleep(0.1)
+            assert ctl.command("hand " + " ".join(str(v) for v in q_hand)) == "ok"
+            time.sleep(0.1)
+            out, err = proc.communicate("\n", timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, err
+        assert err == "", err
+        from urctl.tasks.taskfile import load_task_file
+
+        got = load_task_file(f)["target"]
+        want = se3.pose_to_vector(
+            fk(UR5E, np.array(q_hand), frame="tcp", T_tool0_tcp=GRIPPER.T_tool0_tcp)
+        )
+        pe, re_ = pose_errors(got, want)
+        assert pe < TOL_P and re_ < TOL_R
+        assert not ctl.state()["teach"]
+        assert ctl.dashboard("programState").startswith("STOPPED")
+
+
+#: (controller --inject, kind in the message)
+CLI_FAULTS = [
+    ("protective_stop", "protective stop"),
+    ("emergency_stop", "emergency stop"),
+    ("connection_drop", "connection to the robot was lost"),
+    ("program_stopped", "control script is not running"),
+    ("remote_control_off", "Remote Control"),
+    ("speed_slider", "speed slider"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("fault", "text"), CLI_FAULTS, ids=[f for f, _ in CLI_FAULTS])
+def test_cli_fault_exits_3_with_exactly_one_line(fault, text, tmp_path):
+    with running_controller(f"--inject={fault}@0.6", backend="kinematic") as ctl:
+        p = cli(
+            "move",
+            *ROBOT,
+            "--host",
+            ctl.host,
+            "--method",
+            "rr",
+            "--speed",
+            "0.25",
+            "--to",
+            "-0.30,0.35,0.20,3.14159,0,0",
+            "--out",
+            str(tmp_path / "m"),
+        )
+        assert p.returncode == 3, (p.returncode, p.stderr)
+        lines = p.stderr.splitlines()
+        assert len(lines) == 1, p.stderr
+        assert lines[0].startswith("urctl: error:") and text in lines[0], lines[0]
+        time.sleep(0.3)
+        assert ctl.dashboard("programState").startswith("STOPPED")
