@@ -55,6 +55,8 @@ CONTROL_PORT = 30010
 MAX_LAG_S = 0.05
 #: Primary-interface robot state messages per second.
 PRIMARY_RATE_HZ = 10.0
+#: A pause between servoJ packets longer than this (s) ends a servo stream.
+STREAM_GAP_S = 0.1
 #: Joint mode code "running" (RTDE joint_mode, every joint).
 JOINT_RUNNING = 253
 
@@ -94,18 +96,28 @@ class ServoStats:
             del self.arrivals[: self.max_kept // 2]
         self.arrivals.append(t)
 
+    def reset(self) -> None:
+        self.arrivals.clear()
+
     def summary(self) -> dict[str, Any]:
+        """Statistics of the intervals between servoJ packets within the latest stream (a
+        gap over :data:`STREAM_GAP_S` starts a new stream); ``count`` is all packets."""
         a = np.asarray(self.arrivals)
         if a.size < 3:
             return {"count": int(a.size)}
-        d = np.diff(a)
+        gaps = np.nonzero(np.diff(a) > STREAM_GAP_S)[0]
+        stream = a[gaps[-1] + 1 :] if gaps.size else a
+        if stream.size < 3:
+            return {"count": int(a.size), "stream_count": int(stream.size)}
+        d = np.diff(stream)
         return {
             "count": int(a.size),
+            "stream_count": int(stream.size),
             "mean_period_s": float(np.mean(d)),
             "median_period_s": float(np.median(d)),
             "p99_period_s": float(np.percentile(d, 99)),
             "max_period_s": float(np.max(d)),
-            "span_s": float(a[-1] - a[0]),
+            "span_s": float(stream[-1] - stream[0]),
         }
 
 
@@ -140,8 +152,10 @@ class Controller:
         self.period = float(robot.control_period)
         self.rate_hz = 1.0 / self.period
         self.state = ControllerState(version=version or default_version(model))
+        # "get robot model" answers the arm's family ("UR5" for a UR5 and a UR5e)
+        base_name = model.name.split("-")[0].upper()
         self.state.robot_model_name = (
-            model.name.upper().removesuffix("E") if model.series == "e" else model.name.upper()
+            base_name.removesuffix("E") if model.series == "e" else base_name
         )
         self.unlock_delay = float(unlock_delay)
         self.injections = sorted(injections or [], key=lambda i: i.at_s)
@@ -367,6 +381,10 @@ class Controller:
                 log.info("program stopped: %s", reason)
             self.script.stop(self.robot.q())
             self.robot.stop()
+
+    def reset_stats(self) -> None:
+        with self.state.lock:
+            self.servo.reset()
 
     def hand(self, q: list[float]) -> None:
         """Move the arm by hand to ``q`` (rad): only in teach mode (freedrive)."""

@@ -32,6 +32,7 @@ command, one line per answer::
     clear KIND           -> ok
     hand Q1 .. Q6        -> ok   (teach mode only: the hand moves the arm to these joints, rad)
     state                -> one JSON object (modes, joints, time, servo statistics)
+    reset_stats          -> ok   (forget the servoJ arrival times measured so far)
     quit                 -> ok   (the controller shuts down)
 """
 
@@ -132,6 +133,9 @@ def control_answer(ctl: Controller, line: str) -> str:
         if verb == "hand" and len(rest) == 6:
             ctl.hand([float(x) for x in rest])
             return "ok"
+        if verb == "reset_stats":
+            ctl.reset_stats()
+            return "ok"
         if verb == "state":
             return json.dumps(ctl.snapshot())
         if verb == "quit":
@@ -139,4 +143,4 @@ def control_answer(ctl: Controller, line: str) -> str:
             return "ok"
     except (InvalidInputError, ValueError) as exc:
         return f"error: {exc}"
-    return f"error: unknown command {line!r}; use fault, clear, hand, state or quit"
+    return f"error: unknown command {line!r}; use fault, clear, hand, state, reset_stats or quit"

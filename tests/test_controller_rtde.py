@@ -1,0 +1,228 @@
+"""``urctl controller`` driven by the real ur_rtde 1.6 library over TCP (no stand-in):
+RTDEReceiveInterface reads the arm, RTDEControlInterface's moveJ, servoJ, setTcp and teach
+mode move it, RTDEIOInterface sets digital outputs, the primary port serves a calibration.
+
+Each module runs one controller subprocess on its own 127.x.y.z address
+(tests/controller_proc.py), so these tests run in parallel with anything else.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rtde_control")
+import rtde_control
+import rtde_io
+import rtde_receive
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from controller_proc import running_controller
+from urctl.kinematics.fk import fk
+from urctl.models import model as get_model
+from urctl.se3 import pose_from_vector, pose_to_vector
+
+MODEL = get_model("ur5e")
+#: The kinematic backend reaches every commanded joint exactly and the wire carries float64:
+#: only the printing-free double round trip remains.
+EXACT = 1e-12
+#: Waiting for a state to show up in the receive interface: a few 2 ms periods on a busy
+#: 2-core machine (the receive interface's own socket and thread can be a packet behind the
+#: control interface's "done").
+SETTLE_S = 0.05
+
+
+@pytest.fixture(scope="module")
+def robot():
+    with running_controller(backend="kinematic") as ctl:
+        r = rtde_receive.RTDEReceiveInterface(ctl.host)
+        c = rtde_control.RTDEControlInterface(ctl.host)
+        io = rtde_io.RTDEIOInterface(ctl.host)
+        try:
+            yield ctl, r, c, io
+        finally:
+            c.stopScript()
+            c.disconnect()
+            r.disconnect()
+            io.disconnect()
+
+
+def _home(c, r) -> np.ndarray:
+    c.moveJ(MODEL.home.tolist(), 3.0, 10.0)
+    time.sleep(SETTLE_S)
+    return np.array(r.getActualQ())
+
+
+def test_receive_reads_the_joints_and_the_tcp_pose_from_forward_kinematics(robot):
+    _, r, c, _ = robot
+    q = _home(c, r)
+    np.testing.assert_allclose(q, MODEL.home, atol=EXACT)
+    tcp = np.array(r.getActualTCPPose())
+    np.testing.assert_allclose(tcp, pose_to_vector(fk(MODEL, q)), atol=EXACT)
+    t0, w0 = r.getTimestamp(), time.perf_counter()
+    time.sleep(0.5)
+    # robot time runs at wall-clock pace; 0.1 s slack for a busy machine
+    assert r.getTimestamp() - t0 == pytest.approx(time.perf_counter() - w0, abs=0.1)
+    assert r.getRobotMode() == 7 and r.getSafetyMode() == 1 and c.isProgramRunning()
+
+
+def test_movej_moves_the_arm_to_the_goal_at_the_given_speed(robot):
+    _, r, c, _ = robot
+    q0 = _home(c, r)
+    goal = q0 + np.array([0.5, -0.2, 0.3, 0.0, 0.1, -0.4])
+    start = time.perf_counter()
+    assert c.moveJ(goal.tolist(), 1.0, 4.0)
+    took = time.perf_counter() - start
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getActualQ(), goal, atol=EXACT)
+    # leading joint 0.5 rad at 1 rad/s, 4 rad/s^2: 0.25 s ramps + 0.25 s cruise = 0.75 s
+    assert took >= 0.75 - 0.05  # 50 ms: the last RTDE packets and the client's polling
+
+
+def test_async_movej_returns_at_once_and_reports_progress(robot):
+    _, r, c, _ = robot
+    q0 = _home(c, r)
+    goal = q0 + np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0])
+    start = time.perf_counter()
+    assert c.moveJ(goal.tolist(), 1.0, 2.0, True)
+    assert time.perf_counter() - start < 0.5  # the move takes 1.1 s
+    time.sleep(0.2)
+    assert c.getAsyncOperationProgress() >= 0  # running
+    assert 0.0 < r.getActualQ()[0] - q0[0] < 0.6
+    deadline = time.monotonic() + 5.0
+    while c.getAsyncOperationProgress() >= 0 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert c.getAsyncOperationProgress() < 0  # finished
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getActualQ(), goal, atol=EXACT)
+
+
+def test_servoj_stream_moves_the_arm_and_servostop_holds_it(robot):
+    ctl, r, c, _ = robot
+    q = _home(c, r)
+    before = ctl.state()["servo"]["count"]
+    for _ in range(250):  # 0.5 s at 500 Hz, 0.25 mrad per period on the shoulder
+        t = c.initPeriod()
+        q[1] += 0.00025
+        c.servoJ(q.tolist(), 0.5, 0.5, 0.002, 0.1, 300)
+        c.waitPeriod(t)
+    assert c.servoStop()
+    time.sleep(SETTLE_S)
+    # servoStop decelerates from the stream's 0.125 rad/s at 10 rad/s^2 (stopj), so the
+    # shoulder runs on by up to v^2 / 2a = 0.78 mrad, plus a period's step still in flight
+    overshoot = 0.125**2 / (2 * 10.0) + 0.00025
+    assert np.all(np.abs(np.array(r.getActualQ()) - q) <= overshoot + EXACT)
+    assert r.getActualQ()[1] > MODEL.home[1] + 0.06  # 250 x 0.25 mrad = 62.5 mrad moved
+    assert ctl.state()["servo"]["count"] - before == 250
+
+
+def test_settcp_moves_the_reported_tcp_along_the_flange(robot):
+    _, r, c, _ = robot
+    q = _home(c, r)
+    offset = [0.0, 0.02, 0.15, 0.0, 0.0, 0.3]
+    assert c.setTcp(offset)
+    time.sleep(SETTLE_S)
+    want = pose_to_vector(fk(MODEL, q) @ pose_from_vector(offset))
+    np.testing.assert_allclose(r.getActualTCPPose(), want, atol=EXACT)
+    assert c.setTcp([0.0] * 6)
+
+
+def test_teach_mode_lets_the_hand_move_the_arm(robot):
+    ctl, r, c, _ = robot
+    _home(c, r)
+    assert c.teachMode()
+    hand = MODEL.home + np.array([0.3, 0.1, -0.1, 0.2, 0.0, 0.5])
+    assert ctl.command("hand " + " ".join(f"{x:.17g}" for x in hand)) == "ok"
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getActualQ(), hand, atol=EXACT)
+    assert c.endTeachMode()
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getActualQ(), hand, atol=EXACT)  # stays where it was left
+
+
+def test_step_time_is_the_e_series_period_once_the_script_answered(robot):
+    _, _, c, _ = robot
+    c.getStepTime()  # the first call reads the register before the script wrote it
+    time.sleep(SETTLE_S)
+    assert c.getStepTime() == pytest.approx(0.002)
+
+
+def test_io_interface_sets_standard_digital_outputs(robot):
+    _, r, _, io = robot
+    assert io.setStandardDigitalOut(3, True)
+    assert io.setStandardDigitalOut(5, True)
+    time.sleep(SETTLE_S)
+    assert r.getDigitalOutState(3) and r.getDigitalOutState(5)
+    assert r.getActualDigitalOutputBits() & 0xFF == (1 << 3) | (1 << 5)
+    assert io.setStandardDigitalOut(3, False)
+    time.sleep(SETTLE_S)
+    assert not r.getDigitalOutState(3) and r.getDigitalOutState(5)
+
+
+def test_calibrated_controller_reports_the_calibrated_tcp_and_serves_its_table(tmp_path):
+    from urctl.calibration import from_deltas, save
+    from urctl.calibration.primary import read_calibration
+
+    cal = from_deltas(
+        "ur5e",
+        delta_theta=[1e-4, -2e-4, 3e-4, 0.0, 1e-4, 0.0],
+        delta_a=[0.0, 1.5e-3, -1e-3, 0.0, 0.0, 0.0],
+        delta_d=[2e-4, 0.0, 0.0, -5e-4, 3e-4, 0.0],
+        delta_alpha=[1e-4, 0.0, 0.0, -1e-4, 0.0, 0.0],
+    )
+    path = tmp_path / "cal.toml"
+    save(cal, path)
+    with running_controller("--calibration", str(path), backend="kinematic") as ctl:
+        r = rtde_receive.RTDEReceiveInterface(ctl.host)
+        try:
+            q = np.array(r.getActualQ())
+            tcp = np.array(r.getActualTCPPose())
+        finally:
+            r.disconnect()
+        served = read_calibration(ctl.host, base="ur5e")
+    np.testing.assert_allclose(tcp, pose_to_vector(fk(cal, q)), atol=EXACT)
+    nominal = pose_to_vector(fk(MODEL, q))
+    assert np.linalg.norm(tcp[:3] - nominal[:3]) > 1e-3  # the deltas move the TCP by mm
+    np.testing.assert_allclose(fk(served, q), fk(cal, q), atol=EXACT)
+
+
+@pytest.mark.slow
+def test_sim_backend_moves_the_physics_arm(tmp_path):
+    with running_controller(backend="sim") as ctl:
+        r = rtde_receive.RTDEReceiveInterface(ctl.host)
+        c = rtde_control.RTDEControlInterface(ctl.host)
+        try:
+            goal = MODEL.home + np.array([0.4, -0.2, 0.2, 0.0, 0.0, 0.3])
+            assert c.moveJ(goal.tolist(), 1.0, 2.0)
+            time.sleep(0.3)  # let the PD-controlled joints settle
+            # 1 mrad: the simulation's joint servos settle to well below a milliradian
+            np.testing.assert_allclose(r.getActualQ(), goal, atol=1e-3)
+        finally:
+            c.stopScript()
+            c.disconnect()
+            r.disconnect()
+
+
+@pytest.mark.slow
+def test_servo_period_seen_by_the_controller_over_five_seconds(robot):
+    ctl, r, c, _ = robot
+    q = _home(c, r)
+    assert ctl.command("reset_stats") == "ok"
+    start = time.perf_counter()
+    n = 2500  # 5 s at 500 Hz
+    for i in range(n):
+        t = c.initPeriod()
+        q[0] = MODEL.home[0] + 0.2 * np.sin(2 * np.pi * 0.2 * i * 0.002)
+        c.servoJ(q.tolist(), 0.5, 0.5, 0.002, 0.1, 300)
+        c.waitPeriod(t)
+    wall = time.perf_counter() - start
+    c.servoStop()
+    stats = ctl.state()["servo"]
+    print(f"servo period at the controller: {stats}, client wall {wall:.3f} s for {n}")
+    assert stats["count"] == stats["stream_count"] == n
+    # the client's waitPeriod paces at 2 ms; 3 % slack for a shared, loaded machine
+    assert stats["median_period_s"] == pytest.approx(0.002, rel=0.03)
