@@ -28,14 +28,13 @@ import pytest
 pytest.importorskip("rtde_control")
 pytest.importorskip("rtde_receive")
 
-from controller_proc import SRC, running_controller  # noqa: E402
-
-import urctl  # noqa: E402
-from urctl import se3  # noqa: E402
-from urctl.backends.base import GRIPPER, PEN  # noqa: E402
-from urctl.backends.rtde import RtdeRobot  # noqa: E402
-from urctl.errors import FaultKind, RobotFaultError  # noqa: E402
-from urctl.kinematics.fk import fk  # noqa: E402
+import urctl
+from controller_proc import SRC, running_controller
+from urctl import se3
+from urctl.backends.base import GRIPPER
+from urctl.backends.rtde import RtdeRobot
+from urctl.errors import FaultKind, RobotFaultError
+from urctl.kinematics.fk import fk
 
 UR5E = urctl.model("ur5e")
 #: Final pose tolerances of the issue: 0.5 mm and 5e-3 (rotation-vector angle, rad).
@@ -197,9 +196,9 @@ def test_close_after_a_lost_link_that_stays_down_is_quick():
 def test_library_output_goes_into_the_error_not_the_console():
     """What ur_rtde prints from C++ after a lost link is in the fault message and the
     events, and nothing reaches fd 2 (run in a subprocess to see the real descriptors)."""
-    code = r"""
+    code = rf"""
 import sys, threading, time
-sys.path.insert(0, %r)
+sys.path.insert(0, {str(Path(__file__).parent)!r})
 from controller_proc import running_controller
 import urctl
 from urctl.backends.rtde import RtdeRobot
@@ -216,7 +215,7 @@ with running_controller(backend="kinematic") as ctl:
         print("FAULT", e)
     r.close()
     print("EVENTS", [e.kind for e in r.events()])
-""" % (str(Path(__file__).parent),)
+"""
     env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
     p = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
@@ -389,12 +388,13 @@ def test_cli_teach_records_the_pose_the_controller_reports(tmp_path):
                 time.sleep(0.1)
             assert ctl.command("hand " + " ".join(str(v) for v in q_hand)) == "ok"
             time.sleep(0.1)
-            out, err = proc.communicate("\n", timeout=60)
+            _out, err = proc.communicate("\n", timeout=60)
         finally:
             if proc.poll() is None:
                 proc.kill()
         assert proc.returncode == 0, err
-        assert err == "", err
+        # only the prompt (urctl writes it to stderr); nothing from ur_rtde
+        assert err.startswith("Freedrive is on") and len(err.splitlines()) == 1, err
         from urctl.tasks.taskfile import load_task_file
 
         got = load_task_file(f)["target"]
