@@ -156,6 +156,7 @@ class StandinController:
         if self.version is None:
             self.version = (5, 12, 0, 0) if self.series == "e" else (3, 15, 7, 0)
         self.speed_slider = 1.0
+        self.hooks: dict[str, Any] = {}
         self.step_time_calls = 0
         self.t = 0.0
         self.q = np.array(self.q0, dtype=float)
@@ -241,7 +242,16 @@ class StandinController:
         return [c for c in self.log[self.fault_log_index :] if c.name in MOTION]
 
     # -- internals ------------------------------------------------------------------------------
+    def on_call(self, name: str, fn: Any) -> None:
+        """Run ``fn()`` at the start of every call of ``name`` (before it acts): a real
+        sleep for a command that blocks in the library, a write to fd 2 for what the
+        library prints."""
+        self.hooks[name] = fn
+
     def _record(self, iface: str, name: str, args: tuple[Any, ...]) -> None:
+        hook = self.hooks.get(name)
+        if hook is not None:
+            hook()
         n = self.counts.get(name, 0) + 1
         for i, (after, count, exc) in enumerate(self.raises):
             if after == name and n == count:

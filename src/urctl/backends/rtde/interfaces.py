@@ -9,6 +9,7 @@ what to check.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -124,6 +125,8 @@ class Connection:
         series: ``"e"`` or ``"cb3"`` as detected, ``None`` when not detected.
         captured: the process's fd 1/2 are being captured for this connection
             (:data:`~urctl.backends.rtde.capture.library_output`, released on close).
+        own: the interfaces are ur_rtde's own (not a stand-in): the controller's dashboard
+            can be asked directly.
     """
 
     ctrl: Any
@@ -133,6 +136,7 @@ class Connection:
     controller_version: tuple[int, ...] | None
     series: str | None
     captured: bool = False
+    own: bool = False
 
 
 def series_of(version: tuple[int, ...]) -> str:
@@ -211,7 +215,9 @@ def open_connection(
     if capture:
         library_output.acquire()
     try:
-        return _open(host, ifc, rate, version, series, with_io, capture)
+        return dataclasses.replace(
+            _open(host, ifc, rate, version, series, with_io, capture), own=own
+        )
     except BaseException:
         if capture:
             library_output.release()

@@ -163,6 +163,10 @@ class RtdeRobot:
         max_stream_gap_s: largest time between two servo targets while moving (s; default
             :data:`MAX_STREAM_GAP_S`).
 
+        capture_output: capture what the library prints on fd 1/2
+            (:mod:`urctl.backends.rtde.capture`) into the fault messages and the
+            ``library_output`` events (default: for ur_rtde's own interfaces).
+
     Environment: ``URCTL_RTDE_STALL_S`` (seconds) replaces the defaults of both detection
     windows (``stall_periods`` worth and ``max_stream_gap_s``), for clients that cannot
     keep 50 ms timing (a loaded machine, the tests running ``urctl controller`` next to
@@ -189,6 +193,7 @@ class RtdeRobot:
         probe: bool | None = None,
         stall_periods: int | None = None,
         max_stream_gap_s: float | None = None,
+        capture_output: bool | None = None,
     ) -> None:
         if not isinstance(model, URModel):
             raise InvalidInputError("model must be a urctl URModel, e.g. urctl.model('ur5e')")
@@ -229,6 +234,7 @@ class RtdeRobot:
         self._inflight: threading.Thread | None = None
         self._teardown: threading.Thread | None = None
         self._captured = False
+        self._own = False
         self._library_lines: list[str] = []
         self.dashboard_port = dashboard_port
         #: control periods that started late (the caller's work took longer than a period)
@@ -242,9 +248,11 @@ class RtdeRobot:
             connect_timeout_s,
             ports=(rtde_port, dashboard_port, script_port),
             with_io=gripper_output is not None,
+            capture_output=capture_output,
         )
         self._ctrl, self._rcv, self._io = conn.ctrl, conn.rcv, conn.io
         self._captured = conn.captured
+        self._own = conn.own
         self.controller_version: tuple[int, ...] | None = conn.controller_version
         detected_series = conn.series
         rate = conn.rate_hz if conn.rate_hz is not None else float(model.control_rate_hz)
@@ -606,7 +614,7 @@ class RtdeRobot:
     # -- internals --------------------------------------------------------------------------
     def _asks_dashboard(self) -> bool:
         """Dashboard queries only for ur_rtde's own connections (not a stand-in)."""
-        return self._captured and self.dashboard_port is not None
+        return self._own and self.dashboard_port is not None
 
     def _version_list(self) -> list[int] | None:
         return list(self.controller_version) if self.controller_version else None
@@ -667,9 +675,7 @@ class RtdeRobot:
         th.start()
         return th, done, box
 
-    def _blocking(
-        self, fn: Callable[..., Any], *args: Any, timeout: float = COMMAND_TIMEOUT_S
-    ) -> Any:
+    def _blocking(self, fn: Callable[..., Any], *args: Any, timeout: float | None = None) -> Any:
         """A blocking ur_rtde command, bounded: it runs in a worker thread while the robot's
         state is checked once per control period. A fault found meanwhile, or the command
         still busy after ``timeout`` s, raises (the worker is abandoned; no other command
@@ -681,6 +687,7 @@ class RtdeRobot:
                 f"{name} not sent: an earlier ur_rtde command is still waiting for the controller",
             )
         th, done, box = self._run_worker(fn, args)
+        timeout = COMMAND_TIMEOUT_S if timeout is None else timeout
         t_end = _time.monotonic() + timeout
         while not done.wait(self.control_period):
             found = read_fault(self._ctrl, self._rcv)
@@ -730,8 +737,9 @@ class RtdeRobot:
         if self._teardown is not None:
             return
         objs = [o for o in (self._ctrl, self._io, self._rcv) if o is not None]
-        for o in objs:
-            _keep_forever(o)
+        if self._own:  # ur_rtde's own objects (a stand-in is destroyed as usual)
+            for o in objs:
+                _keep_forever(o)
         if not objs:
             return
 
@@ -751,7 +759,7 @@ class RtdeRobot:
     def _stop_program_by_dashboard(self, t_end: float) -> None:
         """After a lost link: ``stop`` through the dashboard, then confirm with
         ``programState`` (twice at most, within the close budget)."""
-        if self.dashboard_port is None or not self._captured:
+        if not self._asks_dashboard():
             return
         for _ in range(2):
             left = t_end - _time.monotonic()

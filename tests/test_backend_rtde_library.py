@@ -1,0 +1,273 @@
+"""The rtde backend against ur_rtde's own behaviour, mirrored by the stand-in (fast unit
+tests of the fixes of issue 13; tests/test_backend_rtde_e2e.py runs the same things through
+the real library against ``urctl controller``):
+
+1. moveJ speeds capped at what ur_rtde accepts (3.14 rad/s), every exception it raises a fault;
+2. the control period spans the caller's whole loop iteration; robot time is the
+   controller's clock;
+3. the rate comes from the controller version, never ``getStepTime``;
+4. close() after a lost link is bounded (parallel disconnects, abandoned when stuck);
+5. what the library prints on fd 2 goes into the error, not the console;
+6. blocking commands are bounded and a fault ends the wait within a period.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtde_standin import StandinController
+from urctl.backends.rtde import RtdeRobot
+from urctl.backends.rtde import robot as rtde_robot
+from urctl.backends.rtde.limits import UR_JOINT_VELOCITY_MAX
+from urctl.errors import FaultKind, RobotFaultError
+from urctl.models import model
+
+UR5E = model("ur5e")
+UR5 = model("ur5")
+
+
+def connect(m=UR5E, series="e", **kw):
+    sc = StandinController(model=m.name, series=series)
+    r = RtdeRobot(m, "10.0.0.7", interfaces=sc.interfaces(), **kw)
+    return sc, r
+
+
+def calls(sc, name):
+    return [c for c in sc.log if c.name == name]
+
+
+# ------------------------------------------------------------------------ 1. speed caps
+def test_speed_1_on_a_ur5e_is_capped_at_ur_rtdes_limit_and_runs():
+    sc, r = connect(speed_fraction=1.0)
+    assert UR5E.qd_max.min() > UR_JOINT_VELOCITY_MAX  # pi > 3.14: the case of the issue
+    goal = r.q() + 0.5
+    r.move_joints(goal[None], speed=100.0, accel=100.0)
+    (mj,) = calls(sc, "moveJ")
+    assert mj.args[1] == UR_JOINT_VELOCITY_MAX  # the stand-in raises above it, as ur_rtde
+    assert mj.args[2] <= 40.0
+    assert sc.violations == []
+    assert np.allclose(r.q(), goal, atol=1e-9)  # ideal motion in the stand-in
+
+
+@pytest.mark.parametrize(
+    "exc",
+    [
+        ValueError("The value is not within [0;3.14]"),  # std::range_error
+        ValueError("The value is considered NaN"),  # std::invalid_argument
+        TypeError("incompatible function arguments"),  # pybind11 conversion
+        IndexError("vector::_M_range_check"),  # std::out_of_range
+        OverflowError("overflow"),  # std::overflow_error
+        KeyError("output_int_register_2"),  # anything else
+    ],
+    ids=lambda e: type(e).__name__,
+)
+@pytest.mark.parametrize("call", ["servoJ", "moveJ", "setTcp"])
+def test_every_exception_from_the_library_is_a_one_line_fault(exc, call):
+    sc, r = connect()
+    sc.raise_on(call, exc, count=2 if call == "setTcp" else 1)  # setTcp ran at connect
+    with pytest.raises(RobotFaultError) as err:
+        if call == "servoJ":
+            r.servo(r.q())
+        elif call == "moveJ":
+            r.move_joints((r.q() + 0.1)[None], 1.0, 1.0)
+        else:
+            r.set_tool(r.tool)
+    e = err.value
+    assert e.kind == FaultKind.COMMAND_REJECTED
+    msg = str(e)
+    assert "\n" not in msg and call in msg and r.host in msg
+    assert r.fault is e and r.events()[-1].kind == "fault"
+    r.close()
+
+
+# ------------------------------------------------------------- 2. the whole period, time
+def test_the_callers_work_is_inside_the_control_period():
+    """The caller spends 1.2 ms (of a 2 ms period) between servo calls: the targets still
+    go out every 2.000 ms (virtual clock, exact), not every 3.2 ms as when initPeriod was
+    taken inside servo()."""
+    sc, r = connect()
+    q = r.q()
+    for _ in range(50):
+        sc._advance(sc.t + 0.0012)  # the caller's own work, on the controller's clock
+        q = q + 1e-4
+        r.servo(q)
+    t = np.array([c.t for c in calls(sc, "servoJ")])
+    # (the first period opens at the first call, so the caller's work before the second
+    # target is on top of it; from then on every period holds the work)
+    assert np.allclose(np.diff(t)[1:], 0.002, atol=1e-12)
+    assert r.overruns == 0
+
+
+def test_a_late_iteration_keeps_the_schedule_and_catches_up():
+    sc, r = connect()
+    q = r.q()
+    for k in range(30):
+        sc._advance(sc.t + (0.003 if k == 10 else 0.0005))  # one 3 ms iteration
+        q = q + 1e-4
+        r.servo(q)
+    t = np.array([c.t for c in calls(sc, "servoJ")])
+    # targets 2..30 over 28 periods on the fixed schedule: the late one is sent late and
+    # the next one early; the end is where it would have been (exact on the virtual clock)
+    assert t[-1] - t[1] == pytest.approx(28 * 0.002, abs=1e-12)
+    assert np.diff(t).max() == pytest.approx(0.002 + 0.0025, abs=1e-12)
+    assert r.overruns == 1
+
+
+def test_robot_time_is_the_controllers_clock():
+    sc, r = connect()
+    t0 = sc.t
+    q = r.q()
+    for _ in range(20):
+        q = q + 1e-4
+        r.servo(q)
+    sc._advance(sc.t + 0.5)  # the controller's clock runs on while nothing is sent
+    assert r.time == pytest.approx(sc.t - t0, abs=1e-12)
+
+
+# ------------------------------------------------------------------- 3. rate, not getStepTime
+@pytest.mark.parametrize(("m", "series", "rate"), [(UR5E, "e", 500.0), (UR5, "cb3", 125.0)])
+def test_the_rate_comes_from_the_controller_version(m, series, rate):
+    sc, r = connect(m, series)
+    assert 1.0 / r.control_period == rate
+    assert "getStepTime" not in sc.reads  # 0.0 on its first call, always 0.0 on CB3
+    assert sc.frequencies == [rate]  # and ur_rtde is opened at that rate
+    r.close()
+
+
+def test_a_version_mismatch_with_the_model_is_refused():
+    sc = StandinController(model="ur5", series="cb3", version=(5, 12, 0, 0))
+    with pytest.raises(Exception, match="e-Series"):
+        RtdeRobot(UR5, "10.0.0.7", interfaces=sc.interfaces())
+
+
+# ---------------------------------------------------------------- 4. close after a lost link
+def test_close_after_a_lost_link_returns_within_1_s_even_when_disconnect_hangs():
+    sc, r = connect()
+    sc.inject("disconnect", after="servoJ", count=5)
+    hang = threading.Event()
+    sc.on_call("disconnect", lambda: hang.wait(5.0))  # ur_rtde's join on its reconnecting thread
+    with pytest.raises(RobotFaultError) as err:
+        q = r.q()
+        for _ in range(20):
+            q = q + 1e-4
+            r.servo(q)
+    assert err.value.kind == FaultKind.DISCONNECT
+    t0 = time.monotonic()
+    r.close()
+    took = time.monotonic() - t0
+    hang.set()
+    assert took < 1.0  # the close budget is 0.9 s; the disconnects run in parallel
+    # the library's own reconnection is stopped: every interface was told to disconnect,
+    # and no command went through the lost link
+    time.sleep(0.05)
+    assert sc.reads.get("disconnect", 0) == 2  # control and receive
+    assert "stopScript" not in sc.commands()
+
+
+# -------------------------------------------------------------------- 5. library output
+def test_what_the_library_prints_goes_into_the_error_and_the_events(capfd):
+    sc, r = connect(capture_output=True)
+    line = b"RTDEControlInterface: RTDE control script is not running!\n"
+    sc.on_call("servoStop", lambda: os.write(2, line))
+    sc.inject("program_stopped", after="servoJ", count=3)
+    try:
+        with pytest.raises(RobotFaultError) as err:
+            q = r.q()
+            for _ in range(10):
+                q = q + 1e-4
+                r.servo(q)
+    finally:
+        r.close()
+    msg = str(err.value)
+    assert "\n" not in msg
+    # the servoStop after the fault printed it; it is in the events (and later messages)
+    ev = [e for e in r.events() if e.kind == "library_output"]
+    assert ev and "control script is not running" in " ".join(ev[0].data["lines"])
+    assert "control script is not running" not in capfd.readouterr().err
+
+
+def test_the_capture_keeps_python_output_on_the_console():
+    """fd 2 written from C (here os.write) is captured; Python's sys.stderr still reaches
+    the real stderr (checked in a subprocess, on real descriptors)."""
+    code = (
+        "import os, sys\n"
+        "from urctl.backends.rtde.capture import library_output as lo\n"
+        "lo.acquire()\n"
+        "os.write(2, b'RTDEReceiveInterface: Robot closed the connection!\\n')\n"
+        "os.write(1, b'Reconnecting...\\n')\n"
+        "sys.stderr.write('python stderr\\n'); print('python stdout')\n"
+        "got = lo.drain()\n"
+        "lo.release()\n"
+        "print('DRAINED', got)\n"
+    )
+    src = Path(__file__).resolve().parent.parent / "src"
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    p = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == "python stderr\n"
+    out = p.stdout.splitlines()
+    assert out[0] == "python stdout"
+    assert out[1] == (
+        "DRAINED ['RTDEReceiveInterface: Robot closed the connection!', 'Reconnecting...']"
+    ) or out[1] == (
+        "DRAINED ['Reconnecting...', 'RTDEReceiveInterface: Robot closed the connection!']"
+    )
+
+
+# ------------------------------------------------------------------ 6. bounded commands
+def test_a_fault_during_a_blocking_command_ends_the_wait_within_a_period():
+    sc, r = connect()
+    release = threading.Event()
+    sc.on_call("servoStop", lambda: release.wait(5.0))  # the script never answers "done"
+
+    def protective_stop() -> None:
+        sc.protective, sc.safety_mode = True, 3
+
+    timer = threading.Timer(0.05, protective_stop)
+    t0 = time.monotonic()
+    timer.start()
+    try:
+        with pytest.raises(RobotFaultError) as err:
+            r.move_joints((r.q() + 0.2)[None], 1.0, 1.0)  # servoStop first
+        took = time.monotonic() - t0
+    finally:
+        release.set()
+        timer.cancel()
+    assert err.value.kind == FaultKind.PROTECTIVE_STOP
+    # 50 ms until the stop, then at most one 2 ms poll (real time; 0.2 s of slack for a
+    # loaded machine's thread wake-ups)
+    assert took < 0.25
+    assert "moveJ" not in sc.commands()
+    r.close()
+
+
+def test_a_blocking_command_that_never_returns_is_a_fault(monkeypatch):
+    sc, r = connect()
+    monkeypatch.setattr(rtde_robot, "COMMAND_TIMEOUT_S", 0.1)
+    release = threading.Event()
+    sc.on_call("setTcp", lambda: release.wait(5.0))
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(RobotFaultError) as err:
+            r.set_tool(r.tool)
+        took = time.monotonic() - t0
+        assert err.value.kind == FaultKind.STALL
+        assert "setTcp got no answer" in str(err.value)
+        assert took < 0.5  # the 0.1 s bound plus thread wake-ups
+        # the abandoned call still runs: close() sends nothing through ur_rtde meanwhile
+        t1 = time.monotonic()
+        r.close()
+        assert time.monotonic() - t1 < 1.0
+        assert "stopScript" not in sc.commands()
+    finally:
+        release.set()
