@@ -228,3 +228,17 @@ def test_dashboard_and_control_port_texts() -> None:
     assert control_answer(ctl, "fault warp").startswith("error:")
     assert control_answer(ctl, "hand 0 0 0 0 0 0").startswith("error:")  # not in teach mode
     ctl.robot.close()
+
+
+def test_movej_beyond_the_joint_limits_is_a_protective_stop() -> None:
+    state = ControllerState()
+    stops: list[str] = []
+    m = get_model("ur5e")
+    script = ControlScript(state, m.home, m.qd_max, PERIOD, stops.append, (m.q_min, m.q_max))
+    script.start(m.home)
+    goal = m.home.copy()
+    goal[0] = m.q_max[0] + 0.1
+    _send(state, 1, [*goal, 1.0, 1.0], {1: 0})
+    _run(script, 3)
+    assert stops == ["moveJ target outside the joint limits"]
+    np.testing.assert_array_equal(script.q_cmd, m.home)  # nothing moved

@@ -10,6 +10,8 @@ on Ctrl-C, 0 otherwise).
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import signal
 import sys
 import threading
@@ -88,6 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PORT",
         help="fault/control line port (0: none)",
     )
+    p.add_argument(
+        "--verbose", action="store_true", help="log every program start/stop and unemulated command"
+    )
     p.add_argument("--viewer", action="store_true", help="show the arm in the browser viewer")
     p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
     return p
@@ -103,6 +108,18 @@ def default_backend() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the controller until Ctrl-C, SIGTERM or ``quit``; the exit code."""
     args = build_parser().parse_args(argv)
+    # the controller's own log lines (faults, unknown commands) go to stderr, one per event
+    level = (
+        logging.DEBUG
+        if os.environ.get("URCTL_DEBUG")
+        else (logging.INFO if args.verbose else logging.WARNING)
+    )
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("urctl controller: %(message)s"))
+    log = logging.getLogger("urctl.controller")
+    log.addHandler(handler)
+    log.setLevel(level)
+    log.propagate = False
     try:
         return run(args)
     except UrctlError as exc:
@@ -146,6 +163,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         while not ctl.wait(0.2):
             pass
+        if ctl.error:
+            sys.stderr.write(
+                f"urctl: internal error: {ctl.error} (set URCTL_DEBUG=1 for the traceback)\n"
+            )
+            return 4
     except KeyboardInterrupt:
         sys.stderr.write("urctl controller: interrupted; stopped\n")
         return 130

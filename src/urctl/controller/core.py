@@ -38,7 +38,7 @@ from urctl.controller.state import (
     ControllerState,
 )
 from urctl.controller.tcp import TcpServer
-from urctl.errors import InvalidInputError
+from urctl.errors import InvalidInputError, UrctlError
 from urctl.kinematics.fk import fk
 from urctl.models import URModel
 from urctl.se3 import pose_to_vector
@@ -161,8 +161,15 @@ class Controller:
         self.injections = sorted(injections or [], key=lambda i: i.at_s)
         self.control_port = control_port
         self.script = ControlScript(
-            self.state, robot.q(), model.qd_max, self.period, self._script_protective_stop
+            self.state,
+            robot.q(),
+            model.qd_max,
+            self.period,
+            self._script_protective_stop,
+            (model.q_min, model.q_max),
         )
+        #: Why the control loop ended, if it failed (the command line reports it).
+        self.error: str | None = None
         self.servo = ServoStats()
         self.k = 0
         self.slips = 0
@@ -243,8 +250,18 @@ class Controller:
         k0 = 0
         while not self._stop.is_set():
             start = time.perf_counter()
-            with self.state.lock:
-                self._tick()
+            try:
+                with self.state.lock:
+                    self._tick()
+            except UrctlError as exc:  # the backend refused a step: a protective stop
+                log.warning("the arm refused a step (%s): protective stop", exc)
+                self.fault("protective_stop")
+                self.k += 1
+            except Exception as exc:  # a bug: stop serving rather than freeze
+                log.debug("control loop failed", exc_info=True)
+                self.error = f"control loop failed: {type(exc).__name__}: {exc}"
+                self._stop.set()
+                return
             self._exec_time = time.perf_counter() - start
             deadline = t0 + (self.k - k0) * self.period
             now = time.perf_counter()
@@ -451,6 +468,7 @@ class Controller:
                 log.warning("script ignored: the robot cannot move (safety stop or power off)")
                 return
             self.script.start(self.robot.q())
+            log.info("rtde_control script started")
             st.script_uploaded += 1
             if self.first_script_time is None:
                 self.first_script_time = self.robot_time

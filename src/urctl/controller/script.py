@@ -58,8 +58,8 @@ class ControlScript:
     """The running ``rtde_control`` script: reads the command registers each control period
     and produces the commanded joints (:attr:`q_cmd`, :attr:`qd_cmd`).
 
-    ``on_protective_stop`` is called for triggerProtectiveStop (the controller owns the
-    safety state).
+    ``on_protective_stop`` is called for triggerProtectiveStop and for a moveJ target
+    outside ``q_limits`` (the controller owns the safety state).
     """
 
     def __init__(
@@ -69,10 +69,12 @@ class ControlScript:
         qd_max: Array,
         period: float,
         on_protective_stop: Callable[[str], None],
+        q_limits: tuple[Array, Array] | None = None,
     ) -> None:
         self.state = state
         self.period = period
         self.qd_max = np.asarray(qd_max, dtype=np.float64)
+        self.q_limits = q_limits
         self.q_cmd = np.asarray(q0, dtype=np.float64).copy()
         self.qd_cmd = np.zeros(6)
         self.T_tool0_tcp = np.eye(4)
@@ -191,6 +193,13 @@ class ControlScript:
         if cmd == MOVEJ:
             q, v, a = self._args(6), st.in_double(6), st.in_double(7)
             is_async = st.in_int(1) == 1
+            if self.q_limits is not None and (
+                np.any(q < self.q_limits[0]) or np.any(q > self.q_limits[1])
+            ):
+                # Unsure: UR stops a movej to a target beyond the joint limits with a
+                # protective stop (joint position limit); the exact code is not emulated.
+                self._on_protective_stop("moveJ target outside the joint limits")
+                return
             self._end_motion()
             self.servo_target = None
             s = st.speed_slider
