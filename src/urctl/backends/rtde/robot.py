@@ -545,10 +545,15 @@ class RtdeRobot:
                 if self._inflight is None:
                     self._bounded_quiet(self._ctrl.stopScript, timeout=0.3)
             self._start_teardown()
+            by_dashboard = lost or self._inflight is not None
+            if by_dashboard:  # meanwhile, not after: the disconnects take 0.5 s
+                self._dashboard_stop(t_end)
             if self._teardown is not None:
-                self._teardown.join(max(0.0, t_end - _time.monotonic() - 0.1))
-            if lost or self._inflight is not None:
-                self._stop_program_by_dashboard(t_end)
+                self._teardown.join(max(0.0, t_end - _time.monotonic() - 0.15))
+            if by_dashboard:
+                # once more after the library was told to stop: its own reconnect may have
+                # uploaded the script again in between
+                self._dashboard_stop(t_end)
         finally:
             self._mode = ControlMode.IDLE
             self._collect_library_lines()
@@ -756,23 +761,23 @@ class RtdeRobot:
         self._teardown = threading.Thread(target=teardown, name="urctl-rtde-close", daemon=True)
         self._teardown.start()
 
-    def _stop_program_by_dashboard(self, t_end: float) -> None:
-        """After a lost link: ``stop`` through the dashboard, then confirm with
-        ``programState`` (twice at most, within the close budget)."""
-        if not self._asks_dashboard():
+    def _dashboard_stop(self, t_end: float) -> None:
+        """After a lost link: ``stop`` through the dashboard unless ``programState`` already
+        says STOPPED, then ask again (all within the close budget ``t_end``)."""
+        port = self.dashboard_port
+        if port is None or not self._own:
             return
         for _ in range(2):
             left = t_end - _time.monotonic()
             if left <= 0.02:
                 return
             to = min(DASHBOARD_TIMEOUT_S, left / 2)
-            dashboard.dashboard_command(self.host, "stop", self.dashboard_port, to)
+            if dashboard.program_running(self.host, port, to) is False:
+                return
             left = t_end - _time.monotonic()
             if left <= 0.02:
                 return
-            state = dashboard.program_running(self.host, self.dashboard_port, min(to, left))
-            if state is not True:
-                return
+            dashboard.dashboard_command(self.host, "stop", port, min(to, left))
 
     def _collect_library_lines(self) -> list[str]:
         """What ur_rtde printed since the last look, also recorded as a ``library_output``
