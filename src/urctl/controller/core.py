@@ -500,6 +500,8 @@ class Controller:
                 "teach": self.script.teach,
                 "scripts_uploaded": st.script_uploaded,
                 "loop_slips": self.slips,
+                "rtde_clients": len(self._rtde),
+                "rtde_packets_dropped": sum(c.dropped for c in self._rtde),
                 "control_rate_hz": self.rate_hz,
                 "servo": self.servo.summary(),
             }

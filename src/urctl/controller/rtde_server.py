@@ -65,10 +65,35 @@ class RtdeConnection:
         self.inputs: dict[int, Recipe] = {}
         self.started = False
         self._send_lock = threading.Lock()
+        self._pending = b""  # the unsent tail of a data packet (a slow client)
+        #: Output packets skipped because the client did not read fast enough.
+        self.dropped = 0
 
     def send(self, kind: int, payload: bytes) -> None:
+        """Send a reply (blocking; after any unsent tail of a data packet)."""
         with self._send_lock:
-            self.sock.sendall(HEADER.pack(len(payload) + 3, kind) + payload)
+            data, self._pending = self._pending + HEADER.pack(len(payload) + 3, kind) + payload, b""
+            self.sock.sendall(data)
+
+    def _send_data(self, packet: bytes) -> None:
+        """Send a data packet without ever blocking the control loop: a client that does
+        not read loses packets (counted in :attr:`dropped`), never the loop's timing."""
+        with self._send_lock:
+            if self._pending:
+                try:
+                    n = self.sock.send(self._pending, socket.MSG_DONTWAIT)
+                    self._pending = self._pending[n:]
+                except BlockingIOError:
+                    pass
+                if self._pending:
+                    self.dropped += 1
+                    return
+            try:
+                n = self.sock.send(packet, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                self.dropped += 1
+                return
+            self._pending = packet[n:]
 
     # ------------------------------------------------------------------ client -> us
     def serve(self) -> None:
@@ -175,12 +200,13 @@ class RtdeConnection:
         for r in self.outputs:
             if k % r.every or r.packer is None:
                 continue
+            inputs = self.ctl.state.inputs  # input registers read back as outputs
             row = [
-                values[n] if n in values else fields.zero(t)
+                values[n] if n in values else inputs.get(n, fields.zero(t))
                 for n, t in zip(r.names, r.types, strict=True)
             ]
-            body = r.packer.pack(*fields.flatten(row))
+            body = bytes([r.rid]) + r.packer.pack(*fields.flatten(row))
             try:
-                self.send(DATA, bytes([r.rid]) + body)
+                self._send_data(HEADER.pack(len(body) + 3, DATA) + body)
             except OSError:
                 self.started = False
