@@ -75,12 +75,14 @@ def test_a_client_that_stops_reading_does_not_stall_the_loop():
         s = _connect(ctl.host)
         try:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-            names = ",".join(["actual_q", "actual_qd", "target_q", "actual_TCP_pose"] * 4)
+            # 300 x 48-byte vectors = 14 kB per packet at 500 Hz: 7 MB/s fills the loopback
+            # socket buffers within about a second
+            names = ",".join(["actual_q"] * 300)
             _send(s, "O", struct.pack(">d", 500.0) + names.encode())
             _recv(s)
             _send(s, "S")
             t0, w0 = ctl.state()["time_s"], time.perf_counter()
-            time.sleep(1.5)  # the socket buffers fill within a fraction of that
+            time.sleep(2.5)
             state = ctl.state()
             advanced = state["time_s"] - t0
             assert state["rtde_packets_dropped"] > 0  # the client's buffers are full
