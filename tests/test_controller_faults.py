@@ -176,8 +176,28 @@ def test_connection_drop_cuts_every_client():
             assert not r.isConnected()
             assert r.reconnect()  # the robot is reachable again (no refusal window)
             assert r.isConnected()
+            assert "connection_drop" in ctl.state()["faults"]  # the robot time it fired
         finally:
             r.disconnect()
+
+
+def test_rtde_drop_cuts_only_rtde_and_refuses_it_for_a_while():
+    with running_controller(backend="kinematic") as ctl:
+        r = rtde_receive.RTDEReceiveInterface(ctl.host)
+        d = dashboard_client.DashboardClient(ctl.host)
+        d.connect()
+        try:
+            assert ctl.command("fault rtde_drop 0.5") == "ok"
+            deadline = time.monotonic() + 2.0
+            while r.isConnected() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert not r.isConnected()
+            assert d.robotmode() == "Robotmode: RUNNING"  # the dashboard connection stays
+            time.sleep(0.6)
+            assert r.reconnect()
+        finally:
+            r.disconnect()
+            d.disconnect()
 
 
 def test_injected_fault_fires_after_the_script_started():

@@ -38,6 +38,7 @@ def build_controller(
     injections: list[Injection] | None = None,
     unlock_delay: float = 5.0,
     control_port: int = 30010,
+    realtime: bool = False,
 ) -> Controller:
     """A controller for ``model`` (or the calibrated model in the ``calibration`` cal.toml
     file) whose arm is the ``backend`` (``"sim"`` or ``"kinematic"``) at the model's home.
@@ -72,4 +73,5 @@ def build_controller(
         injections=injections,
         unlock_delay=unlock_delay,
         control_port=control_port,
+        realtime=realtime,
     )

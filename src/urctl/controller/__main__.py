@@ -91,6 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="fault/control line port (0: none)",
     )
     p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="run the control loop at real-time priority (SCHED_FIFO; needs the privilege)",
+    )
+    p.add_argument(
         "--verbose", action="store_true", help="log every program start/stop and unemulated command"
     )
     p.add_argument("--viewer", action="store_true", help="show the arm in the browser viewer")
@@ -147,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
         injections=injections,
         unlock_delay=args.unlock_delay,
         control_port=args.control_port,
+        realtime=args.realtime,
     )
     try:
         ctl.start()

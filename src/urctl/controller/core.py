@@ -17,6 +17,8 @@ constructors, so a client in the same Python process would stall the loop).
 from __future__ import annotations
 
 import logging
+import os
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -53,6 +55,10 @@ PRIMARY_PORT = 30001
 CONTROL_PORT = 30010
 #: Re-anchor the loop clock when it is this far behind (s).
 MAX_LAG_S = 0.05
+#: The interpreter's thread switch interval while the controller runs (s).
+GIL_SWITCH_S = 0.0005
+#: A gap between two periods' starts above this (s) counts as late in ``state``.
+LATE_GAP_S = 0.010
 #: Primary-interface robot state messages per second.
 PRIMARY_RATE_HZ = 10.0
 #: A pause between servoJ packets longer than this (s) ends a servo stream.
@@ -134,6 +140,9 @@ class Controller:
         injections: faults due at robot times after the first script start.
         unlock_delay: seconds after a protective stop before the dashboard unlocks it.
         control_port: the fault/control line port (0: none).
+        realtime: run the control loop thread with real-time priority (SCHED_FIFO 10, needs
+            the privilege; a warning if refused). Off by default: on a shared machine it
+            takes CPU from everyone else.
     """
 
     def __init__(
@@ -145,8 +154,10 @@ class Controller:
         injections: list[Injection] | None = None,
         unlock_delay: float = 5.0,
         control_port: int = CONTROL_PORT,
+        realtime: bool = False,
     ) -> None:
         self.robot = robot
+        self.realtime = realtime
         self.model = model
         self.host = host
         self.period = float(robot.control_period)
@@ -173,6 +184,13 @@ class Controller:
         self.servo = ServoStats()
         self.k = 0
         self.slips = 0
+        #: The longest wall-clock gap between two control periods' starts (s), and how many
+        #: gaps exceeded LATE_GAP_S (the machine or another thread held the loop up).
+        self.max_gap_s = 0.0
+        self.late_gaps = 0
+        self._refuse_rtde_until = 0.0
+        #: Robot time (s, the RTDE timestamp's clock) at which each fault kind last fired.
+        self.fault_times: dict[str, float] = {}
         self.first_script_time: float | None = None
         self._stop = threading.Event()
         self._rtde: list[RtdeConnection] = []
@@ -199,16 +217,18 @@ class Controller:
 
     def start(self) -> None:
         """Bind every port and start the loop (raises ``OSError`` if a port is taken)."""
+        # Hand the GIL over every 0.5 ms instead of 5 ms: the client threads' packet
+        # handling then delays a control period by well under one period.
+        sys.setswitchinterval(GIL_SWITCH_S)
         # warm up: the first forward kinematics may compile or load numba kernels (~1 s),
         # which must not happen inside the first control period
         self._outputs(self.robot.q())
         self._prev_pose = None
-        refuse = self._refusing
         specs = [
-            ("rtde", RTDE_PORT, self._serve_rtde, refuse),
-            ("dashboard", DASHBOARD_PORT, lambda s: dashboard.serve(s, self), refuse),
-            ("script", SCRIPT_PORT, self._serve_script, refuse),
-            ("primary", PRIMARY_PORT, self._serve_primary, refuse),
+            ("rtde", RTDE_PORT, self._serve_rtde, self._refusing_rtde),
+            ("dashboard", DASHBOARD_PORT, lambda s: dashboard.serve(s, self), self._refusing),
+            ("script", SCRIPT_PORT, self._serve_script, self._refusing),
+            ("primary", PRIMARY_PORT, self._serve_primary, self._refusing),
         ]
         if self.control_port:
             specs.append(
@@ -244,12 +264,24 @@ class Controller:
     def _refusing(self) -> bool:
         return time.monotonic() < self.state.refuse_until
 
+    def _refusing_rtde(self) -> bool:
+        return time.monotonic() < max(self.state.refuse_until, self._refuse_rtde_until)
+
     # ------------------------------------------------------------------ the loop
     def _loop(self) -> None:
+        if self.realtime:
+            _try_realtime_priority()
         t0 = time.perf_counter()
         k0 = 0
+        last = t0
         while not self._stop.is_set():
             start = time.perf_counter()
+            gap = start - last
+            last = start
+            if gap > self.max_gap_s:
+                self.max_gap_s = gap
+            if gap > LATE_GAP_S:
+                self.late_gaps += 1
             try:
                 with self.state.lock:
                     self._tick()
@@ -359,13 +391,16 @@ class Controller:
                 st.speed_slider = 0.5 if arg is None else float(arg)
             elif kind == "connection_drop":
                 st.refuse_until = time.monotonic() + (arg or 0.0)
+            elif kind == "rtde_drop":
+                self._refuse_rtde_until = time.monotonic() + (arg or 0.0)
             else:
                 raise InvalidInputError(f"unknown fault {kind!r}")
+            self.fault_times[kind] = self.robot_time
             if kind in ("protective_stop", "emergency_stop"):
                 self.script.hold(q)
-        if kind == "connection_drop":
+        if kind in ("connection_drop", "rtde_drop"):
             for s in self._servers:
-                if s.name != "control":
+                if s.name != "control" and (kind == "connection_drop" or s.name == "rtde"):
                     s.drop_clients()
 
     def clear(self, kind: str) -> None:
@@ -402,6 +437,8 @@ class Controller:
     def reset_stats(self) -> None:
         with self.state.lock:
             self.servo.reset()
+            self.max_gap_s = 0.0
+            self.late_gaps = 0
 
     def hand(self, q: list[float]) -> None:
         """Move the arm by hand to ``q`` (rad): only in teach mode (freedrive)."""
@@ -500,11 +537,22 @@ class Controller:
                 "teach": self.script.teach,
                 "scripts_uploaded": st.script_uploaded,
                 "loop_slips": self.slips,
+                "loop_max_gap_s": self.max_gap_s,
+                "loop_late_gaps": self.late_gaps,
                 "rtde_clients": len(self._rtde),
+                "faults": dict(self.fault_times),
                 "rtde_packets_dropped": sum(c.dropped for c in self._rtde),
                 "control_rate_hz": self.rate_hz,
                 "servo": self.servo.summary(),
             }
+
+
+def _try_realtime_priority() -> None:
+    """SCHED_FIFO for the calling thread (Linux), like ur_rtde's ``rt_priority``."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))  # type: ignore[attr-defined]
+    except (AttributeError, OSError) as exc:
+        log.warning("real-time priority refused (%s); running at normal priority", exc)
 
 
 def primary_message(

@@ -12,6 +12,8 @@ Kinds (``--inject KIND[:ARG]@T`` fires ``T`` seconds of robot time after the fir
 - ``connection_drop[:SECONDS]``: every RTDE, dashboard and script-port connection is cut;
   new connections are refused for SECONDS (default 0). The program keeps running with its
   last inputs (a held servo target), as the real script does without a watchdog.
+- ``rtde_drop[:SECONDS]``: the same for the RTDE connections only (the dashboard and
+  script-port connections stay).
 - ``program_stopped``: the program is stopped from the pendant (runtime state 1).
 - ``remote_control_off``: the pendant switches to Local control: the dashboard answers
   ``is in remote control`` with false, refuses motion commands and the program stops;
@@ -31,7 +33,8 @@ command, one line per answer::
     fault KIND [ARG]     -> ok
     clear KIND           -> ok
     hand Q1 .. Q6        -> ok   (teach mode only: the hand moves the arm to these joints, rad)
-    state                -> one JSON object (modes, joints, time, servo statistics)
+    state                -> one JSON object (modes, joints, robot time, the robot time each
+                            fault kind last fired, servo and loop statistics)
     reset_stats          -> ok   (forget the servoJ arrival times measured so far)
     quit                 -> ok   (the controller shuts down)
 """
@@ -52,6 +55,7 @@ KINDS = (
     "protective_stop",
     "emergency_stop",
     "connection_drop",
+    "rtde_drop",
     "program_stopped",
     "remote_control_off",
     "speed_slider",
