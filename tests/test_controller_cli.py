@@ -103,3 +103,16 @@ def test_dashboard_answers_ur_rtde_dashboard_client():
             d.brakeRelease()
         finally:
             d.disconnect()
+
+
+def test_viewer_shows_the_controllers_arm():
+    pytest.importorskip("viser")
+    import random
+    import urllib.request
+
+    port = random.Random().randint(20000, 60000)
+    with running_controller("--viewer", "--viewer-port", str(port), backend="kinematic") as ctl:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}", timeout=10) as page:
+            assert page.status == 200
+        assert ctl.command("quit") == "ok"
+        assert ctl.proc.wait(timeout=START_S) == 0

@@ -431,8 +431,9 @@ class Controller:
         with self.state.lock:
             if self.state.program_running:
                 log.info("program stopped: %s", reason)
+            # the loop keeps servoing the held joints (the backend's own stop() would step
+            # the arm inline, outside the loop's clock)
             self.script.stop(self.robot.q())
-            self.robot.stop()
 
     def reset_stats(self) -> None:
         with self.state.lock:
