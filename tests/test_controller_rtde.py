@@ -226,3 +226,67 @@ def test_servo_period_seen_by_the_controller_over_five_seconds(robot):
     assert stats["count"] == stats["stream_count"] == n
     # the client's waitPeriod paces at 2 ms; 3 % slack for a shared, loaded machine
     assert stats["median_period_s"] == pytest.approx(0.002, rel=0.03)
+
+
+Q_MID = np.array([0.2, -1.4, 1.6, -1.8, -1.57, 0.3])  # away from singularities
+
+
+def test_movel_runs_the_tcp_on_a_straight_line(robot):
+    _, r, c, _ = robot
+    assert c.moveJ(Q_MID.tolist(), 3.0, 10.0)
+    time.sleep(SETTLE_S)
+    p0 = np.array(r.getActualTCPPose())
+    p1 = p0 + np.array([0.1, 0.0, -0.05, 0.0, 0.0, 0.0])
+    assert c.moveL(p1.tolist(), 0.25, 1.2, True)
+    line = p1[:3] - p0[:3]
+    worst = 0.0
+    while c.getAsyncOperationProgress() >= 0:
+        p = np.array(r.getActualTCPPose())[:3] - p0[:3]
+        worst = max(worst, float(np.linalg.norm(p - line * (p @ line) / (line @ line))))
+        time.sleep(0.01)
+    time.sleep(SETTLE_S)
+    # 1e-9 m: each period's joints are an exact IK solution of a point on the line
+    assert worst < 1e-9
+    np.testing.assert_allclose(r.getActualTCPPose(), p1, atol=1e-12)
+
+
+def test_movej_ik_and_movel_fk_reach_their_targets(robot):
+    _, r, c, _ = robot
+    assert c.moveJ(Q_MID.tolist(), 3.0, 10.0)
+    time.sleep(SETTLE_S)
+    pose = np.array(r.getActualTCPPose())
+    q1 = Q_MID + 0.1
+    assert c.moveL_FK(q1.tolist(), 0.25, 1.2)
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getActualQ(), q1, atol=1e-12)  # exact IK of FK(q1)
+    assert c.moveJ_IK(pose.tolist(), 1.0, 2.0)
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getActualQ(), Q_MID, atol=1e-12)  # the nearest solution
+
+
+def test_speedj_holds_a_joint_velocity_until_speedstop(robot):
+    _, r, c, _ = robot
+    _home(c, r)
+    for _ in range(250):
+        t = c.initPeriod()
+        c.speedJ([0.2, 0.0, 0.0, 0.0, 0.0, -0.1], 1.0, 0.002)
+        c.waitPeriod(t)
+    time.sleep(SETTLE_S)
+    np.testing.assert_allclose(r.getTargetQd(), [0.2, 0.0, 0.0, 0.0, 0.0, -0.1], atol=1e-12)
+    assert c.speedStop()
+    time.sleep(SETTLE_S)
+    np.testing.assert_array_equal(r.getActualQd(), np.zeros(6))
+
+
+def test_an_unreachable_movel_stops_the_program_like_a_script_error(robot):
+    ctl, r, c, _ = robot
+    _home(c, r)
+    far = np.array(r.getActualTCPPose()) + np.array([3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert not c.moveL(far.tolist(), 0.25, 1.2)
+    assert not c.isProgramRunning()
+    assert any("inverse kinematics" in line for line in ctl.stderr_lines)
+    assert c.reuploadScript()
+    deadline = time.monotonic() + 5.0
+    while not c.isProgramRunning() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert c.isProgramRunning()

@@ -178,6 +178,7 @@ class Controller:
             self.period,
             self._script_protective_stop,
             (model.q_min, model.q_max),
+            model,
         )
         #: Why the control loop ended, if it failed (the command line reports it).
         self.error: str | None = None

@@ -1,5 +1,6 @@
-"""Joint motions the emulated controller runs: URScript ``movej``, ``stopj`` and the servo
-stream, each advancing the commanded joints one control period at a time.
+"""Motions the emulated controller runs: URScript ``movej``, ``movel``, ``stopj``,
+``speedj`` and the servo stream, each advancing the commanded joints one control period at
+a time.
 
 Units: radians, rad/s, rad/s^2, seconds. ``movej(q, a, v)`` moves on a straight joint line,
 all joints starting and ending together, the leading joint at speed ``v`` and acceleration
@@ -13,6 +14,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.kinematics.fk import fk
+from urctl.kinematics.ik import ik
+from urctl.kinematics.select import nearest_equivalent
+from urctl.models import URModel
+from urctl.trajectory.cartesian import CartesianPath
 from urctl.trajectory.profile import Trapezoid
 
 Array = NDArray[np.float64]
@@ -82,3 +88,97 @@ def servo_step(q_cmd: Array, target: Array, qd_max: Array, dt: float) -> tuple[A
     limit = np.asarray(qd_max, dtype=np.float64) * dt
     step = np.clip(np.asarray(target, dtype=np.float64) - q_cmd, -limit, limit)
     return q_cmd + step, step / dt
+
+
+class MotionError(Exception):
+    """A motion the script cannot carry on (no IK solution, a joint jump): the URScript
+    program would stop with a runtime error."""
+
+
+def nearest_ik(model: URModel, T_base_tool0: Array, q_ref: Array) -> Array:
+    """URScript ``get_inverse_kin(pose, qnear)``: the IK solution nearest ``q_ref``
+    (radians; equivalents 2 pi apart inside the limits considered). Raises
+    :class:`MotionError` when the pose has none."""
+    sols = ik(model, T_base_tool0, q_ref)
+    cand = nearest_equivalent(sols, q_ref, model.q_min, model.q_max)
+    ok = np.all(np.isfinite(cand), axis=-1)
+    if not np.any(ok):
+        raise MotionError("no inverse kinematics solution for the target pose")
+    dist = np.where(ok, np.max(np.abs(np.where(ok[:, None], cand, 0.0) - q_ref), axis=-1), np.inf)
+    return np.asarray(cand[int(np.argmin(dist))], dtype=np.float64)
+
+
+class CartesianMove:
+    """``movel``: the TCP on a straight line (rotation interpolated on the same path
+    parameter) at tool speed ``speed`` m/s and acceleration ``accel`` m/s^2; the rotation is
+    limited to :data:`ANGULAR_SPEED` rad/s and :data:`ANGULAR_ACCEL` rad/s^2 (urctl's
+    Cartesian defaults; UR's own rotation limits are not modelled). Each period's joints are
+    the IK solution nearest the previous ones; a step faster than 1.5 x the joint speed
+    limits (a singularity on the way) raises :class:`MotionError`."""
+
+    ANGULAR_SPEED = 1.0
+    ANGULAR_ACCEL = 4.0
+
+    def __init__(
+        self,
+        model: URModel,
+        T_tool0_tcp: Array,
+        q_start: Array,
+        T_base_goal_tcp: Array,
+        speed: float,
+        accel: float,
+    ) -> None:
+        self.model = model
+        self.T_tcp_tool0 = np.linalg.inv(T_tool0_tcp)
+        self.q = np.asarray(q_start, dtype=np.float64).copy()
+        T_start = fk(model, self.q) @ T_tool0_tcp
+        self.path = CartesianPath(
+            T_start,
+            T_base_goal_tcp,
+            speed=max(speed, 1e-6),
+            accel=max(accel, 1e-6),
+            angular_speed=self.ANGULAR_SPEED,
+            angular_accel=self.ANGULAR_ACCEL,
+        )
+        self.q_goal = nearest_ik(model, T_base_goal_tcp @ self.T_tcp_tool0, self.q)
+        self.t = 0.0
+        self.done = self.path.duration == 0.0
+
+    def step(self, dt: float) -> tuple[Array, Array]:
+        self.t += dt
+        T, _ = self.path.sample(self.t)
+        q = nearest_ik(self.model, T @ self.T_tcp_tool0, self.q)
+        qd = (q - self.q) / dt
+        if np.any(np.abs(qd) > 1.5 * self.model.qd_max):
+            raise MotionError(
+                "movel: a joint would exceed its speed limit (singularity on the line)"
+            )
+        self.q = q
+        if self.t >= self.path.duration:
+            self.done = True
+            return q.copy(), np.zeros(6)
+        return q.copy(), qd
+
+
+class SpeedJ:
+    """``speedj(qd, a)``: the joint velocities ramp to ``qd_target`` at ``accel`` (rad/s^2,
+    the fastest-changing joint) and hold there until replaced or stopped."""
+
+    def __init__(self, q: Array, qd: Array) -> None:
+        self.q = np.asarray(q, dtype=np.float64).copy()
+        self.qd = np.asarray(qd, dtype=np.float64).copy()
+        self.target = self.qd.copy()
+        self.accel = 1.0
+        self.done = False
+
+    def set(self, qd_target: Array, accel: float) -> None:
+        self.target = np.asarray(qd_target, dtype=np.float64).copy()
+        self.accel = max(accel, 1e-6)
+
+    def step(self, dt: float) -> tuple[Array, Array]:
+        diff = self.target - self.qd
+        peak = float(np.max(np.abs(diff)))
+        limit = self.accel * dt
+        self.qd = self.target.copy() if peak <= limit else self.qd + diff * (limit / peak)
+        self.q = self.q + self.qd * dt
+        return self.q.copy(), self.qd.copy()

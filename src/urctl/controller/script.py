@@ -14,9 +14,11 @@ registers (read from the script text shipped in ur_rtde 1.6.x):
   up when an async operation starts), bits 16-23 a write counter, bit 15 set while an async
   operation runs, bits 0-14 its progress.
 
-Emulated commands: moveJ 1 (sync and async), servoJ 11, servoStop 16, teachMode 18,
-endTeachMode 19, getStepTime 26, setTcp 29, triggerProtectiveStop 31, stopL 33 and
-stopJ 34 (both as ``stopj``), stopScript 255. Any other command is answered as done (or
+Emulated commands: moveJ 1, moveJ_IK 2, moveL 3, moveL_FK 4 (sync and async), speedJ 9,
+servoJ 11, speedStop 15, servoStop 16, teachMode 18, endTeachMode 19, getStepTime 26,
+setTcp 29, triggerProtectiveStop 31, stopL 33 and stopJ 34 (both as ``stopj``),
+stopScript 255. A move the script cannot carry out (no IK solution, a singular line)
+stops the program, as a URScript runtime error does. Any other command is answered as done (or
 ready, if real-time) without effect, and named once in the controller's log.
 """
 
@@ -29,15 +31,30 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.controller.motion import JointMove, JointStop, servo_step
+from urctl.controller.motion import (
+    CartesianMove,
+    JointMove,
+    JointStop,
+    MotionError,
+    SpeedJ,
+    nearest_ik,
+    servo_step,
+)
 from urctl.controller.state import ControllerState
+from urctl.kinematics.fk import fk
+from urctl.models import URModel
 from urctl.se3 import pose_from_vector
 
 Array = NDArray[np.float64]
 log = logging.getLogger("urctl.controller")
 
 MOVEJ = 1
+MOVEJ_IK = 2
+MOVEL = 3
+MOVEL_FK = 4
+SPEEDJ = 9
 SERVOJ = 11
+SPEED_STOP = 15
 SERVO_STOP = 16
 TEACH_MODE = 18
 END_TEACH_MODE = 19
@@ -70,7 +87,9 @@ class ControlScript:
         period: float,
         on_protective_stop: Callable[[str], None],
         q_limits: tuple[Array, Array] | None = None,
+        model: URModel | None = None,
     ) -> None:
+        self.model = model
         self.state = state
         self.period = period
         self.qd_max = np.asarray(qd_max, dtype=np.float64)
@@ -159,7 +178,11 @@ class ControlScript:
             return
         dt = self.period
         if self.motion is not None:
-            self.q_cmd, self.qd_cmd = self.motion.step(dt)
+            try:
+                self.q_cmd, self.qd_cmd = self.motion.step(dt)
+            except MotionError as exc:
+                self._runtime_error(str(exc), q_meas)
+                return
             if self.motion.done and not self.blocking:
                 if self.motion_async:
                     self._async_write(-1)  # signal_async_operation_finished()
@@ -180,6 +203,14 @@ class ControlScript:
             if self.servo_target is None:  # servo thread starts; a running move ends
                 self._end_motion()
             self.servo_target = self._args(6)
+        elif cmd == SPEEDJ:
+            if not isinstance(self.motion, SpeedJ):
+                self._end_motion()
+                self.servo_target = None
+                self.motion = SpeedJ(self.q_cmd, self.qd_cmd)
+                self.motion_async = False
+            s = self.state.speed_slider
+            self.motion.set(self._args(6) * s, st.in_double(6) * s * s)
         elif cmd == GET_STEPTIME:
             # CB3 answers 0.0 (the e-Series-only script line is stripped there).
             st.out_double[0] = self.period if st.is_e_series else 0.0
@@ -210,6 +241,41 @@ class ControlScript:
             else:
                 self.blocking = True
                 done = False
+        elif cmd in (MOVEJ_IK, MOVEL, MOVEL_FK) and self.model is not None:
+            target, v, a = self._args(6), st.in_double(6), st.in_double(7)
+            is_async = st.in_int(1) == 1
+            self._end_motion()
+            self.servo_target = None
+            s = st.speed_slider
+            try:
+                if cmd == MOVEJ_IK:
+                    T_goal = pose_from_vector(target) @ np.linalg.inv(self.T_tool0_tcp)
+                    q_goal = nearest_ik(self.model, T_goal, self.q_cmd)
+                    self.motion = JointMove(self.q_cmd, q_goal, v * s, a * s * s)
+                else:
+                    if cmd == MOVEL:
+                        T_goal_tcp = pose_from_vector(target)
+                    else:
+                        T_goal_tcp = fk(self.model, target) @ self.T_tool0_tcp
+                    self.motion = CartesianMove(
+                        self.model, self.T_tool0_tcp, self.q_cmd, T_goal_tcp, v * s, a * s * s
+                    )
+            except MotionError as exc:
+                self._runtime_error(str(exc), q_meas)
+                return
+            self.motion_async = is_async
+            if is_async:
+                self._async_write(0)
+            else:
+                self.blocking = True
+                done = False
+        elif cmd == SPEED_STOP:
+            decel = st.in_double(0) or DEFAULT_STOP_DECEL
+            self._end_motion()
+            self.motion = JointStop(self.q_cmd, self.qd_cmd, decel)
+            self.motion_async = False
+            self.blocking = True
+            done = False
         elif cmd in (STOPJ, STOPL):
             decel = st.in_double(0) or DEFAULT_STOP_DECEL
             is_async = st.in_int(1) == 1
@@ -250,6 +316,11 @@ class ControlScript:
             log.info("command %d is not emulated (answered done)", cmd)
         if done:
             st.out_int[0] = DONE
+
+    def _runtime_error(self, message: str, q_meas: Array) -> None:
+        """A URScript runtime error: the program stops where the arm is."""
+        log.warning("script runtime error: %s; the program stops", message)
+        self.stop(q_meas)
 
     def _end_motion(self) -> None:
         """stop_async_move(): a running async move or stop ends here (signals finished)."""
