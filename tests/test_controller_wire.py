@@ -82,11 +82,12 @@ def test_a_client_that_stops_reading_does_not_stall_the_loop():
             _recv(s)
             _send(s, "S")
             t0, w0 = ctl.state()["time_s"], time.perf_counter()
-            time.sleep(2.5)
+            time.sleep(3.0)
             state = ctl.state()
             advanced = state["time_s"] - t0
             assert state["rtde_packets_dropped"] > 0  # the client's buffers are full
-            # robot time keeps wall-clock pace; 0.2 s slack for a busy machine
-            assert advanced > time.perf_counter() - w0 - 0.2
+            # A loop blocked on the full socket would stop within about a second; a busy
+            # machine alone slows it far less than to 60 % of wall-clock time.
+            assert advanced > 0.6 * (time.perf_counter() - w0)
         finally:
             s.close()

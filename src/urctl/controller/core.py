@@ -21,7 +21,6 @@ import os
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,6 +29,7 @@ from numpy.typing import NDArray
 from urctl.backends.base import Robot
 from urctl.controller import dashboard
 from urctl.controller.faults import Injection, serve_control
+from urctl.controller.ports import script_received, serve_primary, serve_script
 from urctl.controller.rtde_server import RtdeConnection
 from urctl.controller.script import ControlScript
 from urctl.controller.state import (
@@ -39,6 +39,7 @@ from urctl.controller.state import (
     SAFETY_ROBOT_EMERGENCY_STOP,
     ControllerState,
 )
+from urctl.controller.stats import ServoStats
 from urctl.controller.tcp import TcpServer
 from urctl.errors import InvalidInputError, UrctlError
 from urctl.kinematics.fk import fk
@@ -59,10 +60,6 @@ MAX_LAG_S = 0.05
 GIL_SWITCH_S = 0.0005
 #: A gap between two periods' starts above this (s) counts as late in ``state``.
 LATE_GAP_S = 0.010
-#: Primary-interface robot state messages per second.
-PRIMARY_RATE_HZ = 10.0
-#: A pause between servoJ packets longer than this (s) ends a servo stream.
-STREAM_GAP_S = 0.1
 #: Joint mode code "running" (RTDE joint_mode, every joint).
 JOINT_RUNNING = 253
 
@@ -88,43 +85,6 @@ def parse_version(text: str) -> tuple[int, int, int, int]:
     if len(nums) == 3:
         nums.append(1101534 if nums[0] >= 5 else 106331)
     return (nums[0], nums[1], nums[2], nums[3])
-
-
-@dataclass
-class ServoStats:
-    """Arrival times (perf_counter, s) of servoJ packets, to measure the client's period."""
-
-    arrivals: list[float] = field(default_factory=list)
-    max_kept: int = 60000
-
-    def add(self, t: float) -> None:
-        if len(self.arrivals) >= self.max_kept:
-            del self.arrivals[: self.max_kept // 2]
-        self.arrivals.append(t)
-
-    def reset(self) -> None:
-        self.arrivals.clear()
-
-    def summary(self) -> dict[str, Any]:
-        """Statistics of the intervals between servoJ packets within the latest stream (a
-        gap over :data:`STREAM_GAP_S` starts a new stream); ``count`` is all packets."""
-        a = np.asarray(self.arrivals)
-        if a.size < 3:
-            return {"count": int(a.size)}
-        gaps = np.nonzero(np.diff(a) > STREAM_GAP_S)[0]
-        stream = a[gaps[-1] + 1 :] if gaps.size else a
-        if stream.size < 3:
-            return {"count": int(a.size), "stream_count": int(stream.size)}
-        d = np.diff(stream)
-        return {
-            "count": int(a.size),
-            "stream_count": int(stream.size),
-            "mean_period_s": float(np.mean(d)),
-            "median_period_s": float(np.median(d)),
-            "p99_period_s": float(np.percentile(d, 99)),
-            "max_period_s": float(np.max(d)),
-            "span_s": float(stream[-1] - stream[0]),
-        }
 
 
 class Controller:
@@ -473,55 +433,14 @@ class Controller:
                 self.servo.add(t_arrival)
 
     def _serve_script(self, sock: Any) -> None:
-        buf = b""
-        while True:
-            chunk = sock.recv(65536)
-            if not chunk:
-                return
-            buf += chunk
-            text = buf.decode("utf-8", "replace")
-            lines = [ln for ln in text.splitlines() if ln.strip()]
-            if not lines:
-                continue
-            first = lines[0].strip()
-            if first.startswith(("def ", "sec ")):
-                if lines[-1].strip() == "end" and text.endswith("\n"):
-                    self.script_received(text)
-                    buf = b""
-            elif text.endswith("\n"):
-                log.info("script port: single commands are not executed: %r", text.strip()[:80])
-                buf = b""
+        serve_script(sock, self)
 
     def script_received(self, text: str) -> None:
-        """A program arrived on the script port: the rtde_control script starts (it
-        replaces a running program); any other program is not executed."""
-        st = self.state
-        with st.lock:
-            if not st.remote_control:
-                log.warning("script ignored: the robot is in Local control")
-                return
-            if "def rtde_control" not in text and "RTDE Control Script" not in text:
-                log.warning("script port: only ur_rtde's rtde_control script is emulated; ignored")
-                return
-            if not st.can_move:
-                log.warning("script ignored: the robot cannot move (safety stop or power off)")
-                return
-            self.script.start(self.robot.q())
-            log.info("rtde_control script started")
-            st.script_uploaded += 1
-            if self.first_script_time is None:
-                self.first_script_time = self.robot_time
+        """A program arrived on the script port (see :func:`.ports.script_received`)."""
+        script_received(self, text)
 
     def _serve_primary(self, sock: Any) -> None:
-        message = primary_message(self.model, self.state.version)
-        if message is None:  # hook: no encoder available, keep the port open and silent
-            while sock.recv(4096):
-                pass
-            return
-        hello, state_msg = message
-        sock.sendall(hello + state_msg)
-        while not self._stop.wait(1.0 / PRIMARY_RATE_HZ):
-            sock.sendall(state_msg)
+        serve_primary(sock, self)
 
     # ------------------------------------------------------------------ inspection
     def snapshot(self) -> dict[str, Any]:
@@ -555,17 +474,3 @@ def _try_realtime_priority() -> None:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))  # type: ignore[attr-defined]
     except (AttributeError, OSError) as exc:
         log.warning("real-time priority refused (%s); running at normal priority", exc)
-
-
-def primary_message(
-    model: URModel, version: tuple[int, int, int, int]
-) -> tuple[bytes, bytes] | None:
-    """The primary interface's version message and robot state message (with the
-    KinematicsInfo sub-package of ``model``), from :mod:`urctl.calibration.primary`; ``None``
-    when that module is not available (the port then stays silent)."""
-    try:
-        from urctl.calibration.primary import robot_state_message, version_message
-    except ImportError:
-        return None
-    hello = version_message(version[0], version[1], version[2], version[3])
-    return hello, robot_state_message(model)

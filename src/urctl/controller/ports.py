@@ -1,0 +1,89 @@
+"""The script port (30003) and the primary interface (30001) of the emulated controller."""
+
+from __future__ import annotations
+
+import logging
+import socket
+from typing import TYPE_CHECKING
+
+from urctl.models import URModel
+
+if TYPE_CHECKING:
+    from urctl.controller.core import Controller
+
+log = logging.getLogger("urctl.controller")
+
+#: Primary-interface robot state messages per second.
+PRIMARY_RATE_HZ = 10.0
+
+
+def serve_script(sock: socket.socket, ctl: Controller) -> None:
+    """The script port (30003): collect a whole program (``def ...`` to ``end``), then hand
+    it to :func:`script_received`; single-line commands are not executed."""
+    buf = b""
+    while True:
+        chunk = sock.recv(65536)
+        if not chunk:
+            return
+        buf += chunk
+        text = buf.decode("utf-8", "replace")
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        if not lines:
+            continue
+        first = lines[0].strip()
+        if first.startswith(("def ", "sec ")):
+            if lines[-1].strip() == "end" and text.endswith("\n"):
+                script_received(ctl, text)
+                buf = b""
+        elif text.endswith("\n"):
+            log.info("script port: single commands are not executed: %r", text.strip()[:80])
+            buf = b""
+
+
+def script_received(ctl: Controller, text: str) -> None:
+    """A program arrived on the script port: the rtde_control script starts (it
+    replaces a running program); any other program is not executed."""
+    st = ctl.state
+    with st.lock:
+        if not st.remote_control:
+            log.warning("script ignored: the robot is in Local control")
+            return
+        if "def rtde_control" not in text and "RTDE Control Script" not in text:
+            log.warning("script port: only ur_rtde's rtde_control script is emulated; ignored")
+            return
+        if not st.can_move:
+            log.warning("script ignored: the robot cannot move (safety stop or power off)")
+            return
+        ctl.script.start(ctl.robot.q())
+        log.info("rtde_control script started")
+        st.script_uploaded += 1
+        if ctl.first_script_time is None:
+            ctl.first_script_time = ctl.robot_time
+
+
+def serve_primary(sock: socket.socket, ctl: Controller) -> None:
+    """The primary interface (30001): the version message on connect, then the robot state
+    message (KinematicsInfo of the served model) at :data:`PRIMARY_RATE_HZ`."""
+    message = primary_message(ctl.model, ctl.state.version)
+    if message is None:  # hook: no encoder available, keep the port open and silent
+        while sock.recv(4096):
+            pass
+        return
+    hello, state_msg = message
+    sock.sendall(hello + state_msg)
+    while not ctl.wait(1.0 / PRIMARY_RATE_HZ):
+        sock.sendall(state_msg)
+
+
+def primary_message(
+    model: URModel, version: tuple[int, int, int, int]
+) -> tuple[bytes, bytes] | None:
+    """The primary interface's version message and robot state message (with the
+    KinematicsInfo sub-package of ``model``), from :mod:`urctl.calibration.primary`; ``None``
+    when that module is not available (the port then stays silent)."""
+    try:
+        from urctl.calibration.primary import robot_state_message, version_message
+    except ImportError:
+        return None
+    hello = version_message(version[0], version[1], version[2], version[3])
+    return hello, robot_state_message(model)
