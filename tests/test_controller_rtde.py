@@ -290,3 +290,28 @@ def test_an_unreachable_movel_stops_the_program_like_a_script_error(robot):
     while not c.isProgramRunning() and time.monotonic() < deadline:
         time.sleep(0.01)
     assert c.isProgramRunning()
+
+
+def test_a_cb3_controller_runs_at_125_hz_and_answers_step_time_zero():
+    with running_controller(backend="kinematic", model="ur5") as ctl:
+        r = rtde_receive.RTDEReceiveInterface(ctl.host)
+        c = rtde_control.RTDEControlInterface(ctl.host)
+        try:
+            assert ctl.state()["control_rate_hz"] == 125.0
+            stamps = set()
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end:
+                stamps.add(round(r.getTimestamp() / 0.008, 6))
+            # every timestamp is a whole number of 8 ms periods
+            assert all(abs(k - round(k)) < 1e-6 for k in stamps) and len(stamps) > 5
+            c.getStepTime()
+            time.sleep(0.05)
+            assert c.getStepTime() == 0.0  # CB3's script has no get_steptime answer
+            goal = get_model("ur5").home + 0.2
+            assert c.moveJ(goal.tolist(), 1.0, 2.0)
+            time.sleep(SETTLE_S)
+            np.testing.assert_allclose(r.getActualQ(), goal, atol=EXACT)
+        finally:
+            c.stopScript()
+            c.disconnect()
+            r.disconnect()

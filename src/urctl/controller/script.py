@@ -212,8 +212,9 @@ class ControlScript:
             s = self.state.speed_slider
             self.motion.set(self._args(6) * s, st.in_double(6) * s * s)
         elif cmd == GET_STEPTIME:
-            # CB3 answers 0.0 (the e-Series-only script line is stripped there).
-            st.out_double[0] = self.period if st.is_e_series else 0.0
+            # rtde_control.script's "$5.4 step_time = get_steptime()": ur_rtde strips lines
+            # tagged for newer controllers, so CB3 and PolyScope < 5.4 answer 0.0.
+            st.out_double[0] = self.period if st.version[:2] >= (5, 4) else 0.0
         elif cmd not in self._unknown:
             self._unknown.add(cmd)
             log.info("real-time command %d is not emulated (answered ready)", cmd)
