@@ -128,6 +128,7 @@ def test_settcp_moves_the_reported_tcp_along_the_flange(robot):
     time.sleep(SETTLE_S)
     want = pose_to_vector(fk(MODEL, q) @ pose_from_vector(offset))
     np.testing.assert_allclose(r.getActualTCPPose(), want, atol=EXACT)
+    np.testing.assert_allclose(c.getTCPOffset(), offset, atol=EXACT)
     assert c.setTcp([0.0] * 6)
 
 

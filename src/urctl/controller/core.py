@@ -313,6 +313,7 @@ class Controller:
             "actual_robot_voltage": 48.0 if st.robot_mode != ROBOT_POWER_OFF else 0.0,
             "actual_execution_time": self._exec_time,
             "actual_tool_accelerometer": [0.0, 0.0, 9.81],
+            "tcp_offset": self.script.tcp_offset,
         }
         for i in range(48):
             values[f"output_int_register_{i}"] = st.out_int[i]
@@ -449,6 +450,7 @@ class Controller:
             return {
                 "time_s": self.robot_time,
                 "q": self.robot.q().tolist(),
+                "tcp_pose": self._prev_pose.tolist() if self._prev_pose is not None else None,
                 "robot_mode": st.robot_mode,
                 "safety_mode": st.safety_mode,
                 "program_running": st.program_running,

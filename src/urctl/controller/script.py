@@ -17,7 +17,7 @@ registers (read from the script text shipped in ur_rtde 1.6.x):
 Emulated commands: moveJ 1, moveJ_IK 2, moveL 3, moveL_FK 4 (sync and async), speedJ 9,
 servoJ 11, speedStop 15, servoStop 16, teachMode 18, endTeachMode 19, getStepTime 26,
 setTcp 29, triggerProtectiveStop 31, stopL 33 and stopJ 34 (both as ``stopj``),
-stopScript 255. A move the script cannot carry out (no IK solution, a singular line)
+getTCPOffset 40, stopScript 255. A move the script cannot carry out (no IK solution, a singular line)
 stops the program, as a URScript runtime error does. Any other command is answered as done (or
 ready, if real-time) without effect, and named once in the controller's log.
 """
@@ -63,6 +63,7 @@ SET_TCP = 29
 PROTECTIVE_STOP = 31
 STOPL = 33
 STOPJ = 34
+GET_TCP_OFFSET = 40
 STOP_SCRIPT = 255
 #: The script's real-time command ids (processed every cycle, answered "ready").
 REALTIME = frozenset({24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71})
@@ -97,6 +98,7 @@ class ControlScript:
         self.q_cmd = np.asarray(q0, dtype=np.float64).copy()
         self.qd_cmd = np.zeros(6)
         self.T_tool0_tcp = np.eye(4)
+        self.tcp_offset = [0.0] * 6  # the pose vector setTcp gave (RTDE tcp_offset)
         self.teach = False
         self.servo_target: Array | None = None
         self.motion: Any = None  # JointMove / JointStop running (sync or async)
@@ -305,7 +307,10 @@ class ControlScript:
             self.teach = False
             self.hold(q_meas)
         elif cmd == SET_TCP:
-            self.T_tool0_tcp = pose_from_vector(self._args(6))
+            self.tcp_offset = self._args(6).tolist()
+            self.T_tool0_tcp = pose_from_vector(self.tcp_offset)
+        elif cmd == GET_TCP_OFFSET:
+            st.out_double[0:6] = list(self.tcp_offset)
         elif cmd == PROTECTIVE_STOP:
             self._on_protective_stop("triggerProtectiveStop")
             done = False
