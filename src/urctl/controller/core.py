@@ -150,7 +150,9 @@ class Controller:
         self.max_gap_s = 0.0
         self.late_gaps = 0
         self._refuse_rtde_until = 0.0
-        #: Robot time (s, the RTDE timestamp's clock) at which each fault kind last fired.
+        self._in_tick = False
+        #: For each fault kind, the RTDE timestamp (s) of the first output packet that shows
+        #: it (the period it fired in, for --inject; the next period for the control port).
         self.fault_times: dict[str, float] = {}
         self.first_script_time: float | None = None
         self._stop = threading.Event()
@@ -271,7 +273,11 @@ class Controller:
         q_cmd = np.clip(self.script.q_cmd, self.model.q_min, self.model.q_max)
         robot.servo(q_cmd)
         self.k += 1
-        self._fire_injections()
+        self._in_tick = True
+        try:
+            self._fire_injections()
+        finally:
+            self._in_tick = False
         values = self._outputs(q_cmd)
         for conn in list(self._rtde):
             conn.publish(self.k, values)
@@ -357,7 +363,7 @@ class Controller:
                 self._refuse_rtde_until = time.monotonic() + (arg or 0.0)
             else:
                 raise InvalidInputError(f"unknown fault {kind!r}")
-            self.fault_times[kind] = self.robot_time
+            self.fault_times[kind] = self.robot_time + (0.0 if self._in_tick else self.period)
             if kind in ("protective_stop", "emergency_stop"):
                 self.script.hold(q)
         if kind in ("connection_drop", "rtde_drop"):
