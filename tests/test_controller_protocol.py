@@ -242,3 +242,17 @@ def test_movej_beyond_the_joint_limits_is_a_protective_stop() -> None:
     _run(script, 3)
     assert stops == ["moveJ target outside the joint limits"]
     np.testing.assert_array_equal(script.q_cmd, m.home)  # nothing moved
+
+
+def test_servoj_beyond_the_joint_limits_is_a_protective_stop() -> None:
+    state = ControllerState()
+    stops: list[str] = []
+    m = get_model("ur5e")
+    script = ControlScript(state, m.home, m.qd_max, PERIOD, stops.append, (m.q_min, m.q_max))
+    script.start(m.home)
+    target = m.home.copy()
+    target[5] = m.q_min[5] - 0.01
+    _send(state, 11, [*target, 0.5, 0.5, PERIOD, 0.1, 300])
+    _run(script, 1)
+    assert stops == ["servoJ target outside the joint limits"]
+    np.testing.assert_array_equal(script.q_cmd, m.home)

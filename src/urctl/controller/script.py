@@ -76,8 +76,8 @@ class ControlScript:
     """The running ``rtde_control`` script: reads the command registers each control period
     and produces the commanded joints (:attr:`q_cmd`, :attr:`qd_cmd`).
 
-    ``on_protective_stop`` is called for triggerProtectiveStop and for a moveJ target
-    outside ``q_limits`` (the controller owns the safety state).
+    ``on_protective_stop`` is called for triggerProtectiveStop and for a moveJ or servoJ
+    target outside ``q_limits`` (the controller owns the safety state).
     """
 
     def __init__(
@@ -202,9 +202,15 @@ class ControlScript:
     def _realtime(self, cmd: int) -> None:
         st = self.state
         if cmd == SERVOJ:
+            target = self._args(6)
+            if not self._within_limits(target):
+                # Unsure: UR answers a servo target beyond the joint limits with a protective
+                # stop (joint position limit); the exact code is not emulated.
+                self._on_protective_stop("servoJ target outside the joint limits")
+                return
             if self.servo_target is None:  # servo thread starts; a running move ends
                 self._end_motion()
-            self.servo_target = self._args(6)
+            self.servo_target = target
         elif cmd == SPEEDJ:
             if not isinstance(self.motion, SpeedJ):
                 self._end_motion()
@@ -227,9 +233,7 @@ class ControlScript:
         if cmd == MOVEJ:
             q, v, a = self._args(6), st.in_double(6), st.in_double(7)
             is_async = st.in_int(1) == 1
-            if self.q_limits is not None and (
-                np.any(q < self.q_limits[0]) or np.any(q > self.q_limits[1])
-            ):
+            if not self._within_limits(q):
                 # Unsure: UR stops a movej to a target beyond the joint limits with a
                 # protective stop (joint position limit); the exact code is not emulated.
                 self._on_protective_stop("moveJ target outside the joint limits")
@@ -322,6 +326,11 @@ class ControlScript:
             log.info("command %d is not emulated (answered done)", cmd)
         if done:
             st.out_int[0] = DONE
+
+    def _within_limits(self, q: Array) -> bool:
+        if self.q_limits is None:
+            return True
+        return bool(np.all(q >= self.q_limits[0]) and np.all(q <= self.q_limits[1]))
 
     def _runtime_error(self, message: str, q_meas: Array) -> None:
         """A URScript runtime error: the program stops where the arm is."""
