@@ -64,6 +64,10 @@ LATE_GAP_S = 0.010
 JOINT_RUNNING = 253
 
 
+_OUT_INT_NAMES = [f"output_int_register_{i}" for i in range(48)]
+_OUT_DOUBLE_NAMES = [f"output_double_register_{i}" for i in range(48)]
+
+
 def default_version(model: URModel) -> tuple[int, int, int, int]:
     """A controller version matching the model's series (ur_rtde picks 500/125 Hz by it)."""
     return (5, 12, 0, 1101534) if model.series == "e" else (3, 15, 7, 106331)
@@ -287,7 +291,9 @@ class Controller:
         q = self.robot.q()
         T_tcp = self.script.T_tool0_tcp
         pose = pose_to_vector(fk(self.model, q) @ T_tcp)
-        target_pose = pose_to_vector(fk(self.model, q_cmd) @ T_tcp)
+        # the commanded TCP pose only when a client asked for it (a rotation log per period)
+        wanted = any("target_TCP_pose" in r.names for c in self._rtde for r in c.outputs)
+        target_pose = pose_to_vector(fk(self.model, q_cmd) @ T_tcp) if wanted else pose
         # linear TCP speed by finite difference; the angular part is not computed (zero)
         speed = np.zeros(6)
         if self._prev_pose is not None:
@@ -321,9 +327,8 @@ class Controller:
             "actual_tool_accelerometer": [0.0, 0.0, 9.81],
             "tcp_offset": self.script.tcp_offset,
         }
-        for i in range(48):
-            values[f"output_int_register_{i}"] = st.out_int[i]
-            values[f"output_double_register_{i}"] = st.out_double[i]
+        values.update(zip(_OUT_INT_NAMES, st.out_int, strict=True))
+        values.update(zip(_OUT_DOUBLE_NAMES, st.out_double, strict=True))
         return values
 
     # ------------------------------------------------------------------ faults
