@@ -4,6 +4,7 @@ of rtde_control.script, the motions, fault and version parsing, the dashboard's 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -256,3 +257,37 @@ def test_servoj_beyond_the_joint_limits_is_a_protective_stop() -> None:
     _run(script, 1)
     assert stops == ["servoJ target outside the joint limits"]
     np.testing.assert_array_equal(script.q_cmd, m.home)
+
+
+def test_script_port_assembles_programs_split_anywhere() -> None:
+    import socket
+    import threading
+
+    from urctl.controller.ports import serve_script
+
+    m = get_model("ur5e")
+    ctl = Controller(KinematicRobot(m), m)
+    program = (
+        "def rtde_control():\n"
+        "    def signal_ready():\n"
+        "        write_output_integer_register(0, 1)\n"
+        "    end\n"
+        '    textmsg("RTDE Control Script Loaded")\n'
+        "end\n"
+    )
+    cut = program.index("    end\n") + len("    end\n")  # right after an inner block's end
+    a, b = socket.socketpair()
+    server = threading.Thread(target=serve_script, args=(b, ctl), daemon=True)
+    server.start()
+    try:
+        # the second program arrives in the same segment as the end of the first
+        for piece in (program[:10], program[10:cut], program[cut:] + program, "stopj(2)\n"):
+            a.sendall(piece.encode())
+            time.sleep(0.05)  # each piece its own segment
+        assert ctl.state.script_uploaded == 2  # both programs, none cut at the inner end
+        assert ctl.state.program_running
+    finally:
+        a.close()
+        server.join(timeout=2.0)
+        b.close()
+        ctl.robot.close()

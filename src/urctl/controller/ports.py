@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import re
 import socket
 from typing import TYPE_CHECKING
 
@@ -13,31 +14,46 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("urctl.controller")
 
+_PROGRAM_START = re.compile(r"^(def|sec) \w+\(\):", re.M)
+_PROGRAM_END = re.compile(r"^end[ \t]*(\r?\n|$)", re.M)
 #: Primary-interface robot state messages per second.
 PRIMARY_RATE_HZ = 10.0
 
 
 def serve_script(sock: socket.socket, ctl: Controller) -> None:
-    """The script port (30003): collect a whole program (``def ...`` to ``end``), then hand
-    it to :func:`script_received`; single-line commands are not executed."""
-    buf = b""
+    """The script port (30003): collect whole programs and hand each to
+    :func:`script_received`. A program runs from a ``def NAME():`` (or ``sec``) line at
+    column 0 to the next ``end`` line at column 0 (inner blocks are indented); it may arrive
+    in any number of TCP segments. Text outside a program (single-line commands) is not
+    executed."""
+    buf = ""
     while True:
         chunk = sock.recv(65536)
         if not chunk:
             return
-        buf += chunk
-        text = buf.decode("utf-8", "replace")
-        lines = [ln for ln in text.splitlines() if ln.strip()]
-        if not lines:
-            continue
-        first = lines[0].strip()
-        if first.startswith(("def ", "sec ")):
-            if lines[-1].strip() == "end" and text.endswith("\n"):
-                script_received(ctl, text)
-                buf = b""
-        elif text.endswith("\n"):
-            log.info("script port: single commands are not executed: %r", text.strip()[:80])
-            buf = b""
+        buf += chunk.decode("utf-8", "replace")
+        while True:
+            start = _PROGRAM_START.search(buf)
+            if start is None:
+                if buf.endswith("\n"):
+                    if buf.strip():
+                        log.info(
+                            "script port: commands outside a program are not executed: %r",
+                            buf.strip()[:80],
+                        )
+                    buf = ""
+                break
+            if start.start() > 0:
+                log.info(
+                    "script port: text before a program ignored: %r",
+                    buf[: start.start()].strip()[:80],
+                )
+                buf = buf[start.start() :]
+            end = _PROGRAM_END.search(buf)
+            if end is None:
+                break  # the rest of the program is still coming
+            script_received(ctl, buf[: end.end()])
+            buf = buf[end.end() :]
 
 
 def script_received(ctl: Controller, text: str) -> None:
