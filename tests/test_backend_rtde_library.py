@@ -26,6 +26,7 @@ import pytest
 from rtde_standin import StandinController
 from urctl.backends.rtde import RtdeRobot
 from urctl.backends.rtde import robot as rtde_robot
+from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.limits import UR_JOINT_VELOCITY_MAX
 from urctl.errors import FaultKind, RobotFaultError
 from urctl.models import model
@@ -174,6 +175,11 @@ def test_close_after_a_lost_link_returns_within_1_s_even_when_disconnect_hangs()
 
 # -------------------------------------------------------------------- 5. library output
 def test_what_the_library_prints_goes_into_the_error_and_the_events(capfd):
+    # an earlier in-process test's capture may still be winding down (released at most
+    # RELEASE_WAIT_S after its lost link); this test needs its own, taken after pytest's
+    deadline = time.monotonic() + rtde_robot.RELEASE_WAIT_S + 1.0
+    while library_output.active and time.monotonic() < deadline:
+        time.sleep(0.05)
     sc, r = connect(capture_output=True)
     line = b"RTDEControlInterface: RTDE control script is not running!\n"
     sc.on_call("servoStop", lambda: os.write(2, line))

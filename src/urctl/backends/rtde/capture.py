@@ -144,14 +144,17 @@ class LibraryOutput:
                 return
             streams, self._streams = self._streams, []
         for st, name in zip(streams, ("stdout", "stderr"), strict=True):
-            if st.py_replaced is not None and getattr(sys, name) is st.py_replaced:
+            # the descriptor first, then the Python object: a write in between must not
+            # land in the pipe. The replacement stream is flushed, not closed (another
+            # thread may be writing to it right now; it writes to a valid duplicate).
+            if st.py_replaced is not None:
                 try:
                     st.py_replaced.flush()
                 except (OSError, ValueError):
                     pass
-                setattr(sys, name, st.py_stream)
-                st.py_replaced.close()
             st.restore()
+            if st.py_replaced is not None and getattr(sys, name) is st.py_replaced:
+                setattr(sys, name, st.py_stream)
 
     def drain(self, sync_s: float = 0.05) -> list[str]:
         """The ur_rtde lines captured since the last call (oldest first).

@@ -8,6 +8,7 @@ streaming servo targets, running a moveJ, freedrive); stopping sends ``servoStop
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import math
 import os
@@ -105,6 +106,33 @@ FULL_SPEED_FRACTION = 0.999
 _KEPT: list[Any] = []
 
 
+#: Worker threads that may still be inside ur_rtde (disconnects, abandoned calls). The
+#: interpreter waits for them at exit (at most :data:`EXIT_WAIT_S`): a thread still inside
+#: the library while the process tears down its C++ runtime can crash it.
+_PENDING: list[Any] = []
+EXIT_WAIT_S = 2.0
+
+
+def _wait_pending() -> None:
+    t_end = _time.monotonic() + EXIT_WAIT_S
+    for th in list(_PENDING):
+        th.join(max(0.0, t_end - _time.monotonic()))
+
+
+atexit.register(_wait_pending)
+
+#: After a lost link, how long (s) the output capture outlives close() at most, waiting
+#: for ur_rtde's threads to finish.
+RELEASE_WAIT_S = 3.0
+
+
+def _release_later(pending: list[Any]) -> None:
+    t_end = _time.monotonic() + RELEASE_WAIT_S
+    for th in pending:
+        th.join(max(0.0, t_end - _time.monotonic()))
+    library_output.release()
+
+
 def _keep_forever(obj: Any) -> None:
     if obj is None:
         return
@@ -113,6 +141,61 @@ def _keep_forever(obj: Any) -> None:
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
     except (AttributeError, OSError):  # not CPython: the list's reference is all we have
         pass
+
+
+class _Caller:
+    """A persistent worker thread for ur_rtde's per-period calls (a new thread per call
+    costs more than the 2 ms period allows; a hand-over here takes ~30 us). Duck-types
+    ``join``/``is_alive`` of a thread for the call in progress."""
+
+    def __init__(self) -> None:
+        self._go = threading.Event()
+        self._done = threading.Event()
+        self._done.set()
+        self._job: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
+        self._err: BaseException | None = None
+        self._result: Any = None
+        self._stopped = False
+        self._th = threading.Thread(target=self._run, name="urctl-rtde-rt", daemon=True)
+        self._th.start()
+
+    def _run(self) -> None:
+        while True:
+            self._go.wait()
+            self._go.clear()
+            job = self._job
+            if job is None:
+                return
+            fn, args = job
+            try:
+                self._result, self._err = fn(*args), None
+            except BaseException as exc:  # handed to the caller
+                self._result, self._err = None, exc
+            self._done.set()
+
+    def submit(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        self._done.clear()
+        self._job = (fn, args)
+        self._go.set()
+
+    def wait(self, timeout: float) -> bool:
+        return self._done.wait(timeout)
+
+    def outcome(self) -> tuple[BaseException | None, Any]:
+        return self._err, self._result
+
+    def join(self, timeout: float | None = None) -> None:
+        self._done.wait(timeout)
+
+    def is_alive(self) -> bool:
+        return not self._done.is_set()
+
+    def stop(self) -> None:
+        """End the thread once its call (if any) has returned."""
+        if not self._stopped:
+            self._stopped = True
+            self._job = None
+            self._go.set()
 
 
 class ControlMode(Enum):
@@ -227,11 +310,14 @@ class RtdeRobot:
         self._mode = ControlMode.IDLE
         self._periods = 0
         self._move_time = 0.0
+        self._t_last = 0.0
+        self._ts0: float | None = None
         self._ctrl: Any = None
         self._rcv: Any = None
         self._io: Any = None
         #: a blocking ur_rtde call still running in its worker thread (abandoned by a fault)
-        self._inflight: threading.Thread | None = None
+        self._inflight: threading.Thread | _Caller | None = None
+        self._caller: _Caller | None = None
         self._teardown: threading.Thread | None = None
         self._captured = False
         self._own = False
@@ -253,6 +339,8 @@ class RtdeRobot:
         self._ctrl, self._rcv, self._io = conn.ctrl, conn.rcv, conn.io
         self._captured = conn.captured
         self._own = conn.own
+        if self._own:
+            self._caller = _Caller()
         self.controller_version: tuple[int, ...] | None = conn.controller_version
         detected_series = conn.series
         rate = conn.rate_hz if conn.rate_hz is not None else float(model.control_rate_hz)
@@ -306,7 +394,9 @@ class RtdeRobot:
         if self._ts0 is not None:
             ts = self._timestamp()
             if ts is not None:
-                return max(0.0, ts - self._ts0)
+                # never backwards (ur_rtde resets its cached state when it reconnects)
+                self._t_last = max(self._t_last, ts - self._ts0)
+            return self._t_last
         return self._periods * self.control_period + self._move_time
 
     @property
@@ -368,9 +458,7 @@ class RtdeRobot:
         # The state first: a link lost during the last wait is found before servoJ, which
         # would otherwise run into ur_rtde's own reconnect (100+ ms inside the call).
         self._check_faults()
-        t_call = _time.perf_counter()
-        ok = self._call(
-            ctrl.servoJ,
+        args = (
             [float(v) for v in q_t],
             0.0,
             0.0,
@@ -378,7 +466,10 @@ class RtdeRobot:
             self.lookahead_time,
             self.gain,
         )
-        took = _time.perf_counter() - t_call
+        if self._caller is not None:
+            ok = self._realtime(ctrl.servoJ, args)
+        else:
+            ok = self._call(ctrl.servoJ, *args)
         self._mode = ControlMode.SERVO
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
         self._q_ref = q_t
@@ -387,13 +478,6 @@ class RtdeRobot:
             self._check_faults()
             self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
         self._check_faults()
-        if took > self.max_stream_gap_s:
-            # a real-time command that blocked: ur_rtde reconnected inside it, or waited
-            # for a script that is not ready
-            self._raise_fault(
-                FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
-                f"servoJ blocked for {took * 1000:.0f} ms inside ur_rtde",
-            )
         self._check_stall(commanded_moving=self._moving)
         self._call(ctrl.waitPeriod, t_start)
         self._t_period = t_start + self._dt_td
@@ -555,11 +639,27 @@ class RtdeRobot:
                 # uploaded the script again in between
                 self._dashboard_stop(t_end)
         finally:
+            if self._caller is not None:
+                self._caller.stop()
             self._mode = ControlMode.IDLE
-            self._collect_library_lines()
+            self._collect_library_lines(0.05)
+            settled = (
+                not lost
+                and self._inflight is None
+                and (self._teardown is None or not self._teardown.is_alive())
+            )
             if self._captured:
                 self._captured = False
-                library_output.release()
+                if settled:
+                    library_output.release()
+                else:
+                    # ur_rtde's threads may still print (a reconnect in progress, a call
+                    # left running): the capture stays on until they are done (at most
+                    # RELEASE_WAIT_S), so what they print goes to the log, not the console
+                    pend = [t for t in (self._teardown, self._inflight) if t is not None]
+                    threading.Thread(
+                        target=_release_later, args=(pend,), name="urctl-rtde-release", daemon=True
+                    ).start()
 
     def script_running(self) -> bool | None:
         """Whether the controller runs a program, asked through the dashboard server
@@ -713,6 +813,39 @@ class RtdeRobot:
             self._library_exception(fn, err)
         return box.get("result")
 
+    def _realtime(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
+        """A real-time command (servoJ) on the robot's persistent caller thread, waited for
+        in control-period slices with the fault checks in between: ur_rtde answers it at
+        once, except after a lost link, when it reconnects (and uploads its script again)
+        inside the call; the fault is then raised within a period and the call abandoned."""
+        caller = self._caller
+        if caller is None:
+            return self._call(fn, *args)
+        if not self._settle_inflight(self.control_period):
+            self._raise_fault(
+                FaultKind.STALL,
+                "servoJ not sent: an earlier ur_rtde command is still waiting for the controller",
+            )
+        caller.submit(fn, args)
+        t0 = _time.monotonic()
+        while not caller.wait(self.control_period):
+            found = read_fault(self._ctrl, self._rcv)
+            if found is None and _time.monotonic() - t0 > self.max_stream_gap_s:
+                found = Fault(
+                    FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
+                    f"servoJ blocked for more than {self.max_stream_gap_s * 1000:.0f} ms "
+                    "inside ur_rtde",
+                )
+            if found is not None:
+                self._inflight = caller
+                self._raise_fault(*found)
+        err, result = caller.outcome()
+        if err is not None:
+            if not isinstance(err, Exception):
+                raise err
+            self._library_exception(fn, err)
+        return result
+
     def _bounded_quiet(self, fn: Callable[..., Any], *args: Any, timeout: float = 0.5) -> Any:
         """Best effort: ``fn(*args)`` in a worker, at most ``timeout`` s, errors swallowed."""
         if not self._settle_inflight(0.0):
@@ -748,18 +881,38 @@ class RtdeRobot:
         if not objs:
             return
 
+        busy = self._inflight  # a control-interface call still running (abandoned)
+        t_end = _time.monotonic() + CLOSE_BUDGET_S
+
         def teardown() -> None:
-            threads = [
-                threading.Thread(target=self._quiet, args=(o.disconnect,), daemon=True)
-                for o in objs
-            ]
-            for t in threads:
+            def start(o: Any) -> threading.Thread:
+                t = threading.Thread(target=self._quiet, args=(o.disconnect,), daemon=True)
                 t.start()
+                if self._own:
+                    _PENDING.append(t)
+                return t
+
+            # the receive and IO interfaces are separate objects: at once
+            threads = [start(o) for o in objs if o is not self._ctrl]
+            if self._ctrl is not None:
+                # never disconnect the control interface while another thread is inside
+                # it (ur_rtde reconnecting inside servoJ replaces the very receive thread
+                # disconnect() joins: a crash); wait for that call, leaving 0.5 s for
+                # disconnect's own sleep, else leave the object alone
+                if busy is not None:
+                    busy.join(max(0.0, t_end - _time.monotonic() - 0.55))
+                if busy is None or not busy.is_alive():
+                    threads.append(start(self._ctrl))
             for t in threads:
-                t.join(CLOSE_BUDGET_S)
+                t.join(max(0.0, t_end - _time.monotonic()))
 
         self._teardown = threading.Thread(target=teardown, name="urctl-rtde-close", daemon=True)
         self._teardown.start()
+        if self._own:
+            _PENDING[:] = [t for t in _PENDING if t.is_alive()]
+            _PENDING.append(self._teardown)
+            if busy is not None:
+                _PENDING.append(busy)
 
     def _dashboard_stop(self, t_end: float) -> None:
         """After a lost link: ``stop`` through the dashboard unless ``programState`` already
@@ -779,12 +932,12 @@ class RtdeRobot:
                 return
             dashboard.dashboard_command(self.host, "stop", port, min(to, left))
 
-    def _collect_library_lines(self) -> list[str]:
+    def _collect_library_lines(self, sync_s: float = 0.2) -> list[str]:
         """What ur_rtde printed since the last look, also recorded as a ``library_output``
         event (and logged on the ``urctl.rtde`` logger by the capture)."""
         if not self._captured:
             return []
-        lines = library_output.drain()
+        lines = library_output.drain(sync_s)
         if lines:
             self._library_lines.extend(lines)
             self._events.append(RobotEvent(self._time_quiet(), "library_output", {"lines": lines}))
@@ -889,6 +1042,15 @@ class RtdeRobot:
         upload its script again by itself). The message is one line and ends with what
         ur_rtde printed meanwhile."""
         t = self._time_quiet()
+        if (
+            kind in (FaultKind.PROGRAM_STOPPED, FaultKind.STALL, FaultKind.NOT_RUNNING)
+            and self._captured
+            and self._library_reconnected()
+        ):
+            # what the state shows right after ur_rtde reconnected by itself (a fresh,
+            # empty state, the script not yet running again) is the lost link
+            kind, advice = FaultKind.DISCONNECT, None
+            detail += "; ur_rtde lost the connection and is reconnecting by itself"
         if kind != FaultKind.DISCONNECT:
             self._stop_motion()
         else:
