@@ -155,6 +155,7 @@ class Controller:
         self.late_gaps = 0
         self._refuse_rtde_until = 0.0
         self._in_tick = False
+        self._command_written_at = 0.0  # perf_counter of the last write of the command register
         #: For each fault kind, the RTDE timestamp (s) of the first output packet that shows
         #: it (the period it fired in, for --inject; the next period for the control port).
         self.fault_times: dict[str, float] = {}
@@ -277,6 +278,11 @@ class Controller:
         q_cmd = np.clip(self.script.q_cmd, self.model.q_min, self.model.q_max)
         robot.servo(q_cmd)
         self.k += 1
+        wd = self.script.watchdog_hz
+        if wd > 0 and self.state.program_running:
+            if time.perf_counter() - self._command_written_at > 1.0 / wd:
+                log.warning("RTDE watchdog: no command-register write for 1/%g s", wd)
+                self.stop_program("RTDE watchdog")
         self._in_tick = True
         try:
             self._fire_injections()
@@ -441,6 +447,8 @@ class Controller:
     def rtde_inputs(self, names: list[str], values: list[Any], t_arrival: float) -> None:
         with self.state.lock:
             self.state.write_inputs(names, values)
+            if "input_int_register_0" in names:
+                self._command_written_at = t_arrival
             if names and names[0] == "input_int_register_0" and values[0] == 11:
                 self.servo.add(t_arrival)
 

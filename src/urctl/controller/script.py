@@ -17,7 +17,8 @@ registers (read from the script text shipped in ur_rtde 1.6.x):
 Emulated commands: moveJ 1, moveJ_IK 2, moveL 3, moveL_FK 4 (sync and async), speedJ 9,
 servoJ 11, speedStop 15, servoStop 16, teachMode 18, endTeachMode 19, getStepTime 26,
 setTcp 29, triggerProtectiveStop 31, stopL 33 and stopJ 34 (both as ``stopj``),
-getTCPOffset 40, stopScript 255. A move the script cannot carry out (no IK solution, a singular line)
+setWatchdog 35 (kickWatchdog 24 is any write of the command register), getTCPOffset 40,
+stopScript 255. A move the script cannot carry out (no IK solution, a singular line)
 stops the program, as a URScript runtime error does. Any other command is answered as done (or
 ready, if real-time) without effect, and named once in the controller's log.
 """
@@ -63,6 +64,7 @@ SET_TCP = 29
 PROTECTIVE_STOP = 31
 STOPL = 33
 STOPJ = 34
+SET_WATCHDOG = 35
 GET_TCP_OFFSET = 40
 STOP_SCRIPT = 255
 #: The script's real-time command ids (processed every cycle, answered "ready").
@@ -99,6 +101,8 @@ class ControlScript:
         self.qd_cmd = np.zeros(6)
         self.T_tool0_tcp = np.eye(4)
         self.tcp_offset = [0.0] * 6  # the pose vector setTcp gave (RTDE tcp_offset)
+        #: setWatchdog's minimum frequency (Hz) for writes of input_int_register_0; 0 = off.
+        self.watchdog_hz = 0.0
         self.teach = False
         self.servo_target: Array | None = None
         self.motion: Any = None  # JointMove / JointStop running (sync or async)
@@ -121,6 +125,7 @@ class ControlScript:
         self.motion = None
         self.servo_target = None
         self.teach = False
+        self.watchdog_hz = 0.0
         self.hold(q)
         self._async_write(-1)  # reset_async_progress()
         self.state.out_int[0] = READY
@@ -313,6 +318,11 @@ class ControlScript:
         elif cmd == SET_TCP:
             self.tcp_offset = self._args(6).tolist()
             self.T_tool0_tcp = pose_from_vector(self.tcp_offset)
+        elif cmd == SET_WATCHDOG:
+            # rtde_set_watchdog("input_int_register_0", f, ...): the controller then stops the
+            # program when that register is not written at f Hz (kickWatchdog writes it).
+            # Unsure: the action ur_rtde passes (stop or pause); emulated as stop.
+            self.watchdog_hz = max(0.0, st.in_double(0))
         elif cmd == GET_TCP_OFFSET:
             st.out_double[0:6] = list(self.tcp_offset)
         elif cmd == PROTECTIVE_STOP:
