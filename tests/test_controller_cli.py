@@ -53,6 +53,7 @@ def test_urctl_controller_prints_its_ports_and_stops_cleanly(sig, code):
             proc.wait()
 
 
+@pytest.mark.slow  # a controller of its own: several seconds on a busy machine
 def test_bad_arguments_and_a_taken_address_give_one_line_errors():
     bad = subprocess.run(
         [sys.executable, "-m", "urctl.cli.main", "controller", "--inject", "warp@1"],

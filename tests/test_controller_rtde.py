@@ -293,6 +293,7 @@ def test_an_unreachable_movel_stops_the_program_like_a_script_error(robot):
     assert c.isProgramRunning()
 
 
+@pytest.mark.slow  # a controller of its own: several seconds on a busy machine
 def test_a_cb3_controller_runs_at_125_hz_and_answers_step_time_zero():
     with running_controller(backend="kinematic", model="ur5") as ctl:
         r = rtde_receive.RTDEReceiveInterface(ctl.host)

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from controller_proc import running_controller
 
@@ -70,6 +72,7 @@ def test_handshake_recipes_and_data_both_ways():
             b.close()
 
 
+@pytest.mark.slow  # a controller of its own: several seconds on a busy machine
 def test_a_client_that_stops_reading_does_not_stall_the_loop():
     with running_controller(backend="kinematic") as ctl:
         s = _connect(ctl.host)
