@@ -378,6 +378,10 @@ class Controller:
             if kind in ("protective_stop", "emergency_stop"):
                 self.script.hold(q)
         if kind in ("connection_drop", "rtde_drop"):
+            # free the cut connections' input variables now, so a client reconnecting at
+            # once is not told IN_USE by its own dead connection
+            for conn in list(self._rtde):
+                conn.release()
             for s in self._servers:
                 if s.name != "control" and (kind == "connection_drop" or s.name == "rtde"):
                     s.drop_clients()
