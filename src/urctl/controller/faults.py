@@ -12,6 +12,9 @@ Kinds (``--inject KIND[:ARG]@T`` fires ``T`` seconds of robot time after the fir
 - ``connection_drop[:SECONDS]``: every RTDE, dashboard and script-port connection is cut;
   new connections are refused for SECONDS (default 0). The program keeps running with its
   last inputs (a held servo target), as the real script does without a watchdog.
+  (ur_rtde 1.6's RTDEControlInterface then reconnects over and over: its receive thread
+  never resets its ``should_reconnect`` flag, so it reconnects and re-uploads the script on
+  every iteration until ``disconnect()``; ``state``'s ``scripts_uploaded`` counts them.)
 - ``rtde_drop[:SECONDS]``: the same for the RTDE connections only (the dashboard and
   script-port connections stay).
 - ``program_stopped``: the program is stopped from the pendant (runtime state 1).
