@@ -153,10 +153,17 @@ def test_a_controller_fault_stops_the_stream_within_one_period(fault, kind):
         assert "\n" not in str(e) and ctl.host in str(e)
         assert took < 1.0, took
         t_fault = _fault_time(ctl, fault)
-        if t_fault is not None:  # the controller says when it applied the fault
-            # the state that shows it arrives with the next RTDE packet; one period more
-            # for the check at the top of the next servo call
-            assert e.time_s - t_fault <= 2 * r.control_period + 1e-9, (e.time_s, t_fault)
+        assert t_fault is not None  # the RTDE timestamp of the first packet showing it
+        assert r.controller_timestamp0 is not None
+        t_fault -= r.controller_timestamp0  # on the backend's robot-time scale
+        # Found at the first check after the fault reached the client: the check before
+        # saw only older data. (One period of slack: the emulator may stamp a control-port
+        # fault with the next period; 1e-9: float sums of 2 ms steps.)
+        clean = r.events()[-1].data["last_clean_check_s"]
+        assert clean is not None and clean < t_fault + r.control_period + 1e-9, (clean, t_fault)
+        late = e.time_s - t_fault
+        if r.overruns == 0:  # the client kept its period: within one in robot time too
+            assert late <= r.control_period + 1e-9, (e.time_s, t_fault)
         if fault == "remote_control_off":
             assert "Remote Control" in str(e)
         if fault == "speed_slider":

@@ -143,6 +143,23 @@ def _keep_forever(obj: Any) -> None:
         pass
 
 
+#: Periods a program-stopped fault waits for the receive interface to show its cause.
+WHY_STOPPED_PERIODS = 3
+
+
+class _Running:
+    """Stands in for the control interface in :func:`read_fault` (connected, running), so
+    only the receive interface's safety state is read."""
+
+    @staticmethod
+    def isConnected() -> bool:
+        return True
+
+    @staticmethod
+    def isProgramRunning() -> bool:
+        return True
+
+
 class _Caller:
     """A persistent worker thread for ur_rtde's per-period calls (a new thread per call
     costs more than the 2 ms period allows; a hand-over here takes ~30 us). Duck-types
@@ -312,6 +329,9 @@ class RtdeRobot:
         self._move_time = 0.0
         self._t_last = 0.0
         self._ts0: float | None = None
+        #: robot time (s) of the newest RTDE data the last fault check found clean: a fault
+        #: shown first in a later packet is found at the next check (``None`` before one)
+        self.last_clean_check_s: float | None = None
         self._ctrl: Any = None
         self._rcv: Any = None
         self._io: Any = None
@@ -398,6 +418,12 @@ class RtdeRobot:
                 self._t_last = max(self._t_last, ts - self._ts0)
             return self._t_last
         return self._periods * self.control_period + self._move_time
+
+    @property
+    def controller_timestamp0(self) -> float | None:
+        """The controller's RTDE ``timestamp`` (s since it started) when this connection
+        was opened: :attr:`time` plus this is the controller's own clock."""
+        return self._ts0
 
     @property
     def tool(self) -> Tool:
@@ -717,6 +743,17 @@ class RtdeRobot:
         }
 
     # -- internals --------------------------------------------------------------------------
+    def _why_stopped(self, kind: FaultKind, detail: str) -> tuple[FaultKind, str]:
+        """A protective, emergency or safeguard stop behind a stopped program, if the
+        receive interface shows one within :data:`WHY_STOPPED_PERIODS` periods."""
+        for i in range(WHY_STOPPED_PERIODS + 1):
+            found = read_fault(_Running(), self._rcv)
+            if found is not None and found.kind != FaultKind.NOT_RUNNING:
+                return found.kind, f"{found.detail} ({detail})"
+            if i < WHY_STOPPED_PERIODS:
+                _time.sleep(self.control_period)
+        return kind, detail
+
     def _asks_dashboard(self) -> bool:
         """Dashboard queries only for ur_rtde's own connections (not a stand-in)."""
         return self._own and self.dashboard_port is not None
@@ -1017,6 +1054,7 @@ class RtdeRobot:
 
     def _check_faults(self) -> None:
         """Read the robot's state (cached RTDE data, no round trip) and raise on a fault."""
+        ts = self._timestamp()  # before: ur_rtde's cache only moves forward
         found = read_fault(self._ctrl, self._rcv)
         if found is not None:
             self._raise_fault(*found)
@@ -1029,6 +1067,8 @@ class RtdeRobot:
                     f"the speed slider is at {frac * 100:.0f} % (target_speed_fraction)",
                     advice="speed_slider",
                 )
+        if ts is not None and self._ts0 is not None:
+            self.last_clean_check_s = ts - self._ts0
 
     def _check_stall(self, commanded_moving: bool) -> None:
         found = self._stall.update(self._read_q(), self._timestamp(), commanded_moving)
@@ -1056,6 +1096,11 @@ class RtdeRobot:
         else:
             self._mode = ControlMode.IDLE
             self._start_teardown()
+        if kind == FaultKind.PROGRAM_STOPPED and advice is None:
+            # The control and receive interfaces have separate RTDE streams: the script's
+            # stop (control) can show a packet before the safety state (receive) that
+            # caused it. The arm is stopped already; give the receive side a few periods.
+            kind, detail = self._why_stopped(kind, detail)
         if kind == FaultKind.PROGRAM_STOPPED and advice is None and self._asks_dashboard():
             if (
                 dashboard.remote_control(self.host, self.dashboard_port or 0, DASHBOARD_TIMEOUT_S)
@@ -1069,7 +1114,8 @@ class RtdeRobot:
             f"{fault_advice(kind, advice)}{said}"
         )
         self._fault = RobotFaultError(kind, msg, t)
-        self._events.append(RobotEvent(t, "fault", {"kind": kind, "message": msg}))
+        data = {"kind": kind, "message": msg, "last_clean_check_s": self.last_clean_check_s}
+        self._events.append(RobotEvent(t, "fault", data))
         raise self._fault
 
     def __repr__(self) -> str:
