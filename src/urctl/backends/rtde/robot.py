@@ -110,7 +110,7 @@ _KEPT: list[Any] = []
 #: interpreter waits for them at exit (at most :data:`EXIT_WAIT_S`): a thread still inside
 #: the library while the process tears down its C++ runtime can crash it.
 _PENDING: list[Any] = []
-EXIT_WAIT_S = 2.0
+EXIT_WAIT_S = 5.0
 
 
 def _wait_pending() -> None:
@@ -832,7 +832,9 @@ class RtdeRobot:
         timeout = COMMAND_TIMEOUT_S if timeout is None else timeout
         t_end = _time.monotonic() + timeout
         while not done.wait(self.control_period):
-            found = read_fault(self._ctrl, self._rcv)
+            # the receive side only: the control interface is inside the call (ur_rtde
+            # replaces its cached state when it reconnects in there; reading it now races)
+            found = read_fault(_Running(), self._rcv)
             if found is None and _time.monotonic() > t_end:
                 found = Fault(
                     FaultKind.STALL,
@@ -866,7 +868,9 @@ class RtdeRobot:
         caller.submit(fn, args)
         t0 = _time.monotonic()
         while not caller.wait(self.control_period):
-            found = read_fault(self._ctrl, self._rcv)
+            # the receive side only: the control interface is inside the call (ur_rtde
+            # replaces its cached state when it reconnects in there; reading it now races)
+            found = read_fault(_Running(), self._rcv)
             if found is None and _time.monotonic() - t0 > self.max_stream_gap_s:
                 found = Fault(
                     FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
@@ -942,6 +946,12 @@ class RtdeRobot:
                     threads.append(start(self._ctrl))
             for t in threads:
                 t.join(max(0.0, t_end - _time.monotonic()))
+            if self._ctrl is not None and busy is not None and busy.is_alive():
+                # close() has returned; go on waiting here (the interpreter waits for this
+                # thread at exit, EXIT_WAIT_S) and disconnect once the call is out
+                busy.join(EXIT_WAIT_S)
+                if not busy.is_alive():
+                    start(self._ctrl).join(EXIT_WAIT_S)
 
         self._teardown = threading.Thread(target=teardown, name="urctl-rtde-close", daemon=True)
         self._teardown.start()
