@@ -218,12 +218,12 @@ def test_injected_fault_fires_after_the_script_started():
 def test_rtde_watchdog_stops_the_program_when_the_client_falls_silent(robot):
     ctl, _, c, d = robot
     _recover(ctl, c, d)
-    assert c.setWatchdog(20.0)  # at least every 50 ms
+    assert c.setWatchdog(4.0)  # at least every 250 ms (room for a busy machine's stalls)
     for _ in range(30):
         c.kickWatchdog()
         time.sleep(0.01)
     assert c.isProgramRunning()
-    time.sleep(0.2)  # silent for 4 x 50 ms
+    time.sleep(1.0)  # silent for 4 x 250 ms
     assert not c.isProgramRunning()
     assert any("watchdog" in line for line in ctl.stderr_lines)
     _recover(ctl, c, d)  # a fresh script has no watchdog

@@ -291,3 +291,19 @@ def test_script_port_assembles_programs_split_anywhere() -> None:
         server.join(timeout=2.0)
         b.close()
         ctl.robot.close()
+
+
+def test_a_servo_target_and_servostop_in_one_period_reach_the_target_first() -> None:
+    script, state, _ = _script()
+    m = get_model("ur5e")
+    t1 = m.home + np.array([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])
+    _send(state, 11, [*t1, 0.5, 0.5, PERIOD, 0.1, 300])
+    _run(script, 1)  # the stream runs
+    t2 = t1 + np.array([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])
+    _send(state, 11, [*t2, 0.5, 0.5, PERIOD, 0.1, 300])
+    state.servo_latest = t2.copy()  # what the RTDE server records for a servoJ packet
+    _send(state, 16, [0.0])  # servoStop arrives before the loop read the target
+    _run(script, 1)
+    np.testing.assert_allclose(script.q_cmd, t2, atol=EPS)  # the last target first
+    _run(script, 200)
+    assert state.out_int[0] == DONE and script.servo_target is None

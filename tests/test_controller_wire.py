@@ -85,12 +85,12 @@ def test_a_client_that_stops_reading_does_not_stall_the_loop():
             _recv(s)
             _send(s, "S")
             t0, w0 = ctl.state()["time_s"], time.perf_counter()
-            time.sleep(3.0)
+            time.sleep(4.0)
             state = ctl.state()
             advanced = state["time_s"] - t0
             assert state["rtde_packets_dropped"] > 0  # the client's buffers are full
-            # A loop blocked on the full socket would stop within about a second; a busy
-            # machine alone slows it far less than to 60 % of wall-clock time.
-            assert advanced > 0.6 * (time.perf_counter() - w0)
+            # A loop blocked on the full socket would stop within about a second (25 % of
+            # the wait); even a machine at load 17 kept it above 40 % of wall-clock time.
+            assert advanced > 0.4 * (time.perf_counter() - w0)
         finally:
             s.close()

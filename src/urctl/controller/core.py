@@ -455,6 +455,7 @@ class Controller:
                 self._command_written_at = t_arrival
             if names and names[0] == "input_int_register_0" and values[0] == 11:
                 self.servo.add(t_arrival)
+                self.state.servo_latest = np.asarray(values[1:7], dtype=np.float64)
 
     def _serve_script(self, sock: Any) -> None:
         serve_script(sock, self)

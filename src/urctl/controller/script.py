@@ -105,6 +105,7 @@ class ControlScript:
         self.watchdog_hz = 0.0
         self.teach = False
         self.servo_target: Array | None = None
+        self.qd_servo = np.zeros(6)  # the servo stream's filtered velocity (rad/s)
         self.motion: Any = None  # JointMove / JointStop running (sync or async)
         self.blocking = False  # the script is inside a synchronous command
         self.motion_async = False
@@ -120,6 +121,7 @@ class ControlScript:
         """A freshly uploaded script starts: ready for a command, nothing moving."""
         self.state.program_running = True
         self.state.program_name = "rtde_control"
+        self.state.servo_latest = None
         self.executing = False
         self.blocking = False
         self.motion = None
@@ -169,7 +171,18 @@ class ControlScript:
                 st.out_int[0] = DONE
             return
         cmd = st.in_int(0)
+        if cmd != SERVOJ and st.servo_latest is not None and self.servo_target is not None:
+            # A servoJ target and the next command arrived within one period (a busy
+            # machine delivers the client's packets in bursts): follow that last target
+            # this period and read the command in the next one, as the real controller,
+            # which samples every packet in its own period, would have.
+            target, st.servo_latest = st.servo_latest, None
+            if self._within_limits(target):
+                self.servo_target = target
+            return
         if cmd in REALTIME:
+            if cmd == SERVOJ:
+                st.servo_latest = None
             self._realtime(cmd)
             st.out_int[0] = READY
         elif cmd == 0:
@@ -197,6 +210,10 @@ class ControlScript:
         elif self.servo_target is not None:
             qd_max = self.qd_max * max(self.state.speed_slider, 0.0)
             self.q_cmd, self.qd_cmd = servo_step(self.q_cmd, self.servo_target, qd_max, dt)
+            # the stream's velocity seen through servoj's lookahead (a first-order filter
+            # with the lookahead time): what a stop decelerates from, not one period's jump
+            tau = min(max(self.state.in_double(9), 0.03), 0.2)
+            self.qd_servo += (self.qd_cmd - self.qd_servo) * min(1.0, dt / tau)
         else:
             self.qd_cmd = np.zeros(6)
 
@@ -215,6 +232,7 @@ class ControlScript:
                 return
             if self.servo_target is None:  # servo thread starts; a running move ends
                 self._end_motion()
+                self.qd_servo = self.qd_cmd.copy()
             self.servo_target = target
         elif cmd == SPEEDJ:
             if not isinstance(self.motion, SpeedJ):
@@ -302,9 +320,10 @@ class ControlScript:
                 done = False
         elif cmd == SERVO_STOP:
             decel = st.in_double(0) or DEFAULT_STOP_DECEL
+            qd = self.qd_servo if self.servo_target is not None else self.qd_cmd
             self.servo_target = None
             self._end_motion()
-            self.motion = JointStop(self.q_cmd, self.qd_cmd, decel)
+            self.motion = JointStop(self.q_cmd, qd, decel)
             self.motion_async = False
             self.blocking = True
             done = False

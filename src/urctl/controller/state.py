@@ -83,6 +83,8 @@ class ControllerState:
     protective_stop_time: float = -1.0
     #: Set by the script-port server when a new rtde_control script arrived.
     script_uploaded: int = 0
+    #: The joints of the latest servoJ packet not yet read by the control loop (rad).
+    servo_latest: Any = None
     #: Refuse new client connections until this wall-clock time (connection-drop fault).
     refuse_until: float = 0.0
 
