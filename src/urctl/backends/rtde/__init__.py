@@ -2,9 +2,12 @@
 
 Needs the ``robot`` extra (``pip install 'urctl[robot]'``: the ``ur-rtde`` package, imported
 as ``rtde_control``, ``rtde_receive`` and ``rtde_io``); the import is lazy, so ``import urctl``
-works without it. No physical robot was attached while this package was written: it is
-tested against ``tests/rtde_standin.py``, an in-process stand-in with ur_rtde's call
-signatures (``RTDEControlInterface`` / ``RTDEReceiveInterface`` / ``RTDEIOInterface``).
+works without it. No physical robot or URSim was attached while this package was written:
+it is tested end to end through the real ur_rtde against ``urctl controller`` (an emulator
+of the controller's RTDE, dashboard and script ports; ``tests/test_backend_rtde_e2e.py``)
+and, for fast unit tests, against ``tests/rtde_standin.py``, an in-process stand-in with
+ur_rtde's call signatures (``RTDEControlInterface`` / ``RTDEReceiveInterface`` /
+``RTDEIOInterface``).
 
 Units: radians, rad/s, rad/s^2, seconds, metres. Joint targets are in the robot's joint
 order (shoulder_pan ... wrist_3); poses are UR pose vectors ``[x, y, z, rx, ry, rz]`` of the
@@ -12,23 +15,35 @@ TCP in ``base`` (what the pendant shows).
 
 How the :class:`~urctl.backends.base.Robot` protocol maps to ur_rtde:
 
-- :meth:`RtdeRobot.servo` streams one target per control period: ``initPeriod()``,
+- :meth:`RtdeRobot.servo` streams one target per control period: the fault checks,
   ``servoJ(q, 0, 0, period, lookahead_time, gain)`` (ur_rtde ignores servoJ's speed and
-  acceleration), the fault checks, ``waitPeriod(t_start)``. The rate is the controller's
-  (500 Hz e-Series, 125 Hz CB3), detected from the controller version (the same rule
-  ur_rtde uses) unless ``frequency`` is given.
+  acceleration), the checks again, ``waitPeriod(t_start)``. The period is the caller's whole
+  loop iteration: it opens where the previous ``waitPeriod`` ended, on a fixed schedule
+  ``t0 + k * period``. Robot time is the controller's RTDE ``timestamp``. The rate is the
+  controller's (500 Hz e-Series, 125 Hz CB3), from the controller version (the rule ur_rtde
+  uses; never ``getStepTime``, which answers 0.0 at first and on CB3) unless ``frequency``
+  is given.
 - :meth:`RtdeRobot.move_joints` (the ``ik`` scheme; :class:`~urctl.control.Controller`
   calls it because the backend is :class:`~urctl.backends.base.SupportsNativeJointMoves`) sends ``servoStop`` first, then an
   asynchronous ``moveJ`` per waypoint, capped at ``speed_fraction`` of the model's joint
-  speed limit, and polls it once per control period with the same fault checks.
+  speed limit and at ur_rtde's own 3.14 rad/s / 40 rad/s^2 (above them it raises), and
+  polls it once per control period with the same fault checks.
+- Blocking commands (ur_rtde waits up to 300 s for the script's "done") and servoJ run on
+  worker threads while the state is checked every period; a fault ends the wait.
+- What ur_rtde prints from C++ is captured (:mod:`~urctl.backends.rtde.capture`) into the
+  fault messages and ``library_output`` events. After a lost link the interfaces are
+  disconnected in parallel (``close()`` within 0.9 s; ur_rtde's own reconnecting is stopped)
+  and the program is stopped through the dashboard (:mod:`~urctl.backends.rtde.dashboard`).
 - Faults (:mod:`urctl.backends.rtde.status`) are found at the check of the period in which
   the robot reports them; the arm is stopped (``servoStop`` / ``stopJ``), a ``fault`` event
   is recorded and :class:`~urctl.errors.RobotFaultError` is raised. After a fault the
   object sends no motion command any more (``stop()`` is a no-op, ``servo`` re-raises).
   An exception from a ur_rtde call is a fault too: ``RuntimeError`` or ``OSError`` (a lost
-  link) is ``disconnect``; ``ValueError`` or ``TypeError`` (ur_rtde refused an argument:
-  ``std::range_error``, ``std::invalid_argument``) is ``command_rejected``, after which the
-  arm is stopped. A failed state read outside a command is a ``BackendError``.
+  link) is ``disconnect``; any other (``ValueError`` for ur_rtde's ``std::range_error`` /
+  ``std::invalid_argument``, ``TypeError``, ``IndexError``, ...) is ``command_rejected``,
+  after which the arm is stopped. A failed state read outside a command is a
+  ``BackendError``. A stopped program whose cause (Remote Control off) the dashboard tells is
+  reported as such; the speed slider below 100 % is a fault.
 - Every joint target is checked against the model's joint limits (and the streamed step
   against ``speed_fraction`` of the speed limits) before it is sent; a bad target is
   refused and nothing is sent.
@@ -45,6 +60,8 @@ Modules:
 - :mod:`~urctl.backends.rtde.limits`: what is refused before anything is sent.
 - :mod:`~urctl.backends.rtde.status`: faults read from the robot's state (protective,
   emergency and safeguard stops, lost connection, stalled stream, stopped script).
+- :mod:`~urctl.backends.rtde.capture`: ur_rtde's console output, captured.
+- :mod:`~urctl.backends.rtde.dashboard`: dashboard queries from Python with timeouts.
 - :mod:`~urctl.backends.rtde.robot`: :class:`RtdeRobot`, the backend.
 
 Testing hook: :func:`set_interface_factory` (or this package's attribute

@@ -235,7 +235,8 @@ _MOVING = (ControlMode.SERVO, ControlMode.MOVEJ)
 class RtdeRobot:
     """A UR arm over RTDE (ur_rtde), implementing :class:`~urctl.backends.base.Robot`.
 
-    No physical robot was available while this was written; the behaviour is tested against
+    No physical robot or URSim was available while this was written; the behaviour is tested
+    through the real ur_rtde against ``urctl controller`` and against
     ``tests/rtde_standin.py`` (ur_rtde's call signatures, ideal joint motion, injected
     faults). Run it against URSim before a real arm.
 
