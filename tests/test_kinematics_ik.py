@@ -513,10 +513,11 @@ def test_check_removes_rows_that_miss_a_nearly_orthonormal_pose(path, single, sk
     assert finite_rows(urctl.ik(m, T2, q)).any(axis=-1).all()
 
 
-def test_check_removes_unconverged_rows_near_singularities_on_a_calibrated_model():
-    """On a calibrated model (numpy path: closed-form seeds refined by Newton) seeds near a
-    wrist or elbow singularity do not all converge in 8 iterations; those rows miss the pose
-    and the check removes exactly them."""
+def test_calibrated_model_rows_all_converge_near_singularities():
+    """On a calibrated model (closed-form seeds continued onto the exact FK, see
+    kinematics/_calibrated.py) seeds near a wrist or elbow singularity all converge: the
+    unchecked rows already pass the FK check, and the configuration is among them (the
+    Newton-only refinement this replaced left 32 rows of these 60 poses up to 1.6 m off)."""
     from test_models import calibrated_ur5
 
     cal = calibrated_ur5()
@@ -525,16 +526,14 @@ def test_check_removes_unconverged_rows_near_singularities_on_a_calibrated_model
     q[:30, 4] = rng.uniform(-1e-3, 1e-3, 30)
     q[30:, 2] = rng.uniform(-1e-3, 1e-3, 30)
     T = urctl.fk(cal, q)
-    with np.errstate(all="ignore"):  # Newton steps blow up on some singular seeds
-        unchecked = urctl.ik(cal, T, q, check=False)
-        checked = urctl.ik(cal, T, q)
-        ok, pe, re = _residuals(cal, T, unchecked)
-    wrong = ok & ((pe > IK_CHECK_TOL_M) | (re > IK_CHECK_TOL_ROT))
-    assert wrong.sum() >= 10  # measured: 32 rows (of 20 poses) with this seed, up to 1.6 m off
-    keep = ok & ~wrong
-    np.testing.assert_array_equal(finite_rows(checked), keep)
-    np.testing.assert_array_equal(checked[keep], unchecked[keep])
+    unchecked = urctl.ik(cal, T, q, check=False)
+    checked = urctl.ik(cal, T, q)
+    ok, pe, re = _residuals(cal, T, unchecked)
+    assert not np.any(ok & ((pe > IK_CHECK_TOL_M) | (re > IK_CHECK_TOL_ROT)))
+    np.testing.assert_array_equal(finite_rows(checked), ok)
     assert_rows_pass_fk(cal, T, checked)
+    # 1e-6 rad: near these singularities rounding (1e-16) over |sin q| >= 1e-6 stays < 1e-9.
+    assert np.all(np.min(ang_dist(checked, q[:, None]), axis=-1) < 1e-6)
 
 
 # --- the numpy path's helpers, at their exact boundaries -------------------------------
@@ -578,15 +577,19 @@ def test_into_limits_at_the_exact_limits():
     assert np.isnan(out[0, 1]).all()
 
 
-def test_refine_falls_back_to_the_pseudo_inverse_on_an_exactly_singular_jacobian():
-    """A seed at q = 0 (elbow stretched, wrist singular: J is exactly singular) makes the
-    batched solve raise; Newton then uses the pseudo-inverse and the good seed still
+def test_newton_survives_an_exactly_singular_jacobian():
+    """A seed at q = 0 (elbow stretched, wrist singular: J is exactly singular) does not
+    break the batched solve (J^T J is regularised by 1e-14); the good seed next to it
     converges (1e-9 rad: the FK check's tolerance)."""
+    from urctl.kinematics import _calibrated
+
     m = urctl.model("ur5")
     q = np.array([0.3, -1.2, 1.4, -1.7, -1.5, 0.2])
-    seeds = np.stack([q + 1e-3, np.zeros(6)])[None]
-    out = ik_module._refine(m, urctl.fk(m, q)[None], seeds)
-    np.testing.assert_allclose(out[0, 0], q, atol=1e-9)
+    seeds = np.stack([q + 1e-3, np.zeros(6)])
+    T = np.broadcast_to(urctl.fk(m, q), (2, 4, 4))
+    out, r = _calibrated.newton(m, T, seeds)
+    np.testing.assert_allclose(out[0], q, atol=1e-9)
+    assert r[0] < 1e-12
 
 
 def test_arguments_by_name_and_check_by_keyword_only(path):

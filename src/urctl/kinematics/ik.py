@@ -71,9 +71,9 @@ def slot_branches(slot: int) -> tuple[int, int, int]:
     return slot >> 2, (slot >> 1) & 1, slot & 1
 
 
-def _acos_branch(x: Array) -> Array:
+def _acos_branch(x: Array, slack: float = _CLIP_SLACK) -> Array:
     """acos with rounding slack; NaN where ``|x|`` is beyond 1 + slack."""
-    bad = np.abs(x) > 1.0 + _CLIP_SLACK
+    bad = np.abs(x) > 1.0 + slack
     return np.where(bad, np.nan, np.arccos(np.clip(x, -1.0, 1.0)))
 
 
@@ -127,8 +127,20 @@ def _singular_q6(
     return out
 
 
-def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
-    """Unchecked closed-form solutions ``(..., 8, 6)`` (wrapped to (-pi, pi]); numpy reference path."""
+def ik_numpy(
+    model: URModel,
+    T_base_tool0: Array,
+    q6_ref: Array,
+    slack: float = _CLIP_SLACK,
+    q6_fixed: Array | None = None,
+) -> Array:
+    """Unchecked closed-form solutions ``(..., 8, 6)`` (wrapped to (-pi, pi]); numpy reference path.
+
+    ``slack``: how far beyond 1 an acos argument may be and still be clipped (the default is
+    rounding; the calibrated solver's seeds use more, to seed poses just outside the nominal
+    workspace). ``q6_fixed`` ``(...)``: use this ``q6`` on every branch instead of solving it
+    from the orientation (the calibrated solver's seeds near the wrist singularity).
+    """
     d1, d4, d5, d6 = model.d[0], model.d[3], model.d[4], model.d[5]
     a2, a3 = model.a[1], model.a[2]
     T = T_base_tool0
@@ -140,7 +152,7 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     r5 = np.hypot(p5[..., 0], p5[..., 1])
     psi = np.arctan2(p5[..., 1], p5[..., 0])
     with np.errstate(divide="ignore", invalid="ignore"):
-        phi = _acos_branch(d4 / r5)
+        phi = _acos_branch(d4 / r5, slack)
     q1 = np.stack([psi + phi + math.pi / 2, psi - phi + math.pi / 2], axis=-1)  # (...,2)
     s1, c1 = np.sin(q1), np.cos(q1)
     # --- q5 (2 branches per q1)
@@ -153,7 +165,7 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     # |sin q5| = hypot(num, den): atan2 keeps full precision near q5 = 0, pi, where
     # acos(arg5) loses half the digits (q5 = 1e-9 came out as 0).
     a5 = np.where(
-        np.abs(arg5) > 1.0 + _CLIP_SLACK,
+        np.abs(arg5) > 1.0 + slack,
         np.nan,
         np.arctan2(np.hypot(num, den), np.clip(arg5, -1.0, 1.0)),
     )
@@ -163,7 +175,9 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     q6 = np.arctan2(sgn * num[..., None], sgn * den[..., None])
     singular = np.abs(s5) < WRIST_SINGULAR_SIN
     q6 = np.where(singular, q6_ref[..., None, None], q6)  # (...,2,2)
-    if np.any(singular):
+    if q6_fixed is not None:
+        q6 = np.broadcast_to(np.asarray(q6_fixed)[..., None, None], q6.shape).copy()
+    elif np.any(singular):
         q6 = _singular_q6(model, T, np.sin(q1), np.cos(q1), q6, singular)
     # --- planar problem for q2, q3, q4: T14 = inv(T01) T06 inv(T45 T56)
     c5, c6, s6 = np.cos(q5), np.cos(q6), np.sin(q6)
@@ -196,7 +210,7 @@ def ik_numpy(model: URModel, T_base_tool0: Array, q6_ref: Array) -> Array:
     x1, y1 = p14x, p14y
     L2 = x1 * x1 + y1 * y1
     c3 = (L2 - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
-    a3c = _acos_branch(c3)
+    a3c = _acos_branch(c3, slack)
     q3 = np.stack([a3c, -a3c], axis=-1)  # (...,2,2,2)
     s3 = np.sin(q3)
     L = np.sqrt(L2)[..., None]
@@ -235,24 +249,6 @@ def _check(model: URModel, T: Array, sols: Array) -> Array:
     re = se3.rotation_error(Tq, T[..., None, :, :])
     ok = finite & (pe <= IK_CHECK_TOL_M) & (re <= IK_CHECK_TOL_ROT)
     return np.where(ok[..., None], sols, np.nan)
-
-
-def _refine(model: URModel, T: Array, sols: Array, iterations: int = 8) -> Array:
-    """Newton refinement of seeds on a calibrated (non-nominal) model: q += J_b^-1 log(T_q^-1 T)."""
-    from urctl.kinematics.jacobian import jacobian_body
-
-    q = np.where(np.isfinite(sols), sols, 0.0)
-    finite = np.all(np.isfinite(sols), axis=-1)
-    for _ in range(iterations):
-        Tq = fk(model, q)
-        xi = se3.se3_log(se3.inverse(Tq) @ T[..., None, :, :])
-        J = jacobian_body(model, q)
-        try:
-            dq = np.linalg.solve(J, xi[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            dq = (np.linalg.pinv(J) @ xi[..., None])[..., 0]
-        q = q + dq
-    return np.where(finite[..., None], _wrap(q), np.nan)
 
 
 def ik(
@@ -314,16 +310,20 @@ def ik(
         T = se3.validate_pose(T_base_tool0, "T_base_tool0")
     batch = T.shape[:-2]
     if q_ref is None:
-        q6_ref = np.zeros(batch)
+        q_ref_full = np.zeros((*batch, 6))
     else:
         from urctl.kinematics.fk import as_joints
 
-        q6_ref = np.broadcast_to(as_joints(q_ref, "q_ref")[..., 5], batch)
+        q_ref_full = np.broadcast_to(as_joints(q_ref, "q_ref"), (*batch, 6))
+    q6_ref = q_ref_full[..., 5]
     if nominal and _fast.available():
         return _fast.ik(model, T, q6_ref, check)
-    sols = ik_numpy(model, T, q6_ref)
-    if not nominal:
-        sols = _refine(model, T, sols)
+    if nominal:
+        sols = ik_numpy(model, T, q6_ref)
+    else:
+        from urctl.kinematics._calibrated import solve
+
+        sols = solve(model, T, q_ref_full)
     if check:
         sols = _check(model, T, sols)
     return _into_limits(sols, model.q_min, model.q_max)
