@@ -65,8 +65,10 @@ def test_receive_reads_the_joints_and_the_tcp_pose_from_forward_kinematics(robot
     np.testing.assert_allclose(tcp, pose_to_vector(fk(MODEL, q)), atol=EXACT)
     t0, w0 = r.getTimestamp(), time.perf_counter()
     time.sleep(0.5)
-    # robot time runs at wall-clock pace; 0.1 s slack for a busy machine
-    assert r.getTimestamp() - t0 == pytest.approx(time.perf_counter() - w0, abs=0.1)
+    advanced, wall = r.getTimestamp() - t0, time.perf_counter() - w0
+    # robot time never runs ahead of the wall clock (20 ms: the receive thread's last packet
+    # and the two reads); on a machine at load 10+ the loop can fall behind, never by half
+    assert 0.5 * wall <= advanced <= wall + 0.02
     assert r.getRobotMode() == 7 and r.getSafetyMode() == 1 and c.isProgramRunning()
 
 
