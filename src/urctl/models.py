@@ -13,7 +13,9 @@ Speed limits are the joint maximum speeds in each robot's user manual.
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +31,7 @@ __all__ = [
     "URModel",
     "from_dh",
     "model",
+    "using_model",
 ]
 
 #: Joint names in urctl's joint order, as UR's URDFs name them.
@@ -204,6 +207,8 @@ def model(name: str) -> URModel:
     key = name.strip().lower().replace("-", "")
     if key not in _TABLE:
         raise UnknownModelError(name, list(MODEL_NAMES))
+    if key in _OVERRIDES:
+        return _OVERRIDES[key]
     if key not in _CACHE:
         (d1, a2, a3, d4, d5, d6), speeds, series = _TABLE[key]
         _CACHE[key] = URModel(
@@ -221,6 +226,27 @@ def model(name: str) -> URModel:
             mesh_source=_MESHES.get(key),
         )
     return _CACHE[key]
+
+
+_OVERRIDES: dict[str, URModel] = {}
+
+
+@contextlib.contextmanager
+def using_model(name: str, m: URModel) -> Iterator[URModel]:
+    """Within the block, :func:`model` answers ``m`` for ``name`` (the CLI's
+    ``--calibration FILE``: every command then builds on the calibrated model)."""
+    key = name.strip().lower().replace("-", "")
+    if key not in _TABLE:
+        raise UnknownModelError(name, list(MODEL_NAMES))
+    old = _OVERRIDES.get(key)
+    _OVERRIDES[key] = m
+    try:
+        yield m
+    finally:
+        if old is None:
+            del _OVERRIDES[key]
+        else:
+            _OVERRIDES[key] = old
 
 
 def from_dh(

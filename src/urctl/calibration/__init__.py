@@ -39,12 +39,21 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["calibrated_model", "dumps", "from_deltas", "load", "nearest_model", "save"]
+__all__ = [
+    "base_name",
+    "calibrated_model",
+    "dumps",
+    "from_deltas",
+    "load",
+    "nearest_model",
+    "save",
+]
 
 _KEYS = ("theta", "a", "d", "alpha")
 
 
-def _base_name(m: URModel) -> str:
+def base_name(m: URModel) -> str:
+    """The nominal model name of a calibrated model (``"ur5e-calibrated"`` -> ``"ur5e"``)."""
     name = m.name
     return name[: -len("-calibrated")] if name.endswith("-calibrated") else name
 
@@ -57,7 +66,7 @@ def dumps(m: URModel, *, base: str | None = None, source: str | None = None) -> 
 
     lines = [
         "# urctl calibration: the full calibrated DH table (standard DH, metres, radians)",
-        f'model = "{base or _base_name(m)}"',
+        f'model = "{base or base_name(m)}"',
     ]
     if source:
         lines.append(f"source = {_toml_str(source)}")

@@ -26,6 +26,7 @@ _COMMANDS = [
     "urctl.cli.view",
     "urctl.cli.teach",
     "urctl.cli.controller",
+    "urctl.cli.calibration",
 ]
 
 
@@ -63,7 +64,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return int(args.func(args) or 0)
+        from urctl.cli.common import calibrated_model
+
+        with calibrated_model(args):
+            return int(args.func(args) or 0)
     except UrctlError as exc:
         msg = str(exc).replace("\n", " ")
         sys.stderr.write(f"urctl: error: {msg}\n")
