@@ -790,3 +790,18 @@ def test_either_interface_disconnected_is_a_lost_link(iface):
     with pytest.raises(RobotFaultError) as err:
         r.servo(r.q())
     assert err.value.kind == "disconnect" and "isConnected() is false" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("exc", "shown"),
+    [(RuntimeError("receive: socket closed"), "receive: socket closed"), (OSError(), "OSError")],
+)
+def test_ur_rtde_read_error_says_what_the_library_said(exc, shown):
+    """A failed state read names the library's text (or its type when it has none)."""
+    sc, r = connect()
+    sc.raise_on("getActualQ", exc, count=sc.counts.get("getActualQ", 0) + 1)
+    with pytest.raises(BackendError) as err:
+        r.q()
+    msg = str(err.value)
+    assert msg.endswith(f"failed: {shown}") and "\n" not in msg
+    r.close()
