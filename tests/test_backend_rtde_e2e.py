@@ -166,8 +166,10 @@ def test_a_controller_fault_stops_the_stream_within_one_period(fault, kind):
             # can lag the receive stream whose timestamp is read here by a few ms under load)
             assert clean < t_fault + r.control_period + 1e-9, (clean, t_fault)
         late = e.time_s - t_fault
-        if r.overruns == 0:  # the client kept its period: within one in robot time too
-            assert late <= r.control_period + 1e-9, (e.time_s, t_fault)
+        if r.overruns == 0:
+            # the client kept its period: the fault time (read when the fault is raised,
+            # after the check's reads) is within two packets of the one that showed it
+            assert late <= 2 * r.control_period + 1e-9, (e.time_s, t_fault)
         if fault == "remote_control_off":
             assert "Remote Control" in str(e)
         if fault == "speed_slider":

@@ -25,7 +25,8 @@ import pytest
 
 from rtde_standin import StandinController
 from urctl.backends.rtde import RtdeRobot
-from urctl.backends.rtde import robot as rtde_robot
+from urctl.backends.rtde import session as rtde_session
+from urctl.backends.rtde import workers as rtde_workers
 from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.limits import UR_JOINT_VELOCITY_MAX
 from urctl.errors import FaultKind, RobotFaultError
@@ -177,7 +178,7 @@ def test_close_after_a_lost_link_returns_within_1_s_even_when_disconnect_hangs()
 def test_what_the_library_prints_goes_into_the_error_and_the_events(capfd):
     # an earlier in-process test's capture may still be winding down (released at most
     # RELEASE_WAIT_S after its lost link); this test needs its own, taken after pytest's
-    deadline = time.monotonic() + rtde_robot.RELEASE_WAIT_S + 1.0
+    deadline = time.monotonic() + rtde_workers.RELEASE_WAIT_S + 1.0
     while library_output.active and time.monotonic() < deadline:
         time.sleep(0.05)
     sc, r = connect(capture_output=True)
@@ -259,7 +260,7 @@ def test_a_fault_during_a_blocking_command_ends_the_wait_within_a_period():
 
 def test_a_blocking_command_that_never_returns_is_a_fault(monkeypatch):
     sc, r = connect()
-    monkeypatch.setattr(rtde_robot, "COMMAND_TIMEOUT_S", 0.1)
+    monkeypatch.setattr(rtde_session, "COMMAND_TIMEOUT_S", 0.1)
     release = threading.Event()
     sc.on_call("setTcp", lambda: release.wait(5.0))
     t0 = time.monotonic()

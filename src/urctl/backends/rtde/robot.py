@@ -8,15 +8,9 @@ streaming servo targets, running a moveJ, freedrive); stopping sends ``servoStop
 
 from __future__ import annotations
 
-import atexit
-import ctypes
-import math
-import os
 import threading
-import time as _time
 from collections.abc import Callable
 from datetime import timedelta
-from enum import Enum
 from typing import Any, NoReturn
 
 import numpy as np
@@ -24,8 +18,6 @@ from numpy.typing import NDArray
 
 from urctl import se3
 from urctl.backends.base import NO_TOOL, RobotEvent, Tool, check_servo_target
-from urctl.backends.rtde import dashboard
-from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.interfaces import (
     RtdeInterfaces,
     library_said,
@@ -41,14 +33,18 @@ from urctl.backends.rtde.limits import (
     check_step,
 )
 from urctl.backends.rtde.probe import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
-from urctl.backends.rtde.status import (
-    LINK_ERRORS,
-    REJECTED_ERRORS,
-    Fault,
-    StallWatch,
-    fault_advice,
-    read_fault,
+from urctl.backends.rtde.session import (
+    _MOVING,
+    SERVO_STOP_DECEL,
+    STOPJ_DECEL,
+    ControlMode,
+    _env_window,
+    _seconds,
+    _Session,
+    _trapezoid_time,
 )
+from urctl.backends.rtde.status import LINK_ERRORS, REJECTED_ERRORS, StallWatch
+from urctl.backends.rtde.workers import Caller
 from urctl.errors import (
     BackendError,
     FaultKind,
@@ -69,11 +65,6 @@ MOVING_STEP_RAD = 1e-6
 #: the goal (rad) and slower than :data:`MOVEJ_DONE_QD` (rad/s).
 MOVEJ_DONE_TOL_RAD = 1e-3
 MOVEJ_DONE_QD = 0.01
-#: Deceleration for ``stopJ`` (rad/s^2 of the leading joint): the planning limit of the
-#: models (ur_rtde's default is 2.0).
-STOPJ_DECEL = 4.0
-#: Deceleration for ``servoStop`` (ur_rtde's default and unit).
-SERVO_STOP_DECEL = 10.0
 #: Largest gap (s) between two servo targets while the arm moves before the stream counts
 #: as stalled (the client fell behind; a garbage-collection pause, a busy machine).
 MAX_STREAM_GAP_S = 0.05
@@ -84,155 +75,10 @@ STALL_WINDOW_S = 0.05
 #: A servo call more than this many periods behind its schedule starts a new schedule
 #: (fewer: the schedule is kept and the following periods catch up).
 RESYNC_PERIODS = 3
-#: Bound (s) on one blocking ur_rtde command (servoStop, stopJ, setTcp, teachMode, moveJ's
-#: start, stopScript, a digital output): the library itself waits up to 300 s
-#: (``UR_EXECUTION_TIMEOUT``) for the script's "done". The call runs in a worker thread
-#: and the robot's state is checked once per control period meanwhile, so a fault ends
-#: the wait within a period; a call still busy after this long is a fault.
-COMMAND_TIMEOUT_S = 2.0
-#: close() returns within this (s), also after a lost connection (ur_rtde's disconnect()
-#: sleeps 500 ms per interface; they are run in parallel).
-CLOSE_BUDGET_S = 0.9
-#: How long (s) a dashboard query may take (stopping the program after a lost link,
-#: explaining a program-stopped fault).
-DASHBOARD_TIMEOUT_S = 0.25
-#: Slider positions below this count as "speed slider below 100 %" (RTDE
-#: target_speed_fraction, 0..1).
-FULL_SPEED_FRACTION = 0.999
-
-#: ur_rtde objects that are never destroyed: their destructor calls disconnect() again,
-#: which sleeps 500 ms with the GIL held, and after a lost link it can wait forever on the
-#: library's own reconnecting thread. Kept alive (one extra reference each) instead.
-_KEPT: list[Any] = []
-
-
-#: Worker threads that may still be inside ur_rtde (disconnects, abandoned calls). The
-#: interpreter waits for them at exit (at most :data:`EXIT_WAIT_S`): a thread still inside
-#: the library while the process tears down its C++ runtime can crash it.
-_PENDING: list[Any] = []
-EXIT_WAIT_S = 5.0
-
-
-def _wait_pending() -> None:
-    t_end = _time.monotonic() + EXIT_WAIT_S
-    for th in list(_PENDING):
-        th.join(max(0.0, t_end - _time.monotonic()))
-
-
-atexit.register(_wait_pending)
-
-#: After a lost link, how long (s) the output capture outlives close() at most, waiting
-#: for ur_rtde's threads to finish.
-RELEASE_WAIT_S = 3.0
-
-
-def _release_later(pending: list[Any]) -> None:
-    t_end = _time.monotonic() + RELEASE_WAIT_S
-    for th in pending:
-        th.join(max(0.0, t_end - _time.monotonic()))
-    library_output.release()
-
-
-def _keep_forever(obj: Any) -> None:
-    if obj is None:
-        return
-    _KEPT.append(obj)
-    try:
-        ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
-    except (AttributeError, OSError):  # not CPython: the list's reference is all we have
-        pass
-
-
-#: Periods a program-stopped fault waits for the receive interface to show its cause.
-WHY_STOPPED_PERIODS = 3
-
-
-class _Running:
-    """Stands in for the control interface in :func:`read_fault` (connected, running), so
-    only the receive interface's safety state is read."""
-
-    @staticmethod
-    def isConnected() -> bool:
-        return True
-
-    @staticmethod
-    def isProgramRunning() -> bool:
-        return True
-
-
-class _Caller:
-    """A persistent worker thread for ur_rtde's per-period calls (a new thread per call
-    costs more than the 2 ms period allows; a hand-over here takes ~30 us). Duck-types
-    ``join``/``is_alive`` of a thread for the call in progress."""
-
-    def __init__(self) -> None:
-        self._go = threading.Event()
-        self._done = threading.Event()
-        self._done.set()
-        self._job: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
-        self._err: BaseException | None = None
-        self._result: Any = None
-        self._stopped = False
-        self._th = threading.Thread(target=self._run, name="urctl-rtde-rt", daemon=True)
-        self._th.start()
-
-    def _run(self) -> None:
-        while True:
-            self._go.wait()
-            self._go.clear()
-            job = self._job
-            if job is None:
-                return
-            fn, args = job
-            try:
-                self._result, self._err = fn(*args), None
-            except BaseException as exc:  # handed to the caller
-                self._result, self._err = None, exc
-            self._done.set()
-
-    def submit(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
-        self._done.clear()
-        self._job = (fn, args)
-        self._go.set()
-
-    def wait(self, timeout: float) -> bool:
-        return self._done.wait(timeout)
-
-    def outcome(self) -> tuple[BaseException | None, Any]:
-        return self._err, self._result
-
-    def join(self, timeout: float | None = None) -> None:
-        self._done.wait(timeout)
-
-    def is_alive(self) -> bool:
-        return not self._done.is_set()
-
-    def stop(self) -> None:
-        """End the thread once its call (if any) has returned."""
-        if not self._stopped:
-            self._stopped = True
-            self._job = None
-            self._go.set()
-
-
-class ControlMode(Enum):
-    """What the connection to the controller is doing."""
-
-    IDLE = "idle"
-    #: streaming servoJ targets (end with ``servoStop``)
-    SERVO = "servo"
-    #: an asynchronous moveJ is running (end with ``stopJ``)
-    MOVEJ = "movej"
-    #: freedrive (``teachMode``; end with ``endTeachMode``)
-    TEACH = "teach"
-
-
-#: The modes in which the arm may be moving (stopping sends servoStop or stopJ).
-_MOVING = (ControlMode.SERVO, ControlMode.MOVEJ)
 
 
 # --------------------------------------------------------------------------- the backend
-class RtdeRobot:
+class RtdeRobot(_Session):
     """A UR arm over RTDE (ur_rtde), implementing :class:`~urctl.backends.base.Robot`.
 
     No physical robot or URSim was available while this was written; the behaviour is tested
@@ -337,8 +183,8 @@ class RtdeRobot:
         self._rcv: Any = None
         self._io: Any = None
         #: a blocking ur_rtde call still running in its worker thread (abandoned by a fault)
-        self._inflight: threading.Thread | _Caller | None = None
-        self._caller: _Caller | None = None
+        self._inflight: threading.Thread | Caller | None = None
+        self._caller: Caller | None = None
         self._teardown: threading.Thread | None = None
         self._captured = False
         self._own = False
@@ -361,7 +207,7 @@ class RtdeRobot:
         self._captured = conn.captured
         self._own = conn.own
         if self._own:
-            self._caller = _Caller()
+            self._caller = Caller()
         self.controller_version: tuple[int, ...] | None = conn.controller_version
         detected_series = conn.series
         rate = conn.rate_hz if conn.rate_hz is not None else float(model.control_rate_hz)
@@ -632,69 +478,6 @@ class RtdeRobot:
         """Events so far (connect, tool, move_joints, grip, release, stop, fault), oldest first."""
         return list(self._events)
 
-    def close(self) -> None:
-        """Stop any motion, stop the control script and disconnect; safe to call twice.
-
-        Returns within :data:`CLOSE_BUDGET_S` (about 0.9 s), also after a lost connection:
-        the interfaces are disconnected in parallel worker threads, and one that does not
-        finish in time (ur_rtde's disconnect waits on its receive thread, which may be busy
-        reconnecting) is left to finish alone and never destroyed. After a lost
-        connection or an abandoned command the script is stopped through the dashboard
-        server (``stop``, then ``programState`` to confirm), not through ur_rtde.
-        """
-        if self._closed:
-            return
-        t_end = _time.monotonic() + CLOSE_BUDGET_S
-        self._closed = True
-        lost = self._fault is not None and self._fault.kind == FaultKind.DISCONNECT
-        try:
-            if self._ctrl is not None and not lost and self._settle_inflight(0.1):
-                if self._fault is None and self._mode in _MOVING:
-                    self._stop_motion()
-                if self._mode is ControlMode.TEACH:
-                    self._bounded_quiet(self._ctrl.endTeachMode, timeout=0.3)
-                if self._inflight is None:
-                    self._bounded_quiet(self._ctrl.stopScript, timeout=0.3)
-            self._start_teardown()
-            by_dashboard = lost or self._inflight is not None
-            if by_dashboard:  # meanwhile, not after: the disconnects take 0.5 s
-                self._dashboard_stop(t_end)
-            if self._teardown is not None:
-                self._teardown.join(max(0.0, t_end - _time.monotonic() - 0.15))
-            if by_dashboard:
-                # once more after the library was told to stop: its own reconnect may have
-                # uploaded the script again in between
-                self._dashboard_stop(t_end)
-        finally:
-            if self._caller is not None:
-                self._caller.stop()
-            self._mode = ControlMode.IDLE
-            self._collect_library_lines(0.05)
-            settled = (
-                not lost
-                and self._inflight is None
-                and (self._teardown is None or not self._teardown.is_alive())
-            )
-            if self._captured:
-                self._captured = False
-                if settled:
-                    library_output.release()
-                else:
-                    # ur_rtde's threads may still print (a reconnect in progress, a call
-                    # left running): the capture stays on until they are done (at most
-                    # RELEASE_WAIT_S), so what they print goes to the log, not the console
-                    pend = [t for t in (self._teardown, self._inflight) if t is not None]
-                    threading.Thread(
-                        target=_release_later, args=(pend,), name="urctl-rtde-release", daemon=True
-                    ).start()
-
-    def script_running(self) -> bool | None:
-        """Whether the controller runs a program, asked through the dashboard server
-        (``programState``); ``None`` when it did not answer or no dashboard port is set."""
-        if self.dashboard_port is None:
-            return None
-        return dashboard.program_running(self.host, self.dashboard_port, DASHBOARD_TIMEOUT_S)
-
     def tcp_pose(self) -> Array:
         """``T_base_tcp`` (4x4, m): :meth:`tcp_pose_vector` as a pose matrix."""
         return se3.pose_from_vector(self.tcp_pose_vector())
@@ -744,21 +527,6 @@ class RtdeRobot:
         }
 
     # -- internals --------------------------------------------------------------------------
-    def _why_stopped(self, kind: FaultKind, detail: str) -> tuple[FaultKind, str]:
-        """A protective, emergency or safeguard stop behind a stopped program, if the
-        receive interface shows one within :data:`WHY_STOPPED_PERIODS` periods."""
-        for i in range(WHY_STOPPED_PERIODS + 1):
-            found = read_fault(_Running(), self._rcv)
-            if found is not None and found.kind != FaultKind.NOT_RUNNING:
-                return found.kind, f"{found.detail} ({detail})"
-            if i < WHY_STOPPED_PERIODS:
-                _time.sleep(self.control_period)
-        return kind, detail
-
-    def _asks_dashboard(self) -> bool:
-        """Dashboard queries only for ur_rtde's own connections (not a stand-in)."""
-        return self._own and self.dashboard_port is not None
-
     def _version_list(self) -> list[int] | None:
         return list(self.controller_version) if self.controller_version else None
 
@@ -791,220 +559,6 @@ class RtdeRobot:
             f"{name} raised {type(exc).__name__} in ur_rtde: {text}",
         )
 
-    @staticmethod
-    def _quiet(fn: Callable[..., Any], *args: Any) -> Any:
-        try:
-            return fn(*args)
-        except Exception:
-            return None
-
-    def _run_worker(
-        self, fn: Callable[..., Any], args: tuple[Any, ...]
-    ) -> tuple[threading.Thread, threading.Event, dict[str, Any]]:
-        box: dict[str, Any] = {}
-        done = threading.Event()
-
-        def run() -> None:
-            try:
-                box["result"] = fn(*args)
-            except BaseException as exc:  # handed to the caller
-                box["error"] = exc
-            finally:
-                done.set()
-
-        th = threading.Thread(
-            target=run, name=f"urctl-rtde-{getattr(fn, '__name__', 'call')}", daemon=True
-        )
-        th.start()
-        return th, done, box
-
-    def _blocking(self, fn: Callable[..., Any], *args: Any, timeout: float | None = None) -> Any:
-        """A blocking ur_rtde command, bounded: it runs in a worker thread while the robot's
-        state is checked once per control period. A fault found meanwhile, or the command
-        still busy after ``timeout`` s, raises (the worker is abandoned; no other command
-        is sent through ur_rtde while it runs)."""
-        if not self._settle_inflight(self.control_period):
-            name = getattr(fn, "__name__", "call")
-            self._raise_fault(
-                FaultKind.STALL,
-                f"{name} not sent: an earlier ur_rtde command is still waiting for the controller",
-            )
-        th, done, box = self._run_worker(fn, args)
-        timeout = COMMAND_TIMEOUT_S if timeout is None else timeout
-        t_end = _time.monotonic() + timeout
-        while not done.wait(self.control_period):
-            # the receive side only: the control interface is inside the call (ur_rtde
-            # replaces its cached state when it reconnects in there; reading it now races)
-            found = read_fault(_Running(), self._rcv)
-            if found is None and _time.monotonic() > t_end:
-                found = Fault(
-                    FaultKind.STALL,
-                    f"{getattr(fn, '__name__', 'call')} got no answer from the controller "
-                    f"within {timeout:g} s",
-                )
-            if found is not None:
-                if not done.is_set():
-                    self._inflight = th
-                self._raise_fault(*found)
-        if "error" in box:
-            err = box["error"]
-            if not isinstance(err, Exception):
-                raise err
-            self._library_exception(fn, err)
-        return box.get("result")
-
-    def _realtime(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
-        """A real-time command (servoJ) on the robot's persistent caller thread, waited for
-        in control-period slices with the fault checks in between: ur_rtde answers it at
-        once, except after a lost link, when it reconnects (and uploads its script again)
-        inside the call; the fault is then raised within a period and the call abandoned."""
-        caller = self._caller
-        if caller is None:
-            return self._call(fn, *args)
-        if not self._settle_inflight(self.control_period):
-            self._raise_fault(
-                FaultKind.STALL,
-                "servoJ not sent: an earlier ur_rtde command is still waiting for the controller",
-            )
-        caller.submit(fn, args)
-        t0 = _time.monotonic()
-        while not caller.wait(self.control_period):
-            # the receive side only: the control interface is inside the call (ur_rtde
-            # replaces its cached state when it reconnects in there; reading it now races)
-            found = read_fault(_Running(), self._rcv)
-            if found is None and _time.monotonic() - t0 > self.max_stream_gap_s:
-                found = Fault(
-                    FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
-                    f"servoJ blocked for more than {self.max_stream_gap_s * 1000:.0f} ms "
-                    "inside ur_rtde",
-                )
-            if found is not None:
-                self._inflight = caller
-                self._raise_fault(*found)
-        err, result = caller.outcome()
-        if err is not None:
-            if not isinstance(err, Exception):
-                raise err
-            self._library_exception(fn, err)
-        return result
-
-    def _bounded_quiet(self, fn: Callable[..., Any], *args: Any, timeout: float = 0.5) -> Any:
-        """Best effort: ``fn(*args)`` in a worker, at most ``timeout`` s, errors swallowed."""
-        if not self._settle_inflight(0.0):
-            return None
-        th, done, box = self._run_worker(fn, args)
-        if not done.wait(timeout):
-            self._inflight = th
-            return None
-        return box.get("result")
-
-    def _settle_inflight(self, wait_s: float) -> bool:
-        """True when no abandoned ur_rtde command is still running (waits ``wait_s``)."""
-        th = self._inflight
-        if th is None:
-            return True
-        th.join(wait_s)
-        if th.is_alive():
-            return False
-        self._inflight = None
-        return True
-
-    def _start_teardown(self) -> None:
-        """Disconnect the three interfaces in parallel worker threads (once). Stops the
-        library's own reconnecting (its receive thread ends once ``disconnect`` has set its
-        stop flag); an interface whose disconnect is still busy at process exit is never
-        destroyed (its destructor would wait for it again)."""
-        if self._teardown is not None:
-            return
-        objs = [o for o in (self._ctrl, self._io, self._rcv) if o is not None]
-        if self._own:  # ur_rtde's own objects (a stand-in is destroyed as usual)
-            for o in objs:
-                _keep_forever(o)
-        if not objs:
-            return
-
-        busy = self._inflight  # a control-interface call still running (abandoned)
-        t_end = _time.monotonic() + CLOSE_BUDGET_S
-
-        def teardown() -> None:
-            def start(o: Any) -> threading.Thread:
-                t = threading.Thread(target=self._quiet, args=(o.disconnect,), daemon=True)
-                t.start()
-                if self._own:
-                    _PENDING.append(t)
-                return t
-
-            # the receive and IO interfaces are separate objects: at once
-            threads = [start(o) for o in objs if o is not self._ctrl]
-            if self._ctrl is not None:
-                # never disconnect the control interface while another thread is inside
-                # it (ur_rtde reconnecting inside servoJ replaces the very receive thread
-                # disconnect() joins: a crash); wait for that call, leaving 0.5 s for
-                # disconnect's own sleep, else leave the object alone
-                if busy is not None:
-                    busy.join(max(0.0, t_end - _time.monotonic() - 0.55))
-                if busy is None or not busy.is_alive():
-                    threads.append(start(self._ctrl))
-            for t in threads:
-                t.join(max(0.0, t_end - _time.monotonic()))
-            if self._ctrl is not None and busy is not None and busy.is_alive():
-                # close() has returned; go on waiting here (the interpreter waits for this
-                # thread at exit, EXIT_WAIT_S) and disconnect once the call is out
-                busy.join(EXIT_WAIT_S)
-                if not busy.is_alive():
-                    start(self._ctrl).join(EXIT_WAIT_S)
-
-        self._teardown = threading.Thread(target=teardown, name="urctl-rtde-close", daemon=True)
-        self._teardown.start()
-        if self._own:
-            _PENDING[:] = [t for t in _PENDING if t.is_alive()]
-            _PENDING.append(self._teardown)
-            if busy is not None:
-                _PENDING.append(busy)
-
-    def _dashboard_stop(self, t_end: float) -> None:
-        """After a lost link: ``stop`` through the dashboard unless ``programState`` already
-        says STOPPED, then ask again (all within the close budget ``t_end``)."""
-        port = self.dashboard_port
-        if port is None or not self._own:
-            return
-        for _ in range(2):
-            left = t_end - _time.monotonic()
-            if left <= 0.02:
-                return
-            to = min(DASHBOARD_TIMEOUT_S, left / 2)
-            if dashboard.program_running(self.host, port, to) is False:
-                return
-            left = t_end - _time.monotonic()
-            if left <= 0.02:
-                return
-            dashboard.dashboard_command(self.host, "stop", port, min(to, left))
-
-    def _collect_library_lines(self, sync_s: float = 0.2) -> list[str]:
-        """What ur_rtde printed since the last look, also recorded as a ``library_output``
-        event (and logged on the ``urctl.rtde`` logger by the capture)."""
-        if not self._captured:
-            return []
-        lines = library_output.drain(sync_s)
-        if lines:
-            self._library_lines.extend(lines)
-            self._events.append(RobotEvent(self._time_quiet(), "library_output", {"lines": lines}))
-        return lines
-
-    def _library_reconnected(self) -> bool:
-        """ur_rtde said it lost the link or reconnected (in what it printed lately)."""
-        self._collect_library_lines()
-        return any(
-            "reconnect" in x.lower() or "lost connection" in x.lower()
-            for x in self._library_lines[-20:]
-        )
-
-    def _time_quiet(self) -> float:
-        try:
-            return self.time
-        except Exception:
-            return self._periods * self.control_period + self._move_time
-
     def _vec6(self, fn: Callable[[], Any], what: str) -> Array:
         try:
             v = np.asarray(fn(), dtype=np.float64)
@@ -1021,23 +575,6 @@ class RtdeRobot:
             )
         return v
 
-    def _read_q(self) -> Array:
-        return self._vec6(self._rcv.getActualQ, "getActualQ")
-
-    def _timestamp(self) -> float | None:
-        fn = getattr(self._rcv, "getTimestamp", None)
-        if fn is None:
-            return None
-        t = self._quiet(fn)
-        return float(t) if isinstance(t, (int, float)) else None
-
-    def _async_running(self) -> bool:
-        ex = getattr(self._ctrl, "getAsyncOperationProgressEx", None)
-        if ex is not None:
-            st = self._call(ex)
-            return bool(st.isAsyncOperationRunning())
-        return int(self._call(self._ctrl.getAsyncOperationProgress)) >= 0
-
     def _send_tcp(self, tool: Tool) -> None:
         vec = se3.pose_to_vector(np.asarray(tool.T_tool0_tcp, dtype=np.float64))
         ok = self._blocking(self._ctrl.setTcp, [float(v) for v in vec])
@@ -1049,117 +586,8 @@ class RtdeRobot:
         self._tool = tool
         self._events.append(RobotEvent(self.time, "tool", {"name": tool.name, "tcp": vec.tolist()}))
 
-    def _stop_motion(self) -> None:
-        """servoStop / stopJ according to the mode, bounded; errors are swallowed (best
-        effort). Skipped while an abandoned command still runs in ur_rtde."""
-        if self._ctrl is None:
-            return
-        if self._mode is ControlMode.SERVO:
-            self._bounded_quiet(self._ctrl.servoStop, SERVO_STOP_DECEL)
-        elif self._mode is ControlMode.MOVEJ:
-            self._bounded_quiet(self._ctrl.stopJ, STOPJ_DECEL, False)
-        if self._mode is not ControlMode.TEACH:
-            self._mode = ControlMode.IDLE
-        self._moving = False
-        self._t_period = None
-
-    def _check_faults(self) -> None:
-        """Read the robot's state (cached RTDE data, no round trip) and raise on a fault."""
-        ts = self._timestamp()  # before: ur_rtde's cache only moves forward
-        found = read_fault(self._ctrl, self._rcv)
-        if found is not None:
-            self._raise_fault(*found)
-        rcv_speed = getattr(self._rcv, "getTargetSpeedFraction", None)
-        if rcv_speed is not None and self._mode is not ControlMode.TEACH:
-            frac = self._quiet(rcv_speed)
-            if isinstance(frac, (int, float)) and frac < FULL_SPEED_FRACTION:
-                self._raise_fault(
-                    FaultKind.STALL,
-                    f"the speed slider is at {frac * 100:.0f} % (target_speed_fraction)",
-                    advice="speed_slider",
-                )
-        if ts is not None and self._ts0 is not None:
-            self.last_clean_check_s = ts - self._ts0
-
-    def _check_stall(self, commanded_moving: bool) -> None:
-        found = self._stall.update(self._read_q(), self._timestamp(), commanded_moving)
-        if found is not None:
-            self._raise_fault(*found)
-
-    def _raise_fault(self, kind: FaultKind, detail: str, advice: str | None = None) -> NoReturn:
-        """Stop the arm (unless the connection is gone), record a ``fault`` event, raise.
-
-        A lost link starts the teardown at once (ur_rtde would otherwise reconnect and
-        upload its script again by itself). The message is one line and ends with what
-        ur_rtde printed meanwhile."""
-        t = self._time_quiet()
-        if (
-            kind in (FaultKind.PROGRAM_STOPPED, FaultKind.STALL, FaultKind.NOT_RUNNING)
-            and self._captured
-            and self._library_reconnected()
-        ):
-            # what the state shows right after ur_rtde reconnected by itself (a fresh,
-            # empty state, the script not yet running again) is the lost link
-            kind, advice = FaultKind.DISCONNECT, None
-            detail += "; ur_rtde lost the connection and is reconnecting by itself"
-        if kind != FaultKind.DISCONNECT:
-            self._stop_motion()
-        else:
-            self._mode = ControlMode.IDLE
-            self._start_teardown()
-        if kind == FaultKind.PROGRAM_STOPPED and advice is None:
-            # The control and receive interfaces have separate RTDE streams: the script's
-            # stop (control) can show a packet before the safety state (receive) that
-            # caused it. The arm is stopped already; give the receive side a few periods.
-            kind, detail = self._why_stopped(kind, detail)
-        if kind == FaultKind.PROGRAM_STOPPED and advice is None and self._asks_dashboard():
-            if (
-                dashboard.remote_control(self.host, self.dashboard_port or 0, DASHBOARD_TIMEOUT_S)
-                is False
-            ):
-                detail += "; the dashboard says the robot is not in Remote Control"
-                advice = "remote_control"
-        said = library_said(self._collect_library_lines())
-        msg = (
-            f"robot at {self.host} stopped at t={t:.3f} s: {one_line(detail)}; "
-            f"{fault_advice(kind, advice)}{said}"
-        )
-        self._fault = RobotFaultError(kind, msg, t)
-        data = {"kind": kind, "message": msg, "last_clean_check_s": self.last_clean_check_s}
-        self._events.append(RobotEvent(t, "fault", data))
-        raise self._fault
-
     def __repr__(self) -> str:
         return (
             f"RtdeRobot({self.model.name!r}, host={self.host!r}, "
             f"{1.0 / self.control_period:.0f} Hz, speed_fraction={self.speed_fraction})"
         )
-
-
-def _env_window() -> float | None:
-    """``URCTL_RTDE_STALL_S`` (s) when set to a number in [0.01, 10], else ``None``."""
-    raw = os.environ.get("URCTL_RTDE_STALL_S")
-    if raw is None or not raw.strip():
-        return None
-    try:
-        v = float(raw)
-    except ValueError:
-        raise InvalidInputError(
-            f"URCTL_RTDE_STALL_S must be a number of seconds, got {raw!r}"
-        ) from None
-    check_range(v, 0.01, 10.0, "URCTL_RTDE_STALL_S (s)")
-    return v
-
-
-def _seconds(dt: Any) -> float:
-    return dt.total_seconds() if isinstance(dt, timedelta) else float(dt)
-
-
-def _trapezoid_time(distance: float, v: float, a: float) -> float:
-    """Duration (s) of a rest-to-rest move over ``distance`` (rad) at speed ``v`` and
-    acceleration ``a`` (trapezoidal, or triangular when short)."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= v * v / a:
-        return distance / v + v / a
-    return 2.0 * math.sqrt(distance / a)
