@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -60,7 +60,12 @@ def configurations(draw, model):
         s = (eps - a2 * math.cos(q[1]) - a3 * math.cos(q[1] + q[2])) / d5
         if abs(s) < 1.0:
             q[3] = math.asin(s) - q[1] - q[2]
-    return (q + math.pi) % (2 * math.pi) - math.pi
+    q = (q + math.pi) % (2 * math.pi) - math.pi
+    # At an exact singularity (e.g. q = 0: stretched and wrist-aligned) the solutions form a
+    # continuum and "the" configuration is not recoverable; keep >= 1e-7 away (the kinds
+    # above are >= 1e-6 from the nominal singular values by construction).
+    assume(float(urctl.singularity_measure(model, q)) >= 1e-7)
+    return q
 
 
 def check(model, q, q_ref):
@@ -74,7 +79,7 @@ def check(model, q, q_ref):
     assert np.nanmin(np.where(ok, dist, np.inf)) <= RECOVER, (q, dist)
 
 
-@settings(max_examples=15)  # ~0.5 s per example near singularities
+@settings(max_examples=15)  # up to ~0.5 s per example near singularities
 @given(st.data())
 def test_calibrated_ik_recovers_every_configuration(data):
     model = data.draw(calibrations())

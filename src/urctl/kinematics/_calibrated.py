@@ -223,7 +223,12 @@ def _solve_flat(model: URModel, T: Array, q_ref: Array) -> Array:
         exact = ik_numpy(N, T, q6_ref)
     qc, rc = continuation(model, Tt.reshape(-1, 4, 4), exact.reshape(-1, 6))
     q, r = qc.reshape(n, 8, 6), rc.reshape(n, 8)
-    bad = (r > ACCEPT_TOL) | _duplicates(q, r)
+    with np.errstate(all="ignore"):
+        wide = ik_numpy(N, T, q6_ref + model.q_offset[5], SEED_SLACK)
+    # A slot without even a wide-slack seed, in a pose away from singularities, has no
+    # solution (out of reach): only the other rows are searched further.
+    unsolved = (r > ACCEPT_TOL) & (np.all(np.isfinite(wide), axis=-1) | _near(model, wide)[:, None])
+    bad = unsolved | _duplicates(q, r)
     if np.any(bad):
         rows = np.nonzero(np.any(bad, axis=-1))[0]
         qs, rs = q[rows], r[rows]
@@ -237,7 +242,23 @@ def _solve_flat(model: URModel, T: Array, q_ref: Array) -> Array:
     groups: Mask = np.asarray(near.reshape(n, 2, 2, 2).any(axis=2))  # (row, shoulder, elbow)
     if np.any(groups):
         _wrist_groups(model, N, T, q_ref, q, r, groups)
+    _include_from_ref(model, T, q_ref, q, r)
     return np.where((r <= ACCEPT_TOL)[..., None], q, np.nan)
+
+
+def _include_from_ref(model: URModel, T: Array, q_ref: Array, q: Array, r: Array) -> None:
+    """The solution Newton reaches from ``q_ref`` is always among the rows (in place): near
+    singularities a calibrated arm's solutions crowd together and a pose taught at ``q`` is
+    then solved with ``q_ref = q``. It goes into an empty slot if there is one, else into
+    the slot holding the solution nearest to it."""
+    qn, rn = newton(model, T, q_ref, iters=NEWTON_ITERS)
+    valid = r <= ACCEPT_TOL
+    dist = np.max(np.abs(_wrap(q - qn[:, None])), axis=-1)
+    have = np.any(valid & (dist < DUPLICATE_RAD), axis=-1)
+    for i in np.nonzero((rn <= ACCEPT_TOL) & ~have)[0]:
+        empty = np.nonzero(~valid[i])[0]
+        s = int(empty[0]) if len(empty) else int(np.argmin(dist[i]))
+        q[i, s], r[i, s] = qn[i], rn[i]
 
 
 def _wrist_groups(
@@ -283,6 +304,16 @@ def _wrist_groups(
                 q[row, s], r[row, s] = keep[j], 0.0
             else:
                 r[row, s] = np.inf
+
+
+def _near(model: URModel, seeds: Array) -> Mask:
+    """``(n, 8, 6) -> (n,)``: a finite seed within 0.05 of a singularity (singularity_measure)."""
+    from urctl.kinematics.jacobian import singularity_measure
+
+    fin = np.all(np.isfinite(seeds), axis=-1)
+    with np.errstate(all="ignore"):
+        m = singularity_measure(model, np.where(fin[..., None], seeds, 1.0))
+    return np.asarray(np.any(fin & (m < 0.05), axis=-1))
 
 
 #: A row is kept when its residual (m / rad) is below this; the caller's FK check applies
