@@ -22,6 +22,13 @@ it. Because joint 6 sits ``d5`` off joint 4's axis, some ``q6`` put the wrist ou
 arm's reach: then the nearest of 16 evenly spaced values around ``q_ref[5]`` that reaches is
 used instead (one solution per branch; the others differ only in ``q6``).
 
+Calibrated models (a DH table off UR's nominal structure, :func:`urctl.from_dh`) are solved
+by :mod:`urctl.kinematics._calibrated`: the closed form of a nominal-structure surrogate,
+continued onto the exact calibrated FK (Newton to rounding level), with searches near
+singularities. There a calibrated arm can have more than 8 solutions (a general 6R arm has
+up to 16): the solution Newton reaches from ``q_ref`` is always among the rows, and each
+wrist pair near the wrist singularity holds the two nearest ``q_ref``.
+
 Angles are returned in ``(-pi, pi]`` when that lies inside the joint limits, otherwise
 shifted by ``2 pi`` into them (NaN if no shift fits). Use
 :func:`urctl.kinematics.select.select_solution` to pick one solution.
@@ -265,7 +272,8 @@ def ik(
         T_base_tool0: flange pose(s) in the controller's ``base`` frame (metres). For a
             tool, pass ``T_base_tcp @ inv(T_tool0_tcp)``.
         q_ref: reference configuration(s) ``(..., 6)`` used only at the wrist singularity
-            (its ``q6`` is kept); default zeros.
+            (its ``q6`` is kept; on a calibrated model also near singularities, see the
+            module docstring); default zeros.
         check: verify every row by FK (default); only benchmarks should turn it off.
 
     Returns:
