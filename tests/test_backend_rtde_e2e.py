@@ -463,3 +463,47 @@ def test_cli_fault_exits_3_with_exactly_one_line(fault, text, tmp_path):
         assert lines[0].startswith("urctl: error:") and text in lines[0], lines[0]
         time.sleep(0.3)
         assert ctl.dashboard("programState").startswith("STOPPED")
+
+
+@pytest.mark.slow
+def test_cli_move_on_a_calibrated_controller_with_its_calibration(tmp_path):
+    """The controller serves a calibrated UR5e (mm off the nominal table): the calibration
+    read back with `urctl calibration --host` and given to `move` makes the TCP pose the
+    controller reports land on the goal; the nominal model would miss it by mm."""
+    from urctl.calibration import from_deltas, save
+
+    cal = from_deltas(
+        "ur5e",
+        delta_theta=[1e-4, -2e-4, 3e-4, 0.0, 1e-4, 0.0],
+        delta_a=[0.0, 1.5e-3, -1e-3, 0.0, 0.0, 0.0],
+        delta_d=[2e-4, 0.0, 0.0, -5e-4, 3e-4, 0.0],
+        delta_alpha=[1e-4, 0.0, 0.0, -1e-4, 0.0, 0.0],
+    )
+    served = tmp_path / "served.toml"
+    save(cal, served)
+    goal = "0.40,0.10,0.30,3.14159,0,0"
+    want = [float(x) for x in goal.split(",")]
+    with running_controller("--calibration", str(served), backend="kinematic") as ctl:
+        read = tmp_path / "cal.toml"
+        p = cli("calibration", "--host", ctl.host, "--model", "ur5e", "--save", str(read))
+        assert p.returncode == 0, p.stderr
+        for method in ("ik", "rr"):
+            p = cli(
+                "move", *ROBOT, "--host", ctl.host, "--calibration", str(read),
+                "--method", method, "--to", goal, "--speed", "0.5", "--json",
+                "--out", str(tmp_path / method),
+            )  # fmt: skip
+            assert p.returncode == 0, (method, p.stderr)
+            assert p.stderr == "", (method, p.stderr)
+            pe, re_ = pose_errors(controller_tcp(ctl.host), want)
+            assert pe < TOL_P and re_ < TOL_R, (method, pe, re_)
+        # the same joints under the nominal table are mm away: the calibration mattered
+        import rtde_receive
+
+        r = rtde_receive.RTDEReceiveInterface(ctl.host, 500.0)
+        try:
+            q = np.asarray(r.getActualQ())
+        finally:
+            r.disconnect()
+    nominal = se3.pose_to_vector(fk(UR5E, q))
+    assert np.linalg.norm(nominal[:3] - np.asarray(want[:3])) > 1e-3
