@@ -246,9 +246,12 @@ FAULTS = [
     ("disconnect", "disconnect", 0),
     ("program_stopped", "program_stopped", 0),
     ("overrun", "stall", 0),
-    # Seen only over the detection window of stall_periods (10 at 500 Hz = 20 ms).
-    ("stale", "disconnect", 9),
-    ("stall", "stall", 10),
+    ("speed_slider", "stall", 0),
+    # Seen only over the detection window of stall_periods (25 at 500 Hz = 50 ms). The
+    # stand-in freezes the last timestamp read, which is the one robot time read at the end
+    # of the fault's own period, so the stale count starts one period later.
+    ("stale", "disconnect", 25),
+    ("stall", "stall", 25),
 ]
 
 
@@ -281,7 +284,18 @@ def test_fault_mid_stream_stops_within_one_period(injected, kind, extra):
     # the log is intact: one observer sample per servo() call up to the fault (the overrun
     # is found in the call after the late period, before its servoJ)
     assert len(samples) == n_servo + (injected == "overrun")
-    assert np.allclose(np.diff(samples), r.control_period, atol=1e-12)
+    gaps = np.diff(samples)
+    if injected == "overrun":
+        # robot time is the controller's clock: the late period shows its real length
+        # (virtual clock, exact to rounding)
+        assert gaps[-1] == pytest.approx(r.control_period + 0.1, abs=1e-12)
+        gaps = gaps[:-1]
+    if injected == "stale":
+        # no fresh data reaches the client: the controller's clock, as read, stands still
+        k = int(np.flatnonzero(gaps == 0.0)[0])
+        assert k >= N - 2 and np.all(gaps[k:] == 0.0)
+        gaps = gaps[:k]
+    assert np.allclose(gaps, r.control_period, atol=1e-12)
     events = r.events()
     assert events[-1].kind == "fault" and events[-1].data["kind"] == kind
     # stopped: servoStop right after the fault (not possible on a lost connection)
@@ -780,3 +794,18 @@ def test_either_interface_disconnected_is_a_lost_link(iface):
     with pytest.raises(RobotFaultError) as err:
         r.servo(r.q())
     assert err.value.kind == "disconnect" and "isConnected() is false" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("exc", "shown"),
+    [(RuntimeError("receive: socket closed"), "receive: socket closed"), (OSError(), "OSError")],
+)
+def test_ur_rtde_read_error_says_what_the_library_said(exc, shown):
+    """A failed state read names the library's text (or its type when it has none)."""
+    sc, r = connect()
+    sc.raise_on("getActualQ", exc, count=sc.counts.get("getActualQ", 0) + 1)
+    with pytest.raises(BackendError) as err:
+        r.q()
+    msg = str(err.value)
+    assert msg.endswith(f"failed: {shown}") and "\n" not in msg
+    r.close()

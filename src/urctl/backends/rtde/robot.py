@@ -8,10 +8,9 @@ streaming servo targets, running a moveJ, freedrive); stopping sends ``servoStop
 
 from __future__ import annotations
 
-import math
+import threading
 from collections.abc import Callable
 from datetime import timedelta
-from enum import Enum
 from typing import Any, NoReturn
 
 import numpy as np
@@ -19,21 +18,33 @@ from numpy.typing import NDArray
 
 from urctl import se3
 from urctl.backends.base import NO_TOOL, RobotEvent, Tool, check_servo_target
-from urctl.backends.rtde.interfaces import RtdeInterfaces, open_connection
+from urctl.backends.rtde.interfaces import (
+    RtdeInterfaces,
+    library_said,
+    one_line,
+    open_connection,
+)
 from urctl.backends.rtde.limits import (
+    UR_JOINT_ACCELERATION_MAX,
+    UR_JOINT_VELOCITY_MAX,
     check_gripper_output,
     check_move_path,
     check_range,
     check_step,
 )
 from urctl.backends.rtde.probe import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
-from urctl.backends.rtde.status import (
-    LINK_ERRORS,
-    REJECTED_ERRORS,
-    StallWatch,
-    fault_advice,
-    read_fault,
+from urctl.backends.rtde.session import (
+    _MOVING,
+    SERVO_STOP_DECEL,
+    STOPJ_DECEL,
+    ControlMode,
+    _env_window,
+    _seconds,
+    _Session,
+    _trapezoid_time,
 )
+from urctl.backends.rtde.status import LINK_ERRORS, REJECTED_ERRORS, StallWatch
+from urctl.backends.rtde.workers import Caller
 from urctl.errors import (
     BackendError,
     FaultKind,
@@ -54,37 +65,24 @@ MOVING_STEP_RAD = 1e-6
 #: the goal (rad) and slower than :data:`MOVEJ_DONE_QD` (rad/s).
 MOVEJ_DONE_TOL_RAD = 1e-3
 MOVEJ_DONE_QD = 0.01
-#: Deceleration for ``stopJ`` (rad/s^2 of the leading joint): the planning limit of the
-#: models (ur_rtde's default is 2.0).
-STOPJ_DECEL = 4.0
-#: Deceleration for ``servoStop`` (ur_rtde's default and unit).
-SERVO_STOP_DECEL = 10.0
 #: Largest gap (s) between two servo targets while the arm moves before the stream counts
 #: as stalled (the client fell behind; a garbage-collection pause, a busy machine).
 MAX_STREAM_GAP_S = 0.05
-
-
-class ControlMode(Enum):
-    """What the connection to the controller is doing."""
-
-    IDLE = "idle"
-    #: streaming servoJ targets (end with ``servoStop``)
-    SERVO = "servo"
-    #: an asynchronous moveJ is running (end with ``stopJ``)
-    MOVEJ = "movej"
-    #: freedrive (``teachMode``; end with ``endTeachMode``)
-    TEACH = "teach"
-
-
-#: The modes in which the arm may be moving (stopping sends servoStop or stopJ).
-_MOVING = (ControlMode.SERVO, ControlMode.MOVEJ)
+#: Default stall/stale detection window (s): the measured joints frozen, or the RTDE
+#: timestamp not advancing, for this long. 50 ms, not less: on a loaded client machine the
+#: receive thread can miss 20-40 ms of packets without anything being wrong.
+STALL_WINDOW_S = 0.05
+#: A servo call more than this many periods behind its schedule starts a new schedule
+#: (fewer: the schedule is kept and the following periods catch up).
+RESYNC_PERIODS = 3
 
 
 # --------------------------------------------------------------------------- the backend
-class RtdeRobot:
+class RtdeRobot(_Session):
     """A UR arm over RTDE (ur_rtde), implementing :class:`~urctl.backends.base.Robot`.
 
-    No physical robot was available while this was written; the behaviour is tested against
+    No physical robot or URSim was available while this was written; the behaviour is tested
+    through the real ur_rtde against ``urctl controller`` and against
     ``tests/rtde_standin.py`` (ur_rtde's call signatures, ideal joint motion, injected
     faults). Run it against URSim before a real arm.
 
@@ -108,8 +106,18 @@ class RtdeRobot:
         probe: probe the ports first (default: only when the interfaces are ur_rtde's).
         stall_periods: the stream counts as stalled when the measured joints stay frozen (or
             the robot's timestamp stops) for this many consecutive periods while commanded
-            to move (default: 20 ms worth, at least 3 periods).
-        max_stream_gap_s: largest time between two servo targets while moving (s).
+            to move (default: :data:`STALL_WINDOW_S` worth, at least 3 periods).
+        max_stream_gap_s: largest time between two servo targets while moving (s; default
+            :data:`MAX_STREAM_GAP_S`).
+
+        capture_output: capture what the library prints on fd 1/2
+            (:mod:`urctl.backends.rtde.capture`) into the fault messages and the
+            ``library_output`` events (default: for ur_rtde's own interfaces).
+
+    Environment: ``URCTL_RTDE_STALL_S`` (seconds) replaces the defaults of both detection
+    windows (``stall_periods`` worth and ``max_stream_gap_s``), for clients that cannot
+    keep 50 ms timing (a loaded machine, the tests running ``urctl controller`` next to
+    other jobs); explicit arguments win.
     """
 
     name = "rtde"
@@ -131,7 +139,8 @@ class RtdeRobot:
         interfaces: RtdeInterfaces | tuple[Callable[..., Any], ...] | None = None,
         probe: bool | None = None,
         stall_periods: int | None = None,
-        max_stream_gap_s: float = MAX_STREAM_GAP_S,
+        max_stream_gap_s: float | None = None,
+        capture_output: bool | None = None,
     ) -> None:
         if not isinstance(model, URModel):
             raise InvalidInputError("model must be a urctl URModel, e.g. urctl.model('ur5e')")
@@ -145,6 +154,9 @@ class RtdeRobot:
         if frequency is not None:
             check_range(frequency, 1.0, 500.0, "frequency (Hz)")
         check_range(connect_timeout_s, 0.1, 60.0, "connect_timeout_s (s)")
+        window = _env_window()
+        if max_stream_gap_s is None:
+            max_stream_gap_s = window if window is not None else MAX_STREAM_GAP_S
         check_range(max_stream_gap_s, 0.001, 10.0, "max_stream_gap_s (s)")
         check_gripper_output(gripper_output)
         if not isinstance(tool, Tool):
@@ -162,9 +174,24 @@ class RtdeRobot:
         self._mode = ControlMode.IDLE
         self._periods = 0
         self._move_time = 0.0
+        self._t_last = 0.0
+        self._ts0: float | None = None
+        #: robot time (s) of the newest RTDE data the last fault check found clean: a fault
+        #: shown first in a later packet is found at the next check (``None`` before one)
+        self.last_clean_check_s: float | None = None
         self._ctrl: Any = None
         self._rcv: Any = None
         self._io: Any = None
+        #: a blocking ur_rtde call still running in its worker thread (abandoned by a fault)
+        self._inflight: threading.Thread | Caller | None = None
+        self._caller: Caller | None = None
+        self._teardown: threading.Thread | None = None
+        self._captured = False
+        self._own = False
+        self._library_lines: list[str] = []
+        self.dashboard_port = dashboard_port
+        #: control periods that started late (the caller's work took longer than a period)
+        self.overruns = 0
 
         conn = open_connection(
             self.host,
@@ -174,8 +201,13 @@ class RtdeRobot:
             connect_timeout_s,
             ports=(rtde_port, dashboard_port, script_port),
             with_io=gripper_output is not None,
+            capture_output=capture_output,
         )
         self._ctrl, self._rcv, self._io = conn.ctrl, conn.rcv, conn.io
+        self._captured = conn.captured
+        self._own = conn.own
+        if self._own:
+            self._caller = Caller()
         self.controller_version: tuple[int, ...] | None = conn.controller_version
         detected_series = conn.series
         rate = conn.rate_hz if conn.rate_hz is not None else float(model.control_rate_hz)
@@ -193,16 +225,21 @@ class RtdeRobot:
         n_stall = (
             stall_periods
             if stall_periods is not None
-            else max(3, round(0.02 / self.control_period))
+            else max(3, round((window or STALL_WINDOW_S) / self.control_period))
         )
         if isinstance(n_stall, bool) or not isinstance(n_stall, int) or n_stall < 2:
             raise InvalidInputError(f"stall_periods must be an integer >= 2, got {stall_periods!r}")
         self.stall_periods = n_stall
-        self._q_ref = self._read_q()
-        self._stall = StallWatch(
-            self._q_ref, self._timestamp(), self.stall_periods, self.control_period
-        )
-        self._t_start_prev: timedelta | None = None
+        try:
+            self._q_ref = self._read_q()
+            self._ts0 = self._timestamp()
+        except BaseException:
+            self.close()
+            raise
+        self._stall = StallWatch(self._q_ref, self._ts0, self.stall_periods, self.control_period)
+        #: start of the open control period (steady clock, as ur_rtde's initPeriod gives it)
+        self._t_period: Any = None
+        self._dt_td = timedelta(seconds=self.control_period)
         self._moving = False
         self._tool = tool
         version = self._version_list()
@@ -218,8 +255,22 @@ class RtdeRobot:
     # -- protocol ---------------------------------------------------------------------------
     @property
     def time(self) -> float:
-        """Robot time (s): control periods streamed plus the measured ``moveJ`` durations."""
+        """Robot time (s) since connecting, from the controller's own RTDE ``timestamp``
+        (``getTimestamp``); without one, the control periods streamed plus the measured
+        ``moveJ`` durations."""
+        if self._ts0 is not None:
+            ts = self._timestamp()
+            if ts is not None:
+                # never backwards (ur_rtde resets its cached state when it reconnects)
+                self._t_last = max(self._t_last, ts - self._ts0)
+            return self._t_last
         return self._periods * self.control_period + self._move_time
+
+    @property
+    def controller_timestamp0(self) -> float | None:
+        """The controller's RTDE ``timestamp`` (s since it started) when this connection
+        was opened: :attr:`time` plus this is the controller's own clock."""
+        return self._ts0
 
     @property
     def tool(self) -> Tool:
@@ -234,11 +285,18 @@ class RtdeRobot:
         return self._vec6(self._rcv.getActualQd, "getActualQd")
 
     def servo(self, q_target: NDArray[np.float64]) -> None:
-        """Stream one joint target (rad, ``(6,)``) with ``servoJ`` and return after one
-        control period (``waitPeriod``). Raises :class:`~urctl.errors.JointLimitError` /
+        """Stream one joint target (rad, ``(6,)``) with ``servoJ`` and return at the end of
+        the control period (``waitPeriod``). Raises :class:`~urctl.errors.JointLimitError` /
         :class:`~urctl.errors.SafetyError` (nothing sent) for a target outside the joint
         limits or a step faster than ``speed_fraction`` of the speed limits, and
-        :class:`~urctl.errors.RobotFaultError` when the robot faults."""
+        :class:`~urctl.errors.RobotFaultError` when the robot faults.
+
+        The period is the whole iteration of the caller's loop: it opens when the previous
+        call's ``waitPeriod`` ends (at ``t_start + period``, on a fixed schedule), so the
+        caller's own work between two calls is inside it, and this call's ``waitPeriod``
+        closes it. A call that comes later than a period after the open one started begins
+        a new schedule (counted in :attr:`overruns`); later than ``max_stream_gap_s`` while
+        the arm moves is a stall fault."""
         self._usable()
         q_t = check_servo_target(self.model, q_target, "servo target")
         step = q_t - self._q_ref
@@ -248,20 +306,32 @@ class RtdeRobot:
             self._stop_motion()
             raise
         ctrl = self._ctrl
-        t_start = self._call(ctrl.initPeriod)
-        if self._moving and self._t_start_prev is not None:
-            gap = _seconds(t_start - self._t_start_prev)
-            if gap > self.max_stream_gap_s:
+        now = self._call(ctrl.initPeriod)
+        t_start = self._t_period
+        if t_start is None:
+            t_start = now
+        else:
+            late = _seconds(now - t_start)
+            if self._moving and late > self.max_stream_gap_s:
                 self._raise_fault(
                     FaultKind.STALL,
-                    f"the servo stream fell behind: {gap * 1000:.0f} ms between two targets "
+                    f"the servo stream fell behind: {late * 1000:.0f} ms between two targets "
                     f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms)",
                     advice="stream_gap",
                 )
+            if late > self.control_period:
+                # behind schedule: keep it (this period is short, the schedule catches
+                # up) unless more than RESYNC_PERIODS behind, then start a new one
+                if self._moving:
+                    self.overruns += 1
+                if late > RESYNC_PERIODS * self.control_period:
+                    t_start = now
         if self._mode is ControlMode.MOVEJ:
-            self._call(ctrl.stopJ, STOPJ_DECEL, False)
-        ok = self._call(
-            ctrl.servoJ,
+            self._blocking(ctrl.stopJ, STOPJ_DECEL, False)
+        # The state first: a link lost during the last wait is found before servoJ, which
+        # would otherwise run into ur_rtde's own reconnect (100+ ms inside the call).
+        self._check_faults()
+        args = (
             [float(v) for v in q_t],
             0.0,
             0.0,
@@ -269,16 +339,21 @@ class RtdeRobot:
             self.lookahead_time,
             self.gain,
         )
+        if self._caller is not None:
+            ok = self._realtime(ctrl.servoJ, args)
+        else:
+            ok = self._call(ctrl.servoJ, *args)
         self._mode = ControlMode.SERVO
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
         self._q_ref = q_t
-        self._t_start_prev = t_start
+        self._t_period = t_start
         if ok is False:
             self._check_faults()
             self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
         self._check_faults()
         self._check_stall(commanded_moving=self._moving)
         self._call(ctrl.waitPeriod, t_start)
+        self._t_period = t_start + self._dt_td
         self._periods += 1
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
@@ -293,15 +368,12 @@ class RtdeRobot:
         """
         self._usable()
         P = check_move_path(self.model, path, speed, accel)
-        v_cap = self.speed_fraction * float(np.min(self.model.qd_max))
-        a_cap = float(np.min(self.model.qdd_max))
-        v = min(float(speed), v_cap)
-        a = min(float(accel), a_cap)
+        v, a = self.movej_caps(speed, accel)
         ctrl = self._ctrl
-        self._call(ctrl.servoStop, SERVO_STOP_DECEL)
+        self._blocking(ctrl.servoStop, SERVO_STOP_DECEL)
         self._mode = ControlMode.IDLE
         self._moving = False
-        self._t_start_prev = None
+        self._t_period = None
         try:
             for q_goal in P:
                 self._move_to_waypoint(q_goal, v, a)
@@ -319,8 +391,8 @@ class RtdeRobot:
         q_from = self._read_q()
         expected = _trapezoid_time(float(np.max(np.abs(q_goal - q_from))), v, a)
         ts0 = self._timestamp()
-        ok = self._call(ctrl.moveJ, [float(x) for x in q_goal], v, a, True)
         self._mode = ControlMode.MOVEJ
+        ok = self._blocking(ctrl.moveJ, [float(x) for x in q_goal], v, a, True)
         if ok is False:
             self._check_faults()
             self._raise_fault(FaultKind.PROGRAM_STOPPED, "moveJ was not accepted")
@@ -353,6 +425,17 @@ class RtdeRobot:
         data = {"q": q_goal.tolist(), "speed": v, "accel": a, "duration_s": took}
         self._events.append(RobotEvent(self.time, "move_joints", data))
 
+    def movej_caps(self, speed: float, accel: float) -> tuple[float, float]:
+        """The moveJ speed (rad/s) and acceleration (rad/s^2) actually sent for the asked
+        ``speed``/``accel``: at most ``speed_fraction`` x the slowest joint's speed limit
+        and the model's acceleration limit, and never above what ur_rtde accepts
+        (:data:`~urctl.backends.rtde.limits.UR_JOINT_VELOCITY_MAX` 3.14 rad/s,
+        :data:`~urctl.backends.rtde.limits.UR_JOINT_ACCELERATION_MAX` 40 rad/s^2; a UR5e's
+        pi rad/s would make it raise)."""
+        v_cap = min(self.speed_fraction * float(np.min(self.model.qd_max)), UR_JOINT_VELOCITY_MAX)
+        a_cap = min(float(np.min(self.model.qdd_max)), UR_JOINT_ACCELERATION_MAX)
+        return min(float(speed), v_cap), min(float(accel), a_cap)
+
     def stop(self) -> None:
         """Stop motion now: ``servoStop`` while streaming, ``stopJ`` during a moveJ. A no-op
         when idle, after a fault (the arm was stopped when it was found) or after close."""
@@ -380,7 +463,7 @@ class RtdeRobot:
             note = "no gripper output configured (gripper_output=None)"
             self._events.append(RobotEvent(self.time, kind, {"sent": False, "note": note}))
             return
-        ok = self._call(self._io.setStandardDigitalOut, int(self.gripper_output), bool(closed))
+        ok = self._blocking(self._io.setStandardDigitalOut, int(self.gripper_output), bool(closed))
         if ok is False:
             self._check_faults()
             raise BackendError(
@@ -394,26 +477,6 @@ class RtdeRobot:
     def events(self) -> list[RobotEvent]:
         """Events so far (connect, tool, move_joints, grip, release, stop, fault), oldest first."""
         return list(self._events)
-
-    def close(self) -> None:
-        """Stop any motion, stop the control script and disconnect; safe to call twice."""
-        if self._closed:
-            return
-        self._closed = True
-        lost = self._fault is not None and self._fault.kind == FaultKind.DISCONNECT
-        if self._ctrl is not None:
-            if not lost and self._fault is None and self._mode in _MOVING:
-                self._stop_motion()
-            if self._mode is ControlMode.TEACH and not lost:
-                self._quiet(self._ctrl.endTeachMode)
-            if not lost:
-                self._quiet(self._ctrl.stopScript)
-            self._quiet(self._ctrl.disconnect)
-        if self._io is not None:
-            self._quiet(self._io.disconnect)
-        if self._rcv is not None:
-            self._quiet(self._rcv.disconnect)
-        self._mode = ControlMode.IDLE
 
     def tcp_pose(self) -> Array:
         """``T_base_tcp`` (4x4, m): :meth:`tcp_pose_vector` as a pose matrix."""
@@ -430,7 +493,7 @@ class RtdeRobot:
         self._usable()
         if self._mode in _MOVING:
             self._stop_motion()
-        if self._call(self._ctrl.teachMode) is False:
+        if self._blocking(self._ctrl.teachMode) is False:
             self._check_faults()
             raise BackendError(f"the robot at {self.host} refused freedrive (teachMode)")
         self._mode = ControlMode.TEACH
@@ -440,7 +503,7 @@ class RtdeRobot:
         """Leave freedrive (``endTeachMode``); a no-op when not in freedrive."""
         if self._mode is not ControlMode.TEACH or self._closed:
             return
-        self._quiet(self._ctrl.endTeachMode)
+        self._bounded_quiet(self._ctrl.endTeachMode)
         self._mode = ControlMode.IDLE
         self._q_ref = self._read_q()
         self._events.append(RobotEvent(self.time, "teach_mode", {"on": False}))
@@ -477,27 +540,33 @@ class RtdeRobot:
         """Call ur_rtde; an exception from it (lost connection, script gone) is a fault."""
         try:
             return fn(*args)
-        except LINK_ERRORS as exc:
-            self._raise_fault(
-                FaultKind.DISCONNECT, f"{getattr(fn, '__name__', 'call')} failed: {exc}"
-            )
-        except REJECTED_ERRORS as exc:
-            name = getattr(fn, "__name__", "call")
-            self._raise_fault(FaultKind.COMMAND_REJECTED, f"{name} was refused by ur_rtde: {exc}")
+        except Exception as exc:
+            self._library_exception(fn, exc)
 
-    @staticmethod
-    def _quiet(fn: Callable[..., Any], *args: Any) -> Any:
-        try:
-            return fn(*args)
-        except Exception:
-            return None
+    def _library_exception(self, fn: Callable[..., Any], exc: Exception) -> NoReturn:
+        """Every exception ur_rtde raises as a fault: a lost link (``RuntimeError``,
+        ``OSError``) is ``disconnect``; anything else (``ValueError`` for its
+        ``std::range_error``/``invalid_argument`` checks, ``TypeError``, ``IndexError``,
+        ``OverflowError``, ...) is ``command_rejected`` and the arm is stopped."""
+        name = getattr(fn, "__name__", "call")
+        text = one_line(str(exc)) or type(exc).__name__
+        if isinstance(exc, LINK_ERRORS):
+            self._raise_fault(FaultKind.DISCONNECT, f"{name} failed: {text}")
+        if isinstance(exc, REJECTED_ERRORS):
+            self._raise_fault(FaultKind.COMMAND_REJECTED, f"{name} was refused by ur_rtde: {text}")
+        self._raise_fault(
+            FaultKind.COMMAND_REJECTED,
+            f"{name} raised {type(exc).__name__} in ur_rtde: {text}",
+        )
 
     def _vec6(self, fn: Callable[[], Any], what: str) -> Array:
         try:
             v = np.asarray(fn(), dtype=np.float64)
-        except (*LINK_ERRORS, *REJECTED_ERRORS) as exc:
+        except Exception as exc:
+            said = library_said(self._collect_library_lines())
             raise BackendError(
-                f"reading {what} from the robot at {self.host} failed: {exc}"
+                f"reading {what} from the robot at {self.host} failed: "
+                f"{one_line(str(exc)) or type(exc).__name__}{said}"
             ) from None
         if v.shape != (6,) or not np.all(np.isfinite(v)):
             raise BackendError(
@@ -506,26 +575,9 @@ class RtdeRobot:
             )
         return v
 
-    def _read_q(self) -> Array:
-        return self._vec6(self._rcv.getActualQ, "getActualQ")
-
-    def _timestamp(self) -> float | None:
-        fn = getattr(self._rcv, "getTimestamp", None)
-        if fn is None:
-            return None
-        t = self._quiet(fn)
-        return float(t) if isinstance(t, (int, float)) else None
-
-    def _async_running(self) -> bool:
-        ex = getattr(self._ctrl, "getAsyncOperationProgressEx", None)
-        if ex is not None:
-            st = self._call(ex)
-            return bool(st.isAsyncOperationRunning())
-        return int(self._call(self._ctrl.getAsyncOperationProgress)) >= 0
-
     def _send_tcp(self, tool: Tool) -> None:
         vec = se3.pose_to_vector(np.asarray(tool.T_tool0_tcp, dtype=np.float64))
-        ok = self._call(self._ctrl.setTcp, [float(v) for v in vec])
+        ok = self._blocking(self._ctrl.setTcp, [float(v) for v in vec])
         if ok is False:
             self._check_faults()
             raise BackendError(
@@ -534,58 +586,8 @@ class RtdeRobot:
         self._tool = tool
         self._events.append(RobotEvent(self.time, "tool", {"name": tool.name, "tcp": vec.tolist()}))
 
-    def _stop_motion(self) -> None:
-        """servoStop / stopJ according to the mode; errors are swallowed (best effort)."""
-        if self._ctrl is None:
-            return
-        if self._mode is ControlMode.SERVO:
-            self._quiet(self._ctrl.servoStop, SERVO_STOP_DECEL)
-        elif self._mode is ControlMode.MOVEJ:
-            self._quiet(self._ctrl.stopJ, STOPJ_DECEL, False)
-        if self._mode is not ControlMode.TEACH:
-            self._mode = ControlMode.IDLE
-        self._moving = False
-        self._t_start_prev = None
-
-    def _check_faults(self) -> None:
-        """Read the robot's state (cached RTDE data, no round trip) and raise on a fault."""
-        found = read_fault(self._ctrl, self._rcv)
-        if found is not None:
-            self._raise_fault(*found)
-
-    def _check_stall(self, commanded_moving: bool) -> None:
-        found = self._stall.update(self._read_q(), self._timestamp(), commanded_moving)
-        if found is not None:
-            self._raise_fault(*found)
-
-    def _raise_fault(self, kind: FaultKind, detail: str, advice: str | None = None) -> NoReturn:
-        """Stop the arm (unless the connection is gone), record a ``fault`` event, raise."""
-        t = self.time
-        msg = f"robot at {self.host} stopped at t={t:.3f} s: {detail}; {fault_advice(kind, advice)}"
-        if kind != FaultKind.DISCONNECT:
-            self._stop_motion()
-        else:
-            self._mode = ControlMode.IDLE
-        self._fault = RobotFaultError(kind, msg, t)
-        self._events.append(RobotEvent(t, "fault", {"kind": kind, "message": msg}))
-        raise self._fault
-
     def __repr__(self) -> str:
         return (
             f"RtdeRobot({self.model.name!r}, host={self.host!r}, "
             f"{1.0 / self.control_period:.0f} Hz, speed_fraction={self.speed_fraction})"
         )
-
-
-def _seconds(dt: Any) -> float:
-    return dt.total_seconds() if isinstance(dt, timedelta) else float(dt)
-
-
-def _trapezoid_time(distance: float, v: float, a: float) -> float:
-    """Duration (s) of a rest-to-rest move over ``distance`` (rad) at speed ``v`` and
-    acceleration ``a`` (trapezoidal, or triangular when short)."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= v * v / a:
-        return distance / v + v / a
-    return 2.0 * math.sqrt(distance / a)
