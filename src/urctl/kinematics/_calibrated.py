@@ -246,12 +246,30 @@ def _solve_flat(model: URModel, T: Array, q_ref: Array) -> Array:
     return np.where((r <= ACCEPT_TOL)[..., None], q, np.nan)
 
 
+#: q6 offsets (rad) around q_ref's at which the other joints are solved first (see below).
+REF_Q6_OFFSETS = (0.0, -0.02, 0.02, -0.05, 0.05)
+
+
 def _include_from_ref(model: URModel, T: Array, q_ref: Array, q: Array, r: Array) -> None:
     """The solution Newton reaches from ``q_ref`` is always among the rows (in place): near
     singularities a calibrated arm's solutions crowd together and a pose taught at ``q`` is
     then solved with ``q_ref = q``. It goes into an empty slot if there is one, else into
     the slot holding the solution nearest to it."""
     qn, rn = newton(model, T, q_ref, iters=NEWTON_ITERS)
+    # Near the wrist singularity plain Newton from q_ref can slide to a neighbour; holding
+    # q6 first (the other five joints are well conditioned there) at a few values around
+    # q_ref's stays nearer. The converged candidate nearest q_ref wins.
+    best_d = np.where(rn <= ACCEPT_TOL, np.max(np.abs(_wrap(qn - q_ref)), axis=-1), np.inf)
+    for dq6 in REF_Q6_OFFSETS:
+        seed = q_ref.copy()
+        seed[:, 5] += dq6
+        q5, _r5 = newton(model, T, seed, iters=10, free=5)
+        qh, rh = newton(model, T, q5, iters=NEWTON_ITERS)
+        d_h = np.where(rh <= ACCEPT_TOL, np.max(np.abs(_wrap(qh - q_ref)), axis=-1), np.inf)
+        take = d_h < best_d
+        qn = np.where(take[:, None], qh, qn)
+        rn = np.where(take, rh, rn)
+        best_d = np.where(take, d_h, best_d)
     valid = r <= ACCEPT_TOL
     dist = np.max(np.abs(_wrap(q - qn[:, None])), axis=-1)
     have = np.any(valid & (dist < DUPLICATE_RAD), axis=-1)
