@@ -255,6 +255,24 @@ def _include_from_ref(model: URModel, T: Array, q_ref: Array, q: Array, r: Array
     singularities a calibrated arm's solutions crowd together and a pose taught at ``q`` is
     then solved with ``q_ref = q``. It goes into an empty slot if there is one, else into
     the slot holding the solution nearest to it."""
+    from urctl.kinematics.jacobian import singularity_measure
+
+    valid0 = r <= ACCEPT_TOL
+    d0 = np.where(valid0, np.max(np.abs(_wrap(q - q_ref[:, None])), axis=-1), np.inf)
+    k0 = np.argmin(d0, axis=-1)
+    nearest = q[np.arange(len(q)), k0]
+    with np.errstate(all="ignore"):
+        clear = singularity_measure(model, np.where(np.isfinite(nearest), nearest, 0.0)) > 0.05
+    # Away from singularities Newton from q_ref lands on the row next to it: nothing to add.
+    todo = np.nonzero(~((d0[np.arange(len(q)), k0] < 0.1) & clear))[0]
+    if not len(todo):
+        return
+    sub_q, sub_r = q[todo], r[todo]
+    _include_rows(model, T[todo], q_ref[todo], sub_q, sub_r)
+    q[todo], r[todo] = sub_q, sub_r
+
+
+def _include_rows(model: URModel, T: Array, q_ref: Array, q: Array, r: Array) -> None:
     qn, rn = newton(model, T, q_ref, iters=NEWTON_ITERS)
     # Near the wrist singularity plain Newton from q_ref can slide to a neighbour; holding
     # q6 first (the other five joints are well conditioned there) at a few values around
