@@ -92,29 +92,6 @@ def add_calibration(p: argparse.ArgumentParser) -> None:
     )
 
 
-@contextlib.contextmanager
-def calibrated_model(args: argparse.Namespace) -> Iterator[None]:
-    """With ``--calibration FILE``: ``args.model`` becomes the file's model and every
-    ``urctl.model(name)`` in the command answers the calibrated model."""
-    path = getattr(args, "calibration", None)
-    if not path:
-        yield
-        return
-    from urctl import calibration
-    from urctl.models import using_model
-
-    m = calibration.load(path)
-    base = calibration.base_name(m)
-    given = getattr(args, "model", None)
-    if given not in (None, "ur5", base):  # "ur5" is --model's default
-        raise InvalidInputError(
-            f"--model {given} but the calibration file {path} is for a {base}; drop --model"
-        )
-    args.model = base
-    with using_model(base, m):
-        yield
-
-
 def add_json(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--json",

@@ -7,13 +7,15 @@ Exit codes: 0 success; 1 the task ran but failed (did not converge, unreachable 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
+from collections.abc import Iterator
 from typing import NoReturn
 
 from urctl.cli.parse import protect_negative_numbers
-from urctl.errors import UrctlError
+from urctl.errors import InvalidInputError, UrctlError
 
 #: Subcommand modules; each has ``register(subparsers)`` and sets ``func`` on its parser.
 _COMMANDS = [
@@ -82,6 +84,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def calibrated_model(args: argparse.Namespace) -> Iterator[None]:
+    """With ``--calibration FILE``: ``args.model`` becomes the file's model and every
+    ``urctl.model(name)`` in the command answers the calibrated model."""
+    path = getattr(args, "calibration", None)
+    if not path:
+        yield
+        return
+    from urctl import calibration
+    from urctl.models import using_model
+
+    m = calibration.load(path)
+    base = calibration.base_name(m)
+    given = getattr(args, "model", None)
+    if given not in (None, "ur5", base):  # "ur5" is --model's default
+        raise InvalidInputError(
+            f"--model {given} but the calibration file {path} is for a {base}; drop --model"
+        )
+    args.model = base
+    with using_model(base, m):
+        yield
+
+
 def main(argv: list[str] | None = None) -> int:
     global _JSON_ERRORS, printed_before
     from urctl.cli import output
@@ -96,8 +121,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        from urctl.cli.common import calibrated_model
-
         with calibrated_model(args):
             return int(args.func(args) or 0)
     except UrctlError as exc:

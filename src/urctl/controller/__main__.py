@@ -29,16 +29,22 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+DESCRIPTION = (
+    "Emulate a UR controller: RTDE 30004, dashboard 29999, script 30003, primary "
+    "30001 and a fault/control port, with the simulated arm moving. Point a ur_rtde "
+    "program at --host. Faults: protective_stop, emergency_stop, connection_drop[:S], "
+    "program_stopped, remote_control_off, speed_slider[:FRACTION]."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
-        prog="urctl controller",
-        description=(
-            "Emulate a UR controller: RTDE 30004, dashboard 29999, script 30003, primary "
-            "30001 and a fault/control port, with the simulated arm moving. Point a ur_rtde "
-            "program at --host. Faults: protective_stop, emergency_stop, connection_drop[:S], "
-            "program_stopped, remote_control_off, speed_slider[:FRACTION]."
-        ),
-    )
+    p = _Parser(prog="urctl controller", description=DESCRIPTION)
+    add_arguments(p)
+    return p
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The emulator's options, on its own parser or on ``urctl controller``'s."""
     p.add_argument(
         "--model",
         default="ur5e",
@@ -100,7 +106,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--viewer", action="store_true", help="show the arm in the browser viewer")
     p.add_argument("--viewer-port", type=int, default=8080, metavar="PORT")
-    return p
 
 
 def default_backend() -> str:
@@ -110,9 +115,11 @@ def default_backend() -> str:
     return "sim" if importlib.util.find_spec("mujoco") is not None else "kinematic"
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the controller until Ctrl-C, SIGTERM or ``quit``; the exit code."""
-    args = build_parser().parse_args(argv)
+def main(argv: list[str] | None = None, args: argparse.Namespace | None = None) -> int:
+    """Run the controller until Ctrl-C, SIGTERM or ``quit``; the exit code (``args``: already
+    parsed, by ``urctl controller``)."""
+    if args is None:
+        args = build_parser().parse_args(argv)
     # the controller's own log lines (faults, unknown commands) go to stderr, one per event
     level = (
         logging.DEBUG

@@ -11,7 +11,7 @@ open (reference counted, process wide) and reads them from a daemon thread each.
 ``sys.stdout``/``sys.stderr`` are pointed at duplicates of the original descriptors meanwhile
 (only when they write to fd 1/2 themselves, i.e. not under pytest's capture), so urctl's own
 output still goes straight to the console. A captured line that looks like ur_rtde's is kept
-(and logged at debug level on the ``urctl.rtde`` logger); any other line is passed through to
+(and logged at debug level on the "urctl.rtde" logger); any other line is passed through to
 the original descriptor unchanged.
 """
 

@@ -7,8 +7,6 @@ classes (:func:`ur_rtde_interfaces`) or a stand-in with the same calls (the test
 what to check.
 """
 
-from __future__ import annotations
-
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass

@@ -38,9 +38,9 @@ from urctl.backends.rtde.session import (
     SERVO_STOP_DECEL,
     STOPJ_DECEL,
     ControlMode,
+    RtdeSession,
     _env_window,
     _seconds,
-    _Session,
     _trapezoid_time,
 )
 from urctl.backends.rtde.status import LINK_ERRORS, REJECTED_ERRORS, StallWatch
@@ -78,7 +78,7 @@ RESYNC_PERIODS = 3
 
 
 # --------------------------------------------------------------------------- the backend
-class RtdeRobot(_Session):
+class RtdeRobot(RtdeSession):
     """A UR arm over RTDE (ur_rtde), implementing :class:`~urctl.backends.base.Robot`.
 
     No physical robot or URSim was available while this was written; the behaviour is tested

@@ -81,7 +81,7 @@ class ControlMode(Enum):
 _MOVING = (ControlMode.SERVO, ControlMode.MOVEJ)
 
 
-class _Session:
+class RtdeSession:
     """What :class:`~urctl.backends.rtde.RtdeRobot` is made of besides the Robot protocol
     (a base class; the attributes are set by RtdeRobot's constructor)."""
 
