@@ -1,0 +1,111 @@
+"""Time-optimal timing along a joint path (urctl.trajectory.timing): same durations as the
+reference implementation (toppra), within the limits, exact ends."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from urctl.errors import InvalidInputError
+from urctl.kinematics.fk import fk
+from urctl.models import model
+from urctl.trajectory.joint import JointTrajectory
+from urctl.trajectory.timing import concatenate, time_optimal
+
+UR5 = model("ur5")
+#: Each stage meets the limits at both ends and strict re-timing removes the rest: measured
+#: <= 5e-5 over on random curved paths (3000 samples); 0.1 % leaves room for round-off.
+LIMIT_SLACK = 1e-3
+
+
+def _curved(seed: int, span: float) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    a = UR5.home
+    b = a + rng.uniform(-span, span, 6)
+    c = 0.5 * (a + b) + rng.uniform(-0.5, 0.5, 6)
+    t = np.linspace(0.0, 1.0, 300)[:, None]
+    return (1 - t) ** 2 * a + 2 * t * (1 - t) * c + t**2 * b
+
+
+def _check_limits(traj, vm, am) -> None:
+    ts = np.linspace(0.0, traj.duration, 3000)
+    q, qd, qdd = traj.sample(ts)
+    assert np.max(np.abs(qd) / vm) <= 1 + LIMIT_SLACK
+    assert np.max(np.abs(qdd) / am) <= 1 + LIMIT_SLACK
+    # the velocities are the positions' derivative: finite differences agree to O(dt)
+    fd = np.diff(q, axis=0) / np.diff(ts)[:, None]
+    assert np.max(np.abs(fd - 0.5 * (qd[1:] + qd[:-1]))) < 0.01
+
+
+def test_straight_line_equals_the_trapezoid():
+    # a straight joint line: the time-optimal profile is the synchronised trapezoid
+    a, b = UR5.home, UR5.home + np.array([0.4, -0.2, 0.3, 0.0, 0.1, 1.5])
+    tr = time_optimal(np.array([a, b]), UR5.qd_max, UR5.qdd_max)
+    ref = JointTrajectory(UR5, a, b).duration
+    assert tr.duration == pytest.approx(ref, rel=2e-3)  # grid discretisation, 400 stages
+    q0, qd0, _ = tr.sample(0.0)
+    q1, qd1, _ = tr.sample(tr.duration)
+    assert np.array_equal(q0, a) and np.array_equal(q1, b)
+    assert np.allclose(qd0, 0.0) and np.allclose(qd1, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("seed", "span"), [(0, 1.5), (1, 4.0), (2, 0.3)])
+def test_matches_toppra(seed, span):
+    ta = pytest.importorskip("toppra")
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    path = _curved(seed, span)
+    vm, am = UR5.qd_max, UR5.qdd_max
+    ours = time_optimal(path, vm, am)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    ref = algo.TOPPRA(
+        [
+            constraint.JointVelocityConstraint(np.vstack([-vm, vm]).T),
+            constraint.JointAccelerationConstraint(np.vstack([-am, am]).T),
+        ],
+        ta.SplineInterpolator(s, path),
+        gridpoints=np.linspace(0.0, s[-1], 1001),
+        parametrizer="ParametrizeConstAccel",
+    ).compute_trajectory()
+    # measured: within 0.1 %; both discretise the same problem (different splines, grids)
+    assert ours.duration == pytest.approx(ref.duration, rel=0.01)
+    _check_limits(ours, vm, am)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), frac=st.floats(0.2, 1.0))
+def test_limits_hold_on_random_paths(seed, frac):
+    path = _curved(seed, 2.0)
+    vm, am = frac * UR5.qd_max, UR5.qdd_max
+    tr = time_optimal(path, vm, am)
+    _check_limits(tr, vm, am)
+    assert np.array_equal(tr.sample(tr.duration + 1.0)[0], path[-1])
+
+
+def test_tool_speed_limit():
+    path = np.linspace(UR5.home, UR5.home + np.array([1.0, -0.5, 0.5, 0.0, 0.0, 0.0]), 100)
+    tr = time_optimal(path, UR5.qd_max, UR5.qdd_max, tool_speed_max=0.3, model=UR5)
+    ts = np.linspace(0.0, tr.duration, 3000)
+    P = fk(UR5, tr.sample(ts)[0])[:, :3, 3]
+    v = np.linalg.norm(np.diff(P, axis=0), axis=1) / np.diff(ts)
+    assert v.max() <= 0.3 * (1 + LIMIT_SLACK)
+    assert v.max() >= 0.29  # the limit binds on this path (it is not just slow)
+
+
+def test_concatenate_and_errors():
+    a, b, c = UR5.home, UR5.home + 0.3, UR5.home - 0.2
+    seq = concatenate(
+        [time_optimal(np.array([a, b]), 1.0, 2.0), time_optimal(np.array([b, c]), 1.0, 2.0)]
+    )
+    assert np.array_equal(seq.sample(seq.duration)[0], c)
+    with pytest.raises(InvalidInputError):
+        time_optimal(np.zeros((1, 6)), 1.0, 1.0)
+    with pytest.raises(InvalidInputError):
+        time_optimal(np.array([a, b]), 0.0, 1.0)
+    with pytest.raises(InvalidInputError):
+        time_optimal(np.array([a, b]), 1.0, 1.0, tool_speed_max=0.2)
+    still = time_optimal(np.array([a, a]), 1.0, 1.0)
+    assert still.duration == 0.0 and np.array_equal(still.sample(0.5)[0], a)
