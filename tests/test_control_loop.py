@@ -37,6 +37,7 @@ PROTOCOL = (
     {name for name in dir(Robot) if not name.startswith("_")}
     | set(Robot.__annotations__)
     | {"move_joints"}  # isinstance(robot, SupportsNativeJointMoves) looks for it
+    | {"servo_ff"}  # isinstance(robot, SupportsServoFeedForward) looks for it
 )
 
 

@@ -14,7 +14,12 @@ from urctl.errors import InvalidPoseError, SafetyError, UnreachablePoseError, Ur
 from urctl.kinematics.fk import fk
 from urctl.models import DEFAULT_HOME as HOME
 from urctl.models import model
-from urctl.tasks.pick_place import PickPlaceTask, plan_waypoints, run_pick_place
+from urctl.tasks.pick_place import (
+    STRAIGHT_APPROACH_M,
+    PickPlaceTask,
+    plan_waypoints,
+    run_pick_place,
+)
 
 UR5 = model("ur5")
 START = se3.pose_from_vector([-0.45, 0.25, 0.02, np.pi, 0.0, 0.0])
@@ -95,17 +100,27 @@ def test_approach_is_raised_along_world_up_for_a_tilted_base():
 
 
 @pytest.mark.parametrize("method", ["ik", "rr"])
-def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method):
+@pytest.mark.parametrize("blend", [True, False])
+def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method, blend):
     tool = _tilted_tool()
     robot = KinematicRobot(UR5, q0=HOME)
     task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.12, tool=tool)
     rep = run_pick_place(
-        robot, task, method, ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0)
+        robot,
+        task,
+        method,
+        ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0),
+        blend=blend,
     )
     assert rep.success, rep.message
     wps = plan_waypoints(task, UR5)
-    for wp, mv in zip(wps, rep.moves, strict=True):
+    for wp, mv, row in zip(wps, rep.moves, rep.waypoints, strict=True):
         if wp.T_base_tcp is None:
+            continue
+        if row["pass_through"]:
+            # a blended waypoint is passed within the blend radius (the motion leaves the
+            # straight line that far from it; its row's error is the closest approach)
+            assert blend and row["position_error_m"] <= task.z_offset - STRAIGHT_APPROACH_M
             continue
         q_end = mv.log.q_meas[-1] if mv.log.q_meas else robot.q()
         T_tcp = fk(UR5, q_end) @ tool.T_tool0_tcp

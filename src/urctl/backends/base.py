@@ -149,6 +149,17 @@ class SupportsNativeJointMoves(Protocol):
 
 
 @runtime_checkable
+class SupportsServoFeedForward(Protocol):
+    """A backend whose servo takes the trajectory's own velocity and acceleration as
+    feed-forward (the simulation); the controller uses it while it streams a trajectory."""
+
+    def servo_ff(self, q_target: ArrayLike, qd: ArrayLike, qdd: ArrayLike | None = None) -> None:
+        """:meth:`Robot.servo` to ``q_target`` (rad) with the velocity ``qd`` (rad/s) and
+        acceleration ``qdd`` (rad/s^2) the trajectory has at the period's end."""
+        ...
+
+
+@runtime_checkable
 class SupportsContacts(Protocol):
     """A backend that counts contacts (the simulation; the kinematic backend reports zero)."""
 

@@ -18,13 +18,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
-from urctl.backends.base import Robot, SupportsNativeJointMoves
+from urctl.backends.base import Robot, SupportsNativeJointMoves, SupportsServoFeedForward
 from urctl.collision import DEFAULT_MARGINS, HeldObject, Margins, Scene, checker
 from urctl.control.fastkin import StepKinematics
 from urctl.control.results import MoveLog, MoveResult, merge_results
 from urctl.control.routes import TJ_MAX_DIRECT_M, TJ_MAX_DIRECT_ROTATION_RAD, RouteMixin
 from urctl.control.safety import SafetyConfig, SafetyFilter, check_goal
 from urctl.control.schemes import STEPS, ControlParams, check_method
+from urctl.control.timed import TimedMixin
 from urctl.errors import (
     CollisionError,
     ControlError,
@@ -33,6 +34,7 @@ from urctl.planning.planner import JointPath, goal_candidates, warm_up
 from urctl.tools import Tool
 from urctl.trajectory.cartesian import CartesianPath
 from urctl.trajectory.joint import JointTrajectory, WaypointTrajectory
+from urctl.trajectory.timing import TimedPath
 
 Array = NDArray[np.float64]
 
@@ -64,7 +66,7 @@ def _law_of(method: str) -> Callable[..., Array]:
     return law
 
 
-class Controller(RouteMixin):
+class Controller(TimedMixin, RouteMixin):
     """Drives a robot's TCP to goal frames with one scheme under the shared safety checks.
 
     Args:
@@ -374,7 +376,7 @@ class Controller(RouteMixin):
         name: str,
         *,
         path: Any,
-        traj: JointTrajectory | WaypointTrajectory | None,
+        traj: JointTrajectory | WaypointTrajectory | TimedPath | None,
         planned: float,
         settle: bool,
         stall_clearance_m: float | None = None,
@@ -391,6 +393,8 @@ class Controller(RouteMixin):
         step_law = STEPS.get(self.method)
         law_step = _law_of(self.method)
         propose = self._mode(path, traj, step_law is not None, law_step)
+        servo_ff = robot.servo_ff if isinstance(robot, SupportsServoFeedForward) else None
+        self._ff: tuple[Array, Array | None] | None = None
         chk = self.collision
         min_dist = np.inf
         # a direct law move stops when it comes closer to a margin than this (the goal needs
@@ -461,7 +465,11 @@ class Controller(RouteMixin):
                 max_ratio = max(max_ratio, self.filter.speed_ratio((q_safe - self.q_cmd) / dt))
                 self._dq_prev = q_safe - self.q_cmd
                 self.q_cmd = q_safe
-                robot.servo(q_safe)
+                if self._ff is not None and servo_ff is not None:
+                    servo_ff(q_safe, *self._ff)
+                    self._ff = None
+                else:
+                    robot.servo(q_safe)
                 steps += 1
         except BaseException:
             robot.stop()
@@ -498,7 +506,7 @@ class Controller(RouteMixin):
     def _mode(
         self,
         path: Any,
-        traj: JointTrajectory | WaypointTrajectory | None,
+        traj: JointTrajectory | WaypointTrajectory | TimedPath | None,
         streaming: bool,
         law: Callable[..., Array],
     ) -> Callable[[float, Any, Array], Array]:
@@ -521,15 +529,20 @@ class Controller(RouteMixin):
             dq = law(st.J_body, xi, ff_cur, st.singularity, dt, p)
             return self.q_cmd + self._accel_limited(dq)
 
-        def along(tr: JointTrajectory | WaypointTrajectory) -> Callable[[float, Any, Array], Array]:
+        def along(
+            tr: JointTrajectory | WaypointTrajectory | TimedPath,
+        ) -> Callable[[float, Any, Array], Array]:
             def along_trajectory(t_rel: float, st: Any, Tg: Array) -> Array:
                 if t_rel >= tr.duration:
                     return by_law(t_rel, st, Tg)
-                q_next, _ = tr.sample(t_rel + dt)
+                q_next, qd_n = tr.sample(t_rel + dt)[:2]
+                q_path, qd_p = tr.sample(t_rel)[:2]
+                # the trajectory's velocity at the period's end and its mean acceleration
+                # over the period: the servo's feed-forward on backends taking one (servo_ff)
+                self._ff = (qd_n, (qd_n - qd_p) / dt)
                 if streaming:
                     # the path's joint step is the feed-forward; the scheme's law corrects
                     # the measured TCP error against the path's pose at this instant
-                    q_path, _ = tr.sample(t_rel)
                     xi = self.kin.error_twist(st, self.kin.tcp(q_path))
                     q_next = q_next + law(st.J_body, xi, np.zeros(6), st.singularity, dt, p)
                 return q_next
@@ -548,31 +561,6 @@ class Controller(RouteMixin):
         if self.method == "ik" and path is not None:
             return ik_along_path
         return by_law
-
-    def _native_joint_move(
-        self,
-        robot: SupportsNativeJointMoves,
-        traj: JointTrajectory | WaypointTrajectory,
-        q_goal: Array,
-    ) -> None:
-        """Hand an ``ik`` joint move to the backend's own joint motion (RTDE ``moveJ``)
-        after checking every sample of the equivalent trajectory against the safety filter."""
-        n = max(2, int(np.ceil(traj.duration / self.dt))) + 1
-        q_prev = self.q_cmd
-        for t in np.linspace(0.0, traj.duration, n):
-            q_t, _ = traj.sample(float(t))
-            q_safe = self.filter.filter(q_prev, q_t)
-            if not np.allclose(q_safe, q_t, atol=1e-9):
-                raise ControlError(
-                    "the joint move to the goal would break a safety limit (table plane or speed); "
-                    "use a straight-line move or another goal"
-                )
-            q_prev = q_safe
-        speed = float(np.max(traj.qd_max))
-        accel = float(np.max(traj.qdd_max))
-        robot.move_joints(np.asarray(q_goal, dtype=float).reshape(-1, 6), speed, accel)
-        self.q_cmd = np.asarray(self.robot.q(), float).copy()
-        self._dq_prev = np.zeros(6)
 
     def _accel_limited(self, dq: Array) -> Array:
         """Limit the change of the joint step to the joint acceleration limits (scaled

@@ -5,7 +5,7 @@ check of a straight-line move (a part of :class:`urctl.control.loop.Controller`)
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,6 +18,7 @@ from urctl.kinematics.select import DEFAULT_MIN_SINGULARITY, branch_of, nearest_
 from urctl.planning.planner import JointPath, goal_candidates, plan
 
 if TYPE_CHECKING:
+    from urctl.backends.base import Robot, SupportsNativeJointMoves
     from urctl.collision import CollisionChecker
     from urctl.control.fastkin import StepKinematics
     from urctl.models import URModel
@@ -52,6 +53,10 @@ class RouteMixin:
     T_tool0_tcp: Array
     seed: int
     plan_timeout_s: float
+    robot: Robot
+    filter: Any
+    dt: float
+    _dq_prev: Array
 
     def tcp_pose(self, q: Array | None = None) -> Array:  # pragma: no cover - Controller's
         raise NotImplementedError
@@ -211,3 +216,28 @@ class RouteMixin:
                         (a, b),
                         d,
                     )
+
+    def _native_joint_move(
+        self,
+        robot: SupportsNativeJointMoves,
+        traj: Any,
+        q_goal: Array,
+    ) -> None:
+        """Hand an ``ik`` joint move to the backend's own joint motion (RTDE ``moveJ``)
+        after checking every sample of the equivalent trajectory against the safety filter."""
+        n = max(2, int(np.ceil(traj.duration / self.dt))) + 1
+        q_prev = self.q_cmd
+        for t in np.linspace(0.0, traj.duration, n):
+            q_t = traj.sample(float(t))[0]
+            q_safe = self.filter.filter(q_prev, q_t)
+            if not np.allclose(q_safe, q_t, atol=1e-9):
+                raise ControlError(
+                    "the joint move to the goal would break a safety limit (table plane or speed); "
+                    "use a straight-line move or another goal"
+                )
+            q_prev = q_safe
+        speed = float(np.max(traj.qd_max))
+        accel = float(np.max(traj.qdd_max))
+        robot.move_joints(np.asarray(q_goal, dtype=float).reshape(-1, 6), speed, accel)
+        self.q_cmd = np.asarray(self.robot.q(), float).copy()
+        self._dq_prev = np.zeros(6)

@@ -35,6 +35,7 @@ from urctl.backends.base import GRIPPER, Robot, SupportsContacts, SupportsObject
 from urctl.collision import HeldObject, Scene
 from urctl.control.loop import Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
+from urctl.control.timed import Leg
 from urctl.errors import RobotFaultError, SafetyError, UnreachablePoseError, UrctlError
 from urctl.kinematics.fk import fk
 
@@ -51,8 +52,18 @@ __all__ = [
 
 #: Edge of the simulated cube (m); the grasp frame is its centre.
 CUBE_SIZE = 0.04
-#: Gripper dwell after closing/opening (s): the fingers need ~0.3 s to close on the cube.
+#: Gripper dwell after closing/opening (s) in the step-by-step sequence (``blend=False``).
 GRIP_DWELL_S = 0.4
+#: Time the gripper gets to close / open in the blended sequence (s), counting the backend's
+#: own wait for its fingers: what the simulated gripper needs on the demo's 4 cm cube
+#: (measured: closing from 85 mm to a firm grip 0.254 s, pads 3 mm clear of the cube
+#: 0.034 s after opening), so a backend without a physical gripper waits as long.
+GRIP_TIME_S = {"grip": 0.26, "release": 0.04}
+#: The last (first) part of every approach (retreat) that stays a straight line (m): the
+#: blend radius is ``z_offset`` minus this, so the fingers go straight down around the cube.
+STRAIGHT_APPROACH_M = 0.02
+#: Waypoints that are passed through (blended) in the blended sequence, unless last.
+PASS_THROUGH = ("above_pick", "above_place")
 #: The tool's z axis must point at least this much downwards (cosine with world -z).
 MIN_DOWNWARD_COS = 0.0
 
@@ -95,6 +106,13 @@ class PickPlaceReport:
     collision_detail: dict[str, int] | None = None
     fault: dict[str, Any] | None = None
     moves: list[MoveResult] = field(default_factory=list, repr=False)
+    #: Robot time split (s): moving, blending, dwelling, settling (see ``_time_split``).
+    time_split: dict[str, float] = field(default_factory=dict)
+    #: Time-optimal duration of the same legs with a stop at every waypoint, plus the
+    #: dwells (s): the planner's bound for the unblended sequence (None: nothing planned).
+    lower_bound_s: float | None = None
+    #: The planned (blended, time-optimal) motions' duration plus the dwells (s).
+    planned_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -116,6 +134,9 @@ class PickPlaceReport:
             "min_clearance_m": _nan_min(m.min_clearance_m for m in self.moves),
             "planned_moves": sum(1 for m in self.moves if m.planned),
             "plan_time_s": sum(m.plan_time_s for m in self.moves),
+            "time_split": self.time_split,
+            "lower_bound_s": self.lower_bound_s,
+            "planned_s": self.planned_s,
         }
 
 
@@ -184,9 +205,17 @@ def run_pick_place(
     on_event: Callable[[str, dict[str, Any]], None] | None = None,
     spawn_object: bool = True,
     scene: Scene | None = None,
+    blend: bool = True,
 ) -> PickPlaceReport:
     """Run the sequence on ``robot`` with ``method``; returns the report (never half-run
-    silently: a failed waypoint stops the task and the report says which)."""
+    silently: a failed waypoint stops the task and the report says which).
+
+    ``blend`` (default): the raised waypoints are passed through, not stopped at: each run
+    of moves up to an exact waypoint (at_pick, at_place, the last) is one time-optimal
+    motion (:meth:`~urctl.control.loop.Controller.move_through`) that keeps the last
+    ``STRAIGHT_APPROACH_M`` of every approach and retreat straight; the gripper gets
+    ``GRIP_TIME_S`` (its own wait included). ``blend=False``: the step-by-step sequence, a stop at every waypoint,
+    straight moves at ``params.cart_speed``, ``GRIP_DWELL_S`` dwells."""
     params = params or ControlParams()
     robot.set_tool(task.tool)
     ctl = Controller(
@@ -211,11 +240,25 @@ def run_pick_place(
     message = ""
     success = True
     fault: dict[str, Any] | None = None
-    for i, wp in enumerate(wps):
-        if on_waypoint:
-            on_waypoint(i, len(wps), wp.name)
+    plans: list[Any] = []
+    dwell_s = 0.0
+    i = 0
+    while i < len(wps):
+        wp = wps[i]
+        group = [wp]
+        if blend and wp.kind in ("scheme", "straight") and wp.name != "home":
+            # pass-through waypoints join the next ones up to an exact one
+            while group[-1].name in PASS_THROUGH and i + len(group) < len(wps):
+                nxt = wps[i + len(group)]
+                if nxt.kind not in ("scheme", "straight"):
+                    break
+                group.append(nxt)
+        for k, g in enumerate(group):
+            if on_waypoint:
+                on_waypoint(i + k, len(wps), g.name)
         try:
             if wp.kind in ("grip", "release"):
+                t_grip = robot.time
                 robot.set_gripper(wp.kind == "grip")
                 # while held, the cube is part of the arm for the collision model (its centre
                 # at the TCP, as gripped)
@@ -224,10 +267,28 @@ def run_pick_place(
                 )
                 if on_event:
                     on_event(wp.kind, {"t": robot.time})
-                res = ctl.hold(GRIP_DWELL_S, name=wp.kind)
+                waited = robot.time - t_grip
+                dwell = GRIP_DWELL_S if not blend else max(0.0, GRIP_TIME_S[wp.kind] - waited)
+                res_list = [ctl.hold(dwell, name=wp.kind)]
+                # the backend's own wait counts as dwelling
+                res_list[0].duration_s = robot.time - t_grip
+                dwell_s += robot.time - t_grip
+            elif len(group) > 1 or (blend and wp.name != "home"):
+                legs = [
+                    Leg(
+                        g.T_base_tcp if g.T_base_tcp is not None else np.eye(4),
+                        g.kind == "straight",
+                        g.name,
+                    )
+                    for g in group
+                ]
+                radius = max(0.0, task.z_offset - STRAIGHT_APPROACH_M)
+                radii = [(radius, radius)] * (len(legs) - 1)
+                res_list, plan = ctl.move_through(legs, blend_radius_m=radii)
+                plans.append(plan)
             else:
                 T_wp = wp.T_base_tcp if wp.T_base_tcp is not None else np.eye(4)
-                res = ctl.move_to(T_wp, straight=wp.kind == "straight", name=wp.name)
+                res_list = [ctl.move_to(T_wp, straight=wp.kind == "straight", name=wp.name)]
         except UrctlError as exc:
             success = False
             message = f"{wp.name}: {exc}"
@@ -236,27 +297,34 @@ def run_pick_place(
                 if on_event:
                     on_event("fault", {"t": robot.time, "fault": exc.kind, "message": str(exc)})
             break
-        results.append(res)
-        rows.append(
-            {
-                "name": wp.name,
-                "kind": wp.kind,
-                "converged": res.converged,
-                "position_error_m": res.position_error_m,
-                "rotation_error": res.rotation_error,
-                "duration_s": res.duration_s,
-                "steps": res.steps,
-                "t_start_s": res.log.t[0] if res.log.t else robot.time,
-                "planned": res.planned,
-                "min_clearance_m": res.min_clearance_m,
-            }
-        )
-        if on_event:
-            on_event("waypoint", {"name": wp.name, "t": robot.time, "converged": res.converged})
-        if not res.converged:
-            success = False
-            message = res.message
+        stop = False
+        for g, res in zip(group, res_list, strict=True):
+            results.append(res)
+            rows.append(
+                {
+                    "name": g.name,
+                    "kind": g.kind,
+                    "converged": res.converged,
+                    "position_error_m": res.position_error_m,
+                    "rotation_error": res.rotation_error,
+                    "duration_s": res.duration_s,
+                    "steps": res.steps,
+                    "t_start_s": res.log.t[0] if res.log.t else robot.time,
+                    "planned": res.planned,
+                    "min_clearance_m": res.min_clearance_m,
+                    "pass_through": g is not group[-1],
+                }
+            )
+            if on_event:
+                on_event("waypoint", {"name": g.name, "t": robot.time, "converged": res.converged})
+            if not res.converged:
+                success = False
+                message = res.message
+                stop = True
+                break
+        if stop:
             break
+        i += len(group)
     collisions = robot.collisions() if isinstance(robot, SupportsContacts) else None
     obj_err = None
     if has_object:
@@ -278,4 +346,21 @@ def run_pick_place(
         message=message,
         moves=results,
         fault=fault,
+        time_split=_time_split(robot.time - t0, dwell_s, plans),
+        lower_bound_s=(sum(p.lower_bound_s for p in plans) + dwell_s) if plans else None,
+        planned_s=(sum(p.traj.duration for p in plans) + dwell_s) if plans else None,
     )
+
+
+def _time_split(total: float, dwell: float, plans: list[Any]) -> dict[str, float]:
+    """Robot time (s) spent moving on the legs' own paths, on blends, dwelling at the
+    gripper, and settling (the law converging at exact waypoints after the trajectories,
+    and any move outside them)."""
+    blending = sum(p.blending_s for p in plans)
+    moving = sum(p.traj.duration for p in plans) - blending
+    return {
+        "moving_s": moving,
+        "blending_s": blending,
+        "dwelling_s": dwell,
+        "settling_s": max(0.0, total - moving - blending - dwell),
+    }

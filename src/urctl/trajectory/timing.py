@@ -34,6 +34,7 @@ limits, 1000 stages): durations within 0.05 %.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -185,7 +186,7 @@ def time_optimal(
     model: Any = None,
     T_tool0_tcp: ArrayLike | None = None,
     v_start: float = 0.0,
-    v_end: float = 0.0,
+    v_end: float | None = 0.0,
     grid: int = _MIN_GRID,
     strict: bool = True,
 ) -> TimedPath:
@@ -197,7 +198,9 @@ def time_optimal(
         a_max: joint acceleration limits (rad/s^2), ``(6,)`` or a scalar.
         tool_speed_max: TCP linear speed limit (m/s) in ``base``; needs ``model`` (and the
             tool offset ``T_tool0_tcp``, default none).
-        v_start, v_end: path speed ``s'`` (rad/s of joint chord length) at the ends.
+        v_start, v_end: path speed ``s'`` (rad/s of joint chord length) at the ends;
+            ``v_end=None`` leaves the end free: the path ends as fast as it can (its end
+            speed is then ``sd_grid[-1]``).
         grid: at least this many grid stages over the whole path.
         strict: check the speeds and accelerations between the grid points too (at every
             stage's middle and ends) and, where the discretisation overshoots a limit (by
@@ -219,7 +222,7 @@ def time_optimal(
         raise InvalidInputError("joint speed and acceleration limits must be positive and finite")
     if tool_speed_max is not None and (model is None or not tool_speed_max > 0):
         raise InvalidInputError("a tool speed limit needs the robot model and a positive speed")
-    if v_start < 0 or v_end < 0:
+    if v_start < 0 or (v_end is not None and v_end < 0):
         raise InvalidInputError("start and end path speeds must be >= 0")
     step = np.linalg.norm(np.diff(q, axis=0), axis=1)
     keep = np.concatenate([[True], step > _MERGE_RAD])
@@ -270,7 +273,9 @@ def time_optimal(
     for _ in range(4 if strict else 1):
         A = np.concatenate([a_use, a_use])
         x_bound = np.minimum(_x_bounds(d1, D1, D2, v_use, A), x_tool)
-        x, u = _topp(s, D1, D2, A, x_bound, v_start * v_start, v_end * v_end)
+        x, u = _topp(
+            s, D1, D2, A, x_bound, v_start * v_start, None if v_end is None else v_end * v_end
+        )
         out = TimedPath(curve, s, x, u, vm, am)
         if not strict:
             break
@@ -321,7 +326,7 @@ def _x_bounds(d1v: Array, d1: Array, d2: Array, vm: Array, am: Array) -> Array:
 
 
 def _topp(
-    s: Array, d1: Array, d2: Array, am: Array, x_bound: Array, x0: float, xN: float
+    s: Array, d1: Array, d2: Array, am: Array, x_bound: Array, x0: float, xN: float | None
 ) -> tuple[Array, Array]:
     """Backward reachability pass (controllable sets) then greedy forward pass."""
     n = len(s)
@@ -329,9 +334,12 @@ def _topp(
     aL, bL, aU, bU, live = _u_bounds(d1, d2, am)
     lo = np.zeros(n)
     hi = np.zeros(n)
-    if xN > x_bound[-1] * (1 + 1e-9):
+    if xN is None:  # free end
+        lo[-1], hi[-1] = 0.0, float(x_bound[-1])
+    elif xN > x_bound[-1] * (1 + 1e-9):
         raise InvalidInputError("the end speed is above what the limits allow at the path's end")
-    lo[-1] = hi[-1] = xN
+    else:
+        lo[-1] = hi[-1] = xN
     inv_big = np.inf
     for i in range(n - 2, -1, -1):
         c = 1.0 / (2.0 * ds[i])
@@ -372,15 +380,15 @@ def _topp(
     return x, u
 
 
-def concatenate(parts: list[TimedPath]) -> Any:
-    """Several rest-to-rest :class:`TimedPath` one after the other (each starting where the
-    previous ended): an object with ``duration``, ``sample(t) -> (q, qd, qdd)``,
+def concatenate(parts: Sequence[Any]) -> Any:
+    """Timed motions one after the other (each starting where the previous ended, at the
+    velocity it ended with: :class:`TimedPath`, :class:`~urctl.trajectory.sync.SyncedMotion`): an object with ``duration``, ``sample(t) -> (q, qd, qdd)``,
     ``q_start``, ``q_goal``, ``qd_max``, ``qdd_max``."""
     return _Sequence(parts)
 
 
 class _Sequence:
-    def __init__(self, parts: list[TimedPath]) -> None:
+    def __init__(self, parts: Sequence[Any]) -> None:
         if not parts:
             raise InvalidInputError("concatenate needs at least one timed path")
         self.parts = parts

@@ -83,6 +83,12 @@ DEFAULT_RATE_HZ = 500.0
 DEFAULT_PHYSICS_DT = 0.001
 _GRIP_TIMEOUT_S = 0.6
 _SETTLE_SPEED = 2e-3  # m/s: fingers count as settled below this
+#: Lead (in speed x control period) of the joints over a streamed reference with the plain
+#: velocity feed-forward, taken off by :meth:`SimRobot.servo_ff` (measured on the UR5 at
+#: 500 Hz, constant joint speeds 1-2 rad/s: 0.66-0.77; the lead then stays within 0.08).
+ZOH_LEAD = 0.69
+#: A release is done when each pad is this far (m) from the cube it held.
+_RELEASE_CLEARANCE_M = 0.003
 _STOP_TIMEOUT_S = 1.0
 #: Two placements of the base count as the same within this (m, and rotation-matrix entries).
 _SAME_POSE_TOL = 1e-9
@@ -196,6 +202,7 @@ class SimRobot:
         kp = m.actuator_gainprm[self._act, 0]
         kv = -m.actuator_biasprm[self._act, 2]
         self._kv_over_kp = kv / kp
+        self._kp = kp
         self._fingers: list[int] = []
         self._finger_dof: list[int] = []
         if self._tool.kind == "gripper":
@@ -263,9 +270,45 @@ class SimRobot:
         self._q_ref = q_t
         self._advance(q_t, qd_ff)
 
-    def _advance(self, q_ref: Array, qd_ff: Array) -> None:
+    def servo_ff(self, q_target: ArrayLike, qd: ArrayLike, qdd: ArrayLike | None = None) -> None:
+        """:meth:`servo` with the trajectory's own velocity ``qd`` (rad/s) at the period's
+        end as the velocity feed-forward, and its acceleration ``qdd`` (rad/s^2, optional)
+        as a torque feed-forward ``M(q) qdd`` (the arm's mass matrix).
+
+        The reference ``q_target`` is where the joints should be at the period's end, but
+        the servo sees it from the period's start: with the plain velocity feed-forward the
+        joints end the period ahead of it by ``ZOH_LEAD`` times ``speed x period``
+        (measured: 0.66-0.77 on the UR5's joints at 500 Hz), so that lead is taken off the
+        reference here; the torque feed-forward removes most of the error while the
+        trajectory accelerates (the PD servo would otherwise need an error to push)."""
+        if self._closed:
+            raise BackendError("this SimRobot is closed; create a new one")
+        q_t = check_servo_target(self.model, q_target)
+        v = np.asarray(qd, dtype=float).reshape(6)
+        self._q_ref = q_t
+        tau = None
+        if qdd is not None:
+            m, d = self._m, self._d
+            acc = np.zeros(m.nv)
+            acc[self._dadr] = np.asarray(qdd, dtype=float).reshape(6)
+            out = np.zeros(m.nv)
+            mujoco.mj_mulM(m, d, out, acc)
+            tau = out[self._dadr]  # M includes the armature
+        self._advance(q_t, v, tau, ZOH_LEAD * self.control_period * v)
+
+    def _advance(
+        self,
+        q_ref: Array,
+        qd_ff: Array,
+        tau_ff: Array | None = None,
+        lead: Array | None = None,
+    ) -> None:
         m, d = self._m, self._d
         d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff
+        if lead is not None:  # the reference's zero-order-hold lead, taken off
+            d.ctrl[self._act] -= lead
+        if tau_ff is not None:  # through the position actuator: force kp (ctrl - q) + ...
+            d.ctrl[self._act] += tau_ff / self._kp
         mujoco.mj_step(m, d, self.n_substeps)
         self._k += 1
         q = d.qpos[self._qadr]
@@ -311,7 +354,8 @@ class SimRobot:
         """Close (grip) or open (release) the gripper and wait until the fingers settle.
 
         The arm holds its last reference meanwhile; robot time advances by the closing time
-        (typically 0.1-0.3 s, at most 0.6 s). Records a ``grip`` event (``data["object"]``:
+        (typically 0.1-0.3 s, at most 0.6 s); releasing a held cube returns once both pads
+        are 3 mm clear of it (~0.03 s; the fingers keep opening). Records a ``grip`` event (``data["object"]``:
         the cube held between both pads, or ``None``) or a ``release`` event. A no-op
         without a gripper.
         """
@@ -320,6 +364,10 @@ class SimRobot:
             return
         g = gripper_geometry(self._tool)
         self._gripper_closed = bool(closed)
+        # releasing a held cube: done once both pads are clear of it (the fingers go on
+        # opening while the arm moves away)
+        releasing = not closed and self.grasped() is not None
+        w_release = (self.gripper_width() or 0.0) + 2.0 * _RELEASE_CLEARANCE_M
         self._d.ctrl[self._fingers] = 0.0 if closed else g["max_opening"] / 2
         n_max = round(_GRIP_TIMEOUT_S / self.control_period)
         n_min = round(0.05 / self.control_period)
@@ -327,6 +375,8 @@ class SimRobot:
             self._advance(self._q_ref, np.zeros(6))
             if self.period_hook is not None:
                 self.period_hook()  # may raise (an injected fault during the dwell)
+            if releasing and self.grasped() is None and (self.gripper_width() or 0.0) >= w_release:
+                break
             if i >= n_min and np.abs(self._d.qvel[self._finger_dof]).max() < _SETTLE_SPEED:
                 break
         held = self.grasped()
