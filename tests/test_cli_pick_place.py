@@ -93,10 +93,21 @@ def test_json_report_schema_and_the_report_folder(capsys, tmp_path):
     assert rep["method"] == "rr" and rep["model"] == "ur5" and rep["backend"] == "kinematic"
     assert rep["success"] is True and rep["collisions"] == 0
     assert rep["object_final_error_m"] is None  # the kinematic backend has no cube
-    # The CLI's tolerances (0.1 mm, 1e-3) hold at every waypoint.
+    # The CLI's tolerances (0.1 mm, 1e-3) hold at every exact waypoint (the raised ones are
+    # passed through on a blend)
     assert all(
-        w["position_error_m"] <= 1e-4 and w["rotation_error"] <= 1e-3 for w in rep["waypoints"]
+        w["position_error_m"] <= 1e-4 and w["rotation_error"] <= 1e-3
+        for w in rep["waypoints"]
+        if not w["pass_through"]
     )
+    assert [w["name"] for w in rep["waypoints"] if w["pass_through"]] == [
+        "above_pick",
+        "above_pick",
+        "above_place",
+    ]
+    split = rep["time_split"]
+    assert sum(split.values()) == pytest.approx(rep["total_duration_s"], abs=1e-6)
+    assert rep["lower_bound_s"] > rep["planned_s"] > 0  # blending beats stopping
     names = {p.name for p in out.iterdir()}
     assert {"report.json", "errors.png", "joints.png", "log.jsonl"} <= names
     assert not any(n.endswith(".tmp") for n in names)
@@ -188,7 +199,7 @@ def test_malformed_task_file_names_the_key_and_line(capsys, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "spec", ["protective-stop@1.5s", "disconnect@step:700", "stall@3s", "emergency-stop@0.2s"]
+    "spec", ["protective-stop@1.5s", "disconnect@step:700", "stall@1.2s", "emergency-stop@0.2s"]
 )
 def test_injected_fault_exits_3_with_a_resume_hint(capsys, tmp_path, spec):
     out = tmp_path / "f"

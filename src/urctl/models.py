@@ -187,9 +187,14 @@ _TABLE: dict[str, tuple[tuple[float, ...], tuple[float, ...], str]] = {
 #: Names accepted by :func:`model`.
 MODEL_NAMES: tuple[str, ...] = tuple(_TABLE)
 
-#: Planning acceleration limit (rad/s^2) per joint; UR's own moveJ default is 1.4 rad/s^2,
-#: the arms accept much more. 4 rad/s^2 reaches the UR5's 3.14 rad/s in under a second.
-_DEFAULT_QDD = 4.0
+#: Planning acceleration limit (rad/s^2) per joint: our choice, not a UR number. URScript's
+#: movej defaults to a = 1.4 rad/s^2 and ur_rtde's moveJ accepts up to 40 rad/s^2 (it
+#: refuses more; the arms' own limit is higher still). 8 rad/s^2 (was 4 until issue 15)
+#: is what the simulated UR5 tracks within the accuracy targets at full speed: measured on
+#: the demo's pick-and-place (sim, 500 Hz, with the trajectory feed-forward): joint tracking
+#: error <= 0.35 mrad, peak torque 44 N m (the effort limit is 150 N m), exact waypoints
+#: within 0.06 mm. It reaches the UR5's 3.14 rad/s in 0.4 s.
+_DEFAULT_QDD = 8.0
 _MESHES = {"ur5": "example-robot-data"}
 _CACHE: dict[str, URModel] = {}
 

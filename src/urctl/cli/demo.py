@@ -82,10 +82,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
             video=str(out / "video.mp4") if video_ok else None,
         )
         wall = time.perf_counter() - wall0
-        worst_p = (
-            max(w["position_error_m"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
-        )
-        worst_r = max(w["rotation_error"] for w in rep["waypoints"]) if rep["waypoints"] else np.nan
+        # the exact waypoints (the raised ones are passed through on a blend)
+        exact = [w for w in rep["waypoints"] if not w.get("pass_through")]
+        worst_p = max(w["position_error_m"] for w in exact) if exact else np.nan
+        worst_r = max(w["rotation_error"] for w in exact) if exact else np.nan
         rows.append(
             {
                 "task": "pick-place",

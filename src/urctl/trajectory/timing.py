@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl.errors import InvalidInputError
+from urctl.trajectory import _kernels
 
 Array = NDArray[np.float64]
 
@@ -238,11 +239,9 @@ def time_optimal(
     L = float(s_knots[-1])
     # grid: the knots, each interval split so none is longer than L / grid
     n_sub = np.maximum(1, np.ceil(np.diff(s_knots) / (L / grid)).astype(int))
-    parts = [
-        np.linspace(a, b, n + 1)[:-1]
-        for a, b, n in zip(s_knots[:-1], s_knots[1:], n_sub, strict=True)
-    ]
-    s = np.concatenate([*parts, [L]])
+    k = np.repeat(np.arange(len(n_sub)), n_sub)
+    frac = (np.arange(len(k)) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub)) / n_sub[k]
+    s = np.concatenate([s_knots[k] + frac * np.diff(s_knots)[k], [L]])
     d1 = curve.eval(s, 1)
     # q'' jumps at the knots (C1 curve): a stage uses the right-hand value at its start and
     # the left-hand value at its end
@@ -331,7 +330,7 @@ def _topp(
     """Backward reachability pass (controllable sets) then greedy forward pass."""
     n = len(s)
     ds = np.diff(s)
-    aL, bL, aU, bU, live = _u_bounds(d1, d2, am)
+    aL, bL, _aU, bU, _live = _u_bounds(d1, d2, am)
     lo = np.zeros(n)
     hi = np.zeros(n)
     if xN is None:  # free end
@@ -340,43 +339,21 @@ def _topp(
         raise InvalidInputError("the end speed is above what the limits allow at the path's end")
     else:
         lo[-1] = hi[-1] = xN
-    inv_big = np.inf
-    for i in range(n - 2, -1, -1):
-        c = 1.0 / (2.0 * ds[i])
-        m = live[i]
-        # L_j(x) <= (hi' - x) c  ->  (aL + c) x <= hi' c - bL
-        pa = aL[i][m] + c
-        ra = hi[i + 1] * c - bL[i][m]
-        # (lo' - x) c <= U_k(x)  ->  -(aU + c) x <= bU - lo' c
-        pb = -(aU[i][m] + c)
-        rb = bU[i][m] - lo[i + 1] * c
-        P = np.concatenate([pa, pb])
-        R = np.concatenate([ra, rb])
-        up = P > 0
-        dn = P < 0
-        h = min(float(x_bound[i]), float(np.min(R[up] / P[up])) if up.any() else inv_big)
-        low = max(0.0, float(np.max(R[dn] / P[dn])) if dn.any() else 0.0)
-        if np.any(R[P == 0] < 0) or low > h * (1 + 1e-9) + 1e-12:
-            raise InvalidInputError(
-                "no admissible timing: the end speed cannot be reached within the limits"
-            )
-        hi[i], lo[i] = h, min(low, h)
+    ds_c = np.ascontiguousarray(ds)
+    A_, BL, BU = (np.ascontiguousarray(v) for v in (aL, bL, bU))
+    bad = _kernels.backward(ds_c, A_, BL, BU, np.ascontiguousarray(x_bound), lo, hi)
+    if bad >= 0:
+        raise InvalidInputError(
+            "no admissible timing: the end speed cannot be reached within the limits"
+        )
     x = np.zeros(n)
     u = np.zeros(n - 1)
-    x[0] = min(x0, hi[0])
     if x0 > hi[0] * (1 + 1e-9) + 1e-12:
         raise InvalidInputError(
             "the start speed is above what the limits allow at the path's start"
         )
-    for i in range(n - 1):
-        c = 1.0 / (2.0 * ds[i])
-        m = live[i]
-        xi = x[i]
-        u_hi = min(float(np.min(aU[i][m] * xi + bU[i][m])), (hi[i + 1] - xi) * c)
-        u_lo = max(float(np.max(aL[i][m] * xi + bL[i][m])), (lo[i + 1] - xi) * c)
-        ui = u_hi if u_hi >= u_lo else u_lo  # round-off: stay controllable
-        x[i + 1] = min(max(xi + ui / c, 0.0), hi[i + 1])
-        u[i] = (x[i + 1] - xi) * c
+    x[0] = min(x0, hi[0])
+    _kernels.forward(ds_c, A_, BL, BU, lo, hi, x, u)
     return x, u
 
 
