@@ -113,6 +113,8 @@ class PickPlaceReport:
     lower_bound_s: float | None = None
     #: The planned (blended, time-optimal) motions' duration plus the dwells (s).
     planned_s: float | None = None
+    #: What each blended motion planned (:class:`~urctl.control.timed.TimedPlan`).
+    plans: list[Any] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -349,6 +351,7 @@ def run_pick_place(
         time_split=_time_split(robot.time - t0, dwell_s, plans),
         lower_bound_s=(sum(p.lower_bound_s for p in plans) + dwell_s) if plans else None,
         planned_s=(sum(p.traj.duration for p in plans) + dwell_s) if plans else None,
+        plans=plans,
     )
 
 
