@@ -256,7 +256,10 @@ def test_each_scheme_picks_and_places_the_cube_in_sim(method):
     assert rep.success, rep.message
     assert [w["name"] for w in rep.waypoints] == [n for n, _ in EXPECTED]
     for w in rep.waypoints:
-        # Issue 5's acceptance bounds: 0.5 mm and 5e-3 at every waypoint.
+        if w["pass_through"]:  # blended (issue 15): passed within the blend radius
+            assert w["position_error_m"] <= task.z_offset - STRAIGHT_APPROACH_M, w
+            continue
+        # Issue 5's acceptance bounds: 0.5 mm and 5e-3 at every waypoint reached.
         assert w["position_error_m"] <= 5e-4, w
         assert w["rotation_error"] <= 5e-3, w
     # Issue 5: the cube within 5 mm of the target.
@@ -275,3 +278,47 @@ def test_run_refuses_an_unknown_method_before_motion():
     with pytest.raises(UrctlError, match="unknown method"):
         run_pick_place(robot, PickPlaceTask(start=START, target=TARGET, home=HOME), "spline")
     assert robot.servo_calls == 0
+
+
+#: Issue 15's cycle-time bounds at --speed 1.0 (robot time, gripper dwells included).
+CYCLE_BOUND_S = {"ik": 3.5, "dls": 3.5, "rr": 4.5, "tj": 4.5}
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_blended_cycle_at_full_speed_in_sim(method):
+    from urctl.backends import make_backend
+
+    robot = make_backend("sim", UR5, q0=HOME, tool=GRIPPER)
+    try:
+        task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.15, tool=GRIPPER)
+        rep = run_pick_place(robot, task, method, ControlParams(speed_fraction=1.0))
+        qd_meas = robot.tracking_log().qd
+        grips = [e for e in robot.events() if e.kind == "grip"]
+    finally:
+        robot.close()
+    assert rep.success, rep.message
+    assert rep.total_duration_s <= CYCLE_BOUND_S[method]
+    for w in rep.waypoints:
+        if not w["pass_through"]:
+            assert w["position_error_m"] <= 5e-4, w  # issue 15: exact points within 0.5 mm
+    # the cube was really gripped and carried (55 cm) to within 5 mm of the target
+    assert grips and grips[0].data["object"] == "cube"
+    assert rep.object_final_error_m is not None and rep.object_final_error_m <= 5e-3
+    assert rep.collisions == 0, rep.collision_detail
+    # no joint over its limits: the commands the controller streamed (finite differences
+    # over one 2 ms period; the trajectories use 98 % of the limits, the law's corrections
+    # ride on top, clamped at the acceleration limit) and MuJoCo's measured joint speeds
+    dt = 0.002
+    q = np.concatenate([np.asarray(m.log.q_cmd).reshape(-1, 6) for m in rep.moves if m.log.q_cmd])
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    assert np.max(np.abs(v) / UR5.qd_max) <= 1.0
+    # (the controller clamps a step's change at the limit exactly: 1e-9 is its round-off,
+    # positions ~1 rad with 1e-16 error over dt^2 = 4e-6 s^2)
+    assert np.max(np.abs(a) / UR5.qdd_max) <= 1.0 + 1e-9
+    assert np.max(np.abs(qd_meas) / UR5.qd_max) <= 1.0
+    # the report's split adds up, and blending beat the unblended bound
+    assert sum(rep.time_split.values()) == pytest.approx(rep.total_duration_s, abs=1e-6)
+    assert rep.lower_bound_s is not None and rep.total_duration_s < rep.lower_bound_s

@@ -545,6 +545,10 @@ class Controller(TimedMixin, RouteMixin):
                     # the measured TCP error against the path's pose at this instant
                     xi = self.kin.error_twist(st, self.kin.tcp(q_path))
                     q_next = q_next + law(st.J_body, xi, np.zeros(6), st.singularity, dt, p)
+                    # the correction never takes a joint past its acceleration limit
+                    lim = self.model.qdd_max * (dt * dt)
+                    ddq = np.clip(q_next - self.q_cmd - self._dq_prev, -lim, lim)
+                    q_next = self.q_cmd + self._dq_prev + ddq
                 return q_next
 
             return along_trajectory
