@@ -265,7 +265,7 @@ def print_report(r: dict[str, Any]) -> None:
     t.add_column("steps", justify="right")
     for w in r["waypoints"]:
         t.add_row(
-            w["name"],
+            w["name"] + (" (passed)" if w.get("pass_through") else ""),
             f"{w['position_error_m'] * 1000:.4f}",
             f"{w['rotation_error']:.1e}",
             f"{w['duration_s']:.2f}",
@@ -280,6 +280,14 @@ def print_report(r: dict[str, Any]) -> None:
         f"min clearance {r['min_table_clearance_m'] * 1000:.1f} mm, collisions {r['collisions']}"
         + (f", object {obj * 1000:.1f} mm from target" if obj is not None else "")
     )
+    split = r.get("time_split") or {}
+    if split and r.get("lower_bound_s") is not None:
+        c.print(
+            "time: "
+            + ", ".join(f"{k.removesuffix('_s')} {v:.2f} s" for k, v in split.items())
+            + f"; planned {r['planned_s']:.2f} s, stopping at every waypoint would take "
+            f">= {r['lower_bound_s']:.2f} s"
+        )
     c.print(
         f"report: {r['out']}/report.json, plots: {', '.join(Path(p).name for p in r['plots'])}"
         + (f", video: {r['video']}" if r.get("video") else "")
