@@ -59,6 +59,7 @@ from urctl.backends.sim.scene import (
     SimScene,
     obstacle_spec,
 )
+from urctl.backends.sim.servo import feed_forward_ctrl
 from urctl.backends.sim.tracking import MAX_TRACKING_ROWS, TrackingBuffer, TrackingLog
 from urctl.collision.scene import Obstacle, Scene
 from urctl.errors import BackendError, InvalidInputError
@@ -83,10 +84,6 @@ DEFAULT_RATE_HZ = 500.0
 DEFAULT_PHYSICS_DT = 0.001
 _GRIP_TIMEOUT_S = 0.6
 _SETTLE_SPEED = 2e-3  # m/s: fingers count as settled below this
-#: Lead (in speed x control period) of the joints over a streamed reference with the plain
-#: velocity feed-forward, taken off by :meth:`SimRobot.servo_ff` (measured on the UR5 at
-#: 500 Hz, constant joint speeds 1-2 rad/s: 0.66-0.77; the lead then stays within 0.08).
-ZOH_LEAD = 0.69
 #: A release is done when each pad is this far (m) from the cube it held.
 _RELEASE_CLEARANCE_M = 0.003
 _STOP_TIMEOUT_S = 1.0
@@ -271,44 +268,19 @@ class SimRobot:
         self._advance(q_t, qd_ff)
 
     def servo_ff(self, q_target: ArrayLike, qd: ArrayLike, qdd: ArrayLike | None = None) -> None:
-        """:meth:`servo` with the trajectory's own velocity ``qd`` (rad/s) at the period's
-        end as the velocity feed-forward, and its acceleration ``qdd`` (rad/s^2, optional)
-        as a torque feed-forward ``M(q) qdd`` (the arm's mass matrix).
-
-        The reference ``q_target`` is where the joints should be at the period's end, but
-        the servo sees it from the period's start: with the plain velocity feed-forward the
-        joints end the period ahead of it by ``ZOH_LEAD`` times ``speed x period``
-        (measured: 0.66-0.77 on the UR5's joints at 500 Hz), so that lead is taken off the
-        reference here; the torque feed-forward removes most of the error while the
-        trajectory accelerates (the PD servo would otherwise need an error to push)."""
+        """:meth:`servo` with the trajectory's own velocity ``qd`` (rad/s) and acceleration
+        ``qdd`` (rad/s^2, optional) at the period's end as feed-forward
+        (:mod:`urctl.backends.sim.servo`)."""
         if self._closed:
             raise BackendError("this SimRobot is closed; create a new one")
         q_t = check_servo_target(self.model, q_target)
-        v = np.asarray(qd, dtype=float).reshape(6)
         self._q_ref = q_t
-        tau = None
-        if qdd is not None:
-            m, d = self._m, self._d
-            acc = np.zeros(m.nv)
-            acc[self._dadr] = np.asarray(qdd, dtype=float).reshape(6)
-            out = np.zeros(m.nv)
-            mujoco.mj_mulM(m, d, out, acc)
-            tau = out[self._dadr]  # M includes the armature
-        self._advance(q_t, v, tau, ZOH_LEAD * self.control_period * v)
+        args = (self._dadr, self._kp, self._kv_over_kp, self.control_period)
+        self._advance(q_t, None, feed_forward_ctrl(self._m, self._d, *args, q_t, qd, qdd))
 
-    def _advance(
-        self,
-        q_ref: Array,
-        qd_ff: Array,
-        tau_ff: Array | None = None,
-        lead: Array | None = None,
-    ) -> None:
+    def _advance(self, q_ref: Array, qd_ff: Array | None, ctrl: Array | None = None) -> None:
         m, d = self._m, self._d
-        d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff
-        if lead is not None:  # the reference's zero-order-hold lead, taken off
-            d.ctrl[self._act] -= lead
-        if tau_ff is not None:  # through the position actuator: force kp (ctrl - q) + ...
-            d.ctrl[self._act] += tau_ff / self._kp
+        d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff if ctrl is None else ctrl
         mujoco.mj_step(m, d, self.n_substeps)
         self._k += 1
         q = d.qpos[self._qadr]
@@ -354,18 +326,15 @@ class SimRobot:
         """Close (grip) or open (release) the gripper and wait until the fingers settle.
 
         The arm holds its last reference meanwhile; robot time advances by the closing time
-        (typically 0.1-0.3 s, at most 0.6 s); releasing a held cube returns once both pads
-        are 3 mm clear of it (~0.03 s; the fingers keep opening). Records a ``grip`` event (``data["object"]``:
-        the cube held between both pads, or ``None``) or a ``release`` event. A no-op
-        without a gripper.
-        """
+        (0.1-0.3 s, at most 0.6 s); releasing a held cube returns once both pads are 3 mm
+        clear of it (~0.03 s; the fingers go on opening). Records a ``grip`` event
+        (``data["object"]``: the cube between both pads, or ``None``) or a ``release`` event.
+        A no-op without a gripper."""
         self._check_open()
         if self._tool.kind != "gripper":
             return
         g = gripper_geometry(self._tool)
         self._gripper_closed = bool(closed)
-        # releasing a held cube: done once both pads are clear of it (the fingers go on
-        # opening while the arm moves away)
         releasing = not closed and self.grasped() is not None
         w_release = (self.gripper_width() or 0.0) + 2.0 * _RELEASE_CLEARANCE_M
         self._d.ctrl[self._fingers] = 0.0 if closed else g["max_opening"] / 2
