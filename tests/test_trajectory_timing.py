@@ -109,3 +109,18 @@ def test_concatenate_and_errors():
         time_optimal(np.array([a, b]), 1.0, 1.0, tool_speed_max=0.2)
     still = time_optimal(np.array([a, a]), 1.0, 1.0)
     assert still.duration == 0.0 and np.array_equal(still.sample(0.5)[0], a)
+
+
+def test_free_end_and_start_speeds():
+    path = _curved(5, 1.0)
+    vm, am = UR5.qd_max, UR5.qdd_max
+    free = time_optimal(path, vm, am, v_end=None)
+    stop = time_optimal(path, vm, am)
+    assert free.sd_grid[-1] > 0.0 and free.duration < stop.duration
+    # leaving at the free end's speed is admissible and then takes the same time
+    again = time_optimal(path, vm, am, v_end=float(free.sd_grid[-1]) * (1 - 1e-9))
+    assert again.duration == pytest.approx(free.duration, rel=1e-6)  # same profile
+    moving = time_optimal(path, vm, am, v_start=0.5)
+    assert moving.sd_grid[0] == pytest.approx(0.5) and moving.duration < stop.duration
+    with pytest.raises(InvalidInputError):
+        time_optimal(path, vm, am, v_end=1e3)  # faster than the limits allow at the end
