@@ -29,6 +29,7 @@ from urctl.cli.parse import parse_pose
 from urctl.errors import DrawingStoppedError, InvalidInputError
 from urctl.models import model as get_model
 from urctl.reports.rundir import write_json_atomic
+from urctl.tasks.draw.run import DEFAULT_LIFT_M, DEFAULT_PEN_SPEED
 from urctl.tasks.draw.session import DrawSession, PlanState, default_corner, first_undone_stroke
 
 __all__ = ["DRAW_METHODS", "cmd_draw", "default_corner", "demo_drawings", "execute", "register"]
@@ -56,10 +57,19 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="pen TCP pose touching the paper corner, in base (default: sheet centred 0.5 m in front)",
     )
     p.add_argument(
-        "--pen-speed", type=float, default=0.05, metavar="M/S", help="drawing speed (default 0.05)"
+        "--pen-speed",
+        type=float,
+        default=DEFAULT_PEN_SPEED,
+        metavar="M/S",
+        help=f"upper bound on the drawing speed (default {DEFAULT_PEN_SPEED:g}; the joint "
+        "limits and the strokes' corners decide the speed under it)",
     )
     p.add_argument(
-        "--lift", type=float, default=0.01, metavar="M", help="pen-up height (default 0.01 m)"
+        "--lift",
+        type=float,
+        default=DEFAULT_LIFT_M,
+        metavar="M",
+        help=f"pen-up height (default {DEFAULT_LIFT_M:g} m)",
     )
     p.add_argument("--plan-only", action="store_true", help="plan and write plan.svg, no motion")
     p.add_argument(
@@ -314,8 +324,8 @@ def demo_drawings(
             method=method,
             model="ur5",
             backend=backend,
-            pen_speed=0.05,
-            lift=0.01,
+            pen_speed=DEFAULT_PEN_SPEED,
+            lift=DEFAULT_LIFT_M,
             speed=0.5,
         )
         write_json_atomic(out / "plan.json", state.to_dict())

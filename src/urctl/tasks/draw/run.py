@@ -1,11 +1,16 @@
 """Drawing execution: a planned drawing (strokes in mm on the paper) drawn by the robot.
 
-Sequence: the chosen scheme brings the pen above the first stroke; every stroke is then
-pen down (straight line), the stroke at constant pen speed (:class:`PolylinePath`, one
-speed profile over the whole polyline, no stop at vertices), pen up (straight line), and a
-pen-up travel at the lift height to the next stroke. The same scheme follows every path:
-``ik`` solves IK at each control step choosing the solution nearest the previous one (no
-branch flips mid-stroke), ``rr``/``dls`` track the moving goal with feed-forward.
+Sequence: the chosen scheme brings the pen above the first stroke and lowers it; every
+stroke is then drawn as one time-optimal piece (its corners rounded within
+``blend_tol_m``, :mod:`urctl.tasks.draw.motion`), and the pen lift, the pen-up travel and
+the lowering onto the next stroke are one blended hop, also time-optimal: no full stop but
+at the first and last point of each stroke (reached exactly) and at a stroke's cusps. The
+joint speed (times the speed fraction) and acceleration limits decide the speed; the pen
+speed ``pen_speed`` and the pen-up speed ``travel_speed`` are upper bounds. A hop whose
+curve would touch something becomes lift, planned transfer, lower. The same scheme follows
+every piece: ``ik`` solves IK at each control step choosing the solution nearest the
+previous one (no branch flips mid-stroke), ``rr``/``dls`` track the moving goal with
+feed-forward.
 
 The pen is sprung (in simulation a 15 mm spring): the TCP is the free tip, and strokes are
 commanded ``press_m`` below the paper surface so the tip stays in contact.
@@ -26,14 +31,36 @@ from numpy.typing import NDArray
 from urctl import se3
 from urctl.backends.base import PEN, Robot, SupportsContacts, SupportsPaper, Tool
 from urctl.collision import Scene
-from urctl.control.loop import Controller, MoveResult, Observer
+from urctl.control.loop import STREAM_ACCEL_LIMIT, Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
 from urctl.errors import InvalidInputError, RobotFaultError, UrctlError
-from urctl.trajectory.cartesian import CartesianPath, PolylinePath
+from urctl.tasks.draw.motion import (
+    DEFAULT_BLEND_TOL_M,
+    PenPiece,
+    blend_polyline,
+    hop_points,
+    joint_path,
+    smooth_polyline,
+)
 
 Array = NDArray[np.float64]
 
 __all__ = ["DrawReport", "DrawSettings", "check_drawing", "run_drawing", "trace_deviation_m"]
+
+#: Default upper bound on the pen speed along strokes (m/s); the joint limits and the
+#: path's corners usually decide a lower one.
+DEFAULT_PEN_SPEED = 0.25
+#: Default pen-up height (m): the pen clears the paper by this much between strokes; each
+#: hop's time grows like the square root of this plus the press depth.
+DEFAULT_LIFT_M = 0.005
+#: Default joint acceleration limit (rad/s^2) of the pen motion: the bound the controller
+#: puts on streamed steps (``STREAM_ACCEL_LIMIT``). Pen moves are millimetres long, so they
+#: are bound by acceleration, not speed; the model's planning value ``qdd_max`` (4 rad/s^2,
+#: for large joint moves) would make a hop take 2.2x longer.
+DEFAULT_JOINT_ACCEL = STREAM_ACCEL_LIMIT
+#: The pen pieces are timed at this fraction of the joint speed limit (the safety filter
+#: clips at the limit itself; the margin covers the period's sampling of the curve).
+TOPP_SPEED_MARGIN = 0.95
 
 #: Downward tool rotation for the pen relative to the paper frame: tool z = -paper z.
 R_PAPER_TCP = np.diag([1.0, -1.0, -1.0])
@@ -43,15 +70,31 @@ R_PAPER_TCP = np.diag([1.0, -1.0, -1.0])
 class DrawSettings:
     """Execution settings (SI units)."""
 
-    pen_speed: float = 0.05  # m/s along strokes
-    travel_speed: float = 0.2  # m/s for pen-up moves
-    lift_m: float = 0.01  # pen-up height above the paper
+    pen_speed: float = DEFAULT_PEN_SPEED  # m/s along strokes (upper bound)
+    travel_speed: float = 0.5  # m/s for pen-up moves (upper bound)
+    lift_m: float = DEFAULT_LIFT_M  # pen-up height above the paper
     press_m: float = 0.002  # how far below the surface strokes are commanded (spring)
     tool: Tool = PEN
+    #: largest distance (m) of a rounded stroke corner from the plan's corner
+    blend_tol_m: float = DEFAULT_BLEND_TOL_M
+    #: joint acceleration limit (rad/s^2) of the pen motion; None: the model's ``qdd_max``
+    joint_accel: float | None = DEFAULT_JOINT_ACCEL
 
     def __post_init__(self) -> None:
-        if not (0.001 <= self.pen_speed <= 0.5):
-            raise InvalidInputError(f"--pen-speed must be 0.001-0.5 m/s, got {self.pen_speed}")
+        if not (0.001 <= self.pen_speed <= 1.0):
+            raise InvalidInputError(f"--pen-speed must be 0.001-1.0 m/s, got {self.pen_speed}")
+        if not (0.001 <= self.travel_speed <= 2.0):
+            raise InvalidInputError(
+                f"pen-up travel speed must be 0.001-2.0 m/s, got {self.travel_speed}"
+            )
+        if not (0.0 <= self.blend_tol_m <= 0.002):
+            raise InvalidInputError(
+                f"corner blend tolerance must be 0-0.002 m, got {self.blend_tol_m}"
+            )
+        if self.joint_accel is not None and not (0.1 <= self.joint_accel <= 40.0):
+            raise InvalidInputError(
+                f"joint acceleration must be 0.1-40 rad/s^2, got {self.joint_accel}"
+            )
         if not (0.002 <= self.lift_m <= 0.2):
             raise InvalidInputError(f"--lift must be 0.002-0.2 m, got {self.lift_m}")
         if not (0.0 <= self.press_m <= 0.01):
@@ -83,6 +126,14 @@ class DrawReport:
     fault: dict[str, Any] | None = None
     stroke_windows: list[tuple[int, float, float]] = field(default_factory=list)
     moves: list[MoveResult] = field(default_factory=list, repr=False)
+    #: robot time (s) with the pen down (strokes), up (hops, lifts, lowerings), and in
+    #: other moves (the approach, planned transfers: stops, settling)
+    pen_down_time_s: float = 0.0
+    pen_up_time_s: float = 0.0
+    other_time_s: float = 0.0
+    #: the time-optimal duration (s) of the pen pieces drawn under the limits (the
+    #: planner's lower bound on them; the run adds up to one control period per piece)
+    planned_time_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -105,6 +156,12 @@ class DrawReport:
             "max_joint_speed_ratio": self.max_joint_speed_ratio,
             "min_table_clearance_m": self.min_table_clearance_m,
             "collisions": self.collisions,
+            "time_split_s": {
+                "pen_down": self.pen_down_time_s,
+                "pen_up": self.pen_up_time_s,
+                "other": self.other_time_s,
+                "pen_pieces_lower_bound": self.planned_time_s,
+            },
             "collision_detail": self.collision_detail,
             "message": self.message,
             "fault": self.fault,
@@ -234,70 +291,94 @@ def run_drawing(
         if on_event:
             on_event(kind, {"t": robot.time, **data})
 
+    v_joint = TOPP_SPEED_MARGIN * params.speed_fraction * robot.model.qd_max
+    a_joint = (
+        robot.model.qdd_max if settings.joint_accel is None else np.full(6, settings.joint_accel)
+    )
+    timing = {"pen_down": 0.0, "pen_up": 0.0, "other": 0.0, "planned": 0.0}
+
+    def nearest(T: Array, q: Array) -> Array:
+        return ctl._nearest_ik(T @ ctl.kin.T_tcp_tool0, q)
+
+    def piece(kind: str, P: Array, stops: NDArray[np.bool_], v_tool: float) -> PenPiece:
+        q = joint_path(P, R, ctl.q_cmd, nearest)
+        return PenPiece.timed(kind, P, stops, R, q, v_joint, a_joint, v_tool)
+
+    def clear(pc: PenPiece) -> bool:
+        chk = ctl.collision
+        return chk is None or bool(np.all(chk.clearance(pc.q) >= 0.0))
+
+    def run_piece(pc: PenPiece, name: str, bucket: str) -> MoveResult:
+        t_start = robot.time
+        res = ctl.require(ctl.follow(pc, name=name, settle=False))
+        results.append(res)
+        timing[bucket] += robot.time - t_start
+        timing["planned"] += pc.duration
+        return res
+
+    def vertical(a: Array, b: Array, kind: str) -> PenPiece:
+        P, stops = blend_polyline(np.array([a, b]), settings.blend_tol_m)
+        return piece(kind, P, stops, settings.travel_speed)
+
+    def move_other(T_goal: Array, name: str) -> None:
+        t_start = robot.time
+        res = ctl.require(ctl.move_to(T_goal, name=name))
+        results.append(res)
+        timing["other"] += robot.time - t_start
+
+    prev_end: Array | None = None
     try:
         for k in range(first_stroke, len(strokes_mm)):
             if on_stroke:
                 on_stroke(k, len(strokes_mm))
             s = np.asarray(strokes_mm[k], float)
-            pts = _paper_points(s, T_base_paper, 0.0)
-            above = _pose(pts[0] + settings.lift_m * up, R)
-            if k == first_stroke:
-                # Where the robot stopped (e.g. a resumed drawing), the pen may still touch
-                # the paper: lift it straight up first so it never drags.
-                T_now = ctl.tcp_pose(ctl.q_cmd)
-                h = float((T_now[:3, 3] - T_base_paper[:3, 3]) @ up)
-                if h < settings.lift_m - 1e-4 and h > -0.02:
-                    T_up = T_now.copy()
-                    T_up[:3, 3] += (settings.lift_m - h) * up
-                    results.append(
-                        ctl.require(
-                            ctl.follow(
-                                CartesianPath(T_now, T_up, speed=min(0.05, settings.travel_speed)),
-                                name="lift pen",
-                                settle=False,
-                            )
-                        )
+            pts = _paper_points(s, T_base_paper, 0.0) - settings.press_m * up
+            above = _pose(pts[0] + (settings.lift_m + settings.press_m) * up, R)
+            hop: PenPiece | None = None
+            if prev_end is not None:
+                H, t_max = hop_points(prev_end, pts[0], up, settings.lift_m, settings.press_m)
+                Hd, stops = blend_polyline(H, np.inf, t_max)
+                hop = piece("hop", Hd, stops, settings.travel_speed)
+                if not clear(hop):
+                    hop = None
+            if hop is not None:
+                run_piece(hop, f"hop to stroke {k}", "pen_up")
+            else:
+                if prev_end is not None:  # the hop would touch something: a planned transfer
+                    run_piece(
+                        vertical(
+                            prev_end, prev_end + (settings.lift_m + settings.press_m) * up, "lift"
+                        ),
+                        f"pen up {k - 1}",
+                        "pen_up",
                     )
-                res = ctl.move_to(above, name=f"approach stroke {k}")
-            elif ctl.straight_is_clear(above):
-                res = ctl.move_to(
-                    above,
-                    straight=True,
-                    speed=settings.travel_speed,
-                    name=f"travel to stroke {k}",
-                    settle=False,
-                )
-            else:  # the straight hop would touch something: a planned transfer
-                res = ctl.move_to(above, name=f"travel to stroke {k} (planned)")
-            results.append(ctl.require(res))
-            down = _pose(pts[0] - settings.press_m * up, R)
-            results.append(
-                ctl.require(
-                    ctl.follow(
-                        CartesianPath(above, down, speed=min(0.05, settings.travel_speed)),
-                        name=f"pen down {k}",
-                        settle=False,
-                    )
-                )
-            )
+                    move_other(above, f"travel to stroke {k} (planned)")
+                else:
+                    # Where the robot stopped (e.g. a resumed drawing), the pen may still touch
+                    # the paper: lift it straight up first so it never drags.
+                    T_now = ctl.tcp_pose(ctl.q_cmd)
+                    h = float((T_now[:3, 3] - T_base_paper[:3, 3]) @ up)
+                    if h < settings.lift_m - 1e-4 and h > -0.02:
+                        T_up = T_now.copy()
+                        T_up[:3, 3] += (settings.lift_m - h) * up
+                        run_piece(vertical(T_now[:3, 3], T_up[:3, 3], "lift"), "lift pen", "pen_up")
+                    move_other(above, f"approach stroke {k}")
+                run_piece(vertical(above[:3, 3], pts[0], "lower"), f"pen down {k}", "pen_up")
             emit("pen_down", stroke=k)
             t_start = robot.time
-            stroke = PolylinePath(pts - settings.press_m * up, R, speed=settings.pen_speed)
-            results.append(ctl.require(ctl.follow(stroke, name=f"stroke {k}", settle=False)))
+            P, stops = smooth_polyline(pts, settings.blend_tol_m)
+            run_piece(piece("stroke", P, stops, settings.pen_speed), f"stroke {k}", "pen_down")
             windows.append((k, t_start, robot.time))
-            lift = _pose(pts[-1] + settings.lift_m * up, R)
-            results.append(
-                ctl.require(
-                    ctl.follow(
-                        CartesianPath(stroke.T_end, lift, speed=min(0.05, settings.travel_speed)),
-                        name=f"pen up {k}",
-                        settle=False,
-                    )
-                )
-            )
+            prev_end = pts[-1]
             emit("pen_up", stroke=k)
             emit("stroke_done", stroke=k)
             done = k + 1
+        if prev_end is not None:
+            run_piece(
+                vertical(prev_end, prev_end + (settings.lift_m + settings.press_m) * up, "lift"),
+                f"pen up {done - 1}",
+                "pen_up",
+            )
     except UrctlError as exc:
         success = False
         message = f"stroke {done}: {exc}"
@@ -350,6 +431,10 @@ def run_drawing(
         stroke_windows=windows,
         moves=results,
         fault=fault,
+        pen_down_time_s=timing["pen_down"],
+        pen_up_time_s=timing["pen_up"],
+        other_time_s=timing["other"],
+        planned_time_s=timing["planned"],
     )
 
 
