@@ -90,8 +90,9 @@ def _pick_place_with_fault(spec: FaultSpec, tmp_path):
     return inner, robot, rep, read_log(tmp_path / "log.jsonl")
 
 
+# mid-task: the blended pick-and-place (issue 15) takes ~1400 steps (2.8 s at 500 Hz)
 SPECS = [FaultSpec(k, at_time_s=1.2345) for k in FAULT_KINDS] + [
-    FaultSpec(k, at_step=1717) for k in FAULT_KINDS
+    FaultSpec(k, at_step=917) for k in FAULT_KINDS
 ]
 
 
