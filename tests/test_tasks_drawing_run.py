@@ -16,6 +16,7 @@ from urctl.errors import InvalidInputError, UnreachablePoseError
 from urctl.models import DEFAULT_HOME as HOME
 from urctl.models import model
 from urctl.tasks.draw import T_base_paper_from_tcp
+from urctl.tasks.draw.motion import DEFAULT_BLEND_TOL_M
 from urctl.tasks.draw.run import DrawSettings, run_drawing, trace_deviation_m
 
 UR5 = model("ur5")
@@ -52,10 +53,11 @@ def test_every_stroke_is_drawn_once_in_order(method):
     assert seen == [(0, 3), (1, 3), (2, 3)]
     assert [w[0] for w in rep.stroke_windows] == [0, 1, 2]
     assert all(t0 < t1 for _, t0, t1 in rep.stroke_windows)
-    # ik solves each path sample exactly (1e-9 m: round-off); rr/dls lag at the corners
-    # by ~0.2 mm at 0.05 m/s under their 20 rad/s^2 step limit: 0.5 mm, a pen line's width.
+    # ik solves each path sample exactly, so its pen stays on the smoothed strokes: within
+    # the corner blend tolerance (0.2 mm) plus 10 um for the chords between the 0.3 mm
+    # samples; rr/dls also lag at the corners: 0.5 mm, a pen line's width.
     assert rep.max_path_deviation_m is not None
-    assert rep.max_path_deviation_m < (1e-9 if method == "ik" else 5e-4)
+    assert rep.max_path_deviation_m < (DEFAULT_BLEND_TOL_M + 1e-5 if method == "ik" else 5e-4)
     # The plan's lengths: 20+20 mm, 20.6 mm, 2 x 11.2 mm, in metres (1e-9: float sums).
     down = 0.040 + np.hypot(20, 5) * 1e-3 + 2 * np.hypot(5, 10) * 1e-3
     assert rep.pen_down_length_m == pytest.approx(down, abs=1e-9)

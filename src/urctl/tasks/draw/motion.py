@@ -148,6 +148,12 @@ def blend_polyline(
     return Q, S
 
 
+#: Least fraction of the acceleration limit at the very end of a tapered piece.
+TAPER_FLOOR = 0.15
+
+#: Turns tighter than this radius (m) are approached gently like a piece's end.
+SHARP_RADIUS_M = 0.001
+
 #: Spacing (m) of the resampled stroke that :func:`smooth_polyline` smooths.
 SMOOTH_STEP_M = 0.0003
 #: Smoothing iterations: the curve is smoothed over about ``step * sqrt(iterations)``.
@@ -243,8 +249,8 @@ def hop_points(
 def _topp_kernel(ds, qs, qss, vmax, amax, x_cap, x_start, x_end):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Largest feasible sd^2 per grid point (TOPP-RA, collocation at each point).
 
-    Constraints at point i on (x = sd^2, u = sdd): |qs u + qss x| <= amax, |qs| sqrt(x) <=
-    vmax, x <= x_cap[i]; the path between points i and i+1 has constant u."""
+    Constraints at point i on (x = sd^2, u = sdd): |qs u + qss x| <= amax[i], |qs| sqrt(x)
+    <= vmax, x <= x_cap[i]; the path between points i and i+1 has constant u."""
     n, nj = qs.shape
     eps = 1e-12
     # u in [lo_a + lo_b x, hi_a + hi_b x] per joint
@@ -263,22 +269,22 @@ def _topp_kernel(ds, qs, qss, vmax, amax, x_cap, x_start, x_end):  # type: ignor
                 if v * v < m:
                     m = v * v
                 if a > 0:
-                    lo_a[i, j] = -amax[j] / a
+                    lo_a[i, j] = -amax[i, j] / a
                     lo_b[i, j] = -b / a
-                    hi_a[i, j] = amax[j] / a
+                    hi_a[i, j] = amax[i, j] / a
                     hi_b[i, j] = -b / a
                 else:
-                    lo_a[i, j] = amax[j] / a
+                    lo_a[i, j] = amax[i, j] / a
                     lo_b[i, j] = -b / a
-                    hi_a[i, j] = -amax[j] / a
+                    hi_a[i, j] = -amax[i, j] / a
                     hi_b[i, j] = -b / a
             else:
                 lo_a[i, j] = -1e30
                 lo_b[i, j] = 0.0
                 hi_a[i, j] = 1e30
                 hi_b[i, j] = 0.0
-                if abs(b) > eps and amax[j] / abs(b) < m:
-                    m = amax[j] / abs(b)
+                if abs(b) > eps and amax[i, j] / abs(b) < m:
+                    m = amax[i, j] / abs(b)
         # lower bound j below upper bound k for every pair
         for j in range(nj):
             for k in range(nj):
@@ -335,10 +341,12 @@ def topp(
     stops: ArrayLike | None = None,
     v_start: float = 0.0,
     v_end: float = 0.0,
+    a_scale: ArrayLike | None = None,
 ) -> Array:
     """Time-optimal path speed ``sd`` (m/s along ``s``) at the grid points ``s (n,)`` of a
-    joint path ``q (n, 6)`` under joint speed ``v_joint``, acceleration ``a_joint`` and
-    path-speed ``v_tool`` limits, stopping at ``stops`` (mask) and at the ends."""
+    joint path ``q (n, 6)`` under joint speed ``v_joint``, acceleration ``a_joint`` (times
+    ``a_scale (n,)`` per point when given) and path-speed ``v_tool`` limits, stopping at
+    ``stops`` (mask) and at the ends."""
     s = np.asarray(s, float)
     q = np.asarray(q, float)
     n = len(s)
@@ -368,7 +376,8 @@ def topp(
         qs,
         qss,
         np.asarray(v_joint, float),
-        np.asarray(a_joint, float),
+        np.asarray(a_joint, float)[None, :]
+        * (np.ones((n, 1)) if a_scale is None else np.asarray(a_scale, float)[:, None]),
         cap,
         float(v_start) ** 2,
         float(v_end) ** 2,
@@ -404,9 +413,31 @@ class PenPiece:
         v_joint: Array,
         a_joint: Array,
         v_tool: float,
+        end_taper_m: float = 0.0,
     ) -> PenPiece:
+        """Time ``points`` optimally (see :func:`topp`); within ``end_taper_m`` of the end
+        the acceleration limit falls linearly to :data:`TAPER_FLOOR` of itself, so the
+        motion comes to rest gently (a servo then overshoots the end less)."""
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        sd = topp(s, q, v_joint, a_joint, v_tool=v_tool, stops=stops)
+        scale = None
+        if end_taper_m > 0.0:
+            # distance to the end and to the tight turns (radius under SHARP_RADIUS_M)
+            d = s[-1] - s
+            if len(s) > 2:
+                seg = np.diff(points, axis=0)
+                h = np.linalg.norm(seg, axis=1)
+                u = seg / h[:, None]
+                ang = np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0))
+                rad = 0.5 * (h[:-1] + h[1:]) / np.maximum(ang, 1e-12)
+                sharp = s[1:-1][rad < SHARP_RADIUS_M]
+                if len(sharp):
+                    j = np.clip(np.searchsorted(sharp, s), 1, len(sharp)) - 1
+                    near = np.minimum(
+                        np.abs(s - sharp[j]), np.abs(s - sharp[np.minimum(j + 1, len(sharp) - 1)])
+                    )
+                    d = np.minimum(d, near)
+            scale = np.clip(d / end_taper_m, TAPER_FLOOR, 1.0)
+        sd = topp(s, q, v_joint, a_joint, v_tool=v_tool, stops=stops, a_scale=scale)
         t = np.zeros(len(s))
         rest = np.zeros(max(len(s) - 1, 0))
         if len(s) > 1:

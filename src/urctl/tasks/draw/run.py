@@ -36,6 +36,7 @@ from urctl.control.schemes import ControlParams
 from urctl.errors import InvalidInputError, RobotFaultError, UrctlError
 from urctl.tasks.draw.motion import (
     DEFAULT_BLEND_TOL_M,
+    DEFAULT_CLEAR_M,
     PenPiece,
     blend_polyline,
     hop_points,
@@ -58,6 +59,8 @@ DEFAULT_LIFT_M = 0.005
 #: are bound by acceleration, not speed; the model's planning value ``qdd_max`` (4 rad/s^2,
 #: for large joint moves) would make a hop take 2.2x longer.
 DEFAULT_JOINT_ACCEL = STREAM_ACCEL_LIMIT
+#: Default length (m) of the gentle stop at a stroke's end (see ``DrawSettings``).
+DEFAULT_END_TAPER_M = 0.002
 #: The pen pieces are timed at this fraction of the joint speed limit (the safety filter
 #: clips at the limit itself; the margin covers the period's sampling of the curve).
 TOPP_SPEED_MARGIN = 0.95
@@ -79,6 +82,9 @@ class DrawSettings:
     blend_tol_m: float = DEFAULT_BLEND_TOL_M
     #: joint acceleration limit (rad/s^2) of the pen motion; None: the model's ``qdd_max``
     joint_accel: float | None = DEFAULT_JOINT_ACCEL
+    #: over this last length (m) of a stroke the acceleration limit tapers off, so the
+    #: pen comes to rest at the stroke's end without overshooting it
+    end_taper_m: float = DEFAULT_END_TAPER_M
 
     def __post_init__(self) -> None:
         if not (0.001 <= self.pen_speed <= 1.0):
@@ -300,9 +306,11 @@ def run_drawing(
     def nearest(T: Array, q: Array) -> Array:
         return ctl._nearest_ik(T @ ctl.kin.T_tcp_tool0, q)
 
-    def piece(kind: str, P: Array, stops: NDArray[np.bool_], v_tool: float) -> PenPiece:
+    def piece(
+        kind: str, P: Array, stops: NDArray[np.bool_], v_tool: float, taper: float = 0.0
+    ) -> PenPiece:
         q = joint_path(P, R, ctl.q_cmd, nearest)
-        return PenPiece.timed(kind, P, stops, R, q, v_joint, a_joint, v_tool)
+        return PenPiece.timed(kind, P, stops, R, q, v_joint, a_joint, v_tool, taper)
 
     def clear(pc: PenPiece) -> bool:
         chk = ctl.collision
@@ -316,9 +324,13 @@ def run_drawing(
         timing["planned"] += pc.duration
         return res
 
+    # the pen lands gently: the acceleration tapers off over the last press depth and
+    # clearance of a lowering, so the sprung tip does not bounce off the paper
+    landing = settings.press_m + DEFAULT_CLEAR_M + settings.end_taper_m
+
     def vertical(a: Array, b: Array, kind: str) -> PenPiece:
         P, stops = blend_polyline(np.array([a, b]), settings.blend_tol_m)
-        return piece(kind, P, stops, settings.travel_speed)
+        return piece(kind, P, stops, settings.travel_speed, landing if kind == "lower" else 0.0)
 
     def move_other(T_goal: Array, name: str) -> None:
         t_start = robot.time
@@ -338,7 +350,7 @@ def run_drawing(
             if prev_end is not None:
                 H, t_max = hop_points(prev_end, pts[0], up, settings.lift_m, settings.press_m)
                 Hd, stops = blend_polyline(H, np.inf, t_max)
-                hop = piece("hop", Hd, stops, settings.travel_speed)
+                hop = piece("hop", Hd, stops, settings.travel_speed, landing)
                 if not clear(hop):
                     hop = None
             if hop is not None:
@@ -367,7 +379,11 @@ def run_drawing(
             emit("pen_down", stroke=k)
             t_start = robot.time
             P, stops = smooth_polyline(pts, settings.blend_tol_m)
-            run_piece(piece("stroke", P, stops, settings.pen_speed), f"stroke {k}", "pen_down")
+            run_piece(
+                piece("stroke", P, stops, settings.pen_speed, settings.end_taper_m),
+                f"stroke {k}",
+                "pen_down",
+            )
             windows.append((k, t_start, robot.time))
             prev_end = pts[-1]
             emit("pen_up", stroke=k)
