@@ -180,9 +180,9 @@ def test_resume_of_a_plan_without_strokes_is_bad_input(capsys, tmp_path):
 def test_resume_in_sim_draws_every_stroke_once_on_paper(capsys, svg, tmp_path):
     out = tmp_path / "sim"
     base = ["draw", str(svg), "--paper", "80x80", "--backend", "sim", "--out", str(out)]
-    # Stroke 1 of 3 is drawn from 1.686 s (pen down) to 1.828 s (done) of robot time; the
-    # simulation is deterministic, so the stall at 1.75 s lands mid-stroke 1.
-    code, _, err = run(capsys, *base, "--inject", "stall@1.75s")
+    # Stroke 1 of 3 is drawn from 1.622 s (pen down) to 1.778 s (done) of robot time; the
+    # simulation is deterministic, so the stall at 1.7 s lands mid-stroke 1.
+    code, _, err = run(capsys, *base, "--inject", "stall@1.7s")
     assert code == 3 and f"urctl draw --resume {out}" in err
     assert stroke_done(out) == [0]
     code, stdout, err = run(capsys, "draw", "--resume", str(out), "--json")

@@ -149,10 +149,10 @@ def blend_polyline(
 
 
 #: Least fraction of the acceleration limit at the very end of a tapered piece.
-TAPER_FLOOR = 0.15
+TAPER_FLOOR = 0.25
 
 #: Turns tighter than this radius (m) are approached gently like a piece's end.
-SHARP_RADIUS_M = 0.001
+SHARP_RADIUS_M = 0.0005
 
 #: Spacing (m) of the resampled stroke that :func:`smooth_polyline` smooths.
 SMOOTH_STEP_M = 0.0003
@@ -414,6 +414,7 @@ class PenPiece:
         a_joint: Array,
         v_tool: float,
         end_taper_m: float = 0.0,
+        start_taper_m: float = 0.0,
     ) -> PenPiece:
         """Time ``points`` optimally (see :func:`topp`); within ``end_taper_m`` of the end
         the acceleration limit falls linearly to :data:`TAPER_FLOOR` of itself, so the
@@ -437,6 +438,9 @@ class PenPiece:
                     )
                     d = np.minimum(d, near)
             scale = np.clip(d / end_taper_m, TAPER_FLOOR, 1.0)
+        if start_taper_m > 0.0:
+            first = np.clip(s / start_taper_m, TAPER_FLOOR, 1.0)
+            scale = first if scale is None else np.minimum(scale, first)
         sd = topp(s, q, v_joint, a_joint, v_tool=v_tool, stops=stops, a_scale=scale)
         t = np.zeros(len(s))
         rest = np.zeros(max(len(s) - 1, 0))

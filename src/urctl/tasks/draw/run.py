@@ -36,7 +36,6 @@ from urctl.control.schemes import ControlParams
 from urctl.errors import InvalidInputError, RobotFaultError, UrctlError
 from urctl.tasks.draw.motion import (
     DEFAULT_BLEND_TOL_M,
-    DEFAULT_CLEAR_M,
     PenPiece,
     blend_polyline,
     hop_points,
@@ -59,6 +58,9 @@ DEFAULT_LIFT_M = 0.005
 #: are bound by acceleration, not speed; the model's planning value ``qdd_max`` (4 rad/s^2,
 #: for large joint moves) would make a hop take 2.2x longer.
 DEFAULT_JOINT_ACCEL = STREAM_ACCEL_LIMIT
+#: A stroke starts gently: its acceleration limit ramps up over this first length (m), so
+#: the sprung tip, just landed, does not skip on the paper.
+START_TAPER_M = 0.001
 #: Default length (m) of the gentle stop at a stroke's end (see ``DrawSettings``).
 DEFAULT_END_TAPER_M = 0.002
 #: The pen pieces are timed at this fraction of the joint speed limit (the safety filter
@@ -140,6 +142,8 @@ class DrawReport:
     #: the time-optimal duration (s) of the pen pieces drawn under the limits (the
     #: planner's lower bound on them; the run adds up to one control period per piece)
     planned_time_s: float = 0.0
+    #: the timed pen pieces drawn (strokes, hops, lifts, lowerings), in order
+    pieces: list[PenPiece] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -302,6 +306,7 @@ def run_drawing(
         robot.model.qdd_max if settings.joint_accel is None else np.full(6, settings.joint_accel)
     )
     timing = {"pen_down": 0.0, "pen_up": 0.0, "other": 0.0, "planned": 0.0}
+    pieces: list[PenPiece] = []
 
     def nearest(T: Array, q: Array) -> Array:
         return ctl._nearest_ik(T @ ctl.kin.T_tcp_tool0, q)
@@ -310,7 +315,8 @@ def run_drawing(
         kind: str, P: Array, stops: NDArray[np.bool_], v_tool: float, taper: float = 0.0
     ) -> PenPiece:
         q = joint_path(P, R, ctl.q_cmd, nearest)
-        return PenPiece.timed(kind, P, stops, R, q, v_joint, a_joint, v_tool, taper)
+        start = START_TAPER_M if kind == "stroke" else 0.0
+        return PenPiece.timed(kind, P, stops, R, q, v_joint, a_joint, v_tool, taper, start)
 
     def clear(pc: PenPiece) -> bool:
         chk = ctl.collision
@@ -322,15 +328,12 @@ def run_drawing(
         results.append(res)
         timing[bucket] += robot.time - t_start
         timing["planned"] += pc.duration
+        pieces.append(pc)
         return res
-
-    # the pen lands gently: the acceleration tapers off over the last press depth and
-    # clearance of a lowering, so the sprung tip does not bounce off the paper
-    landing = settings.press_m + DEFAULT_CLEAR_M + settings.end_taper_m
 
     def vertical(a: Array, b: Array, kind: str) -> PenPiece:
         P, stops = blend_polyline(np.array([a, b]), settings.blend_tol_m)
-        return piece(kind, P, stops, settings.travel_speed, landing if kind == "lower" else 0.0)
+        return piece(kind, P, stops, settings.travel_speed)
 
     def move_other(T_goal: Array, name: str) -> None:
         t_start = robot.time
@@ -350,7 +353,7 @@ def run_drawing(
             if prev_end is not None:
                 H, t_max = hop_points(prev_end, pts[0], up, settings.lift_m, settings.press_m)
                 Hd, stops = blend_polyline(H, np.inf, t_max)
-                hop = piece("hop", Hd, stops, settings.travel_speed, landing)
+                hop = piece("hop", Hd, stops, settings.travel_speed)
                 if not clear(hop):
                     hop = None
             if hop is not None:
@@ -451,6 +454,7 @@ def run_drawing(
         pen_up_time_s=timing["pen_up"],
         other_time_s=timing["other"],
         planned_time_s=timing["planned"],
+        pieces=pieces,
     )
 
 
