@@ -152,7 +152,10 @@ def blend_polyline(
 TAPER_FLOOR = 0.25
 
 #: Turns tighter than this radius (m) are approached gently like a piece's end.
-SHARP_RADIUS_M = 0.0005
+SHARP_RADIUS_M = 0.0003
+
+#: Length (m) of the slow-in before (and speed-up after) such a turn.
+SHARP_TAPER_M = 0.001
 
 #: Spacing (m) of the resampled stroke that :func:`smooth_polyline` smooths.
 SMOOTH_STEP_M = 0.0003
@@ -436,7 +439,7 @@ class PenPiece:
                     near = np.minimum(
                         np.abs(s - sharp[j]), np.abs(s - sharp[np.minimum(j + 1, len(sharp) - 1)])
                     )
-                    d = np.minimum(d, near)
+                    d = np.minimum(d, near * (end_taper_m / SHARP_TAPER_M))
             scale = np.clip(d / end_taper_m, TAPER_FLOOR, 1.0)
         if start_taper_m > 0.0:
             first = np.clip(s / start_taper_m, TAPER_FLOOR, 1.0)
