@@ -94,7 +94,9 @@ def blend_polyline(
         if d > 1e-12:
             k = max(1, math.ceil(d / LINE_STEP_M))
             f = np.arange(1, k + 1)[:, None] / k
-            out.append(cur + f * (q - cur))
+            seg = cur + f * (q - cur)
+            seg[-1] = q  # exactly (cur + (q - cur) can differ in the last bit)
+            out.append(seg)
             stop.extend([False] * (k - 1) + [stop_end])
         else:
             stop[-1] = stop[-1] or stop_end
@@ -218,6 +220,7 @@ def _smooth_part(P: Array, tol_m: float, step_m: float) -> Array:
     n = max(2, math.ceil(cum[-1] / step_m) + 1)
     s = np.linspace(0.0, cum[-1], n)
     Q0 = np.stack([np.interp(s, cum, P[:, k]) for k in range(P.shape[1])], axis=1)
+    Q0[0], Q0[-1] = P[0], P[-1]  # the ends exactly
     if n < 3 or tol_m <= 0.0:
         return Q0
     Q = Q0.copy()
