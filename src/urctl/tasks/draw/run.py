@@ -54,9 +54,11 @@ DEFAULT_PEN_SPEED = 0.25
 #: hop's time grows like the square root of this plus the press depth.
 DEFAULT_LIFT_M = 0.005
 #: Default joint acceleration limit (rad/s^2) of the pen motion: the bound the controller
-#: puts on streamed steps (``STREAM_ACCEL_LIMIT``). Pen moves are millimetres long, so they
-#: are bound by acceleration, not speed; the model's planning value ``qdd_max`` (4 rad/s^2,
-#: for large joint moves) would make a hop take 2.2x longer.
+#: puts on every streamed step (``STREAM_ACCEL_LIMIT``), above the model's ``qdd_max``
+#: (a planning value for large joint moves). Pen moves are millimetres long, so they are
+#: bound by acceleration, not speed: at ``qdd_max`` a drawing takes sqrt(20 / qdd_max)
+#: times longer. In simulation the camera drawing at 20 rad/s^2 peaks at 84 N m (the
+#: effort limit is 150 N m) with joint tracking errors under 3 mrad.
 DEFAULT_JOINT_ACCEL = STREAM_ACCEL_LIMIT
 #: A stroke starts gently: its acceleration limit ramps up over this first length (m), so
 #: the sprung tip, just landed, does not skip on the paper.
