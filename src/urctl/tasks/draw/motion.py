@@ -157,7 +157,7 @@ TAPER_FLOOR = 0.25
 SHARP_RADIUS_M = 0.0003
 
 #: Length (m) of the slow-in before (and speed-up after) such a turn.
-SHARP_TAPER_M = 0.001
+SHARP_TAPER_M = 0.002
 
 #: Spacing (m) of the resampled stroke that :func:`smooth_polyline` smooths.
 SMOOTH_STEP_M = 0.0003
