@@ -407,6 +407,9 @@ class PenPiece:
     q: Array
     #: per segment: 0, or the path acceleration (m/s^2) of a segment from rest to rest
     rest: Array
+    #: per segment ``(n - 1, 2, 3)``: the curve's tangent at its start and at its end (the
+    #: points are joined by cubic Hermite pieces, so the pen's velocity has no kinks)
+    tangents: Array
 
     @classmethod
     def timed(
@@ -473,7 +476,7 @@ class PenPiece:
             if not np.all(np.isfinite(dt)):
                 raise InvalidInputError(f"{kind}: the limits leave no speed along the pen path")
             t[1:] = np.cumsum(dt)
-        return cls(kind, points, s, sd, t, R, q, rest)
+        return cls(kind, points, s, sd, t, R, q, rest, _tangents(points, s, stops))
 
     @property
     def duration(self) -> float:
@@ -522,15 +525,44 @@ class PenPiece:
     def sample(self, t: float) -> tuple[Array, Array]:
         """Pose ``T_base_tcp`` and body twist ``[v; w]`` at time ``t`` (s)."""
         s, sd = self.at(t)
+        if len(self.s) < 2:
+            return self._pose(self.points[0]), np.zeros(6)
+        if s >= self.s[-1]:
+            return self._pose(self.points[-1]), np.zeros(6)
         i = int(np.searchsorted(self.s, s, side="right")) - 1
         i = min(max(i, 0), len(self.s) - 2)
         h = self.s[i + 1] - self.s[i]
-        d = (self.points[i + 1] - self.points[i]) / h
-        p = self.points[i] + (s - self.s[i]) * d
+        u = (s - self.s[i]) / h
+        a, b = self.points[i], self.points[i + 1]
+        m0, m1 = self.tangents[i, 0] * h, self.tangents[i, 1] * h
+        u2, u3 = u * u, u * u * u
+        p = (2 * u3 - 3 * u2 + 1) * a + (u3 - 2 * u2 + u) * m0 + (3 * u2 - 2 * u3) * b
+        p = p + (u3 - u2) * m1
+        d = ((6 * u2 - 6 * u) * (a - b) + (3 * u2 - 4 * u + 1) * m0 + (3 * u2 - 2 * u) * m1) / h
         T = self._pose(p)
         out = np.zeros(6)
         out[:3] = self.R.T @ (sd * d)
         return T, out
+
+
+def _tangents(points: Array, s: Array, stops: NDArray[np.bool_]) -> Array:
+    """Start and end tangent of each segment (unit chords averaged at smooth points,
+    one-sided at stops, so a cusp keeps its corner)."""
+    n = len(points)
+    out = np.zeros((max(n - 1, 0), 2, 3))
+    if n < 2:
+        return out
+    h = np.diff(s)
+    d = np.diff(points, axis=0) / h[:, None]
+    out[:, 0] = d
+    out[:, 1] = d
+    if n > 2:
+        h1, h2 = h[:-1, None], h[1:, None]
+        c = (d[:-1] * h2 + d[1:] * h1) / (h1 + h2)
+        smooth = ~np.asarray(stops, bool)[1:-1]
+        out[1:, 0][smooth] = c[smooth]
+        out[:-1, 1][smooth] = c[smooth]
+    return out
 
 
 def joint_path(
