@@ -14,7 +14,12 @@ from urctl.errors import InvalidPoseError, SafetyError, UnreachablePoseError, Ur
 from urctl.kinematics.fk import fk
 from urctl.models import DEFAULT_HOME as HOME
 from urctl.models import model
-from urctl.tasks.pick_place import PickPlaceTask, plan_waypoints, run_pick_place
+from urctl.tasks.pick_place import (
+    STRAIGHT_APPROACH_M,
+    PickPlaceTask,
+    plan_waypoints,
+    run_pick_place,
+)
 
 UR5 = model("ur5")
 START = se3.pose_from_vector([-0.45, 0.25, 0.02, np.pi, 0.0, 0.0])
@@ -95,17 +100,27 @@ def test_approach_is_raised_along_world_up_for_a_tilted_base():
 
 
 @pytest.mark.parametrize("method", ["ik", "rr"])
-def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method):
+@pytest.mark.parametrize("blend", [True, False])
+def test_tool_offset_puts_the_tcp_not_the_flange_on_every_frame(method, blend):
     tool = _tilted_tool()
     robot = KinematicRobot(UR5, q0=HOME)
     task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.12, tool=tool)
     rep = run_pick_place(
-        robot, task, method, ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0)
+        robot,
+        task,
+        method,
+        ControlParams(tol_p=TOL_P, tol_r=TOL_R, speed_fraction=1.0),
+        blend=blend,
     )
     assert rep.success, rep.message
     wps = plan_waypoints(task, UR5)
-    for wp, mv in zip(wps, rep.moves, strict=True):
+    for wp, mv, row in zip(wps, rep.moves, rep.waypoints, strict=True):
         if wp.T_base_tcp is None:
+            continue
+        if row["pass_through"]:
+            # a blended waypoint is passed within the blend radius (the motion leaves the
+            # straight line that far from it; its row's error is the closest approach)
+            assert blend and row["position_error_m"] <= task.z_offset - STRAIGHT_APPROACH_M
             continue
         q_end = mv.log.q_meas[-1] if mv.log.q_meas else robot.q()
         T_tcp = fk(UR5, q_end) @ tool.T_tool0_tcp
@@ -241,7 +256,10 @@ def test_each_scheme_picks_and_places_the_cube_in_sim(method):
     assert rep.success, rep.message
     assert [w["name"] for w in rep.waypoints] == [n for n, _ in EXPECTED]
     for w in rep.waypoints:
-        # Issue 5's acceptance bounds: 0.5 mm and 5e-3 at every waypoint.
+        if w["pass_through"]:  # blended (issue 15): passed within the blend radius
+            assert w["position_error_m"] <= task.z_offset - STRAIGHT_APPROACH_M, w
+            continue
+        # Issue 5's acceptance bounds: 0.5 mm and 5e-3 at every waypoint reached.
         assert w["position_error_m"] <= 5e-4, w
         assert w["rotation_error"] <= 5e-3, w
     # Issue 5: the cube within 5 mm of the target.
@@ -260,3 +278,47 @@ def test_run_refuses_an_unknown_method_before_motion():
     with pytest.raises(UrctlError, match="unknown method"):
         run_pick_place(robot, PickPlaceTask(start=START, target=TARGET, home=HOME), "spline")
     assert robot.servo_calls == 0
+
+
+#: Issue 15's cycle-time bounds at --speed 1.0 (robot time, gripper dwells included).
+CYCLE_BOUND_S = {"ik": 3.5, "dls": 3.5, "rr": 4.5, "tj": 4.5}
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_blended_cycle_at_full_speed_in_sim(method):
+    from urctl.backends import make_backend
+
+    robot = make_backend("sim", UR5, q0=HOME, tool=GRIPPER)
+    try:
+        task = PickPlaceTask(start=START, target=TARGET, home=HOME, z_offset=0.15, tool=GRIPPER)
+        rep = run_pick_place(robot, task, method, ControlParams(speed_fraction=1.0))
+        qd_meas = robot.tracking_log().qd
+        grips = [e for e in robot.events() if e.kind == "grip"]
+    finally:
+        robot.close()
+    assert rep.success, rep.message
+    assert rep.total_duration_s <= CYCLE_BOUND_S[method]
+    for w in rep.waypoints:
+        if not w["pass_through"]:
+            assert w["position_error_m"] <= 5e-4, w  # issue 15: exact points within 0.5 mm
+    # the cube was really gripped and carried (55 cm) to within 5 mm of the target
+    assert grips and grips[0].data["object"] == "cube"
+    assert rep.object_final_error_m is not None and rep.object_final_error_m <= 5e-3
+    assert rep.collisions == 0, rep.collision_detail
+    # no joint over its limits: the commands the controller streamed (finite differences
+    # over one 2 ms period; the trajectories use 98 % of the limits, the law's corrections
+    # ride on top, clamped at the acceleration limit) and MuJoCo's measured joint speeds
+    dt = 0.002
+    q = np.concatenate([np.asarray(m.log.q_cmd).reshape(-1, 6) for m in rep.moves if m.log.q_cmd])
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    assert np.max(np.abs(v) / UR5.qd_max) <= 1.0
+    # (the controller clamps a step's change at the limit exactly: 1e-9 is its round-off,
+    # positions ~1 rad with 1e-16 error over dt^2 = 4e-6 s^2)
+    assert np.max(np.abs(a) / UR5.qdd_max) <= 1.0 + 1e-9
+    assert np.max(np.abs(qd_meas) / UR5.qd_max) <= 1.0
+    # the report's split adds up, and blending beat the unblended bound
+    assert sum(rep.time_split.values()) == pytest.approx(rep.total_duration_s, abs=1e-6)
+    assert rep.lower_bound_s is not None and rep.total_duration_s < rep.lower_bound_s

@@ -82,8 +82,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
             video=str(out / "video.mp4") if video_ok else None,
         )
         wall = time.perf_counter() - wall0
-        worst_p = max(w["position_error_m"] for w in rep["waypoints"]) if rep["waypoints"] else None
-        worst_r = max(w["rotation_error"] for w in rep["waypoints"]) if rep["waypoints"] else None
+        # the exact waypoints (the raised ones are passed through on a blend)
+        exact = [w for w in rep["waypoints"] if not w.get("pass_through")]
+        worst_p = max(w["position_error_m"] for w in exact) if exact else None
+        worst_r = max(w["rotation_error"] for w in exact) if exact else None
         rows.append(
             {
                 "task": "pick-place",
@@ -129,6 +131,7 @@ def _drawings(root: Path, backend: str, video: bool, quiet: bool, c: Any) -> lis
         import urctl.tasks.draw as draw_pkg
         from urctl.cli.draw import execute
         from urctl.tasks.draw import T_base_paper_from_tcp, plan_drawing
+        from urctl.tasks.draw.run import DEFAULT_LIFT_M, DEFAULT_PEN_SPEED
         from urctl.tasks.draw.session import PlanState, default_corner
     except ImportError:  # without the draw extra the demo has no drawings
         return []
@@ -155,8 +158,8 @@ def _drawings(root: Path, backend: str, video: bool, quiet: bool, c: Any) -> lis
             method=method,
             model="ur5",
             backend=backend,
-            pen_speed=0.05,
-            lift=0.01,
+            pen_speed=DEFAULT_PEN_SPEED,
+            lift=DEFAULT_LIFT_M,
             speed=0.5,
         )
         write_json_atomic(out / "plan.json", state.to_dict())

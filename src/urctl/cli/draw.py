@@ -39,6 +39,7 @@ from urctl.cli.parse import parse_pose_vector
 from urctl.errors import DrawingStoppedError, InvalidInputError
 from urctl.models import model as get_model
 from urctl.reports.rundir import write_json_atomic
+from urctl.tasks.draw.run import DEFAULT_LIFT_M, DEFAULT_PEN_SPEED
 from urctl.tasks.draw.session import (
     DrawSession,
     PlanState,
@@ -93,16 +94,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--pen-speed",
         type=float,
-        default=0.05,
+        default=DEFAULT_PEN_SPEED,
         metavar="M/S",
-        help="drawing speed, 0.001-0.5 (default 0.05)",
+        help=f"upper bound on the drawing speed (default {DEFAULT_PEN_SPEED:g}; the joint "
+        "limits and the strokes' corners decide the speed under it)",
     )
     p.add_argument(
         "--lift",
         type=float,
-        default=0.01,
+        default=DEFAULT_LIFT_M,
         metavar="M",
-        help="pen-up height, 0.002-0.2 (default 0.01 m)",
+        help=f"pen-up height (default {DEFAULT_LIFT_M:g} m)",
     )
     p.add_argument(
         "--plan-only",

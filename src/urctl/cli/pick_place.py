@@ -325,7 +325,7 @@ def print_report(r: dict[str, Any]) -> None:
     t.add_column("steps", justify="right")
     for w in r["waypoints"]:
         t.add_row(
-            w["name"],
+            w["name"] + (" (passed)" if w.get("pass_through") else ""),
             f"{w['position_error_m'] * 1000:.4f}",
             f"{w['rotation_error']:.1e}",
             f"{w['duration_s']:.2f}",
@@ -347,6 +347,14 @@ def print_report(r: dict[str, Any]) -> None:
     )
     if r.get("final_tcp_pose"):
         c.print("final TCP pose (m, rad): " + ",".join(f"{v:.4f}" for v in r["final_tcp_pose"]))
+    split = r.get("time_split") or {}
+    if split and r.get("lower_bound_s") is not None:
+        c.print(
+            "time: "
+            + ", ".join(f"{k.removesuffix('_s')} {v:.2f} s" for k, v in split.items())
+            + f"; planned {r['planned_s']:.2f} s, stopping at every waypoint would take "
+            f">= {r['lower_bound_s']:.2f} s"
+        )
 
 
 __all__ = ["METHODS", "cmd_pick_place", "run_one"]

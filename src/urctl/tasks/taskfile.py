@@ -61,7 +61,7 @@ TOOLS = ("gripper", "none", "pen")
 RANGES: dict[str, tuple[float, float, str, bool]] = {
     "z_offset": (0.0, 0.5, "m", True),
     "speed": (0.0, 1.0, "(a fraction of the joint speed limits)", True),
-    "pen_speed": (0.001, 0.5, "m/s", False),
+    "pen_speed": (0.001, 1.0, "m/s", False),
     "lift": (0.002, 0.2, "m", False),
     "margin": (0.0, math.inf, "mm", False),
 }

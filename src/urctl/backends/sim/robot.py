@@ -59,6 +59,7 @@ from urctl.backends.sim.scene import (
     SimScene,
     obstacle_spec,
 )
+from urctl.backends.sim.servo import feed_forward_ctrl
 from urctl.backends.sim.tracking import MAX_TRACKING_ROWS, TrackingBuffer, TrackingLog
 from urctl.collision.scene import Obstacle, Scene
 from urctl.errors import BackendError, InvalidInputError
@@ -83,6 +84,8 @@ DEFAULT_RATE_HZ = 500.0
 DEFAULT_PHYSICS_DT = 0.001
 _GRIP_TIMEOUT_S = 0.6
 _SETTLE_SPEED = 2e-3  # m/s: fingers count as settled below this
+#: A release is done when each pad is this far (m) from the cube it held.
+_RELEASE_CLEARANCE_M = 0.003
 _STOP_TIMEOUT_S = 1.0
 #: Two placements of the base count as the same within this (m, and rotation-matrix entries).
 _SAME_POSE_TOL = 1e-9
@@ -196,6 +199,7 @@ class SimRobot:
         kp = m.actuator_gainprm[self._act, 0]
         kv = -m.actuator_biasprm[self._act, 2]
         self._kv_over_kp = kv / kp
+        self._kp = kp
         self._fingers: list[int] = []
         self._finger_dof: list[int] = []
         if self._tool.kind == "gripper":
@@ -263,9 +267,20 @@ class SimRobot:
         self._q_ref = q_t
         self._advance(q_t, qd_ff)
 
-    def _advance(self, q_ref: Array, qd_ff: Array) -> None:
+    def servo_ff(self, q_target: ArrayLike, qd: ArrayLike, qdd: ArrayLike | None = None) -> None:
+        """:meth:`servo` with the trajectory's own velocity ``qd`` (rad/s) and acceleration
+        ``qdd`` (rad/s^2, optional) at the period's end as feed-forward
+        (:mod:`urctl.backends.sim.servo`)."""
+        if self._closed:
+            raise BackendError("this SimRobot is closed; create a new one")
+        q_t = check_servo_target(self.model, q_target)
+        self._q_ref = q_t
+        args = (self._dadr, self._kp, self._kv_over_kp, self.control_period)
+        self._advance(q_t, None, feed_forward_ctrl(self._m, self._d, *args, q_t, qd, qdd))
+
+    def _advance(self, q_ref: Array, qd_ff: Array | None, ctrl: Array | None = None) -> None:
         m, d = self._m, self._d
-        d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff
+        d.ctrl[self._act] = q_ref + self._kv_over_kp * qd_ff if ctrl is None else ctrl
         mujoco.mj_step(m, d, self.n_substeps)
         self._k += 1
         q = d.qpos[self._qadr]
@@ -311,15 +326,17 @@ class SimRobot:
         """Close (grip) or open (release) the gripper and wait until the fingers settle.
 
         The arm holds its last reference meanwhile; robot time advances by the closing time
-        (typically 0.1-0.3 s, at most 0.6 s). Records a ``grip`` event (``data["object"]``:
-        the cube held between both pads, or ``None``) or a ``release`` event. A no-op
-        without a gripper.
-        """
+        (0.1-0.3 s, at most 0.6 s); releasing a held cube returns once both pads are 3 mm
+        clear of it (~0.03 s; the fingers go on opening). Records a ``grip`` event
+        (``data["object"]``: the cube between both pads, or ``None``) or a ``release`` event.
+        A no-op without a gripper."""
         self._check_open()
         if self._tool.kind != "gripper":
             return
         g = gripper_geometry(self._tool)
         self._gripper_closed = bool(closed)
+        releasing = not closed and self.grasped() is not None
+        w_release = (self.gripper_width() or 0.0) + 2.0 * _RELEASE_CLEARANCE_M
         self._d.ctrl[self._fingers] = 0.0 if closed else g["max_opening"] / 2
         n_max = round(_GRIP_TIMEOUT_S / self.control_period)
         n_min = round(0.05 / self.control_period)
@@ -327,6 +344,8 @@ class SimRobot:
             self._advance(self._q_ref, np.zeros(6))
             if self.period_hook is not None:
                 self.period_hook()  # may raise (an injected fault during the dwell)
+            if releasing and self.grasped() is None and (self.gripper_width() or 0.0) >= w_release:
+                break
             if i >= n_min and np.abs(self._d.qvel[self._finger_dof]).max() < _SETTLE_SPEED:
                 break
         held = self.grasped()
