@@ -224,11 +224,12 @@ def test_kinematic_drawing_draws_what_the_pen_did(capsys, svg, tmp_path):
     }
     assert sorted(traces) == [0, 1, 2] and all(len(t) >= 2 for t in traces.values())
     # the trace is the TCP path of the ideal backend: on the planned strokes, but for the
-    # corners the constant-speed path rounds (0.01 mm measured) and the 1e-3 mm rounding
-    # of the log; 0.05 mm allows both and is far below a pen line's 0.4 mm width
+    # corners the pen motion rounds within DEFAULT_BLEND_TOL_M (0.2 mm; 0.08 mm measured on
+    # this star) and the 1e-3 mm rounding of the log; 0.21 mm allows both and is below a pen
+    # line's 0.4 mm width
     strokes = PlanState.load(out, "test").strokes
     for k, t in traces.items():
-        assert float(np.max(distance_to_strokes(np.asarray(t), [strokes[k]]))) < 0.05
+        assert float(np.max(distance_to_strokes(np.asarray(t), [strokes[k]]))) < 0.21
         # and it covers the stroke end to end (within the 0.05 mm trace thinning step)
         assert np.linalg.norm(np.asarray(t[0]) - strokes[k][0]) < 0.06
         assert np.linalg.norm(np.asarray(t[-1]) - strokes[k][-1]) < 0.06
@@ -245,8 +246,8 @@ def test_the_pen_is_reported_apart_from_the_clearance(capsys, svg, tmp_path):
     assert rep["pen"]["press_m"] == pytest.approx(0.002)
     assert rep["pen"]["min_tip_height_m"] == pytest.approx(-0.002, abs=1e-4)
     assert "expected" in rep["pen"]["note"]
-    # with the pen up the clearance is positive: the 10 mm lift, less 0.1 mm of control
-    assert rep["min_table_clearance_m"] > 0.0099
+    # with the pen up the clearance is positive: the 5 mm lift, less 0.1 mm of control
+    assert rep["min_table_clearance_m"] > 0.0049
     code, stdout, _err = draw(capsys, svg, tmp_path / "c2")
     assert code == 0 and "into the paper" in stdout and "expected, not a collision" in stdout
 
@@ -265,7 +266,7 @@ def test_the_run_prints_its_folder_and_every_file(capsys, svg, tmp_path):
 @pytest.mark.parametrize(
     ("extra", "words"),
     [
-        (["--pen-speed", "5"], "--pen-speed must be 0.001-0.5"),
+        (["--pen-speed", "5"], "--pen-speed must be 0.001-1.0"),
         (["--lift", "2"], "--lift must be 0.002-0.2"),
         (["--corner=-3,0,0,3.14159,0,0"], "does not fit the workspace"),
         (["--trace", "outline"], "--trace mode"),
@@ -389,7 +390,7 @@ def test_video_path_is_printed_and_a_resume_replaces_the_partial_video(capsys, s
     out = tmp_path / "v"
     base = ["draw", str(svg), "--paper", "80x80", "--backend", "sim", "--out", str(out)]
     # stalled mid-stroke 1 (see the sim resume test above): a partial video is left
-    code, stdout, err = run(capsys, *base, "--video", "--inject", "stall@3.5s")
+    code, stdout, err = run(capsys, *base, "--video", "--inject", "stall@1.7s")
     assert code == 3 and f"  wrote {out / 'video.mp4'}\n" in stdout
     partial = (out / "video.mp4").stat()
     code, stdout, err = run(capsys, "draw", "--resume", str(out), "--video")
@@ -404,7 +405,7 @@ def test_video_path_is_printed_and_a_resume_replaces_the_partial_video(capsys, s
 def test_dry_run_of_a_resume_leaves_the_folder_as_it_was(capsys, svg, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "s"
-    code, _, err = draw(capsys, svg, out, "--inject", "stall@step:3000")
+    code, _, err = draw(capsys, svg, out, "--inject", "stall@step:600")
     assert code == 3, err
     before = (out / "log.jsonl").read_text()
     code, stdout, err = run(capsys, "draw", "--resume", str(out), "--dry-run")

@@ -262,7 +262,7 @@ def test_loader_never_leaks_other_exceptions_on_odd_files(tmp_path):
         ("\nhome = [0, -90, 90, -90, -90, 0]\n", 2, ["home", "joint 2", "like degrees"]),
         ("z_offset = 1\n", 1, ["z_offset must be in (0, 0.5] m"]),
         ("speed = 0\n", 1, ["speed must be in (0, 1]"]),
-        ("pen_speed = 5\n", 1, ["pen_speed must be in [0.001, 0.5] m/s"]),
+        ("pen_speed = 5\n", 1, ["pen_speed must be in [0.001, 1] m/s"]),
         ("lift = 2\n", 1, ["lift must be in [0.002, 0.2] m"]),
         ("margin = -1\n", 1, ["margin must be at least 0 mm"]),
         ('tool = "hammer"\n', 1, ["tool must be one of gripper, none, pen"]),

@@ -174,8 +174,8 @@ def _plan_notes(plan: Any) -> list[str]:
 _TASK_OPTIONS = (
     ("paper", "a4"),
     ("margin", 10.0),
-    ("pen_speed", 0.05),
-    ("lift", 0.01),
+    ("pen_speed", DEFAULT_PEN_SPEED),
+    ("lift", DEFAULT_LIFT_M),
     ("method", "ik"),
     ("model", "ur5"),
     ("backend", None),

@@ -255,8 +255,9 @@ def check_fit(state: PlanState, first_stroke: int = 0) -> None:
         robot.close()
 
 
-#: Moves of a drawing during which the pen tip touches (or is about to touch) the paper.
-_PEN_MOVES = ("pen down", "stroke ", "pen up", "lift pen")
+#: Moves of a drawing during which the pen tip touches (or is about to touch) the paper: a
+#: blended hop leaves one stroke's end and lands pressed on the next stroke's start.
+_PEN_MOVES = ("pen down", "stroke ", "pen up", "lift pen", "hop to stroke")
 #: What a drawing report says about the pen tip's height below the paper.
 PEN_CONTACT_NOTE = (
     "the sprung pen's tip is commanded press_m into the paper while drawing: its contact "
