@@ -36,6 +36,10 @@ from urctl.backends.rtde import RtdeRobot
 from urctl.errors import FaultKind, RobotFaultError
 from urctl.kinematics.fk import fk
 
+#: Real ur_rtde clients and controller processes are timing-sensitive: one xdist worker runs
+#: them one after another (``make test`` distributes by group), not two at once.
+pytestmark = pytest.mark.xdist_group("ur_rtde")
+
 UR5E = urctl.model("ur5e")
 #: Final pose tolerances of the issue: 0.5 mm and 5e-3 (rotation-vector angle, rad).
 TOL_P = 5e-4

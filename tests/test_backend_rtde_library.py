@@ -197,7 +197,9 @@ def test_what_the_library_prints_goes_into_the_error_and_the_events(capfd):
     assert "\n" not in msg
     # the servoStop after the fault printed it; it is in the events (and later messages)
     ev = [e for e in r.events() if e.kind == "library_output"]
-    assert ev and "control script is not running" in " ".join(ev[0].data["lines"])
+    # (any event: a real ur_rtde left by an earlier test in this process may print first)
+    said = " ".join(line for e in ev for line in e.data["lines"])
+    assert ev and "control script is not running" in said
     assert "control script is not running" not in capfd.readouterr().err
 
 

@@ -14,6 +14,10 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from controller_proc import SRC, free_host, running_controller
 
+#: Real ur_rtde clients and controller processes are timing-sensitive: one xdist worker runs
+#: them one after another (``make test`` distributes by group), not two at once.
+pytestmark = pytest.mark.xdist_group("ur_rtde")
+
 #: Seconds for the controller to start (imports, the first kinematics call) on a busy machine.
 START_S = 60
 

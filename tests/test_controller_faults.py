@@ -20,6 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from controller_proc import running_controller
 from urctl.models import model as get_model
 
+#: Real ur_rtde clients and controller processes are timing-sensitive: one xdist worker runs
+#: them one after another (``make test`` distributes by group), not two at once.
+pytestmark = pytest.mark.xdist_group("ur_rtde")
+
 MODEL = get_model("ur5e")
 #: A fault shows in the next RTDE packets: a few 2 ms periods on a busy machine.
 SETTLE_S = 0.05

@@ -20,6 +20,10 @@ from urctl.controller.state import ControllerState
 from urctl.errors import InvalidInputError
 from urctl.models import model as get_model
 
+#: Real ur_rtde clients and controller processes are timing-sensitive: one xdist worker runs
+#: them one after another (``make test`` distributes by group), not two at once.
+pytestmark = pytest.mark.xdist_group("ur_rtde")
+
 PERIOD = 0.002
 #: Rounding slack of float sums over a few thousand periods (rad); far below any encoder.
 EPS = 1e-9

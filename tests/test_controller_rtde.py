@@ -26,6 +26,10 @@ from urctl.kinematics.fk import fk
 from urctl.models import model as get_model
 from urctl.se3 import pose_from_vector, pose_to_vector
 
+#: Real ur_rtde clients and controller processes are timing-sensitive: one xdist worker runs
+#: them one after another (``make test`` distributes by group), not two at once.
+pytestmark = pytest.mark.xdist_group("ur_rtde")
+
 MODEL = get_model("ur5e")
 #: The kinematic backend reaches every commanded joint exactly and the wire carries float64:
 #: only the printing-free double round trip remains.

@@ -171,8 +171,9 @@ def run(args: argparse.Namespace) -> int:
         ) from None
     viewer = _start_viewer(args, ctl)
     ports = ", ".join(f"{k} {v}" for k, v in ctl.ports().items())
-    print(f"urctl controller: {ctl.model.name} ({backend}) on {args.host}: {ports}", flush=True)
+    # the handler before the ready line: a client may send SIGTERM as soon as it reads it
     previous = signal.signal(signal.SIGTERM, lambda *_: ctl.request_stop())
+    print(f"urctl controller: {ctl.model.name} ({backend}) on {args.host}: {ports}", flush=True)
     try:
         while not ctl.wait(0.2):
             pass
