@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import _thread
 import argparse
 import os
 import signal
@@ -78,10 +77,21 @@ def test_keep_viewer_implies_viewer_and_is_served_until_ctrl_c(
     cli_view.release_run_viewer(v)  # the run ended: kept
     assert _answers(v.url)
     # Ctrl-C from another thread once the hold has started (0.5 s: the hold waits in
-    # 0.5 s slices, so this lands while it serves)
-    threading.Timer(0.5, _thread.interrupt_main).start()
+    # 0.5 s slices, so this lands while it serves). A real SIGINT with Python's own handler
+    # (a pytest-xdist worker may have another one); if it were lost, closing the viewer
+    # after 20 s ends the hold so the test fails instead of hanging.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    ctrl_c = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    rescue = threading.Timer(20.0, v.close)
+    ctrl_c.start()
+    rescue.start()
     t0 = time.monotonic()
-    cli_view.hold_kept_viewers()
+    try:
+        cli_view.hold_kept_viewers()
+    finally:
+        rescue.cancel()
+        signal.signal(signal.SIGINT, previous)
+    assert time.monotonic() - t0 < 15.0, "the Ctrl-C was lost"
     assert time.monotonic() - t0 >= 0.4
     err = capsys.readouterr().err
     assert "kept up after the run until Ctrl-C" in err
