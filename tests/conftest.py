@@ -6,8 +6,17 @@
 """
 
 import os
+import signal
 
 from hypothesis import HealthCheck, settings
+
+# Ctrl-C tests send SIGINT to the command (in a subprocess or in this process). A shell runs
+# a background job (`make test &`, nohup) with SIGINT ignored, and an ignored signal stays
+# ignored across exec, so Python in the subprocesses would never raise KeyboardInterrupt.
+# Python's own handler here is reset to the default by exec, which Python then replaces with
+# its KeyboardInterrupt handler in each subprocess, as in a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # deadline=None: the first call of a numba kernel compiles it or loads it from the disk
 # cache, and on a busy shared machine per-example timings mean nothing.
