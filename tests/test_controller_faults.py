@@ -210,8 +210,12 @@ def test_injected_fault_fires_after_the_script_started():
         c = rtde_control.RTDEControlInterface(ctl.host)
         try:
             assert not r.isProtectiveStopped()
+            # the two interfaces read separate RTDE streams: the control one may show the
+            # stopped program a few packets after the receive one shows the stop
             deadline = time.monotonic() + 3.0
-            while not r.isProtectiveStopped() and time.monotonic() < deadline:
+            while time.monotonic() < deadline and not (
+                r.isProtectiveStopped() and not c.isProgramRunning()
+            ):
                 time.sleep(0.01)
             assert r.isProtectiveStopped() and not c.isProgramRunning()
         finally:
