@@ -23,6 +23,7 @@ from urctl.controller.state import (
     SAFETY_NORMAL,
     SAFETY_PROTECTIVE_STOP,
 )
+from urctl.controller.tcp import serve_lines
 
 if TYPE_CHECKING:
     from urctl.controller.core import Controller
@@ -43,21 +44,7 @@ _REMOTE_ONLY = ("play", "stop", "pause", "power on", "power off", "brake release
 def serve(sock: socket.socket, ctl: Controller) -> None:
     """Answer one dashboard client until it disconnects or says ``quit``."""
     sock.sendall((BANNER + "\n").encode())
-    buf = b""
-    while True:
-        chunk = sock.recv(4096)
-        if not chunk:
-            return
-        buf += chunk
-        while b"\n" in buf:
-            raw, buf = buf.split(b"\n", 1)
-            line = raw.decode("utf-8", "replace").strip()
-            if not line:
-                continue
-            reply = answer(ctl, line)
-            sock.sendall((reply + "\n").encode())
-            if line.lower() == "quit":
-                return
+    serve_lines(sock, lambda line: answer(ctl, line), last="quit")
 
 
 def answer(ctl: Controller, line: str) -> str:

@@ -49,6 +49,7 @@ import socket
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from urctl.controller.tcp import serve_lines
 from urctl.errors import InvalidInputError
 
 if TYPE_CHECKING:
@@ -112,18 +113,7 @@ def parse_injection(text: str) -> Injection:
 
 def serve_control(sock: socket.socket, ctl: Controller) -> None:
     """The control port: one command per line (see the module docstring)."""
-    buf = b""
-    while True:
-        chunk = sock.recv(4096)
-        if not chunk:
-            return
-        buf += chunk
-        while b"\n" in buf:
-            raw, buf = buf.split(b"\n", 1)
-            line = raw.decode("utf-8", "replace").strip()
-            if not line:
-                continue
-            sock.sendall((control_answer(ctl, line) + "\n").encode())
+    serve_lines(sock, lambda line: control_answer(ctl, line))
 
 
 def control_answer(ctl: Controller, line: str) -> str:

@@ -26,6 +26,28 @@ def recv_exact(sock: socket.socket, n: int) -> bytes:
     return bytes(buf)
 
 
+def serve_lines(
+    sock: socket.socket, answer: Callable[[str], str], *, last: str | None = None
+) -> None:
+    """Answer a line protocol: each non-empty line (UTF-8, stripped) gets ``answer(line)``
+    and a newline back, until the peer closes, or after answering the line ``last``
+    (case-insensitive; the dashboard's ``quit``)."""
+    buf = b""
+    while True:
+        chunk = sock.recv(4096)
+        if not chunk:
+            return
+        buf += chunk
+        while b"\n" in buf:
+            raw, buf = buf.split(b"\n", 1)
+            line = raw.decode("utf-8", "replace").strip()
+            if not line:
+                continue
+            sock.sendall((answer(line) + "\n").encode())
+            if last is not None and line.lower() == last:
+                return
+
+
 class TcpServer:
     """Listen on ``(host, port)`` and run ``handler(sock)`` in a thread per connection.
 
