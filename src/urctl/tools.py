@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from urctl.errors import InvalidInputError
 
-__all__ = ["GRIPPER", "NO_TOOL", "PEN", "Tool", "gripper_geometry", "pen_geometry"]
+__all__ = ["GRIPPER", "NO_TOOL", "PEN", "TOOLS_BY_NAME", "Tool", "gripper_geometry", "pen_geometry"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,8 @@ NO_TOOL = Tool("none", _offset(0.0), "none")
 GRIPPER = Tool("gripper", _offset(0.15), "gripper", {"finger_length": 0.06, "max_opening": 0.085})
 #: A pen held along tool0's z: the tip 0.12 m out of the flange.
 PEN = Tool("pen", _offset(0.12), "pen", {"radius": 0.004})
+#: The mounted tools by their names (as the command line and task files spell them).
+TOOLS_BY_NAME: dict[str, Tool] = {t.name: t for t in (NO_TOOL, GRIPPER, PEN)}
 
 
 def gripper_geometry(tool: Tool) -> dict[str, float]:

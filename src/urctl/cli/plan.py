@@ -61,12 +61,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from urctl.planning import plan
-    from urctl.tools import GRIPPER, NO_TOOL, PEN
+    from urctl.tools import TOOLS_BY_NAME
 
     m = get_model(args.model)
     deg = args.deg
     q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q", model=m, deg=deg)
-    tool = {"none": NO_TOOL, "gripper": GRIPPER, "pen": PEN}[check_choice(args.tool, TOOLS, "tool")]
+    tool = TOOLS_BY_NAME[check_choice(args.tool, TOOLS, "tool")]
     if not (np.isfinite(args.timeout) and 0 < args.timeout <= 600):
         raise InvalidInputError(f"--timeout must be in (0, 600] s, got {args.timeout}")
     goal = (

@@ -65,10 +65,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
-    from urctl.backends.base import GRIPPER, NO_TOOL, PEN
+    from urctl.tools import TOOLS_BY_NAME
 
     m = get_model(args.model)
-    tool = {"none": NO_TOOL, "gripper": GRIPPER, "pen": PEN}[check_choice(args.tool, TOOLS, "tool")]
+    tool = TOOLS_BY_NAME[check_choice(args.tool, TOOLS, "tool")]
     backend = check_run_options(args)
     if args.from_q is not None and backend == "rtde":
         from urctl.errors import InvalidInputError

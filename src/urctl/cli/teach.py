@@ -70,11 +70,11 @@ def read_line(prompt: str) -> str:
 
 
 def cmd_teach(args: argparse.Namespace) -> int:
-    from urctl.backends.base import GRIPPER, NO_TOOL, PEN
     from urctl.backends.rtde import RtdeRobot
     from urctl.kinematics.fk import fk
     from urctl.se3 import pose_from_vector, pose_to_vector
     from urctl.tasks.taskfile import update_task_file
+    from urctl.tools import TOOLS_BY_NAME
 
     if args.name not in NAMES:
         raise InvalidInputError(
@@ -83,7 +83,7 @@ def cmd_teach(args: argparse.Namespace) -> int:
     tool_name = args.tool or DEFAULT_TOOL[args.name]
     if tool_name not in TOOLS:
         raise InvalidInputError(f"unknown tool {tool_name!r}; choose one of: {', '.join(TOOLS)}")
-    tool = {"gripper": GRIPPER, "pen": PEN, "none": NO_TOOL}[tool_name]
+    tool = TOOLS_BY_NAME[tool_name]
     m = get_model(args.model)
     robot = RtdeRobot(m, args.host, tool=tool)
     try:

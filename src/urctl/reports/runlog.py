@@ -215,9 +215,9 @@ def _report_model(report: Path) -> str | None:
 
 def _tool_offset(events: list[dict[str, Any]]) -> Array | None:
     """The TCP offset an event of the log names (see :class:`RunLog`), or None."""
-    from urctl.backends.base import GRIPPER, NO_TOOL, PEN
+    from urctl.tools import TOOLS_BY_NAME
 
-    tools = {"gripper": GRIPPER, "pen": PEN, "none": NO_TOOL}
+    tools = TOOLS_BY_NAME
     for ev in events:
         T = ev.get("T_tool0_tcp")
         if T is not None:
