@@ -60,6 +60,8 @@ CLOSE_BUDGET_S = 0.9
 #: How long (s) a dashboard query may take (stopping the program after a lost link,
 #: explaining a program-stopped fault).
 DASHBOARD_TIMEOUT_S = 0.25
+#: How often (s) close() asks a dashboard that did not answer again, after a lost link.
+DASHBOARD_RETRY_S = 0.05
 #: Slider positions below this count as "speed slider below 100 %" (RTDE
 #: target_speed_fraction, 0..1).
 FULL_SPEED_FRACTION = 0.999
@@ -150,13 +152,13 @@ class RtdeSession:
             self._start_teardown()
             by_dashboard = lost or self._inflight is not None
             if by_dashboard:  # meanwhile, not after: the disconnects take 0.5 s
-                self._dashboard_stop(t_end)
+                self._dashboard_stop(t_end - 0.25)
             if self._teardown is not None:
                 self._teardown.join(max(0.0, t_end - _time.monotonic() - 0.15))
             if by_dashboard:
                 # once more after the library was told to stop: its own reconnect may have
-                # uploaded the script again in between
-                self._dashboard_stop(t_end)
+                # uploaded the script again in between (0.06 s left for the rest)
+                self._dashboard_stop(t_end - 0.06)
         finally:
             if self._caller is not None:
                 self._caller.stop()
@@ -376,17 +378,23 @@ class RtdeSession:
 
     def _dashboard_stop(self, t_end: float) -> None:
         """After a lost link: ``stop`` through the dashboard unless ``programState`` already
-        says STOPPED, then ask again (all within the close budget ``t_end``)."""
+        says STOPPED, and ask again until it does. A dashboard that does not answer (the
+        link still down) is asked again every :data:`DASHBOARD_RETRY_S`, all within the
+        close budget ``t_end``: a link back within it gets its script stopped."""
         port = self.dashboard_port
         if port is None or not self._own:
             return
-        for _ in range(2):
+        while True:
             left = t_end - _time.monotonic()
             if left <= 0.02:
                 return
             to = min(DASHBOARD_TIMEOUT_S, left / 2)
-            if dashboard.program_running(self.host, port, to) is False:
+            running = dashboard.program_running(self.host, port, to)
+            if running is False:
                 return
+            if running is None:  # no answer: the link may come back within the budget
+                _time.sleep(min(DASHBOARD_RETRY_S, max(0.0, t_end - _time.monotonic())))
+                continue
             left = t_end - _time.monotonic()
             if left <= 0.02:
                 return
