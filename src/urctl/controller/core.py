@@ -385,6 +385,11 @@ class Controller:
             for s in self._servers:
                 if s.name != "control" and (kind == "connection_drop" or s.name == "rtde"):
                     s.drop_clients()
+            # stamped again once the sockets are closed: the sender threads may have sent
+            # packets of later periods meanwhile (ms under load); the first packet that
+            # never arrives is the next one (this period's, inside a tick)
+            with st.lock:
+                self.fault_times[kind] = self.robot_time + (0.0 if self._in_tick else self.period)
 
     def clear(self, kind: str) -> None:
         """Undo a fault the pendant would undo (button released, mode switched back)."""
