@@ -35,6 +35,9 @@ from urctl.errors import InvalidInputError
 from urctl.kinematics._jit import njit
 
 Array = NDArray[np.float64]
+#: ``joints_at(points (m, 3), q_ref (m, 6)) -> q (m, 6)``: the joints that put the TCP at
+#: each of ``points`` (the pen's orientation), nearest ``q_ref`` row by row.
+JointsAt = Callable[[Array, Array], Array]
 
 __all__ = [
     "DEFAULT_BLEND_TOL_M",
@@ -424,32 +427,44 @@ class PenPiece:
         v_tool: float,
         end_taper_m: float = 0.0,
         start_taper_m: float = 0.0,
+        *,
+        servo_dt: float | None = None,
+        joints_at: JointsAt | None = None,
     ) -> PenPiece:
         """Time ``points`` optimally (see :func:`topp`); within ``end_taper_m`` of the end
         the acceleration limit falls linearly to :data:`TAPER_FLOOR` of itself, so the
-        motion comes to rest gently (a servo then overshoots the end less)."""
+        motion comes to rest gently (a servo then overshoots the end less).
+
+        With ``servo_dt`` (s, the control period) the joint commands a controller streams
+        from this piece, one sample per period (``joints_at(points, q_ref)``: the joints of
+        TCP positions ``(m, 3)`` nearest ``q_ref (m, 6)``; default: ``q`` interpolated
+        along ``s``), keep every joint's acceleration over a period (second difference /
+        ``servo_dt^2``) within ``a_joint``: the TOPP pass meets the limits only at its grid
+        points, so where a sampled period exceeds them the limits near it are lowered and
+        the piece is timed again (:func:`_fit_servo_accel`)."""
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        scale = None
-        if end_taper_m > 0.0:
-            # distance to the end and to the tight turns (radius under SHARP_RADIUS_M)
-            d = s[-1] - s
-            if len(s) > 2:
-                seg = np.diff(points, axis=0)
-                h = np.linalg.norm(seg, axis=1)
-                u = seg / h[:, None]
-                ang = np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0))
-                rad = 0.5 * (h[:-1] + h[1:]) / np.maximum(ang, 1e-12)
-                sharp = s[1:-1][rad < SHARP_RADIUS_M]
-                if len(sharp):
-                    j = np.clip(np.searchsorted(sharp, s), 1, len(sharp)) - 1
-                    near = np.minimum(
-                        np.abs(s - sharp[j]), np.abs(s - sharp[np.minimum(j + 1, len(sharp) - 1)])
-                    )
-                    d = np.minimum(d, near * (end_taper_m / SHARP_TAPER_M))
-            scale = np.clip(d / end_taper_m, TAPER_FLOOR, 1.0)
-        if start_taper_m > 0.0:
-            first = np.clip(s / start_taper_m, TAPER_FLOOR, 1.0)
-            scale = first if scale is None else np.minimum(scale, first)
+        scale = _taper_scale(points, s, end_taper_m, start_taper_m)
+        pc = cls._timed_with(kind, points, stops, R, q, s, v_joint, a_joint, v_tool, scale)
+        if servo_dt is None or len(s) < 2:
+            return pc
+        return _fit_servo_accel(pc, stops, v_joint, a_joint, v_tool, scale, servo_dt, joints_at)
+
+    @classmethod
+    def _timed_with(
+        cls,
+        kind: str,
+        points: Array,
+        stops: NDArray[np.bool_],
+        R: Array,
+        q: Array,
+        s: Array,
+        v_joint: Array,
+        a_joint: Array,
+        v_tool: float,
+        scale: Array | None,
+    ) -> PenPiece:
+        """The piece timed by :func:`topp` with the acceleration limit ``a_joint`` times
+        ``scale (n,)`` per grid point."""
         sd = topp(s, q, v_joint, a_joint, v_tool=v_tool, stops=stops, a_scale=scale)
         t = np.zeros(len(s))
         rest = np.zeros(max(len(s) - 1, 0))
@@ -459,7 +474,10 @@ class PenPiece:
             # can leave a segment next to a stop with (almost) no speed at both ends; such a
             # segment accelerates and brakes within itself instead
             dq = np.abs(np.diff(q, axis=0)) / h[:, None]
-            acc = np.min(np.asarray(a_joint, float) / np.maximum(dq, 1e-12), axis=1)
+            a_seg = np.asarray(a_joint, float)[None, :]
+            if scale is not None:
+                a_seg = a_seg * np.minimum(scale[:-1], scale[1:])[:, None]
+            acc = np.min(a_seg / np.maximum(dq, 1e-12), axis=1)
             t_rest = 2.0 * np.sqrt(h / acc)
             slow = np.zeros(len(h), dtype=bool)
             for _ in range(len(h)):
@@ -544,6 +562,71 @@ class PenPiece:
         out[:3] = self.R.T @ (sd * d)
         return T, out
 
+    def s_at(self, t: ArrayLike) -> Array:
+        """Arc length ``s`` (m) at each time of ``t`` (vectorised :meth:`at`)."""
+        tt = np.asarray(t, float)
+        n = len(self.s)
+        if n < 2:
+            return np.zeros(tt.shape)
+        i = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, n - 2)
+        tau = tt - self.t[i]
+        s0, s1 = self.s[i], self.s[i + 1]
+        v0, v1 = self.sd[i], self.sd[i + 1]
+        u = (v1 * v1 - v0 * v0) / (2.0 * (s1 - s0))
+        out = np.minimum(s0 + v0 * tau + 0.5 * u * tau * tau, s1)
+        a = self.rest[i]
+        if np.any(a > 0.0):
+            half = 0.5 * (self.t[i + 1] - self.t[i])
+            r = 2.0 * half - tau
+            rest = np.where(tau <= half, s0 + 0.5 * a * tau * tau, s1 - 0.5 * a * r * r)
+            out = np.where(a > 0.0, rest, out)
+        out = np.where(tt <= 0.0, 0.0, out)
+        return np.where(tt >= self.t[-1], self.s[-1], out)
+
+    def points_at(self, s: ArrayLike) -> Array:
+        """TCP positions ``(m, 3)`` at arc lengths ``s (m,)`` (vectorised :meth:`sample`)."""
+        ss = np.asarray(s, float)
+        n = len(self.s)
+        if n < 2:
+            return np.repeat(self.points[:1], len(ss), axis=0)
+        i = np.clip(np.searchsorted(self.s, ss, side="right") - 1, 0, n - 2)
+        h = (self.s[i + 1] - self.s[i])[:, None]
+        u = (ss - self.s[i])[:, None] / h
+        a, b = self.points[i], self.points[i + 1]
+        m0, m1 = self.tangents[i, 0] * h, self.tangents[i, 1] * h
+        u2, u3 = u * u, u * u * u
+        p = (2 * u3 - 3 * u2 + 1) * a + (u3 - 2 * u2 + u) * m0 + (3 * u2 - 2 * u3) * b
+        p = p + (u3 - u2) * m1
+        return np.where((ss >= self.s[-1])[:, None], self.points[-1], p)
+
+    def servo_accel_ratio(
+        self, dt: float, a_joint: ArrayLike, joints_at: JointsAt | None = None
+    ) -> tuple[Array, Array]:
+        """The joint commands streamed from this piece once per period ``dt`` (s): at
+        ``t_k = k dt``, ``k = 0..K`` with ``K dt`` the first at or past the end, the joints
+        ``joints_at`` gives for ``sample(t_k)`` (default: ``q`` interpolated along ``s``).
+        Returns, per ``k``, the largest joint acceleration over a period (second difference
+        / ``dt^2``) as a fraction of ``a_joint``, and the arc length ``s(t_k)``. The first
+        and last entry are the first and last step instead, as a fraction of *half* the
+        limit: the piece starts and ends at rest, so a piece that follows another (each
+        step at most half the limit) keeps the limit across their joint too."""
+        K = max(1, math.ceil(self.duration / dt))
+        while K > 1 and (K - 1) * dt >= self.duration:
+            K -= 1
+        while K * dt < self.duration:
+            K += 1
+        S = self.s_at(np.arange(K + 1) * dt)
+        q_ref = np.stack([np.interp(S, self.s, self.q[:, j]) for j in range(6)], axis=1)
+        Q = q_ref if joints_at is None else joints_at(self.points_at(S), q_ref)
+        lim = np.asarray(a_joint, float) * (dt * dt)
+        ratio = np.zeros(K + 1)
+        if K >= 2:
+            dd = Q[2:] - 2.0 * Q[1:-1] + Q[:-2]
+            ratio[1:-1] = np.max(np.abs(dd) / lim, axis=1)
+        ratio[0] = np.max(np.abs(Q[1] - Q[0]) / (0.5 * lim))
+        ratio[-1] = max(ratio[-1], float(np.max(np.abs(Q[-1] - Q[-2]) / (0.5 * lim))))
+        return ratio, S
+
 
 def _tangents(points: Array, s: Array, stops: NDArray[np.bool_]) -> Array:
     """Start and end tangent of each segment (unit chords averaged at smooth points,
@@ -563,6 +646,90 @@ def _tangents(points: Array, s: Array, stops: NDArray[np.bool_]) -> Array:
         out[1:, 0][smooth] = c[smooth]
         out[:-1, 1][smooth] = c[smooth]
     return out
+
+
+#: Relative slack of the servo-rate acceleration check (:func:`_fit_servo_accel`): the check
+#: samples the very times and joints the controller commands, so only round-off is allowed.
+SERVO_ACCEL_TOL = 1e-6
+#: Each pass lowers the limits around an over-limit period by ``(SERVO_SHRINK / ratio) **
+#: SERVO_SHRINK_POWER``: the speed in a bend goes with the square root of the limit, so a
+#: period whose excess comes from the curve (not the path acceleration) needs the square.
+SERVO_SHRINK = 0.97
+SERVO_SHRINK_POWER = 1.5
+#: Passes of :func:`_fit_servo_accel` before it slows the whole piece instead.
+SERVO_PASSES = 12
+
+
+def _taper_scale(points: Array, s: Array, end_taper_m: float, start_taper_m: float) -> Array | None:
+    """Per grid point, the fraction of the acceleration limit left by the gentle end (and
+    before tight turns) and the gentle start; None when neither applies."""
+    scale = None
+    if end_taper_m > 0.0:
+        # distance to the end and to the tight turns (radius under SHARP_RADIUS_M)
+        d = s[-1] - s
+        if len(s) > 2:
+            seg = np.diff(points, axis=0)
+            h = np.linalg.norm(seg, axis=1)
+            u = seg / h[:, None]
+            ang = np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0))
+            rad = 0.5 * (h[:-1] + h[1:]) / np.maximum(ang, 1e-12)
+            sharp = s[1:-1][rad < SHARP_RADIUS_M]
+            if len(sharp):
+                j = np.clip(np.searchsorted(sharp, s), 1, len(sharp)) - 1
+                near = np.minimum(
+                    np.abs(s - sharp[j]), np.abs(s - sharp[np.minimum(j + 1, len(sharp) - 1)])
+                )
+                d = np.minimum(d, near * (end_taper_m / SHARP_TAPER_M))
+        scale = np.clip(d / end_taper_m, TAPER_FLOOR, 1.0)
+    if start_taper_m > 0.0:
+        first = np.clip(s / start_taper_m, TAPER_FLOOR, 1.0)
+        scale = first if scale is None else np.minimum(scale, first)
+    return scale
+
+
+def _fit_servo_accel(
+    pc: PenPiece,
+    stops: NDArray[np.bool_],
+    v_joint: Array,
+    a_joint: Array,
+    v_tool: float,
+    scale: Array | None,
+    dt: float,
+    joints_at: JointsAt | None,
+) -> PenPiece:
+    """Re-time ``pc`` until no streamed period exceeds the acceleration limits.
+
+    Each pass samples the piece once per control period, as the controller streams it
+    (:meth:`PenPiece.servo_accel_ratio`), and lowers the limits at the grid points whose
+    segments a period over the limit (by more than :data:`SERVO_ACCEL_TOL`) spans, plus one
+    on either side, then times the piece again. After :data:`SERVO_PASSES` passes the
+    limits of the whole piece are lowered instead, which ends (slower means smaller
+    accelerations) within a few more passes."""
+    n = len(pc.s)
+    sc = np.ones(n) if scale is None else np.asarray(scale, float).copy()
+    for k in range(SERVO_PASSES + 40):
+        ratio, S = pc.servo_accel_ratio(dt, np.asarray(a_joint, float), joints_at)
+        bad = np.flatnonzero(ratio > 1.0 + SERVO_ACCEL_TOL)
+        if len(bad) == 0:
+            return pc
+        f = np.ones(n)
+        if k < SERVO_PASSES:
+            lo = S[np.maximum(bad - 1, 0)]
+            hi = S[np.minimum(bad + 1, len(S) - 1)]
+            i0 = np.maximum(np.searchsorted(pc.s, lo, side="right") - 2, 0)
+            i1 = np.minimum(np.searchsorted(pc.s, hi, side="left") + 1, n - 1)
+            shrink = (SERVO_SHRINK / ratio[bad]) ** SERVO_SHRINK_POWER
+            for a, b, g in zip(i0, i1, shrink, strict=True):
+                f[a : b + 1] = np.minimum(f[a : b + 1], g)
+        else:
+            f[:] = (SERVO_SHRINK / float(ratio.max())) ** SERVO_SHRINK_POWER
+        sc = sc * f
+        pc = PenPiece._timed_with(
+            pc.kind, pc.points, stops, pc.R, pc.q, pc.s, v_joint, a_joint, v_tool, sc
+        )
+    raise InvalidInputError(  # pragma: no cover - the uniform slow-down always ends first
+        f"{pc.kind}: no timing keeps the joint accelerations within the limits per period"
+    )
 
 
 def joint_path(

@@ -33,7 +33,9 @@ from urctl.backends.base import PEN, Robot, SupportsContacts, SupportsPaper, Too
 from urctl.collision import Scene
 from urctl.control.loop import STREAM_ACCEL_LIMIT, Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
-from urctl.errors import InvalidInputError, RobotFaultError, UrctlError
+from urctl.errors import ControlError, InvalidInputError, RobotFaultError, UrctlError
+from urctl.kinematics.ik import ik
+from urctl.kinematics.select import nearest_equivalent
 from urctl.tasks.draw.motion import (
     DEFAULT_BLEND_TOL_M,
     PenPiece,
@@ -313,12 +315,41 @@ def run_drawing(
     def nearest(T: Array, q: Array) -> Array:
         return ctl._nearest_ik(T @ ctl.kin.T_tcp_tool0, q)
 
+    def joints_at(P: Array, q_ref: Array) -> Array:
+        # the controller's nearest IK solution (Controller._nearest_ik), for many points
+        T = np.zeros((len(P), 4, 4))
+        T[:, :3, :3] = R
+        T[:, :3, 3] = P
+        T[:, 3, 3] = 1.0
+        sols = ik(ctl.model, T @ ctl.kin.T_tcp_tool0, q_ref)
+        cand = nearest_equivalent(sols, q_ref[:, None, :], ctl.model.q_min, ctl.model.q_max)
+        dist = np.sum((cand - q_ref[:, None, :]) ** 2, axis=-1)
+        dist = np.where(np.isfinite(dist), dist, np.inf)
+        k = np.argmin(dist, axis=1)
+        out = cand[np.arange(len(P)), k]
+        if not np.all(np.isfinite(out)):
+            raise ControlError("the pen path leaves the reachable workspace")
+        return out
+
     def piece(
         kind: str, P: Array, stops: NDArray[np.bool_], v_tool: float, taper: float = 0.0
     ) -> PenPiece:
         q = joint_path(P, R, ctl.q_cmd, nearest)
         start = START_TAPER_M if kind == "stroke" else 0.0
-        return PenPiece.timed(kind, P, stops, R, q, v_joint, a_joint, v_tool, taper, start)
+        return PenPiece.timed(
+            kind,
+            P,
+            stops,
+            R,
+            q,
+            v_joint,
+            a_joint,
+            v_tool,
+            taper,
+            start,
+            servo_dt=ctl.dt,
+            joints_at=joints_at,
+        )
 
     def clear(pc: PenPiece) -> bool:
         chk = ctl.collision
