@@ -154,7 +154,7 @@ def blend_polyline(
 
 
 #: Least fraction of the acceleration limit at the very end of a tapered piece.
-TAPER_FLOOR = 0.25
+TAPER_FLOOR = 0.4
 
 #: Turns tighter than this radius (m) are approached gently like a piece's end.
 SHARP_RADIUS_M = 0.0003
@@ -444,9 +444,15 @@ class PenPiece:
         the piece is timed again (:func:`_fit_servo_accel`)."""
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
         scale = _taper_scale(points, s, end_taper_m, start_taper_m)
-        pc = cls._timed_with(kind, points, stops, R, q, s, v_joint, a_joint, v_tool, scale)
         if servo_dt is None or len(s) < 2:
-            return pc
+            return cls._timed_with(kind, points, stops, R, q, s, v_joint, a_joint, v_tool, scale)
+        tangents = _tangents(points, s, stops)
+        points, s, q, stops, tangents, scale = _refine(
+            points, s, q, stops, tangents, scale, SERVO_REFINE, joints_at
+        )
+        pc = cls._timed_with(
+            kind, points, stops, R, q, s, v_joint, a_joint, v_tool, scale, tangents
+        )
         return _fit_servo_accel(pc, stops, v_joint, a_joint, v_tool, scale, servo_dt, joints_at)
 
     @classmethod
@@ -462,9 +468,11 @@ class PenPiece:
         a_joint: Array,
         v_tool: float,
         scale: Array | None,
+        tangents: Array | None = None,
     ) -> PenPiece:
         """The piece timed by :func:`topp` with the acceleration limit ``a_joint`` times
-        ``scale (n,)`` per grid point."""
+        ``scale (n,)`` per grid point (``tangents``: the curve's, default
+        :func:`_tangents`)."""
         sd = topp(s, q, v_joint, a_joint, v_tool=v_tool, stops=stops, a_scale=scale)
         t = np.zeros(len(s))
         rest = np.zeros(max(len(s) - 1, 0))
@@ -494,7 +502,9 @@ class PenPiece:
             if not np.all(np.isfinite(dt)):
                 raise InvalidInputError(f"{kind}: the limits leave no speed along the pen path")
             t[1:] = np.cumsum(dt)
-        return cls(kind, points, s, sd, t, R, q, rest, _tangents(points, s, stops))
+        if tangents is None:
+            tangents = _tangents(points, s, stops)
+        return cls(kind, points, s, sd, t, R, q, rest, tangents)
 
     @property
     def duration(self) -> float:
@@ -651,13 +661,15 @@ def _tangents(points: Array, s: Array, stops: NDArray[np.bool_]) -> Array:
 #: Relative slack of the servo-rate acceleration check (:func:`_fit_servo_accel`): the check
 #: samples the very times and joints the controller commands, so only round-off is allowed.
 SERVO_ACCEL_TOL = 1e-6
-#: Each pass lowers the limits around an over-limit period by ``(SERVO_SHRINK / ratio) **
-#: SERVO_SHRINK_POWER``: the speed in a bend goes with the square root of the limit, so a
-#: period whose excess comes from the curve (not the path acceleration) needs the square.
-SERVO_SHRINK = 0.97
-SERVO_SHRINK_POWER = 1.5
+#: Each pass lowers the limits at the grid points an over-limit period spans to
+#: ``SERVO_SHRINK / ratio`` of themselves (small steps: a period's excess falls with the
+#: limit or its square root, and lowering more than needed costs time).
+SERVO_SHRINK = 0.995
 #: Passes of :func:`_fit_servo_accel` before it slows the whole piece instead.
-SERVO_PASSES = 12
+SERVO_PASSES = 40
+#: With a servo period, the pieces are timed on a grid this many times finer than their
+#: points (:func:`_refine`): fewer periods then need lowering (logo: 7.53 -> 7.24 s).
+SERVO_REFINE = 3
 
 
 def _taper_scale(points: Array, s: Array, end_taper_m: float, start_taper_m: float) -> Array | None:
@@ -687,6 +699,54 @@ def _taper_scale(points: Array, s: Array, end_taper_m: float, start_taper_m: flo
     return scale
 
 
+def _refine(
+    points: Array,
+    s: Array,
+    q: Array,
+    stops: NDArray[np.bool_],
+    tangents: Array,
+    scale: Array | None,
+    k: int,
+    joints_at: JointsAt | None,
+) -> tuple[Array, Array, Array, NDArray[np.bool_], Array, Array | None]:
+    """The same curve on a grid ``k`` times finer: each cubic Hermite segment is cut into
+    ``k`` at equal steps of ``s``, the new points and their tangents taken on the segment
+    (so the pieces join into exactly the same curve), their joints from ``joints_at``
+    (default: ``q`` interpolated along ``s``). The timing then sees how the curve (and the
+    joints) bend between the original points."""
+    n = len(s)
+    h = np.diff(s)
+    f = np.arange(k) / k
+    seg = np.repeat(np.arange(n - 1), k)
+    u = np.tile(f, n - 1)[:, None]
+    hh = h[seg][:, None]
+    a, b = points[seg], points[seg + 1]
+    m0, m1 = tangents[seg, 0] * hh, tangents[seg, 1] * hh
+    u2, u3 = u * u, u * u * u
+    p = (2 * u3 - 3 * u2 + 1) * a + (u3 - 2 * u2 + u) * m0 + (3 * u2 - 2 * u3) * b
+    p = p + (u3 - u2) * m1
+    d = ((6 * u2 - 6 * u) * (a - b) + (3 * u2 - 4 * u + 1) * m0 + (3 * u2 - 2 * u) * m1) / hh
+    P = np.concatenate([p, points[-1:]])
+    S = np.concatenate([s[seg] + u[:, 0] * h[seg], s[-1:]])
+    first = u[:, 0] == 0.0
+    P[:-1][first] = points[:-1]  # the original points exactly
+    D = np.concatenate([d, tangents[-1:, 1]])
+    T = np.empty((len(P) - 1, 2, 3))
+    T[:, 0] = D[:-1]
+    T[:, 1] = D[1:]
+    T[:, 0][first] = tangents[:, 0]  # one-sided at the original points, as before
+    T[:, 1][np.r_[first[1:], True]] = tangents[:, 1]
+    St = np.zeros(len(P), dtype=bool)
+    St[:-1][first] = stops[:-1]
+    St[-1] = stops[-1]
+    q_ref = np.stack([np.interp(S, s, q[:, j]) for j in range(q.shape[1])], axis=1)
+    Q = q_ref if joints_at is None else joints_at(P, q_ref)
+    Q[:-1][first] = q[:-1]
+    Q[-1] = q[-1]
+    sc = None if scale is None else np.interp(S, s, scale)
+    return P, S, Q, St, T, sc
+
+
 def _fit_servo_accel(
     pc: PenPiece,
     stops: NDArray[np.bool_],
@@ -701,13 +761,13 @@ def _fit_servo_accel(
 
     Each pass samples the piece once per control period, as the controller streams it
     (:meth:`PenPiece.servo_accel_ratio`), and lowers the limits at the grid points whose
-    segments a period over the limit (by more than :data:`SERVO_ACCEL_TOL`) spans, plus one
-    on either side, then times the piece again. After :data:`SERVO_PASSES` passes the
+    segments a period over the limit (by more than :data:`SERVO_ACCEL_TOL`) spans, then
+    times the piece again. After :data:`SERVO_PASSES` passes the
     limits of the whole piece are lowered instead, which ends (slower means smaller
     accelerations) within a few more passes."""
     n = len(pc.s)
     sc = np.ones(n) if scale is None else np.asarray(scale, float).copy()
-    for k in range(SERVO_PASSES + 40):
+    for k in range(SERVO_PASSES + 20):
         ratio, S = pc.servo_accel_ratio(dt, np.asarray(a_joint, float), joints_at)
         bad = np.flatnonzero(ratio > 1.0 + SERVO_ACCEL_TOL)
         if len(bad) == 0:
@@ -716,16 +776,16 @@ def _fit_servo_accel(
         if k < SERVO_PASSES:
             lo = S[np.maximum(bad - 1, 0)]
             hi = S[np.minimum(bad + 1, len(S) - 1)]
-            i0 = np.maximum(np.searchsorted(pc.s, lo, side="right") - 2, 0)
-            i1 = np.minimum(np.searchsorted(pc.s, hi, side="left") + 1, n - 1)
-            shrink = (SERVO_SHRINK / ratio[bad]) ** SERVO_SHRINK_POWER
+            i0 = np.maximum(np.searchsorted(pc.s, lo, side="right") - 1, 0)
+            i1 = np.minimum(np.searchsorted(pc.s, hi, side="left"), n - 1)
+            shrink = SERVO_SHRINK / ratio[bad]
             for a, b, g in zip(i0, i1, shrink, strict=True):
                 f[a : b + 1] = np.minimum(f[a : b + 1], g)
         else:
-            f[:] = (SERVO_SHRINK / float(ratio.max())) ** SERVO_SHRINK_POWER
+            f[:] = (SERVO_SHRINK / float(ratio.max())) ** 2
         sc = sc * f
         pc = PenPiece._timed_with(
-            pc.kind, pc.points, stops, pc.R, pc.q, pc.s, v_joint, a_joint, v_tool, sc
+            pc.kind, pc.points, stops, pc.R, pc.q, pc.s, v_joint, a_joint, v_tool, sc, pc.tangents
         )
     raise InvalidInputError(  # pragma: no cover - the uniform slow-down always ends first
         f"{pc.kind}: no timing keeps the joint accelerations within the limits per period"
