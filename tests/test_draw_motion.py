@@ -141,3 +141,141 @@ def test_compiled_and_python_topp_passes_agree():
     )
     rest = (np.full(6, 1.0), np.full((60, 6), 8.0), np.full(60, 1e30), 0.0, 0.0)
     assert np.allclose(kernel(*args, *rest), py(*args, *rest), rtol=1e-12, atol=1e-15)
+
+
+# --- issue 15: the streamed joint accelerations stay within the limit between grid points ---
+
+UR5 = None
+
+
+def _ur5():
+    global UR5
+    if UR5 is None:
+        from urctl.models import model
+
+        UR5 = model("ur5")
+    return UR5
+
+
+#: The pen's orientation (tool z down) and where the test strokes lie (a UR5's desk).
+R_DOWN = np.diag([1.0, -1.0, -1.0])
+ORIGIN = np.array([-0.45, 0.10, 0.05])
+DT = 0.002  # the controller's period (s)
+A_LIM = 20.0  # rad/s^2, the drawing's joint acceleration limit
+V_JOINT = 0.95 * 0.5 * np.array([3.14, 3.14, 3.14, 3.14, 3.14, 3.14])
+
+
+def _nearest(P, q_ref):
+    """The IK solutions of flange positions ``P (m, 3)`` (pen down) nearest ``q_ref``, as the
+    controller picks them."""
+    from urctl.kinematics.ik import ik
+    from urctl.kinematics.select import nearest_equivalent
+
+    m = _ur5()
+    T = np.zeros((len(P), 4, 4))
+    T[:, :3, :3] = R_DOWN
+    T[:, :3, 3] = P
+    T[:, 3, 3] = 1.0
+    cand = nearest_equivalent(ik(m, T, q_ref), q_ref[:, None, :], m.q_min, m.q_max)
+    d = np.where(np.isfinite(cand).all(-1), np.sum((cand - q_ref[:, None]) ** 2, -1), np.inf)
+    return cand[np.arange(len(P)), np.argmin(d, axis=1)]
+
+
+def _piece(kind, P, stops, q0, servo):
+    q = motion.joint_path(P, R_DOWN, q0, lambda T, q: _nearest(T[None, :3, 3], q[None])[0])
+    taper = (0.002, 0.001) if kind == "stroke" else (0.0, 0.0)
+    kw = {"servo_dt": DT, "joints_at": _nearest} if servo else {}
+    v_tool = 0.25 if kind == "stroke" else 0.5
+    return PenPiece.timed(
+        kind, P, stops, R_DOWN, q, V_JOINT, np.full(6, A_LIM), v_tool, *taper, **kw
+    )
+
+
+def _streamed(pieces):
+    """The joint commands a controller streams through ``pieces`` in a row: each piece's
+    ``sample(k dt)``, ``k = 1..`` until the first at or past its end, solved by IK nearest
+    the previous command (scalar sampling, independent of the vectorised check)."""
+    q = pieces[0].q[0].copy()
+    out = [q]
+    for pc in pieces:
+        k = 1
+        while True:
+            T, _ = pc.sample(k * DT)
+            q = _nearest(T[None, :3, 3], q[None])[0]
+            out.append(q)
+            if k * DT >= pc.duration:
+                break
+            k += 1
+    Q = np.array(out)
+    Q = np.vstack([Q[:1], Q, Q[-1:]])  # at rest before and after
+    return (Q[2:] - 2.0 * Q[1:-1] + Q[:-2]) / DT**2
+
+
+def _random_drawing(rng):
+    """A few random strokes on the desk (m): tight zigzags, a spiral, tiny strokes, and the
+    hops between them (as a drawing run strings them)."""
+    strokes = []
+    # zigzag: turns of up to 165 degrees (cusps start at 170), segments of 0.5-8 mm
+    n = rng.integers(4, 9)
+    heading = rng.uniform(0, 2 * np.pi)
+    p = [np.zeros(2)]
+    for _ in range(n):
+        heading += rng.choice([-1, 1]) * rng.uniform(0.3, np.radians(165))
+        p.append(p[-1] + rng.uniform(0.0005, 0.008) * np.array([np.cos(heading), np.sin(heading)]))
+    strokes.append(np.array(p))
+    # spiral from 15 mm down to 1 mm radius, 1-3 turns, 0.3-1 mm between its points
+    turns = rng.uniform(1, 3)
+    th = np.arange(0, turns * 2 * np.pi, rng.uniform(0.05, 0.2))
+    r = np.linspace(0.015, 0.001, len(th))
+    strokes.append(0.02 + np.c_[r * np.cos(th), r * np.sin(th)])
+    # tiny strokes: 2-4 points within 0.3-2 mm
+    for _ in range(2):
+        m = rng.integers(2, 5)
+        strokes.append(rng.uniform(-0.03, 0.03, 2) + rng.uniform(-0.001, 0.001, (m, 2)))
+    return [ORIGIN + np.c_[s, np.zeros(len(s))] for s in strokes]
+
+
+def _pieces(strokes, servo):
+    m = _ur5()
+    q = _nearest(strokes[0][:1], m.home[None])[0]
+    up = np.array([0.0, 0.0, 1.0])
+    out = []
+    for k, S in enumerate(strokes):
+        if k:
+            H, t_max = hop_points(strokes[k - 1][-1], S[0], up, 0.005, 0.002)
+            Hd, stops = blend_polyline(H, np.inf, t_max)
+            out.append(_piece("hop", Hd, stops, q, servo))
+            q = out[-1].q[-1]
+        P, stops = smooth_polyline(S, 2e-4)
+        out.append(_piece("stroke", P, stops, q, servo))
+        q = out[-1].q[-1]
+    return out
+
+
+#: Streamed accelerations may exceed the limit by this fraction: the check in the timing
+#: samples the same times and IK (round-off only; the timing allows 1e-6 of it).
+ACCEL_SLACK = 1e-6
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_streamed_joint_accelerations_stay_within_the_limit(seed):
+    pieces = _pieces(_random_drawing(np.random.default_rng(seed)), servo=True)
+    acc = _streamed(pieces)
+    assert np.max(np.abs(acc)) <= A_LIM * (1.0 + ACCEL_SLACK)
+    # the vectorised samples the check uses are the controller's own (1e-12 m: round-off)
+    for pc in pieces:
+        t = np.linspace(0.0, pc.duration * 1.01, 37)
+        S = pc.s_at(t)
+        assert np.allclose(S, [pc.at(x)[0] for x in t], rtol=0, atol=1e-12)
+        P = pc.points_at(S)
+        assert np.allclose(P, [pc.sample(x)[0][:3, 3] for x in t], rtol=0, atol=1e-12)
+
+
+def test_without_the_servo_check_the_grid_timing_exceeds_the_limit_between_points():
+    # the same drawings timed only at the grid points: over 20 % above the limit somewhere
+    # (1.8-3.3x on these seeds), so the test above has teeth
+    worst = max(
+        np.max(np.abs(_streamed(_pieces(_random_drawing(np.random.default_rng(s)), False))))
+        for s in (0, 1, 2)
+    )
+    assert worst > 1.2 * A_LIM
