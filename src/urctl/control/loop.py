@@ -517,6 +517,8 @@ class Controller(TimedMixin, RouteMixin):
         the law finishes at the goal."""
         dt, p = self.dt, self.params
         q_ik_prev = [self.q_cmd.copy()]
+        ik_ahead: list[Array | None] = [None]  # the IK of the next period's sample
+        ff_wanted = isinstance(self.robot, SupportsServoFeedForward)
 
         def by_law(t_rel: float, st: Any, Tg: Array) -> Array:
             if path is not None:
@@ -526,8 +528,13 @@ class Controller(TimedMixin, RouteMixin):
             else:
                 ff_cur = np.zeros(6)
                 xi = self.kin.error_twist(st, Tg)
-            dq = law(st.J_body, xi, ff_cur, st.singularity, dt, p)
-            return self.q_cmd + self._accel_limited(dq)
+            dq = self._accel_limited(law(st.J_body, xi, ff_cur, st.singularity, dt, p))
+            if ff_wanted and path is not None and t_rel < path.duration:
+                # along a path: the step's velocity (extrapolated to the period's end) and
+                # acceleration as the servo's feed-forward
+                acc = (dq - self._dq_prev) / (dt * dt)
+                self._ff = (dq / dt + 0.5 * dt * acc, acc)
+            return self.q_cmd + dq
 
         def along(
             tr: JointTrajectory | WaypointTrajectory | TimedPath,
@@ -556,9 +563,20 @@ class Controller(TimedMixin, RouteMixin):
         def ik_along_path(t_rel: float, st: Any, Tg: Array) -> Array:
             if t_rel >= path.duration:
                 return by_law(t_rel, st, Tg)
-            Tn, _ = path.sample(t_rel + dt)
-            q_ik_prev[0] = self._nearest_ik(Tn @ self.kin.T_tcp_tool0, q_ik_prev[0])
-            return q_ik_prev[0]
+            q_now = q_ik_prev[0]
+            q_next = ik_ahead[0]
+            if q_next is None:
+                Tn, _ = path.sample(t_rel + dt)
+                q_next = self._nearest_ik(Tn @ self.kin.T_tcp_tool0, q_now)
+            q_ik_prev[0] = q_next
+            if ff_wanted:
+                # the path's joint velocity at the period's end and its acceleration over
+                # the period, from the IK of the next sample too (kept for the next period)
+                T2, _ = path.sample(t_rel + 2.0 * dt)  # the path's end once past it
+                q2 = self._nearest_ik(T2 @ self.kin.T_tcp_tool0, q_next)
+                ik_ahead[0] = q2
+                self._ff = ((q2 - q_now) / (2.0 * dt), (q2 - 2.0 * q_next + q_now) / (dt * dt))
+            return q_next
 
         if traj is not None:
             return along(traj)
