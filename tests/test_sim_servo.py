@@ -46,3 +46,47 @@ def test_feed_forward_tracks_a_ramp_far_closer():
     # measured: 3.0 mrad without, 0.3 mrad with; a factor 4 leaves room for other physics
     # settings, 1 mrad bounds the result (0.8 mm at the UR5's reach)
     assert ff < plain / 4 and ff < 1e-3
+
+
+class _PlainServo:
+    """A SimRobot without ``servo_ff``: the controller then streams plain references."""
+
+    def __init__(self, inner: SimRobot) -> None:
+        self._inner = inner
+
+    def __getattr__(self, name: str):
+        if name == "servo_ff":
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+
+def _follow_circle(method: str, ff: bool) -> float:
+    """Largest TCP tracking error (m) following a 15 mm pen circle at the drawing's limits."""
+    from urctl.backends.base import PEN
+    from urctl.control.loop import Controller
+    from urctl.control.schemes import ControlParams
+    from urctl.tasks.draw.motion import PenPiece, joint_path, smooth_polyline
+
+    robot = SimRobot(tool=PEN)
+    try:
+        ctl = Controller(robot if ff else _PlainServo(robot), method, ControlParams(), tool=PEN)
+        T0 = ctl.tcp_pose(ctl.q_cmd)
+        th = np.linspace(0.0, 2.0 * np.pi, 120)
+        P = T0[:3, 3] + 0.015 * np.c_[np.cos(th) - 1.0, np.sin(th), 0.0 * th]
+        P, stops = smooth_polyline(P, 2e-4)
+        R = T0[:3, :3]
+        q = joint_path(P, R, ctl.q_cmd, lambda T, q: ctl._nearest_ik(T @ ctl.kin.T_tcp_tool0, q))
+        v = 0.95 * 0.5 * robot.model.qd_max
+        pc = PenPiece.timed("stroke", P, stops, R, q, v, np.full(6, 20.0), 0.25, servo_dt=ctl.dt)
+        return ctl.follow(pc, settle=False).max_tracking_error_m
+    finally:
+        robot.close()
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("method", ["ik", "rr"])
+def test_the_controller_feeds_a_pen_path_forward(method):
+    plain, ff = _follow_circle(method, False), _follow_circle(method, True)
+    # measured (ik / rr): 0.54 / 0.61 mm without, 0.15 / 0.34 mm with (rr's law corrects
+    # what is left); 0.7 of it leaves room for other physics settings, 0.4 mm bounds it
+    assert ff < 0.7 * plain and ff < 4e-4, (plain, ff)
