@@ -62,6 +62,11 @@ def test_every_stroke_is_drawn_once_in_order(method):
     down = 0.040 + np.hypot(20, 5) * 1e-3 + 2 * np.hypot(5, 10) * 1e-3
     assert rep.pen_down_length_m == pytest.approx(down, abs=1e-9)
     assert rep.collisions == 0 and rep.fault is None
+    # the pen moves are timed at the streaming bound, and the report names both bounds; no
+    # streamed period's joint acceleration exceeds it (1e-6: the timing's round-off slack)
+    assert rep.joint_accel_limit == 20.0 and rep.model_qdd_max == float(UR5.qdd_max.min())
+    assert 0.5 < rep.max_joint_accel_ratio <= 1.0 + 1e-6
+    assert rep.to_dict()["max_joint_accel_ratio"] == rep.max_joint_accel_ratio
 
 
 def test_resume_from_a_stroke_draws_only_the_rest():

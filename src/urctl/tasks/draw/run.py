@@ -56,10 +56,13 @@ DEFAULT_PEN_SPEED = 0.25
 #: hop's time grows like the square root of this plus the press depth.
 DEFAULT_LIFT_M = 0.005
 #: Default joint acceleration limit (rad/s^2) of the pen motion: the bound the controller
-#: puts on every streamed step (``STREAM_ACCEL_LIMIT``), above the model's ``qdd_max``
-#: (a planning value for large joint moves). Pen moves are millimetres long, so they are
-#: bound by acceleration, not speed: at ``qdd_max`` a drawing takes sqrt(20 / qdd_max)
-#: times longer. In simulation the camera drawing at 20 rad/s^2 peaks at 84 N m (the
+#: puts on every streamed step of its step laws (``STREAM_ACCEL_LIMIT`` in
+#: :mod:`urctl.control.loop`), not the model's ``qdd_max`` (8 rad/s^2 on every model: the
+#: planning value of joint moves, pick-and-place's transfers and a drawing's approach). Pen
+#: moves are millimetres long, so they are bound by acceleration, not speed: at
+#: ``qdd_max`` the camera drawing takes 85 s instead of 54 s. The pen pieces are timed so
+#: that no streamed period exceeds it (``PenPiece.timed(servo_dt=...)``); the report
+#: names both bounds. In simulation the camera drawing at 20 rad/s^2 peaks at 84 N m (the
 #: effort limit is 150 N m) with joint tracking errors under 3 mrad.
 DEFAULT_JOINT_ACCEL = STREAM_ACCEL_LIMIT
 #: A stroke starts gently: its acceleration limit ramps up over this first length (m), so
@@ -148,6 +151,14 @@ class DrawReport:
     planned_time_s: float = 0.0
     #: the timed pen pieces drawn (strokes, hops, lifts, lowerings), in order
     pieces: list[PenPiece] = field(default_factory=list, repr=False)
+    #: the joint acceleration bound (rad/s^2) the pen motion was timed at, and the model's
+    #: planning value ``qdd_max`` (the approach and planned transfers use that one)
+    joint_accel_limit: float = 0.0
+    model_qdd_max: float = 0.0
+    #: largest commanded joint acceleration over one control period (second difference of
+    #: the streamed joint commands / period^2) during the pen pieces, over
+    #: ``joint_accel_limit``
+    max_joint_accel_ratio: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -176,6 +187,9 @@ class DrawReport:
                 "other": self.other_time_s,
                 "pen_pieces_lower_bound": self.planned_time_s,
             },
+            "joint_accel_limit_rad_s2": self.joint_accel_limit,
+            "model_qdd_max_rad_s2": self.model_qdd_max,
+            "max_joint_accel_ratio": self.max_joint_accel_ratio,
             "collision_detail": self.collision_detail,
             "message": self.message,
             "fault": self.fault,
@@ -488,7 +502,38 @@ def run_drawing(
         other_time_s=timing["other"],
         planned_time_s=timing["planned"],
         pieces=pieces,
+        joint_accel_limit=float(np.min(a_joint)),
+        model_qdd_max=float(np.min(robot.model.qdd_max)),
+        max_joint_accel_ratio=_accel_ratio(results, a_joint, ctl.dt),
     )
+
+
+#: The move names of pen pieces (strokes, hops, pen up/down, lifts) in a drawing's results.
+_PEN_MOVES = ("stroke ", "hop to ", "pen up ", "pen down ", "lift pen")
+
+
+def _accel_ratio(results: list[MoveResult], a_joint: Array, dt: float) -> float:
+    """Largest commanded joint acceleration over one period during the pen pieces (second
+    differences of the moves' logged commands, one per period), over ``a_joint``."""
+    qs: list[Array] = []
+    pen: list[bool] = []
+    t_last = -np.inf
+    for r in results:
+        a = r.log.arrays()
+        is_pen = r.name.startswith(_PEN_MOVES)
+        for t, q in zip(a["t"], a["q_cmd"], strict=True):
+            if t <= t_last + 1e-9:  # a move's first row repeats the one before's last
+                qs[-1] = q
+                continue
+            t_last = t
+            qs.append(q)
+            pen.append(is_pen)
+    if len(qs) < 3:
+        return 0.0
+    Q = np.asarray(qs)
+    dd = np.abs(Q[2:] - 2.0 * Q[1:-1] + Q[:-2]) / (dt * dt * np.asarray(a_joint, float))
+    sel = np.asarray(pen[1:-1])
+    return float(np.max(dd[sel])) if np.any(sel) else 0.0
 
 
 def _tcp_deviation(
