@@ -13,7 +13,7 @@ the UR5 on the kinematic backend (``--quick``: smiley and logo only). Per drawin
   on the joint path of every timed pen piece this run drew (the same geometric path:
   the smoothed strokes and the blended hops), stopping where the pieces stop, under the same
   joint limits (``speed x qd_max`` without the 5 % margin, the drawing's joint acceleration
-  limit) but without the pen-speed bound and the gentle starts and stops; plus this run's
+  limit: 20 rad/s^2, the controller's streaming bound, not the model's ``qdd_max``) but without the pen-speed bound and the gentle starts and stops; plus this run's
   own approach time (the move from home to above the first stroke);
 * ``today``: the same drawing run by the tree at ``today_src`` (default ``/work/main/src``)
   in a subprocess with that tree's defaults, in the same run.
@@ -166,6 +166,9 @@ def run_ours(image: str, paper: str, method: str, backend: str) -> dict[str, Any
         "max_path_deviation_m": rep.max_path_deviation_m,
         "collisions": rep.collisions,
         "max_joint_speed_ratio": rep.max_joint_speed_ratio,
+        "joint_accel_limit": rep.joint_accel_limit,
+        "model_qdd_max": rep.model_qdd_max,
+        "max_joint_accel_ratio": rep.max_joint_accel_ratio,
         "message": rep.message,
     }
 
@@ -212,6 +215,8 @@ def main() -> int:
             f"{sp['other_s']:.1f}), toppra bound {r['toppra_bound_s']:.1f} s, planner's "
             f"{r['planner_bound_s']:.1f} s, today {r['today_s']:.1f} s "
             f"({r['speedup']:.1f}x); pen within {dev * 1000:.3f} mm, "
+            f"joint accelerations up to {r['max_joint_accel_ratio']:.3f} of "
+            f"{r['joint_accel_limit']:g} rad/s^2 (model qdd_max {r['model_qdd_max']:g}), "
             f"collisions {r['collisions']}, wall {r['wall_s']:.1f} s",
             flush=True,
         )

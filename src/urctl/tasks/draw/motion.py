@@ -18,7 +18,16 @@ limits and a tool-speed limit, computed on the IK joint path of the samples by
 reachability analysis (TOPP-RA: a backward pass of the largest controllable ``sd^2`` per
 grid point, then a forward pass taking the largest admissible acceleration), so the pen
 runs at the highest speed the limits allow and slows only where the curve bends (its
-curvature and the joints' accelerations decide). Units: m, s, rad.
+curvature and the joints' accelerations decide).
+
+The pass meets the limits at its grid points only; between them the curve bends too. So a
+piece timed for a controller (``servo_dt``: its period) is timed on a grid three times finer
+cut from the same curve, then sampled once per period as the controller streams it (the
+very times, and the IK of the very poses): wherever a period's joint acceleration (second
+difference of the commands / period^2) exceeds the limit, the limit is lowered at the grid
+points that period spans and the piece is timed again, until no period exceeds it (within
+1e-6, round-off). Without this, 4 % of the camera drawing's pen-down periods were more than
+20 % over the limit (up to 2.9x). Units: m, s, rad.
 """
 
 from __future__ import annotations
