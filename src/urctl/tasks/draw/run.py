@@ -60,7 +60,7 @@ DEFAULT_LIFT_M = 0.005
 #: :mod:`urctl.control.loop`), not the model's ``qdd_max`` (8 rad/s^2 on every model: the
 #: planning value of joint moves, pick-and-place's transfers and a drawing's approach). Pen
 #: moves are millimetres long, so they are bound by acceleration, not speed: at
-#: ``qdd_max`` the camera drawing takes 85 s instead of 54 s. The pen pieces are timed so
+#: ``qdd_max`` the camera drawing takes 84 s instead of 54 s. The pen pieces are timed so
 #: that no streamed period exceeds it (``PenPiece.timed(servo_dt=...)``); the report
 #: names both bounds. In simulation the camera drawing at 20 rad/s^2 peaks at 84 N m (the
 #: effort limit is 150 N m) with joint tracking errors under 3 mrad.
