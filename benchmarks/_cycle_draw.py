@@ -1,6 +1,8 @@
 """Drawing half of the cycle-time benchmark (issue 15), imported by ``benchmarks/cycle_time.py``
 (``run(quick, today_src)`` returns its rows); also runs alone:
-``.venv/bin/python benchmarks/_cycle_draw.py [--quick] [--today /work/main/src]``.
+``.venv/bin/python benchmarks/_cycle_draw.py [--quick] [--today /work/main/src]``
+(``--backend sim --no-today [--only camera]``: the drawings in simulation, with the share of
+the plan left without ink).
 
 Drawings: scikit-image's ``camera`` photo on A4 (``ik``, when scikit-image is installed),
 the demo's smiley (120x120 mm, ``ik``) and logo (150x150 mm, ``rr``), speed fraction 0.5,
@@ -21,6 +23,7 @@ the UR5 on the kinematic backend (``--quick``: smiley and logo only). Per drawin
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import subprocess
@@ -144,6 +147,7 @@ def run_ours(image: str, paper: str, method: str, backend: str) -> dict[str, Any
     w = time.perf_counter()
     rep = run_drawing(robot, plan.strokes, T, method, settings, ControlParams(speed_fraction=speed))
     wall = time.perf_counter() - w
+    uninked = uninked_fraction(robot.pen_trace(), plan.strokes) if backend == "sim" else None
     vm = speed * m.qd_max
     am = m.qdd_max if settings.joint_accel is None else np.full(6, settings.joint_accel)
     t0 = time.perf_counter()
@@ -169,20 +173,58 @@ def run_ours(image: str, paper: str, method: str, backend: str) -> dict[str, Any
         "joint_accel_limit": rep.joint_accel_limit,
         "model_qdd_max": rep.model_qdd_max,
         "max_joint_accel_ratio": rep.max_joint_accel_ratio,
+        "uninked_fraction": uninked,
         "message": rep.message,
     }
 
 
-def run(quick: bool = False, today_src: str = "/work/main/src") -> list[dict[str, Any]]:
-    """The drawing rows (one per drawing, kinematic backend)."""
+def uninked_fraction(trace: Any, strokes_mm: list[Any], gap_m: float = 0.75e-3) -> float:
+    """Fraction of the plan's length (strokes in mm) with no ink within ``gap_m``: the ink
+    is the sim's pen trace, consecutive contacts (one control period apart) joined."""
+    from scipy.spatial import cKDTree
+
+    P, t = trace.points[:, :2], trace.time_s
+    if len(P) == 0:
+        return 1.0
+    ink = [P[:1]]
+    for i in range(1, len(P)):
+        if t[i] - t[i - 1] < 0.0025:  # the next period: the pen drew a line between them
+            k = max(1, int(np.ceil(np.linalg.norm(P[i] - P[i - 1]) / 1e-4)))
+            ink.append(P[i - 1] + np.arange(1, k + 1)[:, None] / k * (P[i] - P[i - 1]))
+        else:
+            ink.append(P[i : i + 1])
+    tree = cKDTree(np.concatenate(ink))
+    total = missing = 0.0
+    for S in strokes_mm:
+        S = np.asarray(S, float) * 1e-3
+        for a, b in itertools.pairwise(S):
+            L = float(np.linalg.norm(b - a))
+            k = max(1, int(np.ceil(L / 1e-4)))
+            d, _ = tree.query(a + (np.arange(k) + 0.5)[:, None] / k * (b - a))
+            total += L
+            missing += L * float(np.mean(d > gap_m))
+    return missing / total if total > 0 else 0.0
+
+
+def run(
+    quick: bool = False,
+    today_src: str | None = "/work/main/src",
+    backend: str = "kinematic",
+    only: str | None = None,
+) -> list[dict[str, Any]]:
+    """The drawing rows (one per drawing; ``today_src`` None: no run of another tree;
+    ``only``: that drawing alone)."""
     rows = []
     for name, image, paper, method in drawings(quick):
-        ours = run_ours(image, paper, method, "kinematic")
-        today = _today(today_src, image, paper, method, "kinematic")
+        if only is not None and name != only:
+            continue
+        ours = run_ours(image, paper, method, backend)
+        nan = {"robot_time_s": float("nan"), "success": None}
+        today = nan if today_src is None else _today(today_src, image, paper, method, backend)
         rows.append(
             {
                 "task": f"draw {name}",
-                "backend": "kinematic",
+                "backend": backend,
                 "method": method,
                 "speed": 0.5,
                 **ours,
@@ -200,9 +242,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smiley and logo only")
     ap.add_argument("--today", default="/work/main/src", help="source tree of today's urctl")
+    ap.add_argument("--no-today", action="store_true", help="skip the run of --today's tree")
+    ap.add_argument("--backend", default="kinematic", choices=["kinematic", "sim"])
+    ap.add_argument("--only", choices=["camera", "smiley", "logo"], help="one drawing")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    rows = run(args.quick, args.today)
+    rows = run(args.quick, None if args.no_today else args.today, args.backend, args.only)
     if args.json:
         print(json.dumps(rows, indent=2, default=float))
         return 0
@@ -217,7 +262,12 @@ def main() -> int:
             f"({r['speedup']:.1f}x); pen within {dev * 1000:.3f} mm, "
             f"joint accelerations up to {r['max_joint_accel_ratio']:.3f} of "
             f"{r['joint_accel_limit']:g} rad/s^2 (model qdd_max {r['model_qdd_max']:g}), "
-            f"collisions {r['collisions']}, wall {r['wall_s']:.1f} s",
+            f"collisions {r['collisions']}, wall {r['wall_s']:.1f} s"
+            + (
+                ""
+                if r["uninked_fraction"] is None
+                else f", {r['uninked_fraction'] * 100:.3f} % of the plan without ink within 0.75 mm"
+            ),
             flush=True,
         )
     return 0
