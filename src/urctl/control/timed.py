@@ -10,6 +10,11 @@ straight move); any other leg is a planned collision-free joint path to an IK so
 its goal (``ik``: the selection policy's; rr/tj/dls: the current arm branch's when it has
 one). Corners are blended only where the blend is collision-free (else a smaller radius,
 else a stop).
+
+While the gripper carries an object, ``tcp_accel_max`` bounds the TCP's linear acceleration
+(m/s^2) along the whole motion: every leg and blend is then timed by
+:func:`~urctl.trajectory.timing.time_optimal` under that Cartesian limit too (the
+synchronised joint motion between straight legs, which follows no fixed path, is not used).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 
-__all__ = ["LIMIT_MARGIN", "STRAIGHT_STEP_M", "Leg", "TimedMixin", "TimedPlan"]
+__all__ = ["LIMIT_MARGIN", "STRAIGHT_STEP_M", "CarryLimit", "Leg", "TimedMixin", "TimedPlan"]
 
 #: Sample spacing (m, rad) of a straight leg's TCP line.
 STRAIGHT_STEP_M = 0.002
@@ -66,6 +71,26 @@ class Leg:
     name: str
 
 
+@dataclass(frozen=True)
+class CarryLimit:
+    """What a held object allows (:meth:`TimedMixin.move_through`'s ``carry``).
+
+    Attributes:
+        accel_max: TCP linear acceleration limit (m/s^2), e.g. the grip's friction cone
+            with a safety factor.
+        creep_s: the grip's creep time (s): a held object slides in the fingers at about
+            ``creep_s`` times the velocity-dependent (centripetal and Coriolis) part of the
+            TCP's acceleration, ``Jdot qd``, in the fingers' plane (0: it does not creep).
+        slip_budget_m: the slip (m) a motion may cause by that creep; a motion predicted to
+            slip more is slowed down uniformly (time scaled by ``k``: the creep's velocity
+            falls as ``1/k^2``, its duration grows as ``k``, so the slip as ``1/k``).
+    """
+
+    accel_max: float
+    creep_s: float = 0.0
+    slip_budget_m: float = 1e-3
+
+
 @dataclass
 class TimedPlan:
     """What a blended move planned (for reports and benchmarks).
@@ -87,6 +112,10 @@ class TimedPlan:
     kind: str
     q: Array
     legs: list[Leg] = field(default_factory=list)
+    #: Slip (m) of a held object the creep model predicts for this motion (0: not held).
+    predicted_slip_m: float = 0.0
+    #: How much the motion was slowed for the held object's creep (1: not at all).
+    time_scale: float = 1.0
 
 
 class TimedMixin:
@@ -100,6 +129,10 @@ class TimedMixin:
     params: Any
     T_tool0_tcp: Array
     scene: Any
+    #: TCP acceleration limit (m/s^2) of the motion being planned (None: no limit).
+    _tcp_accel_max: float | None = None
+    #: Uniform time scale of the motion being planned (speed limits / k, accelerations / k^2).
+    _time_scale: float = 1.0
 
     if TYPE_CHECKING:  # provided by Controller and RouteMixin
 
@@ -166,9 +199,48 @@ class TimedMixin:
             return False
         return all(chk.edge_free(a, b) for a, b in itertools.pairwise(Q))
 
-    def plan_through(self, legs: list[Leg], blend_radius_m: Any) -> TimedPlan:
+    def plan_through(
+        self,
+        legs: list[Leg],
+        blend_radius_m: Any,
+        *,
+        tcp_accel_max: float | None = None,
+        carry: CarryLimit | None = None,
+    ) -> TimedPlan:
         """The blended, timed joint path from the current command through ``legs`` (see
         :meth:`move_through`), without moving."""
+        if carry is not None:
+            tcp_accel_max = (
+                carry.accel_max if tcp_accel_max is None else min(tcp_accel_max, carry.accel_max)
+            )
+            if not (carry.creep_s >= 0 and carry.slip_budget_m > 0):
+                raise InvalidInputError("a carry limit needs creep_s >= 0 and slip_budget_m > 0")
+        if tcp_accel_max is not None and not (np.isfinite(tcp_accel_max) and tcp_accel_max > 0):
+            raise InvalidInputError(
+                f"tcp_accel_max must be a positive number of m/s^2, got {tcp_accel_max}"
+            )
+        self._tcp_accel_max = tcp_accel_max
+        try:
+            plan = self._plan_through(legs, blend_radius_m)
+            if carry is None or carry.creep_s == 0:
+                return plan
+            a_lim = carry.accel_max if tcp_accel_max is None else tcp_accel_max
+            k = 1.0
+            for attempt in range(4):  # the slip falls as 1/k; round-off and re-planning aside
+                slip = predicted_slip(self.model, self.T_tool0_tcp, plan.traj, carry.creep_s)
+                plan.predicted_slip_m, plan.time_scale = slip, k
+                if slip <= carry.slip_budget_m or attempt == 3:
+                    break
+                k *= 1.02 * slip / carry.slip_budget_m
+                self._time_scale = k
+                self._tcp_accel_max = a_lim / (k * k)
+                plan = self._plan_through(legs, blend_radius_m)
+            return plan
+        finally:
+            self._tcp_accel_max = None
+            self._time_scale = 1.0
+
+    def _plan_through(self, legs: list[Leg], blend_radius_m: Any) -> TimedPlan:
         pieces: list[Array] = []
         q = self.q_cmd.copy()
         for leg in legs:
@@ -182,8 +254,7 @@ class TimedMixin:
             pieces.append(piece)
             q = piece[-1]
         p = self.params
-        vm = LIMIT_MARGIN * p.speed_fraction * self.model.qd_max
-        am = LIMIT_MARGIN * self.model.qdd_max
+        vm, am = self._limits()
         lower = sum(
             self._time(pc, leg.straight).duration for pc, leg in zip(pieces, legs, strict=True)
         )
@@ -194,6 +265,10 @@ class TimedMixin:
             traj = self._time(pieces[0], legs[0].straight)
             return TimedPlan(pieces, traj, 0.0, lower, "single", pieces[0], legs)
         via = self._via(pieces, legs, radii, vm, am)
+        if via is not None and self._tcp_accel_max is not None:
+            # the synchronised motion follows no fixed path: keep it only within the limit
+            if _max_tcp_accel(self.model, self.T_tool0_tcp, via[0]) > self._tcp_accel_max:
+                via = None
         if via is not None:
             traj, blending, q = via
             return TimedPlan(pieces, traj, blending, lower, "via", q, legs)
@@ -204,8 +279,16 @@ class TimedMixin:
             T_tool0_tcp=self.T_tool0_tcp,
             check=self._blend_ok,
         )
-        kw = {"tool_speed_max": p.max_speed, "model": self.model, "T_tool0_tcp": self.T_tool0_tcp}
-        traj = time_optimal(bp.q, vm, am, **kw)
+        traj = time_optimal(
+            bp.q,
+            vm,
+            am,
+            # a carrying motion: the grip's acceleration limit, not the straight moves' cap
+            tool_speed_max=p.max_speed if self._tcp_accel_max is None else None,
+            tcp_accel_max=self._tcp_accel_max,
+            model=self.model,
+            T_tool0_tcp=self.T_tool0_tcp,
+        )
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(bp.q, axis=0), axis=1))])
         blending = 0.0
         for i0, i1 in bp.blend_ranges:
@@ -214,22 +297,22 @@ class TimedMixin:
         return TimedPlan(pieces, traj, blending, lower, "blend", bp.q, legs)
 
     def _limits(self) -> tuple[Array, Array]:
-        vm = LIMIT_MARGIN * self.params.speed_fraction * self.model.qd_max
-        return vm, LIMIT_MARGIN * self.model.qdd_max
+        k = self._time_scale
+        vm = LIMIT_MARGIN * self.params.speed_fraction * self.model.qd_max / k
+        return vm, LIMIT_MARGIN * self.model.qdd_max / (k * k)
 
     def _time(
         self, piece: Array, straight: bool, v_start: float = 0.0, v_end: float | None = 0.0
     ) -> TimedPath:
         """Time-optimal timing of one leg's path (a straight leg also under the TCP speed
-        cap ``params.max_speed``; joint legs only under the joint limits, like UR's moveJ)."""
+        cap ``params.max_speed``; joint legs only under the joint limits, like UR's moveJ;
+        both under the TCP acceleration limit of a carrying motion)."""
         vm, am = self._limits()
-        kw: dict[str, Any] = {}
+        kw: dict[str, Any] = {"model": self.model, "T_tool0_tcp": self.T_tool0_tcp}
         if straight:
-            kw = {
-                "tool_speed_max": self.params.max_speed,
-                "model": self.model,
-                "T_tool0_tcp": self.T_tool0_tcp,
-            }
+            kw["tool_speed_max"] = self.params.max_speed
+        if self._tcp_accel_max is not None:
+            kw["tcp_accel_max"] = self._tcp_accel_max
         return time_optimal(piece, vm, am, v_start=v_start, v_end=v_end, **kw)
 
     def _via(
@@ -311,16 +394,26 @@ class TimedMixin:
         return out
 
     def move_through(
-        self, legs: list[Leg], *, blend_radius_m: Any = 0.05, settle: bool = True
+        self,
+        legs: list[Leg],
+        *,
+        blend_radius_m: Any = 0.05,
+        settle: bool = True,
+        tcp_accel_max: float | None = None,
+        carry: CarryLimit | None = None,
     ) -> tuple[list[MoveResult], TimedPlan]:
         """Move the TCP through ``legs`` in one time-optimal motion: every leg's goal but the
         last is passed through on a blend of at most ``blend_radius_m`` (m, TCP distance
         from the goal), the last is reached exactly (the scheme's law settles there when
         ``settle``); or one radius per corner, or ``(corners, 2)`` cut distances on the
         incoming and outgoing side of each (:func:`urctl.trajectory.blend.blend_paths`).
+        ``tcp_accel_max`` (m/s^2): the planned TCP linear acceleration stays within it (a
+        carried object's grip; None: only the joint limits and the straight legs' speed);
+        ``carry``: a held object's limits (:class:`CarryLimit`: its acceleration limit, and
+        the motion slowed until its predicted creep is within the slip budget).
         Returns one result per leg (the motion split where it came closest to
         each pass-through goal; their errors are those closest distances) and the plan."""
-        plan = self.plan_through(legs, blend_radius_m)
+        plan = self.plan_through(legs, blend_radius_m, tcp_accel_max=tcp_accel_max, carry=carry)
         T_end = se3.validate_pose(legs[-1].T_base_tcp, legs[-1].name)
         res = self._run(
             T_end,
@@ -332,6 +425,41 @@ class TimedMixin:
         )
         res.planned = any(not leg.straight for leg in legs)
         return split_result(res, legs, self.model, self.T_tool0_tcp), plan
+
+
+def _samples_of(traj: Any, dt: float = 0.002) -> tuple[Array, Array, Array]:
+    """``traj`` sampled every ``dt`` (s) at most: positions, velocities, accelerations."""
+    n = max(2, int(np.ceil(traj.duration / dt)) + 1)
+    ts = np.linspace(0.0, traj.duration, n)
+    try:
+        q, qd, qdd = traj.sample(ts)
+    except TypeError:  # a concatenation samples one time at a time
+        q, qd, qdd = (np.array(z) for z in zip(*(traj.sample(float(t)) for t in ts), strict=True))
+    return q, qd, qdd
+
+
+def _max_tcp_accel(model: URModel, T_tool0_tcp: Array, traj: Any) -> float:
+    from urctl.trajectory.timing import tcp_acceleration
+
+    q, qd, qdd = _samples_of(traj)
+    return float(np.max(np.linalg.norm(tcp_acceleration(model, q, qd, qdd, T_tool0_tcp), axis=1)))
+
+
+def predicted_slip(model: URModel, T_tool0_tcp: Array, traj: Any, creep_s: float) -> float:
+    """Slip (m) of an object held at the TCP over the timed motion ``traj`` by the creep
+    model of :class:`CarryLimit`: ``creep_s`` times the time integral of the TCP's
+    velocity-dependent acceleration ``Jdot qd`` in the TCP frame, across the fingers' plane
+    (TCP y and z; the fingers close along x), sampled every 2 ms."""
+    from urctl.trajectory.timing import tcp_acceleration
+
+    q, qd, _ = _samples_of(traj)
+    n = len(q)
+    a_vp = tcp_acceleration(model, q, qd, np.zeros_like(q), T_tool0_tcp)
+    R = (fk(model, q) @ T_tool0_tcp)[:, :3, :3]
+    a_tcp = np.einsum("nji,nj->ni", R, a_vp)  # in the TCP frame
+    dt = traj.duration / (n - 1)
+    drift = creep_s * np.sum(a_tcp[:, 1:], axis=0) * dt
+    return float(np.linalg.norm(drift))
 
 
 def split_result(

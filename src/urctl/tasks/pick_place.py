@@ -35,7 +35,7 @@ from urctl.backends.base import GRIPPER, Robot, SupportsContacts, SupportsObject
 from urctl.collision import HeldObject, Scene
 from urctl.control.loop import Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
-from urctl.control.timed import Leg
+from urctl.control.timed import CarryLimit, Leg
 from urctl.errors import RobotFaultError, SafetyError, UnreachablePoseError, UrctlError
 from urctl.kinematics.fk import fk
 
@@ -66,6 +66,23 @@ STRAIGHT_APPROACH_M = 0.02
 PASS_THROUGH = ("above_pick", "above_place")
 #: The tool's z axis must point at least this much downwards (cosine with world -z).
 MIN_DOWNWARD_COS = 0.0
+#: Mass of the simulated cube (kg; the simulation's default, ``SimRobot.add_cube``).
+CUBE_MASS_KG = 0.06
+#: Friction coefficient of the gripper's pads on the object (the simulation's pad geoms,
+#: ``backends/sim/scene.py``: 1.2; MuJoCo takes the larger of the pad's and the cube's 1.0).
+PAD_FRICTION = 1.2
+#: Safety factor on the Coulomb (friction-cone) bound of the carried object's acceleration.
+GRIP_SAFETY_FACTOR = 2.0
+#: The simulated grip's creep time (s): MuJoCo's soft friction lets a gripped object slide
+#: in the fingers at ``d_max * timeconst / 2`` times the velocity-dependent (centripetal,
+#: Coriolis) part of the TCP's acceleration, far inside the friction cone. The pad-cube
+#: contact mixes the pad's solref 0.003 s and the cube's default 0.02 s to ``timeconst``
+#: 0.0115 s, ``d_max`` 0.97 (solimp): 0.0056 s. Measured: 25 mm/s at 4.5 m/s^2 (a pan turn),
+#: 9.5 mm/s at 1.85 m/s^2 and 70-80 mm/s at 13.7 m/s^2 (carries across the base).
+SIM_GRIP_CREEP_S = 0.97 * 0.0115 / 2
+#: Slip (m) a carrying motion may cause by that creep (the cube must land within 5 mm;
+#: placing and releasing add up to ~1 mm).
+SLIP_BUDGET_M = 3e-3
 
 
 @dataclass(frozen=True)
@@ -173,6 +190,41 @@ def plan_waypoints(task: PickPlaceTask, model: Any) -> list[Waypoint]:
     ]
 
 
+def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit:
+    """What ``tool`` carrying an object of ``mass_kg`` (centred between its fingers, at the
+    TCP) allows the motion (:class:`~urctl.control.timed.CarryLimit`):
+
+    * the TCP's linear acceleration within the friction cone with a safety factor: both
+      pads press with the grip force ``F`` (``tools.gripper_geometry``: ``grip_force``,
+      30 N) and hold up to ``2 mu F`` against the object's weight and inertia, so
+      ``(2 mu F / m - g) / GRIP_SAFETY_FACTOR`` (``mu`` :data:`PAD_FRICTION`, ``g``
+      gravity): 585 m/s^2 for the 60 g cube; or the tool's ``params["carry_accel_max"]``;
+    * the grip's creep (:data:`SIM_GRIP_CREEP_S`, or the tool's ``params["creep_s"]``, 0
+      for a grip that does not creep) within :data:`SLIP_BUDGET_M`.
+
+    Raises :class:`~urctl.errors.SafetyError` when the grip cannot even hold the weight."""
+    creep = float(tool.params.get("creep_s", SIM_GRIP_CREEP_S))
+    if not (creep >= 0 and np.isfinite(creep)):
+        raise UrctlError(f"tool {tool.name}: creep_s must be >= 0 s, got {creep}")
+    from urctl.tools import gripper_geometry
+
+    if "carry_accel_max" in tool.params:
+        a = float(tool.params["carry_accel_max"])
+        if not (a > 0 and np.isfinite(a)):
+            raise UrctlError(f"tool {tool.name}: carry_accel_max must be > 0 m/s^2, got {a}")
+        return CarryLimit(a, creep, SLIP_BUDGET_M)
+    if not mass_kg > 0:
+        raise UrctlError(f"the carried object's mass must be > 0 kg, got {mass_kg}")
+    force = gripper_geometry(tool)["force"]
+    cone = 2.0 * PAD_FRICTION * force / mass_kg - gravity
+    if cone <= 0:
+        raise SafetyError(
+            f"the grip ({force:g} N per finger, friction {PAD_FRICTION}) cannot hold "
+            f"{mass_kg:g} kg against gravity; raise grip_force or lighten the object"
+        )
+    return CarryLimit(float(cone / GRIP_SAFETY_FACTOR), creep, SLIP_BUDGET_M)
+
+
 def check_frames(task: PickPlaceTask, controller: Controller) -> None:
     """Refuse the task before motion: frames valid, above the table, tool pointing down into
     the table's half-space, reachable with the tool (with their raised approach frames)."""
@@ -216,8 +268,11 @@ def run_pick_place(
     of moves up to an exact waypoint (at_pick, at_place, the last) is one time-optimal
     motion (:meth:`~urctl.control.loop.Controller.move_through`) that keeps the last
     ``STRAIGHT_APPROACH_M`` of every approach and retreat straight; the gripper gets
-    ``GRIP_TIME_S`` (its own wait included). ``blend=False``: the step-by-step sequence, a stop at every waypoint,
-    straight moves at ``params.cart_speed``, ``GRIP_DWELL_S`` dwells."""
+    ``GRIP_TIME_S`` (its own wait included); while the gripper holds the object, the TCP's
+    motion stays within :func:`carry_limit` (the grip's acceleration bound, and slowed
+    until the grip's predicted creep is within :data:`SLIP_BUDGET_M`). ``blend=False``: the step-by-step sequence, a
+    stop at every waypoint, straight moves at ``params.cart_speed``, ``GRIP_DWELL_S``
+    dwells."""
     params = params or ControlParams()
     robot.set_tool(task.tool)
     ctl = Controller(
@@ -233,7 +288,7 @@ def run_pick_place(
     has_object = spawn_object and isinstance(robot, SupportsObjects) and task.tool.kind == "gripper"
     if has_object:
         cube = task.start.copy()
-        robot.add_cube(cube, size=CUBE_SIZE)  # type: ignore[attr-defined]
+        robot.add_cube(cube, size=CUBE_SIZE, mass=CUBE_MASS_KG)  # type: ignore[attr-defined]
     wps = plan_waypoints(task, robot.model)
     results: list[MoveResult] = []
     rows: list[dict[str, Any]] = []
@@ -244,6 +299,8 @@ def run_pick_place(
     fault: dict[str, Any] | None = None
     plans: list[Any] = []
     dwell_s = 0.0
+    holding = False
+    carry = carry_limit(task.tool, CUBE_MASS_KG) if blend else None
     i = 0
     while i < len(wps):
         wp = wps[i]
@@ -262,6 +319,7 @@ def run_pick_place(
             if wp.kind in ("grip", "release"):
                 t_grip = robot.time
                 robot.set_gripper(wp.kind == "grip")
+                holding = wp.kind == "grip"
                 # while held, the cube is part of the arm for the collision model (its centre
                 # at the TCP, as gripped)
                 ctl.set_held(
@@ -286,7 +344,9 @@ def run_pick_place(
                 ]
                 radius = max(0.0, task.z_offset - STRAIGHT_APPROACH_M)
                 radii = [(radius, radius)] * (len(legs) - 1)
-                res_list, plan = ctl.move_through(legs, blend_radius_m=radii)
+                res_list, plan = ctl.move_through(
+                    legs, blend_radius_m=radii, carry=carry if holding else None
+                )
                 plans.append(plan)
             else:
                 T_wp = wp.T_base_tcp if wp.T_base_tcp is not None else np.eye(4)

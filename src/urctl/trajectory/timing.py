@@ -1,5 +1,6 @@
 """Time-optimal motion along a geometric joint path under per-joint speed and acceleration
-limits (and an optional Cartesian tool-speed limit): TOPP-RA's reachability analysis
+limits (and an optional Cartesian tool-speed limit and TCP acceleration limit): TOPP-RA's
+reachability analysis
 (Pham & Pham 2018, the ``toppra`` package) on a discretised path parameter, numpy only.
 
 The path ``q(s)`` is a C1 cubic Hermite curve through the given joint waypoints ``(N, 6)``
@@ -29,6 +30,13 @@ is at most ``path length / 400`` apart and never coarser than the waypoints, and
 ``strict`` (default) re-times where the limits are still overshot between grid points, so
 the result stays within them to ~1e-5 relative. Measured against ``toppra`` (same path and
 limits, 1000 stages): durations within 0.05 %.
+
+A TCP acceleration limit (``tcp_accel_max``, e.g. while the gripper carries an object) is
+linear in ``(x, u)`` too: the TCP position ``p(s)`` has the acceleration ``p'(s) u +
+p''(s) x`` with ``p' = J q'`` and ``p'' = J q'' + (dJ/ds) q'`` (the second term is the
+centripetal and Coriolis part, which grows with the speed squared); each of its three
+``base`` components becomes one more constraint row, and ``strict`` lowers the component
+bound until the sampled norm is within the limit.
 """
 
 from __future__ import annotations
@@ -45,7 +53,7 @@ from urctl.trajectory import _kernels
 
 Array = NDArray[np.float64]
 
-__all__ = ["TimedPath", "concatenate", "time_optimal"]
+__all__ = ["TimedPath", "concatenate", "tcp_acceleration", "time_optimal"]
 
 #: Consecutive waypoints closer than this (rad) are merged (a zero-length step has no tangent).
 _MERGE_RAD = 1e-9
@@ -55,6 +63,8 @@ _MIN_GRID = 400
 #: A joint whose tangent component is below this (rad per rad of path) has no bound on u:
 #: its acceleration limit bounds x directly (|q'' x| <= a).
 _TINY_TANGENT = 1e-9
+#: Step (rad of joint motion) of the finite differences of the TCP position along the path.
+_FD_STEP = 1e-4
 
 
 class _Hermite:
@@ -184,6 +194,7 @@ def time_optimal(
     a_max: ArrayLike,
     *,
     tool_speed_max: float | None = None,
+    tcp_accel_max: float | None = None,
     model: Any = None,
     T_tool0_tcp: ArrayLike | None = None,
     v_start: float = 0.0,
@@ -199,6 +210,10 @@ def time_optimal(
         a_max: joint acceleration limits (rad/s^2), ``(6,)`` or a scalar.
         tool_speed_max: TCP linear speed limit (m/s) in ``base``; needs ``model`` (and the
             tool offset ``T_tool0_tcp``, default none).
+        tcp_accel_max: TCP linear acceleration limit (m/s^2, the norm in ``base``, gravity
+            not included); needs ``model`` (and ``T_tool0_tcp``). With ``strict`` the
+            sampled norm stays within it to ~1e-3 relative (the components are bounded,
+            then lowered by the norm's overshoot).
         v_start, v_end: path speed ``s'`` (rad/s of joint chord length) at the ends;
             ``v_end=None`` leaves the end free: the path ends as fast as it can (its end
             speed is then ``sd_grid[-1]``).
@@ -223,6 +238,12 @@ def time_optimal(
         raise InvalidInputError("joint speed and acceleration limits must be positive and finite")
     if tool_speed_max is not None and (model is None or not tool_speed_max > 0):
         raise InvalidInputError("a tool speed limit needs the robot model and a positive speed")
+    if tcp_accel_max is not None and (
+        model is None or not (tcp_accel_max > 0 and np.isfinite(tcp_accel_max))
+    ):
+        raise InvalidInputError(
+            "a TCP acceleration limit needs the robot model and a positive, finite value (m/s^2)"
+        )
     if v_start < 0 or (v_end is not None and v_end < 0):
         raise InvalidInputError("start and end path speeds must be >= 0")
     step = np.linalg.norm(np.diff(q, axis=0), axis=1)
@@ -259,21 +280,33 @@ def time_optimal(
     D1 = np.hstack([d1, d1_end])
     D2 = np.hstack([d2_right, d2_end])
     x_tool = np.full(len(s), np.inf)
+    T_tcp = np.eye(4) if T_tool0_tcp is None else np.asarray(T_tool0_tcp, float)
+    C1 = C2 = np.zeros((len(s), 0))
+    if tcp_accel_max is not None:
+        # the TCP's acceleration rows, at each stage's start and (as for the joints) end
+        qs = curve.eval(s)
+        pv, pa_right = _tcp_path_derivatives(model, T_tcp, qs, d1, d2_right)
+        _, pa_left = _tcp_path_derivatives(model, T_tcp, qs, d1, d2_left)
+        pv_next = np.vstack([pv[1:], pv[-1:]])
+        pa_next = np.vstack([pa_left[1:], pa_left[-1:]])
+        C1 = np.hstack([pv, pv_next + 2.0 * ds_next[:, None] * pa_next])
+        C2 = np.hstack([pa_right, pa_next])
     if tool_speed_max is not None:
         from urctl.kinematics.fk import fk
 
-        T_tcp = np.eye(4) if T_tool0_tcp is None else np.asarray(T_tool0_tcp, float)
         P = (fk(model, curve.eval(s)) @ T_tcp)[:, :3, 3]
         dP = np.gradient(P, s, axis=0)
         sp = np.linalg.norm(dP, axis=1)
         with np.errstate(divide="ignore"):
             x_tool = np.where(sp > 0, (tool_speed_max / sp) ** 2, np.inf)
     v_use, a_use = vm.copy(), am.copy()
-    for _ in range(4 if strict else 1):
-        A = np.concatenate([a_use, a_use])
-        x_bound = np.minimum(_x_bounds(d1, D1, D2, v_use, A), x_tool)
+    c_use = float(tcp_accel_max) if tcp_accel_max is not None else np.inf
+    DC1, DC2 = np.hstack([D1, C1]), np.hstack([D2, C2])
+    for _ in range(6 if strict and tcp_accel_max is not None else 4 if strict else 1):
+        A = np.concatenate([a_use, a_use, np.full(C1.shape[1], c_use)])
+        x_bound = np.minimum(_x_bounds(d1, DC1, DC2, v_use, A), x_tool)
         x, u = _topp(
-            s, D1, D2, A, x_bound, v_start * v_start, None if v_end is None else v_end * v_end
+            s, DC1, DC2, A, x_bound, v_start * v_start, None if v_end is None else v_end * v_end
         )
         out = TimedPath(curve, s, x, u, vm, am)
         if not strict:
@@ -281,14 +314,64 @@ def time_optimal(
         # check between the grid points: each stage's ends (both sides) and middle
         tg = out.t_grid
         tm = np.concatenate([tg, 0.5 * (tg[:-1] + tg[1:]), np.minimum(tg + 1e-7, tg[-1])])
-        _, qd, qdd = out.sample(tm)
+        qq, qd, qdd = out.sample(tm)
         rv = float(np.max(np.abs(qd) / vm))
         ra = float(np.max(np.abs(qdd) / am))
-        if rv <= 1.0 + 1e-9 and ra <= 1.0 + 1e-9:
+        rc = 0.0
+        if tcp_accel_max is not None:
+            acc = tcp_acceleration(model, qq, qd, qdd, T_tcp)
+            rc = float(np.max(np.linalg.norm(acc, axis=-1))) / float(tcp_accel_max)
+        if rv <= 1.0 + 1e-9 and ra <= 1.0 + 1e-9 and rc <= 1.0 + 1e-3:
             break
         v_use = v_use / max(rv * (1 + 1e-6), 1.0)
         a_use = a_use / max(ra * (1 + 1e-6), 1.0)
+        c_use = c_use / max(rc * (1 + 1e-6), 1.0)
     return out
+
+
+def _tcp_positions(model: Any, T_tool0_tcp: Array, q: Array) -> Array:
+    from urctl.kinematics.fk import fk
+
+    return np.asarray((fk(model, q) @ T_tool0_tcp)[..., :3, 3])
+
+
+def _tcp_path_derivatives(
+    model: Any, T_tool0_tcp: Array, q: Array, d1: Array, d2: Array
+) -> tuple[Array, Array]:
+    """The TCP position's first and second derivatives along the path (m per unit of s),
+    ``(N, 3)`` each, at joints ``q`` with path derivatives ``d1 = q'`` and ``d2 = q''``
+    (central finite differences of forward kinematics along ``q'`` and ``q''``)."""
+    h = _FD_STEP
+    p0 = _tcp_positions(model, T_tool0_tcp, q)
+    pp = _tcp_positions(model, T_tool0_tcp, q + h * d1)
+    pm = _tcp_positions(model, T_tool0_tcp, q - h * d1)
+    n2 = np.maximum(np.linalg.norm(d2, axis=-1, keepdims=True), 1.0)
+    h2 = h / n2  # a step of at most h rad along q''
+    jq2 = (
+        _tcp_positions(model, T_tool0_tcp, q + h2 * d2)
+        - _tcp_positions(model, T_tool0_tcp, q - h2 * d2)
+    ) / (2.0 * h2)
+    return (pp - pm) / (2.0 * h), jq2 + (pp - 2.0 * p0 + pm) / (h * h)
+
+
+def tcp_acceleration(
+    model: Any, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, T_tool0_tcp: ArrayLike | None = None
+) -> Array:
+    """TCP linear acceleration in ``base`` (m/s^2), ``J(q) qdd + Jdot(q, qd) qd``, for joint
+    positions, velocities and accelerations ``(..., 6)`` (rad, rad/s, rad/s^2)."""
+    T = np.eye(4) if T_tool0_tcp is None else np.asarray(T_tool0_tcp, float)
+    Q = np.asarray(q, dtype=np.float64)
+    V = np.asarray(qd, dtype=np.float64)
+    W = np.asarray(qdd, dtype=np.float64)
+    nv = np.maximum(np.linalg.norm(V, axis=-1, keepdims=True), 1.0)
+    nw = np.maximum(np.linalg.norm(W, axis=-1, keepdims=True), 1.0)
+    hv, hw = _FD_STEP / nv, _FD_STEP / nw
+    p0 = _tcp_positions(model, T, Q)
+    vp = (
+        _tcp_positions(model, T, Q + hv * V) - 2.0 * p0 + _tcp_positions(model, T, Q - hv * V)
+    ) / (hv * hv)
+    jw = (_tcp_positions(model, T, Q + hw * W) - _tcp_positions(model, T, Q - hw * W)) / (2 * hw)
+    return np.asarray(vp + jw)
 
 
 def _u_bounds(d1: Array, d2: Array, am: Array) -> tuple[Array, Array, Array, Array, Any]:
