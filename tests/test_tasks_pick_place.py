@@ -322,3 +322,59 @@ def test_blended_cycle_at_full_speed_in_sim(method):
     # the report's split adds up, and blending beat the unblended bound
     assert sum(rep.time_split.values()) == pytest.approx(rep.total_duration_s, abs=1e-6)
     assert rep.lower_bound_s is not None and rep.total_duration_s < rep.lower_bound_s
+
+
+#: Off the demo's frames, across the base (issue 15's sweep, benchmarks/pick_place_sweep.py
+#: seed 0, pair 18): from in front of the base (-y) to behind and left of it, random yaws.
+#: Timed for the joint limits alone the carry's centripetal acceleration made the cube
+#: creep 10.6 mm out of the fingers (MuJoCo's soft friction, far inside the cone).
+ACROSS_START = se3.pose_from_vector([-0.1008, -0.6596, 0.02, 1.1982, -2.9041, 0.0])
+ACROSS_TARGET = se3.pose_from_vector([0.3884, 0.2334, 0.02, 3.0963, 0.5313, 0.0])
+
+
+def test_carry_limit_from_the_grip():
+    from urctl.backends.sim.robot import with_tool
+    from urctl.tasks.pick_place import (
+        CUBE_MASS_KG,
+        GRIP_SAFETY_FACTOR,
+        PAD_FRICTION,
+        SIM_GRIP_CREEP_S,
+        SLIP_BUDGET_M,
+        carry_limit,
+    )
+
+    lim = carry_limit(GRIPPER, CUBE_MASS_KG)
+    # two pads of 30 N at friction 1.2 hold 72 N: (72 / 0.06 - 9.81) / 2 = 595 m/s^2
+    # (1e-12: the same arithmetic)
+    cone = (2 * PAD_FRICTION * 30.0 / CUBE_MASS_KG - 9.81) / GRIP_SAFETY_FACTOR
+    assert lim.accel_max == pytest.approx(cone, rel=1e-12)
+    assert lim.creep_s == SIM_GRIP_CREEP_S and lim.slip_budget_m == SLIP_BUDGET_M
+    assert carry_limit(with_tool(GRIPPER, carry_accel_max=4.0), 1.0).accel_max == 4.0
+    with pytest.raises(SafetyError, match="cannot hold"):
+        carry_limit(with_tool(GRIPPER, grip_force=1.0), 1.0)
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_cube_carried_across_the_base_at_full_speed_lands_within_5mm():
+    from urctl.backends import make_backend
+    from urctl.tasks.pick_place import SLIP_BUDGET_M
+
+    robot = make_backend("sim", UR5, q0=HOME, tool=GRIPPER)
+    try:
+        task = PickPlaceTask(ACROSS_START, ACROSS_TARGET, home=HOME, z_offset=0.15, tool=GRIPPER)
+        rep = run_pick_place(robot, task, "ik", ControlParams(speed_fraction=1.0))
+        grips = [e for e in robot.events() if e.kind == "grip"]
+    finally:
+        robot.close()
+    assert rep.success, rep.message
+    assert grips and grips[0].data["object"] == "cube"
+    # issue 15: the cube within 5 mm of the target (placed 2.5 mm off, measured)
+    assert rep.object_final_error_m is not None and rep.object_final_error_m <= 5e-3
+    assert rep.collisions == 0, rep.collision_detail
+    for w in rep.waypoints:
+        if not w["pass_through"]:
+            assert w["position_error_m"] <= 5e-4, w
+    # the carrying motion was slowed until the creep model's slip was within its budget
+    carry = rep.plans[1]
+    assert carry.time_scale > 1.0 and carry.predicted_slip_m <= SLIP_BUDGET_M

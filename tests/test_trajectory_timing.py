@@ -124,3 +124,58 @@ def test_free_end_and_start_speeds():
     assert moving.sd_grid[0] == pytest.approx(0.5) and moving.duration < stop.duration
     with pytest.raises(InvalidInputError):
         time_optimal(path, vm, am, v_end=1e3)  # faster than the limits allow at the end
+
+
+def _tcp_accel_norms(traj, T_tcp, n=2000):
+    from urctl.trajectory.timing import tcp_acceleration
+
+    ts = np.linspace(0.0, traj.duration, n)
+    q, qd, qdd = traj.sample(ts)
+    return ts, q, np.linalg.norm(tcp_acceleration(UR5, q, qd, qdd, T_tcp), axis=1)
+
+
+def test_tcp_acceleration_is_the_second_derivative_of_the_tcp_position():
+    from urctl.tools import GRIPPER
+    from urctl.trajectory.timing import tcp_acceleration
+
+    T = GRIPPER.T_tool0_tcp
+    traj = time_optimal(_curved(3, 2.0), UR5.qd_max, UR5.qdd_max)
+    # at stage middles (s'' is constant within a stage and jumps between stages), 10 us
+    # apart: well within a stage (~1-5 ms)
+    tg = traj.t_grid
+    ts = (0.5 * (tg[:-1] + tg[1:]))[:: max(1, len(tg) // 200)]
+    h = 1e-5
+    P = [(fk(UR5, traj.sample(ts + d)[0]) @ T)[:, :3, 3] for d in (-h, 0.0, h)]
+    fd = (P[0] - 2 * P[1] + P[2]) / h**2
+    q, qd, qdd = traj.sample(ts)
+    acc = tcp_acceleration(UR5, q, qd, qdd, T)
+    # central differences in time: O(h^2) truncation plus ~1e-16 m / h^2 = 1e-6 m/s^2 of
+    # round-off; 1e-3 m/s^2 against accelerations of several m/s^2
+    assert np.max(np.abs(fd - acc)) <= 1e-3
+
+
+@pytest.mark.parametrize("limit", [5.0, 2.0])
+def test_tcp_acceleration_limit_holds_and_costs_time(limit):
+    from urctl.tools import GRIPPER
+
+    T = GRIPPER.T_tool0_tcp
+    path = np.linspace(UR5.home, UR5.home + np.array([2.6, 0.3, -0.4, 0.2, 0.1, 1.0]), 300)
+    free = time_optimal(path, UR5.qd_max, UR5.qdd_max)
+    _, _, a_free = _tcp_accel_norms(free, T)
+    assert a_free.max() > limit  # the limit binds on this path (7.1 m/s^2 free)
+    lim = time_optimal(path, UR5.qd_max, UR5.qdd_max, tcp_accel_max=limit, model=UR5, T_tool0_tcp=T)
+    _, q, a = _tcp_accel_norms(lim, T)
+    # strict re-timing lowers the component bound by the sampled norm's overshoot: within
+    # 0.5 % (what is left between the checked points and after the last re-timing)
+    assert a.max() <= limit * 1.005
+    assert lim.duration > free.duration
+    _check_limits(lim, UR5.qd_max, UR5.qdd_max)
+    assert np.array_equal(q[0], path[0]) and np.array_equal(q[-1], path[-1])
+
+
+def test_tcp_acceleration_limit_needs_a_model_and_a_positive_value():
+    path = _curved(0, 1.0)
+    with pytest.raises(InvalidInputError, match="TCP acceleration limit"):
+        time_optimal(path, UR5.qd_max, UR5.qdd_max, tcp_accel_max=3.0)
+    with pytest.raises(InvalidInputError, match="TCP acceleration limit"):
+        time_optimal(path, UR5.qd_max, UR5.qdd_max, tcp_accel_max=0.0, model=UR5)

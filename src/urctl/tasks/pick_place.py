@@ -198,7 +198,7 @@ def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit
       pads press with the grip force ``F`` (``tools.gripper_geometry``: ``grip_force``,
       30 N) and hold up to ``2 mu F`` against the object's weight and inertia, so
       ``(2 mu F / m - g) / GRIP_SAFETY_FACTOR`` (``mu`` :data:`PAD_FRICTION`, ``g``
-      gravity): 585 m/s^2 for the 60 g cube; or the tool's ``params["carry_accel_max"]``;
+      gravity): 595 m/s^2 for the 60 g cube; or the tool's ``params["carry_accel_max"]``;
     * the grip's creep (:data:`SIM_GRIP_CREEP_S`, or the tool's ``params["creep_s"]``, 0
       for a grip that does not creep) within :data:`SLIP_BUDGET_M`.
 
