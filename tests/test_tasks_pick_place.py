@@ -349,6 +349,9 @@ def test_carry_limit_from_the_grip():
     cone = (2 * PAD_FRICTION * 30.0 / CUBE_MASS_KG - 9.81) / GRIP_SAFETY_FACTOR
     assert lim.accel_max == pytest.approx(cone, rel=1e-12)
     assert lim.creep_s == SIM_GRIP_CREEP_S and lim.slip_budget_m == SLIP_BUDGET_M
+    # along the closing axis: mass over both fingers' damping (2 x 30 N / 0.1 s = 600 N s/m)
+    assert lim.axial_creep_s == pytest.approx(CUBE_MASS_KG / 600.0, rel=1e-12)
+    assert lim.finger_creep_s == pytest.approx(0.14 / 600.0, rel=1e-12)
     assert carry_limit(with_tool(GRIPPER, carry_accel_max=4.0), 1.0).accel_max == 4.0
     with pytest.raises(SafetyError, match="cannot hold"):
         carry_limit(with_tool(GRIPPER, grip_force=1.0), 1.0)
@@ -369,7 +372,8 @@ def test_cube_carried_across_the_base_at_full_speed_lands_within_5mm():
         robot.close()
     assert rep.success, rep.message
     assert grips and grips[0].data["object"] == "cube"
-    # issue 15: the cube within 5 mm of the target (placed 2.5 mm off, measured)
+    # issue 15: the cube within 5 mm of the target (placed 2.5 mm off in 6.4 s, measured;
+    # 10.6 mm off in 3.0 s timed for the joint limits alone)
     assert rep.object_final_error_m is not None and rep.object_final_error_m <= 5e-3
     assert rep.collisions == 0, rep.collision_detail
     for w in rep.waypoints:
@@ -377,4 +381,4 @@ def test_cube_carried_across_the_base_at_full_speed_lands_within_5mm():
             assert w["position_error_m"] <= 5e-4, w
     # the carrying motion was slowed until the creep model's slip was within its budget
     carry = rep.plans[1]
-    assert carry.time_scale > 1.0 and carry.predicted_slip_m <= SLIP_BUDGET_M
+    assert carry.vp_accel_max is not None and carry.predicted_slip_m <= SLIP_BUDGET_M

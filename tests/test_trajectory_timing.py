@@ -179,3 +179,26 @@ def test_tcp_acceleration_limit_needs_a_model_and_a_positive_value():
         time_optimal(path, UR5.qd_max, UR5.qdd_max, tcp_accel_max=3.0)
     with pytest.raises(InvalidInputError, match="TCP acceleration limit"):
         time_optimal(path, UR5.qd_max, UR5.qdd_max, tcp_accel_max=0.0, model=UR5)
+
+
+def test_velocity_dependent_tcp_acceleration_limit_bounds_jdot_qd():
+    from urctl.tools import GRIPPER
+    from urctl.trajectory.timing import tcp_acceleration
+
+    T = GRIPPER.T_tool0_tcp
+    # a pan turn of 2.6 rad: at full speed the TCP's centripetal acceleration is ~7 m/s^2
+    path = np.linspace(UR5.home, UR5.home + np.array([2.6, 0.3, -0.4, 0.2, 0.1, 1.0]), 300)
+    free = time_optimal(path, UR5.qd_max, UR5.qdd_max)
+    lim = time_optimal(
+        path, UR5.qd_max, UR5.qdd_max, tcp_vp_accel_max=1.0, model=UR5, T_tool0_tcp=T
+    )
+    ts = np.linspace(0.0, lim.duration, 2000)
+    q, qd, _ = lim.sample(ts)
+    vp = np.linalg.norm(tcp_acceleration(UR5, q, qd, np.zeros_like(q), T), axis=1)
+    qf, qdf, _ = free.sample(np.linspace(0.0, free.duration, 2000))
+    vp_free = np.linalg.norm(tcp_acceleration(UR5, qf, qdf, np.zeros_like(qf), T), axis=1)
+    assert vp_free.max() > 3.0  # the bound binds (1 m/s^2 against several)
+    # an x bound at the grid points; between them x is interpolated: 1 % over at most
+    assert vp.max() <= 1.01
+    assert lim.duration > free.duration
+    _check_limits(lim, UR5.qd_max, UR5.qdd_max)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
 from urctl.control.results import MoveLog, MoveResult
@@ -59,6 +59,14 @@ VIA_SPEED_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 0.999)
 VIA_BELOW_M = 0.001
 #: Joint step (rad) between the checked samples of a synchronised joint motion.
 VIA_CHECK_STEP_RAD = 0.01
+#: TCP axes across a parallel gripper's fingers (y, z: the pads' plane; they close along x).
+VP_AXES = (1, 2)
+#: Halvings of the velocity-dependent acceleration bound tried for a held object's creep,
+#: then bisections between the last too fast and the first slow enough.
+CARRY_HALVINGS = 10
+CARRY_BISECTIONS = 3
+#: Gravity (m/s^2), along world -z.
+GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -78,16 +86,24 @@ class CarryLimit:
     Attributes:
         accel_max: TCP linear acceleration limit (m/s^2), e.g. the grip's friction cone
             with a safety factor.
-        creep_s: the grip's creep time (s): a held object slides in the fingers at about
-            ``creep_s`` times the velocity-dependent (centripetal and Coriolis) part of the
-            TCP's acceleration, ``Jdot qd``, in the fingers' plane (0: it does not creep).
-        slip_budget_m: the slip (m) a motion may cause by that creep; a motion predicted to
-            slip more is slowed down uniformly (time scaled by ``k``: the creep's velocity
-            falls as ``1/k^2``, its duration grows as ``k``, so the slip as ``1/k``).
+        creep_s: the grip's creep time in the fingers' plane (s): a held object slides
+            across the pads at ``creep_s`` times the velocity-dependent (centripetal and
+            Coriolis) part of the TCP's acceleration, ``Jdot qd``, along the TCP's y and z
+            (0: it does not creep).
+        axial_creep_s: along the fingers' closing axis (TCP x) the object moves at
+            ``axial_creep_s`` times the specific force it needs there (``a - g``, m/s^2) ...
+        finger_creep_s: ... plus ``finger_creep_s`` times the TCP's acceleration there (the
+            fingers' own inertia): a gripper whose fingers press with a set force but are
+            not held at a position along that axis.
+        slip_budget_m: the slip (m) a motion may cause by these creeps (their time
+            integrals, in the TCP frame); a motion predicted to slip more is timed with a
+            bound on ``Jdot qd`` across the fingers, the highest found within the budget.
     """
 
     accel_max: float
     creep_s: float = 0.0
+    axial_creep_s: float = 0.0
+    finger_creep_s: float = 0.0
     slip_budget_m: float = 1e-3
 
 
@@ -114,8 +130,9 @@ class TimedPlan:
     legs: list[Leg] = field(default_factory=list)
     #: Slip (m) of a held object the creep model predicts for this motion (0: not held).
     predicted_slip_m: float = 0.0
-    #: How much the motion was slowed for the held object's creep (1: not at all).
-    time_scale: float = 1.0
+    #: The bound (m/s^2) put on the velocity-dependent TCP acceleration across the fingers
+    #: to keep a held object's creep within its budget (None: not needed).
+    vp_accel_max: float | None = None
 
 
 class TimedMixin:
@@ -131,8 +148,9 @@ class TimedMixin:
     scene: Any
     #: TCP acceleration limit (m/s^2) of the motion being planned (None: no limit).
     _tcp_accel_max: float | None = None
-    #: Uniform time scale of the motion being planned (speed limits / k, accelerations / k^2).
-    _time_scale: float = 1.0
+    #: Bound (m/s^2) on the velocity-dependent TCP acceleration across the fingers of the
+    #: motion being planned (None: none).
+    _vp_accel_max: float | None = None
 
     if TYPE_CHECKING:  # provided by Controller and RouteMixin
 
@@ -213,34 +231,92 @@ class TimedMixin:
             tcp_accel_max = (
                 carry.accel_max if tcp_accel_max is None else min(tcp_accel_max, carry.accel_max)
             )
-            if not (carry.creep_s >= 0 and carry.slip_budget_m > 0):
-                raise InvalidInputError("a carry limit needs creep_s >= 0 and slip_budget_m > 0")
+            if not (
+                min(carry.creep_s, carry.axial_creep_s, carry.finger_creep_s) >= 0
+                and carry.slip_budget_m > 0
+            ):
+                raise InvalidInputError(
+                    "a carry limit needs creep times >= 0 s and slip_budget_m > 0 m"
+                )
         if tcp_accel_max is not None and not (np.isfinite(tcp_accel_max) and tcp_accel_max > 0):
             raise InvalidInputError(
                 f"tcp_accel_max must be a positive number of m/s^2, got {tcp_accel_max}"
             )
         self._tcp_accel_max = tcp_accel_max
         try:
-            plan = self._plan_through(legs, blend_radius_m)
-            if carry is None or carry.creep_s == 0:
+            pieces = self._pieces(legs)
+            radii = np.asarray(blend_radius_m, dtype=float)
+            if radii.ndim == 0:
+                radii = np.full(len(pieces) - 1, float(radii))
+            cache: dict[str, Any] = {}
+            plan = self._time_pieces(pieces, legs, radii, cache)
+            if carry is None:
                 return plan
-            a_lim = carry.accel_max if tcp_accel_max is None else tcp_accel_max
-            k = 1.0
-            for attempt in range(4):  # the slip falls as 1/k; round-off and re-planning aside
-                slip = predicted_slip(self.model, self.T_tool0_tcp, plan.traj, carry.creep_s)
-                plan.predicted_slip_m, plan.time_scale = slip, k
-                if slip <= carry.slip_budget_m or attempt == 3:
-                    break
-                k *= 1.02 * slip / carry.slip_budget_m
-                self._time_scale = k
-                self._tcp_accel_max = a_lim / (k * k)
-                plan = self._plan_through(legs, blend_radius_m)
-            return plan
+            return self._within_slip_budget(plan, pieces, legs, radii, cache, carry)
         finally:
             self._tcp_accel_max = None
-            self._time_scale = 1.0
+            self._vp_accel_max = None
 
-    def _plan_through(self, legs: list[Leg], blend_radius_m: Any) -> TimedPlan:
+    def _within_slip_budget(
+        self,
+        plan: TimedPlan,
+        pieces: list[Array],
+        legs: list[Leg],
+        radii: Array,
+        cache: dict[str, Any],
+        carry: CarryLimit,
+    ) -> TimedPlan:
+        """``plan`` when its predicted slip is within the budget, else the same path timed
+        with the velocity-dependent TCP acceleration across the fingers bounded (the
+        time-optimal way to spend a creep budget: a constant level of it), at the highest
+        level (halving from the plan's peak, then bisecting) whose slip is within the
+        budget; the least slip found when none is."""
+        g = self._gravity_base()
+
+        def slip_of(pl: TimedPlan) -> float:
+            pl.predicted_slip_m = predicted_slip(
+                self.model, self.T_tool0_tcp, pl.traj, carry, gravity_base=g
+            )
+            return pl.predicted_slip_m
+
+        if slip_of(plan) <= carry.slip_budget_m:
+            return plan
+        q, qd, _ = _samples_of(plan.traj)
+        top = float(np.max(_vp_across(self.model, self.T_tool0_tcp, q, qd)))
+        best, ok = plan, None
+        level, fail = top, top
+        for _ in range(CARRY_HALVINGS):
+            level *= 0.5
+            self._vp_accel_max = level
+            cand = self._time_pieces(pieces, legs, radii, cache)
+            cand.vp_accel_max = level
+            if slip_of(cand) <= carry.slip_budget_m:
+                ok = cand
+                break
+            if cand.predicted_slip_m < best.predicted_slip_m:
+                best = cand
+            fail = level
+        if ok is None:
+            return best
+        lo = level
+        for _ in range(
+            CARRY_BISECTIONS
+        ):  # between the last level too fast and the first slow enough
+            mid = float(np.sqrt(lo * fail))
+            self._vp_accel_max = mid
+            cand = self._time_pieces(pieces, legs, radii, cache)
+            cand.vp_accel_max = mid
+            if slip_of(cand) <= carry.slip_budget_m:
+                ok, lo = cand, mid
+            else:
+                fail = mid
+        return ok
+
+    def _gravity_base(self) -> Array:
+        Tw = self.scene.T_world_base if self.scene is not None else np.eye(4)
+        return np.asarray(Tw[:3, :3].T @ np.array([0.0, 0.0, -GRAVITY]))
+
+    def _pieces(self, legs: list[Leg]) -> list[Array]:
         pieces: list[Array] = []
         q = self.q_cmd.copy()
         for leg in legs:
@@ -253,18 +329,28 @@ class TimedMixin:
                 )
             pieces.append(piece)
             q = piece[-1]
+        return pieces
+
+    def _time_pieces(
+        self, pieces: list[Array], legs: list[Leg], radii: Array, cache: dict[str, Any]
+    ) -> TimedPlan:
+        """Time the legs' paths: one leg alone, else straight legs through a synchronised
+        joint motion (``via``; not under a velocity-dependent acceleration bound, which needs
+        a fixed path), else the blended path. ``cache`` keeps what does not depend on the
+        limits (the lower bound, the blended path) between calls on the same pieces."""
         p = self.params
         vm, am = self._limits()
-        lower = sum(
-            self._time(pc, leg.straight).duration for pc, leg in zip(pieces, legs, strict=True)
-        )
-        radii = np.asarray(blend_radius_m, dtype=float)
-        if radii.ndim == 0:
-            radii = np.full(len(pieces) - 1, float(radii))
+        if "lower" not in cache:
+            cache["lower"] = sum(
+                self._time(pc, leg.straight).duration for pc, leg in zip(pieces, legs, strict=True)
+            )
+        lower = cache["lower"]
         if len(pieces) == 1:
             traj = self._time(pieces[0], legs[0].straight)
             return TimedPlan(pieces, traj, 0.0, lower, "single", pieces[0], legs)
-        via = self._via(pieces, legs, radii, vm, am)
+        via = None
+        if self._vp_accel_max is None:
+            via = self._via(pieces, legs, radii, vm, am)
         if via is not None and self._tcp_accel_max is not None:
             # the synchronised motion follows no fixed path: keep it only within the limit
             if _max_tcp_accel(self.model, self.T_tool0_tcp, via[0]) > self._tcp_accel_max:
@@ -272,20 +358,24 @@ class TimedMixin:
         if via is not None:
             traj, blending, q = via
             return TimedPlan(pieces, traj, blending, lower, "via", q, legs)
-        bp = blend_paths(
-            pieces,
-            radii,
-            model=self.model,
-            T_tool0_tcp=self.T_tool0_tcp,
-            check=self._blend_ok,
-        )
+        if "blend" not in cache:
+            cache["blend"] = blend_paths(
+                pieces,
+                radii,
+                model=self.model,
+                T_tool0_tcp=self.T_tool0_tcp,
+                check=self._blend_ok,
+            )
+        bp = cache["blend"]
         traj = time_optimal(
             bp.q,
             vm,
             am,
-            # a carrying motion: the grip's acceleration limit, not the straight moves' cap
+            # a carrying motion: the grip's limits, not the straight moves' speed cap
             tool_speed_max=p.max_speed if self._tcp_accel_max is None else None,
             tcp_accel_max=self._tcp_accel_max,
+            tcp_vp_accel_max=self._vp_accel_max,
+            vp_axes=VP_AXES,
             model=self.model,
             T_tool0_tcp=self.T_tool0_tcp,
         )
@@ -297,9 +387,8 @@ class TimedMixin:
         return TimedPlan(pieces, traj, blending, lower, "blend", bp.q, legs)
 
     def _limits(self) -> tuple[Array, Array]:
-        k = self._time_scale
-        vm = LIMIT_MARGIN * self.params.speed_fraction * self.model.qd_max / k
-        return vm, LIMIT_MARGIN * self.model.qdd_max / (k * k)
+        vm = LIMIT_MARGIN * self.params.speed_fraction * self.model.qd_max
+        return vm, LIMIT_MARGIN * self.model.qdd_max
 
     def _time(
         self, piece: Array, straight: bool, v_start: float = 0.0, v_end: float | None = 0.0
@@ -313,6 +402,9 @@ class TimedMixin:
             kw["tool_speed_max"] = self.params.max_speed
         if self._tcp_accel_max is not None:
             kw["tcp_accel_max"] = self._tcp_accel_max
+        if self._vp_accel_max is not None:
+            kw["tcp_vp_accel_max"] = self._vp_accel_max
+            kw["vp_axes"] = VP_AXES
         return time_optimal(piece, vm, am, v_start=v_start, v_end=v_end, **kw)
 
     def _via(
@@ -445,20 +537,44 @@ def _max_tcp_accel(model: URModel, T_tool0_tcp: Array, traj: Any) -> float:
     return float(np.max(np.linalg.norm(tcp_acceleration(model, q, qd, qdd, T_tool0_tcp), axis=1)))
 
 
-def predicted_slip(model: URModel, T_tool0_tcp: Array, traj: Any, creep_s: float) -> float:
-    """Slip (m) of an object held at the TCP over the timed motion ``traj`` by the creep
-    model of :class:`CarryLimit`: ``creep_s`` times the time integral of the TCP's
-    velocity-dependent acceleration ``Jdot qd`` in the TCP frame, across the fingers' plane
-    (TCP y and z; the fingers close along x), sampled every 2 ms."""
+def _vp_across(model: URModel, T_tool0_tcp: Array, q: Array, qd: Array) -> Array:
+    """Norm of the velocity-dependent TCP acceleration ``Jdot qd`` (m/s^2) along the TCP's
+    ``VP_AXES``, per sample."""
     from urctl.trajectory.timing import tcp_acceleration
 
-    q, qd, _ = _samples_of(traj)
-    n = len(q)
     a_vp = tcp_acceleration(model, q, qd, np.zeros_like(q), T_tool0_tcp)
     R = (fk(model, q) @ T_tool0_tcp)[:, :3, :3]
-    a_tcp = np.einsum("nji,nj->ni", R, a_vp)  # in the TCP frame
-    dt = traj.duration / (n - 1)
-    drift = creep_s * np.sum(a_tcp[:, 1:], axis=0) * dt
+    a_tcp = np.einsum("nji,nj->ni", R, a_vp)
+    return np.asarray(np.linalg.norm(a_tcp[:, list(VP_AXES)], axis=1))
+
+
+def predicted_slip(
+    model: URModel,
+    T_tool0_tcp: Array,
+    traj: Any,
+    carry: CarryLimit,
+    *,
+    gravity_base: ArrayLike = (0.0, 0.0, -GRAVITY),
+) -> float:
+    """Slip (m) of an object held at the TCP over the timed motion ``traj`` by the creep
+    model of :class:`CarryLimit`, in the TCP frame: across the pads ``creep_s`` times the
+    time integral of ``Jdot qd`` (TCP y and z), along the closing axis (x) ``axial_creep_s``
+    times that of the specific force ``a - g`` plus ``finger_creep_s`` times that of ``a``;
+    sampled every 2 ms (trapezoid rule). ``gravity_base``: gravity in ``base`` (m/s^2)."""
+    from urctl.trajectory.timing import tcp_acceleration
+
+    q, qd, qdd = _samples_of(traj)
+    n = len(q)
+    R = (fk(model, q) @ T_tool0_tcp)[:, :3, :3]
+    a_vp = np.einsum("nji,nj->ni", R, tcp_acceleration(model, q, qd, np.zeros_like(q), T_tool0_tcp))
+    a = np.einsum("nji,nj->ni", R, tcp_acceleration(model, q, qd, qdd, T_tool0_tcp))
+    g = np.einsum("nji,j->ni", R, np.asarray(gravity_base, dtype=np.float64))
+    ts = np.linspace(0.0, traj.duration, n)
+    drift = np.zeros(3)
+    drift[1:] = carry.creep_s * np.trapezoid(a_vp[:, 1:], ts, axis=0)
+    drift[0] = carry.axial_creep_s * np.trapezoid(
+        a[:, 0] - g[:, 0], ts
+    ) + carry.finger_creep_s * np.trapezoid(a[:, 0], ts)
     return float(np.linalg.norm(drift))
 
 

@@ -80,6 +80,14 @@ GRIP_SAFETY_FACTOR = 2.0
 #: 0.0115 s, ``d_max`` 0.97 (solimp): 0.0056 s. Measured: 25 mm/s at 4.5 m/s^2 (a pan turn),
 #: 9.5 mm/s at 1.85 m/s^2 and 70-80 mm/s at 13.7 m/s^2 (carries across the base).
 SIM_GRIP_CREEP_S = 0.97 * 0.0115 / 2
+#: Along the fingers' closing axis the simulated gripper holds the object by force alone:
+#: both fingers press with the (saturated) grip force, so the fingers and the object
+#: slide together against the finger joints' damping (``grip_force / 0.1 s``, 300 N s/m,
+#: ``backends/sim/arm.py``), at ``m a / (2 * 300 N s/m)`` under a force ``m a`` along it:
+#: the object's weight and inertia (``m`` = the object) and the fingers' inertia (2 x
+#: 0.07 kg; their weight is compensated). Seconds per (m/s^2) of specific force:
+FINGER_DAMPING_S = 0.1
+FINGER_MASS_KG = 0.07
 #: Slip (m) a carrying motion may cause by that creep (the cube must land within 5 mm;
 #: placing and releasing add up to ~1 mm).
 SLIP_BUDGET_M = 3e-3
@@ -199,30 +207,36 @@ def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit
       30 N) and hold up to ``2 mu F`` against the object's weight and inertia, so
       ``(2 mu F / m - g) / GRIP_SAFETY_FACTOR`` (``mu`` :data:`PAD_FRICTION`, ``g``
       gravity): 595 m/s^2 for the 60 g cube; or the tool's ``params["carry_accel_max"]``;
-    * the grip's creep (:data:`SIM_GRIP_CREEP_S`, or the tool's ``params["creep_s"]``, 0
-      for a grip that does not creep) within :data:`SLIP_BUDGET_M`.
+    * the grip's creep within :data:`SLIP_BUDGET_M`: across the pads
+      :data:`SIM_GRIP_CREEP_S` (or the tool's ``params["creep_s"]``, 0 for a grip that
+      does not creep), along the closing axis the object's and the fingers' mass over the
+      fingers' damping (or ``params["axial_creep_s"]`` / ``["finger_creep_s"]``).
 
     Raises :class:`~urctl.errors.SafetyError` when the grip cannot even hold the weight."""
-    creep = float(tool.params.get("creep_s", SIM_GRIP_CREEP_S))
-    if not (creep >= 0 and np.isfinite(creep)):
-        raise UrctlError(f"tool {tool.name}: creep_s must be >= 0 s, got {creep}")
     from urctl.tools import gripper_geometry
 
+    if not mass_kg > 0:
+        raise UrctlError(f"the carried object's mass must be > 0 kg, got {mass_kg}")
+    force = gripper_geometry(tool)["force"]
+    damping = 2.0 * force / FINGER_DAMPING_S  # both fingers' joint damping (N s/m)
+    creep = float(tool.params.get("creep_s", SIM_GRIP_CREEP_S))
+    axial = float(tool.params.get("axial_creep_s", mass_kg / damping))
+    finger = float(tool.params.get("finger_creep_s", 2.0 * FINGER_MASS_KG / damping))
+    for key, v in (("creep_s", creep), ("axial_creep_s", axial), ("finger_creep_s", finger)):
+        if not (v >= 0 and np.isfinite(v)):
+            raise UrctlError(f"tool {tool.name}: {key} must be >= 0 s, got {v}")
     if "carry_accel_max" in tool.params:
         a = float(tool.params["carry_accel_max"])
         if not (a > 0 and np.isfinite(a)):
             raise UrctlError(f"tool {tool.name}: carry_accel_max must be > 0 m/s^2, got {a}")
-        return CarryLimit(a, creep, SLIP_BUDGET_M)
-    if not mass_kg > 0:
-        raise UrctlError(f"the carried object's mass must be > 0 kg, got {mass_kg}")
-    force = gripper_geometry(tool)["force"]
+        return CarryLimit(a, creep, axial, finger, SLIP_BUDGET_M)
     cone = 2.0 * PAD_FRICTION * force / mass_kg - gravity
     if cone <= 0:
         raise SafetyError(
             f"the grip ({force:g} N per finger, friction {PAD_FRICTION}) cannot hold "
             f"{mass_kg:g} kg against gravity; raise grip_force or lighten the object"
         )
-    return CarryLimit(float(cone / GRIP_SAFETY_FACTOR), creep, SLIP_BUDGET_M)
+    return CarryLimit(float(cone / GRIP_SAFETY_FACTOR), creep, axial, finger, SLIP_BUDGET_M)
 
 
 def check_frames(task: PickPlaceTask, controller: Controller) -> None:

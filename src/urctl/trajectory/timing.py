@@ -195,6 +195,8 @@ def time_optimal(
     *,
     tool_speed_max: float | None = None,
     tcp_accel_max: float | None = None,
+    tcp_vp_accel_max: float | None = None,
+    vp_axes: Sequence[int] = (0, 1, 2),
     model: Any = None,
     T_tool0_tcp: ArrayLike | None = None,
     v_start: float = 0.0,
@@ -214,6 +216,10 @@ def time_optimal(
             not included); needs ``model`` (and ``T_tool0_tcp``). With ``strict`` the
             sampled norm stays within it to ~1e-3 relative (the components are bounded,
             then lowered by the norm's overshoot).
+        tcp_vp_accel_max: limit (m/s^2) on the velocity-dependent part of the TCP's
+            acceleration, ``Jdot(q, qd) qd = p_vv(s) s'^2`` (centripetal and Coriolis; the
+            norm of its components along the TCP frame's ``vp_axes``): a bound on the path
+            speed where the path curves in joint space; needs ``model``.
         v_start, v_end: path speed ``s'`` (rad/s of joint chord length) at the ends;
             ``v_end=None`` leaves the end free: the path ends as fast as it can (its end
             speed is then ``sd_grid[-1]``).
@@ -238,6 +244,13 @@ def time_optimal(
         raise InvalidInputError("joint speed and acceleration limits must be positive and finite")
     if tool_speed_max is not None and (model is None or not tool_speed_max > 0):
         raise InvalidInputError("a tool speed limit needs the robot model and a positive speed")
+    if tcp_vp_accel_max is not None and (
+        model is None or not (tcp_vp_accel_max > 0 and np.isfinite(tcp_vp_accel_max))
+    ):
+        raise InvalidInputError(
+            "a velocity-dependent TCP acceleration limit needs the robot model and a positive, "
+            "finite value (m/s^2)"
+        )
     if tcp_accel_max is not None and (
         model is None or not (tcp_accel_max > 0 and np.isfinite(tcp_accel_max))
     ):
@@ -291,6 +304,20 @@ def time_optimal(
         pa_next = np.vstack([pa_left[1:], pa_left[-1:]])
         C1 = np.hstack([pv, pv_next + 2.0 * ds_next[:, None] * pa_next])
         C2 = np.hstack([pa_right, pa_next])
+    if tcp_vp_accel_max is not None:
+        from urctl.kinematics.fk import fk
+
+        qs = curve.eval(s)
+        h = _FD_STEP
+        p_vv = (
+            _tcp_positions(model, T_tcp, qs + h * d1)
+            - 2.0 * _tcp_positions(model, T_tcp, qs)
+            + _tcp_positions(model, T_tcp, qs - h * d1)
+        ) / (h * h)
+        R = (fk(model, qs) @ T_tcp)[:, :3, :3]
+        c = np.linalg.norm(np.einsum("nji,nj->ni", R, p_vv)[:, list(vp_axes)], axis=1)
+        with np.errstate(divide="ignore"):
+            x_tool = np.minimum(x_tool, np.where(c > 0, tcp_vp_accel_max / c, np.inf))
     if tool_speed_max is not None:
         from urctl.kinematics.fk import fk
 

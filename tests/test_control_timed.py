@@ -1,0 +1,56 @@
+"""Blended timed moves (urctl.control.timed): the creep model a held object's carry limit
+uses (predicted_slip), on a motion whose answer is known in closed form."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from urctl.control.timed import CarryLimit, predicted_slip
+from urctl.kinematics.fk import fk
+from urctl.models import model
+from urctl.tools import GRIPPER
+
+UR5 = model("ur5")
+
+
+class _PanTurn:
+    """The shoulder pan turning at a constant ``w`` (rad/s) for ``duration`` s from home."""
+
+    def __init__(self, w: float, duration: float) -> None:
+        self.w, self.duration = w, duration
+
+    def sample(self, t):
+        t = np.asarray(t, dtype=float)
+        q = np.broadcast_to(UR5.home, (*t.shape, 6)).copy()
+        q[..., 0] += self.w * t
+        qd = np.zeros_like(q)
+        qd[..., 0] = self.w
+        return q, qd, np.zeros_like(q)
+
+
+@pytest.mark.parametrize("w", [0.5, 2.0])
+def test_predicted_slip_of_a_pan_turn_is_the_centripetal_creep(w):
+    T = GRIPPER.T_tool0_tcp
+    turn = _PanTurn(w, 1.0)
+    # the TCP circles the pan axis: Jdot qd = w^2 r towards the axis, constant in the TCP
+    # frame (the tool turns with the pan); its component across the pads creeps
+    T0 = fk(UR5, UR5.home) @ T
+    r_vec = np.array([T0[0, 3], T0[1, 3], 0.0])
+    inward_tcp = T0[:3, :3].T @ (-r_vec / np.linalg.norm(r_vec))
+    across = np.linalg.norm(inward_tcp[1:]) * w * w * np.linalg.norm(r_vec)
+    creep = 0.0056
+    slip = predicted_slip(UR5, T, turn, CarryLimit(1.0, creep_s=creep))
+    # the integral is a 2 ms sum of a constant: exact but for the FK differences (1e-6)
+    assert slip == pytest.approx(creep * across * turn.duration, rel=1e-4)
+
+
+def test_predicted_slip_along_the_closing_axis_counts_gravity():
+    T = GRIPPER.T_tool0_tcp
+    still = _PanTurn(0.0, 2.0)
+    R = (fk(UR5, UR5.home) @ T)[:3, :3]
+    g_x = (R.T @ np.array([0.0, 0.0, -9.81]))[0]
+    slip = predicted_slip(UR5, T, still, CarryLimit(1.0, axial_creep_s=1e-4))
+    # standing still: only the weight's component along the fingers' axis, 1e-4 s x
+    # |g_x| x 2 s (exact sums of a constant; 1e-9 for round-off)
+    assert slip == pytest.approx(1e-4 * abs(g_x) * 2.0, rel=1e-9, abs=1e-12)
