@@ -151,6 +151,8 @@ class TimedMixin:
     #: Bound (m/s^2) on the velocity-dependent TCP acceleration across the fingers of the
     #: motion being planned (None: none).
     _vp_accel_max: float | None = None
+    #: Plan joint legs to the current arm branch's solution (as rr/tj/dls do) also for ik.
+    _stay_in_branch: bool = False
 
     if TYPE_CHECKING:  # provided by Controller and RouteMixin
 
@@ -196,7 +198,7 @@ class TimedMixin:
         q_pol = self.check_goal(T_goal, name)
         goals = goal_candidates(self.model, T_goal, self.q_cmd, self.T_tool0_tcp)
         first = [q_pol] if self.method == "ik" else []
-        if self.method != "ik":
+        if self.method != "ik" or self._stay_in_branch:
             qb = self._branch_goal(T_goal, name)
             first = [qb] if qb is not None else [q_pol]
         goals = np.vstack([np.array(first), goals])
@@ -252,7 +254,30 @@ class TimedMixin:
             plan = self._time_pieces(pieces, legs, radii, cache)
             if carry is None:
                 return plan
-            return self._within_slip_budget(plan, pieces, legs, radii, cache, carry)
+            plan = self._within_slip_budget(plan, pieces, legs, radii, cache, carry)
+            if self.method == "ik" and plan.vp_accel_max is not None:
+                # slowed for the creep: the policy's goal may change the arm's branch (an
+                # elbow flip through a stretched arm creeps far more than a turn of the
+                # base); the current branch's goal, as the streaming schemes take, may be
+                # faster within the same budget
+                self._stay_in_branch, self._vp_accel_max = True, None
+                try:
+                    alt_pieces = self._pieces(legs)
+                finally:
+                    self._stay_in_branch = False
+                if any(
+                    not np.allclose(a[-1], b[-1]) for a, b in zip(alt_pieces, pieces, strict=True)
+                ):
+                    alt_cache: dict[str, Any] = {}
+                    alt = self._time_pieces(alt_pieces, legs, radii, alt_cache)
+                    alt = self._within_slip_budget(alt, alt_pieces, legs, radii, alt_cache, carry)
+                    ok = alt.predicted_slip_m <= carry.slip_budget_m
+                    if (ok or alt.predicted_slip_m < plan.predicted_slip_m) and (
+                        alt.traj.duration < plan.traj.duration
+                        or plan.predicted_slip_m > carry.slip_budget_m
+                    ):
+                        plan = alt
+            return plan
         finally:
             self._tcp_accel_max = None
             self._vp_accel_max = None
