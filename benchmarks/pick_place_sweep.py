@@ -14,6 +14,23 @@ the 0.15 m gripper and a 0.15 m approach height), at any angle around the base, 
 (the cube lies on the table: a tilted tool would grasp it by its edges), start and target at
 least 0.15 m apart; a pair is kept when both frames and their raised approach frames have
 an IK solution with the gripper. Seeded: the same arguments give the same pairs.
+
+Measured (24 pairs, seed 0; cube within 5 mm / median cube error / median and max cycle):
+
+=========  ===================================  ===================================
+run        before (2843374: joint limits only)  after (carry limit, fb7b634)
+=========  ===================================  ===================================
+ik  1.0    10/24, 9.1 mm, 3.43 s / 11.5 s        24/24, 2.4 mm, 4.66 s / 31.7 s
+ik  0.5    11/24, 5.9 mm, 4.56 s / 14.9 s        24/24, 2.3 mm, 5.09 s / 33.3 s
+dls 1.0    12/24, 5.1 mm, 3.24 s / 3.75 s        24/24, 2.5 mm, 4.41 s / 15.6 s
+dls 0.5    15/24, 3.3 mm, 4.23 s / 5.26 s        24/24, 2.3 mm, 4.90 s / 16.3 s
+=========  ===================================  ===================================
+
+Before, 9 of the 96 runs (all ik) dropped the cube (0.26-2.1 m off: it slid out of the fingers
+mid-carry); none collided. The slip is MuJoCo's soft friction creeping under the carry's
+velocity-dependent (centripetal) acceleration, far inside the friction cone (see
+``urctl.tasks.pick_place.SIM_GRIP_CREEP_S``), so the carry is slowed until the predicted
+creep is within 3 mm: the long cycles are those carries.
 """
 
 from __future__ import annotations
