@@ -24,12 +24,22 @@ import dataclasses
 import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from urctl import se3
+from urctl.control.carry import (
+    GRAVITY,
+    VP_AXES,
+    CarryLimit,
+    max_tcp_accel,
+    predicted_slip,
+    samples_of,
+    search_level,
+    vp_across,
+)
 from urctl.control.results import MoveLog, MoveResult
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import fk
@@ -43,7 +53,15 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 
-__all__ = ["LIMIT_MARGIN", "STRAIGHT_STEP_M", "CarryLimit", "Leg", "TimedMixin", "TimedPlan"]
+__all__ = [
+    "LIMIT_MARGIN",
+    "STRAIGHT_STEP_M",
+    "CarryLimit",
+    "Leg",
+    "TimedMixin",
+    "TimedPlan",
+    "predicted_slip",
+]
 
 #: Sample spacing (m, rad) of a straight leg's TCP line.
 STRAIGHT_STEP_M = 0.002
@@ -59,14 +77,6 @@ VIA_SPEED_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 0.999)
 VIA_BELOW_M = 0.001
 #: Joint step (rad) between the checked samples of a synchronised joint motion.
 VIA_CHECK_STEP_RAD = 0.01
-#: TCP axes across a parallel gripper's fingers (y, z: the pads' plane; they close along x).
-VP_AXES = (1, 2)
-#: Halvings of the velocity-dependent acceleration bound tried for a held object's creep,
-#: then bisections between the last too fast and the first slow enough.
-CARRY_HALVINGS = 10
-CARRY_BISECTIONS = 3
-#: Gravity (m/s^2), along world -z.
-GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -77,34 +87,6 @@ class Leg:
     T_base_tcp: Array
     straight: bool
     name: str
-
-
-@dataclass(frozen=True)
-class CarryLimit:
-    """What a held object allows (:meth:`TimedMixin.move_through`'s ``carry``).
-
-    Attributes:
-        accel_max: TCP linear acceleration limit (m/s^2), e.g. the grip's friction cone
-            with a safety factor.
-        creep_s: the grip's creep time in the fingers' plane (s): a held object slides
-            across the pads at ``creep_s`` times the velocity-dependent (centripetal and
-            Coriolis) part of the TCP's acceleration, ``Jdot qd``, along the TCP's y and z
-            (0: it does not creep).
-        axial_creep_s: along the fingers' closing axis (TCP x) the object moves at
-            ``axial_creep_s`` times the specific force it needs there (``a - g``, m/s^2) ...
-        finger_creep_s: ... plus ``finger_creep_s`` times the TCP's acceleration there (the
-            fingers' own inertia): a gripper whose fingers press with a set force but are
-            not held at a position along that axis.
-        slip_budget_m: the slip (m) a motion may cause by these creeps (their time
-            integrals, in the TCP frame); a motion predicted to slip more is timed with a
-            bound on ``Jdot qd`` across the fingers, the highest found within the budget.
-    """
-
-    accel_max: float
-    creep_s: float = 0.0
-    axial_creep_s: float = 0.0
-    finger_creep_s: float = 0.0
-    slip_budget_m: float = 1e-3
 
 
 @dataclass
@@ -306,36 +288,16 @@ class TimedMixin:
 
         if slip_of(plan) <= carry.slip_budget_m:
             return plan
-        q, qd, _ = _samples_of(plan.traj)
-        top = float(np.max(_vp_across(self.model, self.T_tool0_tcp, q, qd)))
-        best, ok = plan, None
-        level, fail = top, top
-        for _ in range(CARRY_HALVINGS):
-            level *= 0.5
+        q, qd, _ = samples_of(plan.traj)
+        top = float(np.max(vp_across(self.model, self.T_tool0_tcp, q, qd)))
+
+        def time_at(level: float) -> TimedPlan:
             self._vp_accel_max = level
             cand = self._time_pieces(pieces, legs, radii, cache)
             cand.vp_accel_max = level
-            if slip_of(cand) <= carry.slip_budget_m:
-                ok = cand
-                break
-            if cand.predicted_slip_m < best.predicted_slip_m:
-                best = cand
-            fail = level
-        if ok is None:
-            return best
-        lo = level
-        for _ in range(
-            CARRY_BISECTIONS
-        ):  # between the last level too fast and the first slow enough
-            mid = float(np.sqrt(lo * fail))
-            self._vp_accel_max = mid
-            cand = self._time_pieces(pieces, legs, radii, cache)
-            cand.vp_accel_max = mid
-            if slip_of(cand) <= carry.slip_budget_m:
-                ok, lo = cand, mid
-            else:
-                fail = mid
-        return ok
+            return cand
+
+        return cast(TimedPlan, search_level(plan, top, time_at, slip_of, carry.slip_budget_m))
 
     def _gravity_base(self) -> Array:
         Tw = self.scene.T_world_base if self.scene is not None else np.eye(4)
@@ -378,7 +340,7 @@ class TimedMixin:
             via = self._via(pieces, legs, radii, vm, am)
         if via is not None and self._tcp_accel_max is not None:
             # the synchronised motion follows no fixed path: keep it only within the limit
-            if _max_tcp_accel(self.model, self.T_tool0_tcp, via[0]) > self._tcp_accel_max:
+            if max_tcp_accel(self.model, self.T_tool0_tcp, via[0]) > self._tcp_accel_max:
                 via = None
         if via is not None:
             traj, blending, q = via
@@ -542,65 +504,6 @@ class TimedMixin:
         )
         res.planned = any(not leg.straight for leg in legs)
         return split_result(res, legs, self.model, self.T_tool0_tcp), plan
-
-
-def _samples_of(traj: Any, dt: float = 0.002) -> tuple[Array, Array, Array]:
-    """``traj`` sampled every ``dt`` (s) at most: positions, velocities, accelerations."""
-    n = max(2, int(np.ceil(traj.duration / dt)) + 1)
-    ts = np.linspace(0.0, traj.duration, n)
-    try:
-        q, qd, qdd = traj.sample(ts)
-    except TypeError:  # a concatenation samples one time at a time
-        q, qd, qdd = (np.array(z) for z in zip(*(traj.sample(float(t)) for t in ts), strict=True))
-    return q, qd, qdd
-
-
-def _max_tcp_accel(model: URModel, T_tool0_tcp: Array, traj: Any) -> float:
-    from urctl.trajectory.timing import tcp_acceleration
-
-    q, qd, qdd = _samples_of(traj)
-    return float(np.max(np.linalg.norm(tcp_acceleration(model, q, qd, qdd, T_tool0_tcp), axis=1)))
-
-
-def _vp_across(model: URModel, T_tool0_tcp: Array, q: Array, qd: Array) -> Array:
-    """Norm of the velocity-dependent TCP acceleration ``Jdot qd`` (m/s^2) along the TCP's
-    ``VP_AXES``, per sample."""
-    from urctl.trajectory.timing import tcp_acceleration
-
-    a_vp = tcp_acceleration(model, q, qd, np.zeros_like(q), T_tool0_tcp)
-    R = (fk(model, q) @ T_tool0_tcp)[:, :3, :3]
-    a_tcp = np.einsum("nji,nj->ni", R, a_vp)
-    return np.asarray(np.linalg.norm(a_tcp[:, list(VP_AXES)], axis=1))
-
-
-def predicted_slip(
-    model: URModel,
-    T_tool0_tcp: Array,
-    traj: Any,
-    carry: CarryLimit,
-    *,
-    gravity_base: ArrayLike = (0.0, 0.0, -GRAVITY),
-) -> float:
-    """Slip (m) of an object held at the TCP over the timed motion ``traj`` by the creep
-    model of :class:`CarryLimit`, in the TCP frame: across the pads ``creep_s`` times the
-    time integral of ``Jdot qd`` (TCP y and z), along the closing axis (x) ``axial_creep_s``
-    times that of the specific force ``a - g`` plus ``finger_creep_s`` times that of ``a``;
-    sampled every 2 ms (trapezoid rule). ``gravity_base``: gravity in ``base`` (m/s^2)."""
-    from urctl.trajectory.timing import tcp_acceleration
-
-    q, qd, qdd = _samples_of(traj)
-    n = len(q)
-    R = (fk(model, q) @ T_tool0_tcp)[:, :3, :3]
-    a_vp = np.einsum("nji,nj->ni", R, tcp_acceleration(model, q, qd, np.zeros_like(q), T_tool0_tcp))
-    a = np.einsum("nji,nj->ni", R, tcp_acceleration(model, q, qd, qdd, T_tool0_tcp))
-    g = np.einsum("nji,j->ni", R, np.asarray(gravity_base, dtype=np.float64))
-    ts = np.linspace(0.0, traj.duration, n)
-    drift = np.zeros(3)
-    drift[1:] = carry.creep_s * np.trapezoid(a_vp[:, 1:], ts, axis=0)
-    drift[0] = carry.axial_creep_s * np.trapezoid(
-        a[:, 0] - g[:, 0], ts
-    ) + carry.finger_creep_s * np.trapezoid(a[:, 0], ts)
-    return float(np.linalg.norm(drift))
 
 
 def split_result(

@@ -1,12 +1,12 @@
-"""Blended timed moves (urctl.control.timed): the creep model a held object's carry limit
-uses (predicted_slip), on a motion whose answer is known in closed form."""
+"""A held object's carry limit (urctl.control.carry): the creep model that predicts its slip
+(predicted_slip), on motions whose answer is known in closed form, and the level search."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from urctl.control.timed import CarryLimit, predicted_slip
+from urctl.control.carry import CarryLimit, predicted_slip, search_level
 from urctl.kinematics.fk import fk
 from urctl.models import model
 from urctl.tools import GRIPPER
@@ -54,3 +54,18 @@ def test_predicted_slip_along_the_closing_axis_counts_gravity():
     # standing still: only the weight's component along the fingers' axis, 1e-4 s x
     # |g_x| x 2 s (exact sums of a constant; 1e-9 for round-off)
     assert slip == pytest.approx(1e-4 * abs(g_x) * 2.0, rel=1e-9, abs=1e-12)
+
+
+def test_search_level_finds_the_fastest_level_within_the_budget():
+    # a stand-in motion: its slip grows as sqrt(level) (the creep's rate times the time)
+    def time_at(level):
+        return level
+
+    def slip(level):
+        return 1e-3 * np.sqrt(level)
+
+    got = search_level(64.0, 64.0, time_at, slip, 3e-3)
+    # sqrt(level) <= 3 -> level <= 9: halving finds 8, bisection toward 16 gets nearer 9
+    assert 8.0 <= got <= 9.0
+    # nothing within the budget: the least slipping (the lowest level tried, 64 / 2^10)
+    assert search_level(64.0, 64.0, time_at, slip, 1e-9) == pytest.approx(64.0 / 1024)
