@@ -10,6 +10,11 @@ straight move); any other leg is a planned collision-free joint path to an IK so
 its goal (``ik``: the selection policy's; rr/tj/dls: the current arm branch's when it has
 one). Corners are blended only where the blend is collision-free (else a smaller radius,
 else a stop).
+
+While the gripper carries an object, ``tcp_accel_max`` bounds the TCP's linear acceleration
+(m/s^2) along the whole motion: every leg and blend is then timed by
+:func:`~urctl.trajectory.timing.time_optimal` under that Cartesian limit too (the
+synchronised joint motion between straight legs, which follows no fixed path, is not used).
 """
 
 from __future__ import annotations
@@ -19,12 +24,22 @@ import dataclasses
 import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from urctl import se3
+from urctl.control.carry import (
+    GRAVITY,
+    VP_AXES,
+    CarryLimit,
+    max_tcp_accel,
+    predicted_slip,
+    samples_of,
+    search_level,
+    vp_across,
+)
 from urctl.control.results import MoveLog, MoveResult
 from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import fk
@@ -38,7 +53,15 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 
-__all__ = ["LIMIT_MARGIN", "STRAIGHT_STEP_M", "Leg", "TimedMixin", "TimedPlan"]
+__all__ = [
+    "LIMIT_MARGIN",
+    "STRAIGHT_STEP_M",
+    "CarryLimit",
+    "Leg",
+    "TimedMixin",
+    "TimedPlan",
+    "predicted_slip",
+]
 
 #: Sample spacing (m, rad) of a straight leg's TCP line.
 STRAIGHT_STEP_M = 0.002
@@ -87,6 +110,11 @@ class TimedPlan:
     kind: str
     q: Array
     legs: list[Leg] = field(default_factory=list)
+    #: Slip (m) of a held object the creep model predicts for this motion (0: not held).
+    predicted_slip_m: float = 0.0
+    #: The bound (m/s^2) put on the velocity-dependent TCP acceleration across the fingers
+    #: to keep a held object's creep within its budget (None: not needed).
+    vp_accel_max: float | None = None
 
 
 class TimedMixin:
@@ -100,6 +128,13 @@ class TimedMixin:
     params: Any
     T_tool0_tcp: Array
     scene: Any
+    #: TCP acceleration limit (m/s^2) of the motion being planned (None: no limit).
+    _tcp_accel_max: float | None = None
+    #: Bound (m/s^2) on the velocity-dependent TCP acceleration across the fingers of the
+    #: motion being planned (None: none).
+    _vp_accel_max: float | None = None
+    #: Plan joint legs to the current arm branch's solution (as rr/tj/dls do) also for ik.
+    _stay_in_branch: bool = False
 
     if TYPE_CHECKING:  # provided by Controller and RouteMixin
 
@@ -145,7 +180,7 @@ class TimedMixin:
         q_pol = self.check_goal(T_goal, name)
         goals = goal_candidates(self.model, T_goal, self.q_cmd, self.T_tool0_tcp)
         first = [q_pol] if self.method == "ik" else []
-        if self.method != "ik":
+        if self.method != "ik" or self._stay_in_branch:
             qb = self._branch_goal(T_goal, name)
             first = [qb] if qb is not None else [q_pol]
         goals = np.vstack([np.array(first), goals])
@@ -166,9 +201,109 @@ class TimedMixin:
             return False
         return all(chk.edge_free(a, b) for a, b in itertools.pairwise(Q))
 
-    def plan_through(self, legs: list[Leg], blend_radius_m: Any) -> TimedPlan:
+    def plan_through(
+        self,
+        legs: list[Leg],
+        blend_radius_m: Any,
+        *,
+        tcp_accel_max: float | None = None,
+        carry: CarryLimit | None = None,
+    ) -> TimedPlan:
         """The blended, timed joint path from the current command through ``legs`` (see
         :meth:`move_through`), without moving."""
+        if carry is not None:
+            tcp_accel_max = (
+                carry.accel_max if tcp_accel_max is None else min(tcp_accel_max, carry.accel_max)
+            )
+            if not (
+                min(carry.creep_s, carry.axial_creep_s, carry.finger_creep_s) >= 0
+                and carry.slip_budget_m > 0
+            ):
+                raise InvalidInputError(
+                    "a carry limit needs creep times >= 0 s and slip_budget_m > 0 m"
+                )
+        if tcp_accel_max is not None and not (np.isfinite(tcp_accel_max) and tcp_accel_max > 0):
+            raise InvalidInputError(
+                f"tcp_accel_max must be a positive number of m/s^2, got {tcp_accel_max}"
+            )
+        self._tcp_accel_max = tcp_accel_max
+        try:
+            pieces = self._pieces(legs)
+            radii = np.asarray(blend_radius_m, dtype=float)
+            if radii.ndim == 0:
+                radii = np.full(len(pieces) - 1, float(radii))
+            cache: dict[str, Any] = {}
+            plan = self._time_pieces(pieces, legs, radii, cache)
+            if carry is None:
+                return plan
+            plan = self._within_slip_budget(plan, pieces, legs, radii, cache, carry)
+            if self.method == "ik" and plan.vp_accel_max is not None:
+                # slowed for the creep: the policy's goal may change the arm's branch (an
+                # elbow flip through a stretched arm creeps far more than a turn of the
+                # base); the current branch's goal, as the streaming schemes take, may be
+                # faster within the same budget
+                self._stay_in_branch, self._vp_accel_max = True, None
+                try:
+                    alt_pieces = self._pieces(legs)
+                finally:
+                    self._stay_in_branch = False
+                if any(
+                    not np.allclose(a[-1], b[-1]) for a, b in zip(alt_pieces, pieces, strict=True)
+                ):
+                    alt_cache: dict[str, Any] = {}
+                    alt = self._time_pieces(alt_pieces, legs, radii, alt_cache)
+                    alt = self._within_slip_budget(alt, alt_pieces, legs, radii, alt_cache, carry)
+                    ok = alt.predicted_slip_m <= carry.slip_budget_m
+                    if (ok or alt.predicted_slip_m < plan.predicted_slip_m) and (
+                        alt.traj.duration < plan.traj.duration
+                        or plan.predicted_slip_m > carry.slip_budget_m
+                    ):
+                        plan = alt
+            return plan
+        finally:
+            self._tcp_accel_max = None
+            self._vp_accel_max = None
+
+    def _within_slip_budget(
+        self,
+        plan: TimedPlan,
+        pieces: list[Array],
+        legs: list[Leg],
+        radii: Array,
+        cache: dict[str, Any],
+        carry: CarryLimit,
+    ) -> TimedPlan:
+        """``plan`` when its predicted slip is within the budget, else the same path timed
+        with the velocity-dependent TCP acceleration across the fingers bounded (the
+        time-optimal way to spend a creep budget: a constant level of it), at the highest
+        level (halving from the plan's peak, then bisecting) whose slip is within the
+        budget; the least slip found when none is."""
+        g = self._gravity_base()
+
+        def slip_of(pl: TimedPlan) -> float:
+            pl.predicted_slip_m = predicted_slip(
+                self.model, self.T_tool0_tcp, pl.traj, carry, gravity_base=g
+            )
+            return pl.predicted_slip_m
+
+        if slip_of(plan) <= carry.slip_budget_m:
+            return plan
+        q, qd, _ = samples_of(plan.traj)
+        top = float(np.max(vp_across(self.model, self.T_tool0_tcp, q, qd)))
+
+        def time_at(level: float) -> TimedPlan:
+            self._vp_accel_max = level
+            cand = self._time_pieces(pieces, legs, radii, cache)
+            cand.vp_accel_max = level
+            return cand
+
+        return cast(TimedPlan, search_level(plan, top, time_at, slip_of, carry.slip_budget_m))
+
+    def _gravity_base(self) -> Array:
+        Tw = self.scene.T_world_base if self.scene is not None else np.eye(4)
+        return np.asarray(Tw[:3, :3].T @ np.array([0.0, 0.0, -GRAVITY]))
+
+    def _pieces(self, legs: list[Leg]) -> list[Array]:
         pieces: list[Array] = []
         q = self.q_cmd.copy()
         for leg in legs:
@@ -181,31 +316,56 @@ class TimedMixin:
                 )
             pieces.append(piece)
             q = piece[-1]
+        return pieces
+
+    def _time_pieces(
+        self, pieces: list[Array], legs: list[Leg], radii: Array, cache: dict[str, Any]
+    ) -> TimedPlan:
+        """Time the legs' paths: one leg alone, else straight legs through a synchronised
+        joint motion (``via``; not under a velocity-dependent acceleration bound, which needs
+        a fixed path), else the blended path. ``cache`` keeps what does not depend on the
+        limits (the lower bound, the blended path) between calls on the same pieces."""
         p = self.params
-        vm = LIMIT_MARGIN * p.speed_fraction * self.model.qd_max
-        am = LIMIT_MARGIN * self.model.qdd_max
-        lower = sum(
-            self._time(pc, leg.straight).duration for pc, leg in zip(pieces, legs, strict=True)
-        )
-        radii = np.asarray(blend_radius_m, dtype=float)
-        if radii.ndim == 0:
-            radii = np.full(len(pieces) - 1, float(radii))
+        vm, am = self._limits()
+        if "lower" not in cache:
+            cache["lower"] = sum(
+                self._time(pc, leg.straight).duration for pc, leg in zip(pieces, legs, strict=True)
+            )
+        lower = cache["lower"]
         if len(pieces) == 1:
             traj = self._time(pieces[0], legs[0].straight)
             return TimedPlan(pieces, traj, 0.0, lower, "single", pieces[0], legs)
-        via = self._via(pieces, legs, radii, vm, am)
+        via = None
+        if self._vp_accel_max is None:
+            via = self._via(pieces, legs, radii, vm, am)
+        if via is not None and self._tcp_accel_max is not None:
+            # the synchronised motion follows no fixed path: keep it only within the limit
+            if max_tcp_accel(self.model, self.T_tool0_tcp, via[0]) > self._tcp_accel_max:
+                via = None
         if via is not None:
             traj, blending, q = via
             return TimedPlan(pieces, traj, blending, lower, "via", q, legs)
-        bp = blend_paths(
-            pieces,
-            radii,
+        if "blend" not in cache:
+            cache["blend"] = blend_paths(
+                pieces,
+                radii,
+                model=self.model,
+                T_tool0_tcp=self.T_tool0_tcp,
+                check=self._blend_ok,
+            )
+        bp = cache["blend"]
+        traj = time_optimal(
+            bp.q,
+            vm,
+            am,
+            # a carrying motion: the grip's limits, not the straight moves' speed cap
+            tool_speed_max=p.max_speed if self._tcp_accel_max is None else None,
+            tcp_accel_max=self._tcp_accel_max,
+            tcp_vp_accel_max=self._vp_accel_max,
+            vp_axes=VP_AXES,
             model=self.model,
             T_tool0_tcp=self.T_tool0_tcp,
-            check=self._blend_ok,
         )
-        kw = {"tool_speed_max": p.max_speed, "model": self.model, "T_tool0_tcp": self.T_tool0_tcp}
-        traj = time_optimal(bp.q, vm, am, **kw)
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(bp.q, axis=0), axis=1))])
         blending = 0.0
         for i0, i1 in bp.blend_ranges:
@@ -221,15 +381,17 @@ class TimedMixin:
         self, piece: Array, straight: bool, v_start: float = 0.0, v_end: float | None = 0.0
     ) -> TimedPath:
         """Time-optimal timing of one leg's path (a straight leg also under the TCP speed
-        cap ``params.max_speed``; joint legs only under the joint limits, like UR's moveJ)."""
+        cap ``params.max_speed``; joint legs only under the joint limits, like UR's moveJ;
+        both under the TCP acceleration limit of a carrying motion)."""
         vm, am = self._limits()
-        kw: dict[str, Any] = {}
+        kw: dict[str, Any] = {"model": self.model, "T_tool0_tcp": self.T_tool0_tcp}
         if straight:
-            kw = {
-                "tool_speed_max": self.params.max_speed,
-                "model": self.model,
-                "T_tool0_tcp": self.T_tool0_tcp,
-            }
+            kw["tool_speed_max"] = self.params.max_speed
+        if self._tcp_accel_max is not None:
+            kw["tcp_accel_max"] = self._tcp_accel_max
+        if self._vp_accel_max is not None:
+            kw["tcp_vp_accel_max"] = self._vp_accel_max
+            kw["vp_axes"] = VP_AXES
         return time_optimal(piece, vm, am, v_start=v_start, v_end=v_end, **kw)
 
     def _via(
@@ -311,16 +473,26 @@ class TimedMixin:
         return out
 
     def move_through(
-        self, legs: list[Leg], *, blend_radius_m: Any = 0.05, settle: bool = True
+        self,
+        legs: list[Leg],
+        *,
+        blend_radius_m: Any = 0.05,
+        settle: bool = True,
+        tcp_accel_max: float | None = None,
+        carry: CarryLimit | None = None,
     ) -> tuple[list[MoveResult], TimedPlan]:
         """Move the TCP through ``legs`` in one time-optimal motion: every leg's goal but the
         last is passed through on a blend of at most ``blend_radius_m`` (m, TCP distance
         from the goal), the last is reached exactly (the scheme's law settles there when
         ``settle``); or one radius per corner, or ``(corners, 2)`` cut distances on the
         incoming and outgoing side of each (:func:`urctl.trajectory.blend.blend_paths`).
+        ``tcp_accel_max`` (m/s^2): the planned TCP linear acceleration stays within it (a
+        carried object's grip; None: only the joint limits and the straight legs' speed);
+        ``carry``: a held object's limits (:class:`CarryLimit`: its acceleration limit, and
+        the motion slowed until its predicted creep is within the slip budget).
         Returns one result per leg (the motion split where it came closest to
         each pass-through goal; their errors are those closest distances) and the plan."""
-        plan = self.plan_through(legs, blend_radius_m)
+        plan = self.plan_through(legs, blend_radius_m, tcp_accel_max=tcp_accel_max, carry=carry)
         T_end = se3.validate_pose(legs[-1].T_base_tcp, legs[-1].name)
         res = self._run(
             T_end,
