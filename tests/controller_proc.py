@@ -98,6 +98,19 @@ class ControllerProcess:
             return f.readline().decode().strip()
 
 
+def _die_with_parent() -> None:
+    """In the child before exec (Linux): SIGTERM when the test process dies, so a crashed
+    or killed test run leaves no controller behind (one ran on for an hour once)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, 15)  # PR_SET_PDEATHSIG, SIGTERM
+    except OSError:
+        pass
+
+
 @contextlib.contextmanager
 def running_controller(
     *args: str,
@@ -127,7 +140,14 @@ def running_controller(
         str(unlock_delay),
         *args,
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=_die_with_parent,
+    )
     stderr_lines: list[str] = []
 
     def drain() -> None:

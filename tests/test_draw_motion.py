@@ -9,12 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from urctl.tasks.draw import motion
+from urctl.tasks.draw import topp as topp_module
 from urctl.tasks.draw.motion import (
     DEFAULT_CLEAR_M,
     PenPiece,
     blend_polyline,
     hop_points,
+    joint_path,
     smooth_polyline,
     topp,
 )
@@ -128,7 +129,7 @@ def test_piece_sampling_starts_and_ends_exactly_and_moves_along_the_points():
 
 
 def test_compiled_and_python_topp_passes_agree():
-    kernel = motion._topp_kernel
+    kernel = topp_module._topp_kernel
     py = getattr(kernel, "py_func", None)
     if py is None:
         pytest.skip("numba not active: only the Python pass runs")
@@ -182,7 +183,7 @@ def _nearest(P, q_ref):
 
 
 def _piece(kind, P, stops, q0, servo):
-    q = motion.joint_path(P, R_DOWN, q0, lambda T, q: _nearest(T[None, :3, 3], q[None])[0])
+    q = joint_path(P, R_DOWN, q0, lambda T, q: _nearest(T[None, :3, 3], q[None])[0])
     taper = (0.002, 0.001) if kind == "stroke" else (0.0, 0.0)
     kw = {"servo_dt": DT, "joints_at": _nearest} if servo else {}
     v_tool = 0.25 if kind == "stroke" else 0.5

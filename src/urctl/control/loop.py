@@ -563,8 +563,7 @@ class Controller(TimedMixin, RouteMixin):
         def ik_along_path(t_rel: float, st: Any, Tg: Array) -> Array:
             if t_rel >= path.duration:
                 return by_law(t_rel, st, Tg)
-            q_now = q_ik_prev[0]
-            q_next = ik_ahead[0]
+            q_now, q_next = q_ik_prev[0], ik_ahead[0]
             if q_next is None:
                 Tn, _ = path.sample(t_rel + dt)
                 q_next = self._nearest_ik(Tn @ self.kin.T_tcp_tool0, q_now)
