@@ -281,9 +281,12 @@ def test_fault_mid_stream_stops_within_one_period(injected, kind, extra):
         # detection latency: within one period of the fault for the immediate kinds, and
         # within one period of the end of the detection window for stall/stale
         assert e.time_s - sc.fault_time <= (extra + 1) * r.control_period + 1e-12
-    # the log is intact: one observer sample per servo() call up to the fault (the overrun
-    # is found in the call after the late period, before its servoJ)
-    assert len(samples) == n_servo + (injected == "overrun")
+    # the log is intact: one observer sample per servo() call up to the fault. The state is
+    # checked once per period, at its start: a fault (and the overrun) shown after a servoJ
+    # is found by the next call, before its servoJ; a lost link already by the same call's
+    # waitPeriod, and the stall/stale windows after the servoJ of the call completing them
+    found_next = injected not in ("disconnect", "stall", "stale")
+    assert len(samples) == n_servo + found_next
     gaps = np.diff(samples)
     if injected == "overrun":
         # robot time is the controller's clock: the late period shows its real length
@@ -625,8 +628,10 @@ def test_robot_time_after_a_fault_matches_the_stand_in_clock():
     sc, r = connect(inject=[("protective_stop", {"after": "servoJ", "count": 25})])
     with pytest.raises(RobotFaultError) as err:
         Controller(r, "rr", ControlParams(speed_fraction=0.25)).move_to(goal_from(r, dx=0.05))
-    # 24 completed periods when the 25th target is found faulted (2 ms each).
-    assert err.value.time_s == pytest.approx(24 * 0.002, abs=1e-12)
+    # The fault shows right after the 25th target (24 completed periods of 2 ms); the state
+    # is checked once per period, at its start, so the next period's check finds it: one
+    # period later, before the 26th target goes out.
+    assert err.value.time_s == pytest.approx(25 * 0.002, abs=1e-12)
     assert math.isclose(sc.fault_time, 24 * 0.002, abs_tol=1e-12)
 
 

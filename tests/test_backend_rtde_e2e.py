@@ -172,10 +172,10 @@ def test_a_controller_fault_stops_the_stream_within_one_period(fault, kind):
         # fault with the next period; 1e-9: float sums of 2 ms steps.)
         clean = r.events()[-1].data["last_clean_check_s"]
         assert clean is not None
-        if fault not in ("program_stopped", "remote_control_off"):
-            # (a stopped program shows on the control interface's own RTDE stream, which
-            # can lag the receive stream whose timestamp is read here by a few ms under load)
-            assert clean < t_fault + r.control_period + 1e-9, (clean, t_fault)
+        # Every fault, a stopped program included: the check reads robot_status_bits from
+        # the receive stream whose timestamp it records, not only the control interface's
+        # own stream (which can lag it by a few ms under load).
+        assert clean < t_fault + r.control_period + 1e-9, (clean, t_fault)
         late = e.time_s - t_fault
         if r.overruns == 0:
             # the client kept its period: the fault time (read when the fault is raised,

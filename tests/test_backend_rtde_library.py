@@ -108,18 +108,27 @@ def test_the_callers_work_is_inside_the_control_period():
     assert r.overruns == 0
 
 
-def test_a_late_iteration_keeps_the_schedule_and_catches_up():
+@pytest.mark.parametrize("work", [0.003, 0.0055, 0.02])
+def test_a_late_iteration_skips_the_periods_it_missed_and_never_bursts(work):
+    """One iteration takes ``work`` s (1.5, 2.75 and 10 periods): its target goes out late,
+    in the period it came in, and the schedule goes on on the same grid from there: one
+    target per period at most (a burst of the missed ones would show the arm several steps
+    in one of its cycles), and only the periods missed are lost."""
     sc, r = connect()
     q = r.q()
     for k in range(30):
-        sc._advance(sc.t + (0.003 if k == 10 else 0.0005))  # one 3 ms iteration
+        sc._advance(sc.t + (work if k == 10 else 0.0005))
         q = q + 1e-4
         r.servo(q)
     t = np.array([c.t for c in calls(sc, "servoJ")])
-    # targets 2..30 over 28 periods on the fixed schedule: the late one is sent late and
-    # the next one early; the end is where it would have been (exact on the virtual clock)
-    assert t[-1] - t[1] == pytest.approx(28 * 0.002, abs=1e-12)
-    assert np.diff(t).max() == pytest.approx(0.002 + 0.0025, abs=1e-12)
+    P = 0.002
+    t0 = t[1] - 0.0005  # the grid (the first period opens at the first call)
+    slot = np.floor((t[1:] - t0) / P + 1e-9).astype(int)  # 1e-9: float rounding
+    assert np.all(np.diff(slot) >= 1)  # never two targets in one period
+    missed = int(work / P)  # whole periods the late call came after its own began
+    # targets 2..30: 28 periods plus the missed ones, on the same grid (exact, virtual clock)
+    assert t[-1] - t[1] == pytest.approx((28 + missed) * P, abs=1e-12)
+    assert int(np.sum(np.diff(slot) > 1)) == 1  # one gap, where the late call was
     assert r.overruns == 1
 
 

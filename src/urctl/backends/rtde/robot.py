@@ -9,6 +9,7 @@ streaming servo targets, running a moveJ, freedrive); stopping sends ``servoStop
 from __future__ import annotations
 
 import threading
+import time as _time
 from collections.abc import Callable
 from datetime import timedelta
 from typing import Any, NoReturn
@@ -40,6 +41,7 @@ from urctl.backends.rtde.session import (
     ControlMode,
     RtdeSession,
     _env_window,
+    _no_call,
     _seconds,
     _trapezoid_time,
 )
@@ -72,9 +74,9 @@ MAX_STREAM_GAP_S = 0.05
 #: timestamp not advancing, for this long. 50 ms, not less: on a loaded client machine the
 #: receive thread can miss 20-40 ms of packets without anything being wrong.
 STALL_WINDOW_S = 0.05
-#: A servo call more than this many periods behind its schedule starts a new schedule
-#: (fewer: the schedule is kept and the following periods catch up).
-RESYNC_PERIODS = 3
+#: How long (s) before a period's end the wait stops sleeping and lets ur_rtde's waitPeriod
+#: spin (its precise end; the sleep before it may wake this much late without harm).
+WAIT_SPIN_S = 0.0002
 
 
 # --------------------------------------------------------------------------- the backend
@@ -185,12 +187,18 @@ class RtdeRobot(RtdeSession):
         #: a blocking ur_rtde call still running in its worker thread (abandoned by a fault)
         self._inflight: threading.Thread | Caller | None = None
         self._caller: Caller | None = None
+        self._rt_pending = False
+        self._rt_fn: Callable[..., Any] = _no_call
+        self._rt_t0 = 0.0
+        self._rcv_program_seen = False
         self._teardown: threading.Thread | None = None
         self._captured = False
         self._own = False
         self._library_lines: list[str] = []
         self.dashboard_port = dashboard_port
-        #: control periods that started late (the caller's work took longer than a period)
+        #: servo calls that came after their control period had ended while the arm moved
+        #: (the caller's work, or the machine, took longer than a period); each skipped
+        #: the periods it missed
         self.overruns = 0
 
         conn = open_connection(
@@ -294,9 +302,15 @@ class RtdeRobot(RtdeSession):
         The period is the whole iteration of the caller's loop: it opens when the previous
         call's ``waitPeriod`` ends (at ``t_start + period``, on a fixed schedule), so the
         caller's own work between two calls is inside it, and this call's ``waitPeriod``
-        closes it. A call that comes later than a period after the open one started begins
-        a new schedule (counted in :attr:`overruns`); later than ``max_stream_gap_s`` while
-        the arm moves is a stall fault."""
+        closes it. A call that comes after its period has ended skips the periods it missed
+        (counted in :attr:`overruns`; see :meth:`_schedule`); later than
+        ``max_stream_gap_s`` while the arm moves is a stall fault.
+
+        With ur_rtde's own interfaces the servoJ itself is sent by a persistent caller
+        thread and this call does not wait for it: its outcome (``False``: not accepted,
+        an exception) is collected at the start of the next call, before the fault check
+        (or before any other command), so the thread hand-over never delays the
+        schedule."""
         self._usable()
         q_t = check_servo_target(self.model, q_target, "servo target")
         step = q_t - self._q_ref
@@ -307,29 +321,15 @@ class RtdeRobot(RtdeSession):
             raise
         ctrl = self._ctrl
         now = self._call(ctrl.initPeriod)
-        t_start = self._t_period
-        if t_start is None:
-            t_start = now
-        else:
-            late = _seconds(now - t_start)
-            if self._moving and late > self.max_stream_gap_s:
-                self._raise_fault(
-                    FaultKind.STALL,
-                    f"the servo stream fell behind: {late * 1000:.0f} ms between two targets "
-                    f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms)",
-                    advice="stream_gap",
-                )
-            if late > self.control_period:
-                # behind schedule: keep it (this period is short, the schedule catches
-                # up) unless more than RESYNC_PERIODS behind, then start a new one
-                if self._moving:
-                    self.overruns += 1
-                if late > RESYNC_PERIODS * self.control_period:
-                    t_start = now
+        t_start = self._schedule(now)
         if self._mode is ControlMode.MOVEJ:
             self._blocking(ctrl.stopJ, STOPJ_DECEL, False)
-        # The state first: a link lost during the last wait is found before servoJ, which
-        # would otherwise run into ur_rtde's own reconnect (100+ ms inside the call).
+        # The last period's servoJ first (it must have left ur_rtde before the control
+        # interface is read), then the state, once per period: a fault shown since the
+        # last check, or a link lost during the last wait, is found before this target
+        # is sent (servoJ would run into ur_rtde's own reconnect, 100+ ms inside it).
+        if self._realtime_finish() is False:
+            self._not_accepted()
         self._check_faults()
         args = (
             [float(v) for v in q_t],
@@ -340,21 +340,69 @@ class RtdeRobot(RtdeSession):
             self.gain,
         )
         if self._caller is not None:
-            ok = self._realtime(ctrl.servoJ, args)
+            # sent by the caller thread; its outcome is collected next period
+            self._realtime_submit(ctrl.servoJ, args)
+            self._mode = ControlMode.SERVO
         else:
             ok = self._call(ctrl.servoJ, *args)
-        self._mode = ControlMode.SERVO
+            self._mode = ControlMode.SERVO
+            if ok is False:
+                self._not_accepted()
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
         self._q_ref = q_t
         self._t_period = t_start
-        if ok is False:
-            self._check_faults()
-            self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
-        self._check_faults()
         self._check_stall(commanded_moving=self._moving)
-        self._call(ctrl.waitPeriod, t_start)
+        self._wait_period(t_start)
         self._t_period = t_start + self._dt_td
         self._periods += 1
+
+    def _schedule(self, now: Any) -> Any:
+        """The start of this control period on the fixed schedule ``t0 + k * period``,
+        given the time ``now`` (steady clock) this call came; a stall fault when it came
+        too late while moving.
+
+        A call that missed its period altogether (``now`` is ``m >= 1`` periods past it)
+        skips the ``m`` periods it missed: it is sent in the period ``now`` falls in and
+        the schedule goes on from there, on the same grid. So at most one target goes out
+        per period, never a burst of the missed ones (the arm would see several steps in
+        one of its cycles: up to several times the checked speed), and the time lost is
+        the missed periods, no more (restarting the schedule at ``now`` would also lose the
+        phase)."""
+        t_start = self._t_period
+        if t_start is None:
+            return now
+        late = _seconds(now - t_start)
+        if self._moving and late > self.max_stream_gap_s:
+            self._raise_fault(
+                FaultKind.STALL,
+                f"the servo stream fell behind: {late * 1000:.0f} ms between two targets "
+                f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms)",
+                advice="stream_gap",
+            )
+        if late >= self.control_period:
+            if self._moving:
+                self.overruns += 1
+            missed = int(late / self.control_period)
+            t_start = t_start + self._dt_td * missed
+            if _seconds(now - t_start) >= self.control_period:  # float rounding at the edge
+                t_start = t_start + self._dt_td
+        return t_start
+
+    def _wait_period(self, t_start: Any) -> None:
+        """Return at the end of the control period that started at ``t_start``: ur_rtde's
+        ``waitPeriod``, after sleeping (no CPU) until :data:`WAIT_SPIN_S` before the end
+        when the interfaces are ur_rtde's own (its waitPeriod spins the last ~1 ms of
+        every period, half a core at 500 Hz, taken from the controller and everyone else
+        on a small machine)."""
+        if self._own:
+            left = _seconds(t_start) + self.control_period - WAIT_SPIN_S - _time.monotonic()
+            if left > 0.0:
+                _time.sleep(left)
+        self._call(self._ctrl.waitPeriod, t_start)
+
+    def _not_accepted(self) -> NoReturn:
+        self._check_faults()
+        self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
         """Run ``moveJ`` through the waypoints ``path`` ``(n, 6)`` (rad), one after the other.
@@ -416,7 +464,7 @@ class RtdeRobot(RtdeSession):
                     f"moveJ did not reach its goal within {limit:.1f} s (expected "
                     f"{expected:.2f} s); joint error {np.max(np.abs(q_now - q_goal)):.3g} rad",
                 )
-            self._call(ctrl.waitPeriod, t_start)
+            self._wait_period(t_start)
         ts1 = self._timestamp()
         measured = ts1 - ts0 if (ts0 is not None and ts1 is not None and ts1 > ts0) else None
         self._move_time += measured if measured is not None else polls * self.control_period

@@ -28,7 +28,13 @@ from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.interfaces import library_said, one_line
 from urctl.backends.rtde.limits import check_range
-from urctl.backends.rtde.status import Fault, StallWatch, fault_advice, read_fault
+from urctl.backends.rtde.status import (
+    Fault,
+    StallWatch,
+    fault_advice,
+    read_fault,
+    receive_program_running,
+)
 from urctl.backends.rtde.workers import (
     EXIT_WAIT_S,
     PENDING,
@@ -62,6 +68,10 @@ CLOSE_BUDGET_S = 0.9
 DASHBOARD_TIMEOUT_S = 0.25
 #: How often (s) close() asks a dashboard that did not answer again, after a lost link.
 DASHBOARD_RETRY_S = 0.05
+#: How long (s) a command waits at most for the servoJ handed over last period to leave
+#: ur_rtde before the command is given up (ur_rtde answers servoJ within microseconds;
+#: longer means it is reconnecting inside the call).
+RT_SETTLE_S = 0.01
 #: Slider positions below this count as "speed slider below 100 %" (RTDE
 #: target_speed_fraction, 0..1).
 FULL_SPEED_FRACTION = 0.999
@@ -102,6 +112,12 @@ class RtdeSession:
     _t_period: Any
     _inflight: threading.Thread | Caller | None
     _caller: Caller | None
+    #: a servoJ handed to the caller thread whose outcome is not collected yet
+    _rt_pending: bool
+    _rt_fn: Callable[..., Any]
+    _rt_t0: float
+    #: the receive interface has shown the program running since connecting
+    _rcv_program_seen: bool
     _teardown: threading.Thread | None
     _captured: bool
     _own: bool
@@ -267,34 +283,52 @@ class RtdeSession:
             self._library_exception(fn, err)
         return box.get("result")
 
-    def _realtime(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
-        """A real-time command (servoJ) on the robot's persistent caller thread, waited for
-        in control-period slices with the fault checks in between: ur_rtde answers it at
-        once, except after a lost link, when it reconnects (and uploads its script again)
-        inside the call; the fault is then raised within a period and the call abandoned."""
+    def _realtime_submit(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        """Hand a real-time command (servoJ) to the robot's persistent caller thread and
+        return at once: its outcome is collected by :meth:`_realtime_finish` before the
+        control interface is used again (at the next period's start, or before any other
+        command). The period's own thread never waits for the hand-over here, so the
+        scheduler's wake-up of the caller thread (median ~30 us, but 1-8 ms now and then
+        on a loaded machine) delays this packet only, never the schedule."""
         caller = self._caller
-        if caller is None:
-            return self._call(fn, *args)
+        assert caller is not None  # only called with ur_rtde's own interfaces
         if not self._settle_inflight(self.control_period):
             self._raise_fault(
                 FaultKind.STALL,
                 "servoJ not sent: an earlier ur_rtde command is still waiting for the controller",
             )
+        self._rt_fn = fn
+        self._rt_t0 = _time.monotonic()
+        self._rt_pending = True
         caller.submit(fn, args)
-        t0 = _time.monotonic()
-        while not caller.wait(self.control_period):
+
+    def _realtime_finish(self) -> Any:
+        """The outcome of the real-time command handed over by :meth:`_realtime_submit`
+        (``None`` when none is pending). ur_rtde answers servoJ at once, except after a
+        lost link, when it reconnects (and uploads its script again) inside the call; the
+        wait is then in control-period slices with the receive side's fault checks in
+        between, so the fault is raised within a period and the call abandoned."""
+        caller = self._caller
+        if not self._rt_pending or caller is None:
+            return None
+        fn = self._rt_fn
+        wait = 0.0  # the usual case: done long ago (it had the whole last period)
+        while not caller.wait(wait):
+            wait = self.control_period
             # the receive side only: the control interface is inside the call (ur_rtde
             # replaces its cached state when it reconnects in there; reading it now races)
             found = read_fault(Running(), self._rcv)
-            if found is None and _time.monotonic() - t0 > self.max_stream_gap_s:
+            if found is None and _time.monotonic() - self._rt_t0 > self.max_stream_gap_s:
                 found = Fault(
                     FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
                     f"servoJ blocked for more than {self.max_stream_gap_s * 1000:.0f} ms "
                     "inside ur_rtde",
                 )
             if found is not None:
+                self._rt_pending = False
                 self._inflight = caller
                 self._raise_fault(*found)
+        self._rt_pending = False
         err, result = caller.outcome()
         if err is not None:
             if not isinstance(err, Exception):
@@ -313,7 +347,15 @@ class RtdeSession:
         return box.get("result")
 
     def _settle_inflight(self, wait_s: float) -> bool:
-        """True when no abandoned ur_rtde command is still running (waits ``wait_s``)."""
+        """True when no ur_rtde command is still running: neither an abandoned one nor the
+        last servoJ handed to the caller thread (waits ``wait_s``, for that servoJ at least
+        :data:`RT_SETTLE_S`; its outcome is dropped here: the fault checks or the next
+        command see what it saw)."""
+        if self._rt_pending:
+            caller = self._caller
+            self._rt_pending = False
+            if caller is not None and not caller.wait(max(wait_s, RT_SETTLE_S)):
+                self._inflight = caller
         th = self._inflight
         if th is None:
             return True
@@ -447,11 +489,24 @@ class RtdeSession:
         self._t_period = None
 
     def _check_faults(self) -> None:
-        """Read the robot's state (cached RTDE data, no round trip) and raise on a fault."""
+        """Read the robot's state (cached RTDE data, no round trip) and raise on a fault.
+
+        A stopped program is looked for on both RTDE streams: the control interface's
+        (``isProgramRunning``) and the receive interface's robot_status_bits, whose
+        timestamp :attr:`last_clean_check_s` records; the latter counts once it has shown
+        the program running (right after connecting it may still show the time before
+        the script started)."""
         ts = self._timestamp()  # before: ur_rtde's cache only moves forward
         found = read_fault(self._ctrl, self._rcv)
         if found is not None:
             self._raise_fault(*found)
+        running = receive_program_running(self._rcv)
+        if running:
+            self._rcv_program_seen = True
+        elif running is False and self._rcv_program_seen:
+            self._raise_fault(
+                FaultKind.PROGRAM_STOPPED, "the receive data shows no program running"
+            )
         rcv_speed = getattr(self._rcv, "getTargetSpeedFraction", None)
         if rcv_speed is not None and self._mode is not ControlMode.TEACH:
             frac = self._quiet(rcv_speed)
@@ -521,6 +576,10 @@ class RtdeSession:
             st = self._call(ex)
             return bool(st.isAsyncOperationRunning())
         return int(self._call(self._ctrl.getAsyncOperationProgress)) >= 0
+
+
+def _no_call(*args: Any) -> None:
+    """Placeholder for the real-time command not handed over yet."""
 
 
 def _env_window() -> float | None:

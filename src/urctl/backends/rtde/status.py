@@ -22,6 +22,7 @@ __all__ = [
     "StallWatch",
     "fault_advice",
     "read_fault",
+    "receive_program_running",
 ]
 
 #: UR robot mode "running" (power on, brakes released): the only mode we move in.
@@ -156,6 +157,30 @@ def read_fault(ctrl: Any, rcv: Any) -> Fault | None:
         text = " ".join(str(exc).split()) or type(exc).__name__
         return Fault(FaultKind.DISCONNECT, f"reading the robot state failed: {text}")
     return None
+
+
+#: robot_status_bits bit 1: a program is running (UR's RTDE guide; ur_rtde's
+#: ``ROBOT_STATUS_PROGRAM_RUNNING``, read by the control interface's isProgramRunning).
+PROGRAM_RUNNING_BIT = 1 << 1
+
+
+def receive_program_running(rcv: Any) -> bool | None:
+    """Whether the receive interface's own RTDE data shows a program running
+    (``getRobotStatus``, robot_status_bits bit 1); ``None`` when it has no such reading
+    (an older library, a stand-in). The same packet carries the timestamp the fault check
+    reads, so a stopped program found here is dated on the receive stream's clock; the
+    control interface's ``isProgramRunning`` reads its own, separate stream, which can
+    lag by a few ms on a busy client."""
+    fn = getattr(rcv, "getRobotStatus", None)
+    if fn is None:
+        return None
+    try:
+        bits = fn()
+    except Exception:  # the check's other reads report a broken link
+        return None
+    if not isinstance(bits, int):
+        return None
+    return bool(bits & PROGRAM_RUNNING_BIT)
 
 
 #: The measured joints count as frozen when no joint changed by more than this (rad).
