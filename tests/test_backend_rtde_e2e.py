@@ -271,12 +271,22 @@ def test_servo_period_over_10_s_is_within_1_percent_of_nominal():
     with running_controller(backend="kinematic") as ctl:
         r = RtdeRobot(UR5E, ctl.host, speed_fraction=0.5)
         try:
+            t0 = time.perf_counter()
             stream(r, 5000, dq=1e-5)
+            client_s = time.perf_counter() - t0
         finally:
             r.close()
-        servo = ctl.state()["servo"]
-    assert servo["count"] >= 5000
-    assert abs(servo["mean_period_s"] - 0.002) <= 0.01 * 0.002, servo
+        st = ctl.state()
+    servo = st["servo"]
+    seen = (  # what to report when it fails
+        f"{servo}; client's own mean period {client_s / 5000 * 1e3:.4f} ms, "
+        f"{r.overruns} late calls; load average {load:.2f} before, "
+        f"{os.getloadavg()[0]:.2f} after; controller loop max gap "
+        f"{st['loop_max_gap_s'] * 1e3:.1f} ms, {st['loop_slips']} slips"
+    )
+    assert servo["count"] >= 5000, seen
+    assert servo.get("stream_count", 0) >= 5000, seen  # one stream: no pause over 0.1 s
+    assert abs(servo["mean_period_s"] - 0.002) <= 0.01 * 0.002, seen
 
 
 # ------------------------------------------------------------------- the CLI, slow

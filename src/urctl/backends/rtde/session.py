@@ -4,7 +4,10 @@ a lost link and ``close()``.
 
 ur_rtde is not written for calls from several threads at once; the rules kept here: a
 control-interface call runs on one worker at a time (:class:`Caller` for servoJ, a fresh
-thread for a blocking command); while one is in flight only the receive interface is read;
+thread for a blocking command); while one is in flight only the receive interface is read
+(and the control interface's ``initPeriod``/``waitPeriod``, which only read the steady
+clock and sleep); the servoJ handed over in one period is collected before the next
+period's fault check or any other command;
 the control interface is never disconnected while a call is inside it; threads that may
 still be inside the library are waited for at interpreter exit (:data:`EXIT_WAIT_S`).
 """
