@@ -143,6 +143,64 @@ def test_robot_time_is_the_controllers_clock():
     assert r.time == pytest.approx(sc.t - t0, abs=1e-12)
 
 
+def _lagging_control_stream(sc, rcv_status_from=0):
+    """Interfaces on ``sc`` whose receive side reports robot_status_bits (bit 1: program
+    running) like ur_rtde's ``getRobotStatus``, and whose control side keeps saying the
+    program runs while ``lag["on"]``: its own RTDE stream lagging the receive stream.
+    The receive stream shows the program only from its ``rcv_status_from``-th read on."""
+    ifc = sc.interfaces()
+    lag = {"on": False, "reads": 0}
+
+    class Ctrl(ifc.control):
+        def isProgramRunning(self):
+            running = super().isProgramRunning()
+            return True if lag["on"] else running
+
+    class Rcv(ifc.receive):
+        def getRobotStatus(self):
+            lag["reads"] += 1
+            shown = sc.program_running and lag["reads"] > rcv_status_from
+            return 0b1 | (0b10 if shown else 0)  # power on | program running
+
+    return (Ctrl, Rcv, ifc.io, ifc.version), lag
+
+
+def test_a_stopped_program_on_the_receive_stream_is_found_while_the_control_stream_lags():
+    """The fault check reads the stopped program from the receive interface's own data (the
+    packet whose timestamp it records), not only from the control interface's stream: the
+    stop is found by the first check after it, before the next target."""
+    sc = StandinController()
+    ifc, lag = _lagging_control_stream(sc)
+    r = RtdeRobot(UR5E, "10.0.0.7", interfaces=ifc)
+    q = r.q()
+    for _ in range(10):
+        q = q + 1e-4
+        r.servo(q)
+    lag["on"] = True
+    sc.program_running = False  # shown on the receive stream only
+    n = len(calls(sc, "servoJ"))
+    with pytest.raises(RobotFaultError) as err:
+        r.servo(q + 1e-4)
+    assert err.value.kind == FaultKind.PROGRAM_STOPPED
+    assert "receive data" in str(err.value)
+    assert len(calls(sc, "servoJ")) == n  # nothing sent after the stop was visible
+    r.close()
+
+
+def test_a_receive_stream_that_has_not_shown_the_program_yet_is_not_a_fault():
+    """Right after connecting the receive stream may still show the time before the script
+    started: its program bit counts once it has been seen set."""
+    sc = StandinController()
+    ifc, _lag = _lagging_control_stream(sc, rcv_status_from=3)
+    r = RtdeRobot(UR5E, "10.0.0.7", interfaces=ifc)
+    q = r.q()
+    for _ in range(10):
+        q = q + 1e-4
+        r.servo(q)
+    assert r.fault is None
+    r.close()
+
+
 # ------------------------------------------------------------------- 3. rate, not getStepTime
 @pytest.mark.parametrize(("m", "series", "rate"), [(UR5E, "e", 500.0), (UR5, "cb3", 125.0)])
 def test_the_rate_comes_from_the_controller_version(m, series, rate):
