@@ -448,13 +448,17 @@ class Controller:
             if conn in self._rtde:
                 self._rtde.remove(conn)
 
-    def rtde_inputs(self, names: list[str], values: list[Any], t_arrival: float) -> None:
+    def rtde_inputs(
+        self, names: list[str], values: list[Any], t_arrival: float, fresh: bool = True
+    ) -> None:
+        """Input registers written by a client; ``t_arrival`` is when the packet was read
+        and ``fresh`` whether it was read promptly (see :class:`.stats.ServoStats`)."""
         with self.state.lock:
             self.state.write_inputs(names, values)
             if "input_int_register_0" in names:
                 self._command_written_at = t_arrival
             if names and names[0] == "input_int_register_0" and values[0] == 11:
-                self.servo.add(t_arrival)
+                self.servo.add(t_arrival, fresh)
                 self.state.servo_latest = np.asarray(values[1:7], dtype=np.float64)
 
     def _serve_script(self, sock: Any) -> None:

@@ -31,6 +31,12 @@ from typing import TYPE_CHECKING, Any
 from urctl.controller import fields
 from urctl.controller.tcp import recv_exact
 
+try:
+    from fcntl import ioctl as _ioctl
+    from termios import FIONREAD as _FIONREAD
+except ImportError:  # pragma: no cover - not POSIX: every arrival stamp counts as prompt
+    _ioctl = None  # type: ignore[assignment]
+
 if TYPE_CHECKING:
     from urctl.controller.core import Controller
 
@@ -181,9 +187,21 @@ class RtdeConnection:
         if recipe is None or recipe.packer is None:
             log.info("RTDE: data for unknown input recipe %d ignored", payload[0])
             return
+        t_arrival = time.perf_counter()
         flat = recipe.packer.unpack(payload[1 : 1 + recipe.packer.size])
         values = fields.unflatten(recipe.types, flat)
-        self.ctl.rtde_inputs(recipe.names, values, time.perf_counter())
+        self.ctl.rtde_inputs(recipe.names, values, t_arrival, self._caught_up())
+
+    def _caught_up(self) -> bool:
+        """Nothing more waiting in the socket: the packet just read was read promptly
+        (less than one client period after it came), so its arrival stamp is good."""
+        if _ioctl is None:  # pragma: no cover - not POSIX
+            return True
+        try:
+            buf = _ioctl(self.sock.fileno(), _FIONREAD, b"\0\0\0\0")
+        except OSError:
+            return False
+        return int(struct.unpack("i", buf)[0]) == 0
 
     def release(self) -> None:
         """Give up this connection's input variables (another client may take them)."""
