@@ -284,6 +284,7 @@ def test_servo_period_over_10_s_is_within_1_percent_of_nominal():
         f"{os.getloadavg()[0]:.2f} after; controller loop max gap "
         f"{st['loop_max_gap_s'] * 1e3:.1f} ms, {st['loop_slips']} slips"
     )
+    print(f"servo period at the controller: {seen}")  # shown with -s
     assert servo["count"] >= 5000, seen
     assert servo.get("stream_count", 0) >= 5000, seen  # one stream: no pause over 0.1 s
     assert abs(servo["mean_period_s"] - 0.002) <= 0.01 * 0.002, seen

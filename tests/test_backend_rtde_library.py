@@ -347,3 +347,29 @@ def test_a_blocking_command_that_never_returns_is_a_fault(monkeypatch):
         assert "stopScript" not in sc.commands()
     finally:
         release.set()
+
+
+def test_the_caller_thread_hands_over_results_errors_and_a_call_in_progress():
+    """The persistent worker behind servoJ: a result or an exception comes back, a call
+    still running shows as alive (a fault abandons it), a second call is refused until the
+    first is out, and stop() ends the thread after the call."""
+    c = rtde_workers.Caller()
+    try:
+        c.submit(lambda a, b: a + b, (2, 3))
+        assert c.wait(1.0) and c.outcome() == (None, 5)
+        c.submit(lambda: 1 / 0, ())
+        assert c.wait(1.0)
+        err, _ = c.outcome()
+        assert isinstance(err, ZeroDivisionError)
+        gate = threading.Event()
+        c.submit(gate.wait, (5.0,))
+        assert not c.wait(0.0) and not c.wait(0.01) and c.is_alive()
+        with pytest.raises(RuntimeError, match="still running"):
+            c.submit(print, ())
+        gate.set()
+        c.join(1.0)
+        assert not c.is_alive() and c.outcome() == (None, True)
+    finally:
+        c.stop()
+    c._th.join(1.0)
+    assert not c._th.is_alive()

@@ -8,6 +8,7 @@ inside the library are registered in :data:`PENDING` and waited for at interpret
 
 from __future__ import annotations
 
+import _thread
 import atexit
 import ctypes
 import threading
@@ -91,13 +92,19 @@ class Running:
 
 class Caller:
     """A persistent worker thread for ur_rtde's per-period calls (a new thread per call
-    costs more than the 2 ms period allows; a hand-over here takes ~30 us). Duck-types
-    ``join``/``is_alive`` of a thread for the call in progress."""
+    costs more than the 2 ms period allows). Duck-types ``join``/``is_alive`` of a thread
+    for the call in progress.
+
+    The hand-over is two bare locks (``_thread`` locks, acquired and released in C), not
+    ``threading.Event``s (a Python-level condition variable, ~4 times the bytecode): the
+    worker holds the GIL only for a few microseconds per call, so it is rarely preempted by
+    the OS while holding it, which would stop the period's own thread until the worker got
+    a core again (measured: up to 5 ms at load average 6 on 2 cores)."""
 
     def __init__(self) -> None:
-        self._go = threading.Event()
-        self._done = threading.Event()
-        self._done.set()
+        self._go = _thread.allocate_lock()
+        self._go.acquire()  # released by submit
+        self._done = _thread.allocate_lock()  # held while a call is in progress
         self._job: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
         self._err: BaseException | None = None
         self._result: Any = None
@@ -106,9 +113,9 @@ class Caller:
         self._th.start()
 
     def _run(self) -> None:
+        go, done = self._go, self._done
         while True:
-            self._go.wait()
-            self._go.clear()
+            go.acquire()
             job = self._job
             if job is None:
                 return
@@ -117,28 +124,39 @@ class Caller:
                 self._result, self._err = fn(*args), None
             except BaseException as exc:  # handed to the caller
                 self._result, self._err = None, exc
-            self._done.set()
+            done.release()
 
     def submit(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
-        self._done.clear()
+        """Start ``fn(*args)`` on the worker (the previous call must have finished)."""
+        if not self._done.acquire(False):
+            raise RuntimeError("the previous ur_rtde call is still running")
         self._job = (fn, args)
-        self._go.set()
+        self._go.release()
 
     def wait(self, timeout: float) -> bool:
-        return self._done.wait(timeout)
+        """Whether the call in progress (if any) has finished, waiting up to ``timeout`` s."""
+        done = self._done
+        if timeout <= 0.0:
+            ok = done.acquire(False)
+        else:
+            ok = done.acquire(True, timeout)
+        if ok:
+            done.release()
+        return ok
 
     def outcome(self) -> tuple[BaseException | None, Any]:
         return self._err, self._result
 
     def join(self, timeout: float | None = None) -> None:
-        self._done.wait(timeout)
+        self.wait(3600.0 if timeout is None else timeout)
 
     def is_alive(self) -> bool:
-        return not self._done.is_set()
+        return self._done.locked()
 
     def stop(self) -> None:
         """End the thread once its call (if any) has returned."""
         if not self._stopped:
             self._stopped = True
             self._job = None
-            self._go.set()
+            if self._go.locked():
+                self._go.release()
