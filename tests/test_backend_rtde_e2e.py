@@ -252,22 +252,21 @@ with running_controller(backend="kinematic") as ctl:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 13's 1 % servo-period goal is not met yet: on a quiet 2-core machine the "
-    "mean period over 10 s was 2.036 ms (1.8 %); ur_rtde's waitPeriod paces from each "
-    "cycle's start, so delays accumulate",
-)
 def test_servo_period_over_10_s_is_within_1_percent_of_nominal():
-    """5000 servoJ targets at 500 Hz; the controller measures their arrival times.
+    """5000 servoJ targets at 500 Hz; the controller measures their arrival times (between
+    promptly read packets: its own stalls do not count, see urctl.controller.stats).
 
-    Needs the cores: with more runnable processes than cores the client and the emulator
-    (both Python) miss periods and the schedule restarts after each miss of more than 3
-    periods (catching up further would burst targets at the arm); then this is skipped with
-    the load in the reason (measured at load average 12: mean 2.18-2.25 ms)."""
+    A call that misses its period skips it (one target per period at most, never a burst
+    at the arm), so every OS stall of the client longer than a period costs those periods:
+    the mean is within 1 % only while the machine is not oversubscribed. Measured at load
+    average 1.4-2.6 on the 2-core machine: 2.0002-2.0079 ms in 12 runs of 12; at 2.7-2.9:
+    2.007, 2.008 and 2.061 ms; at 4-6: 2.02-2.09 ms (the OS leaves the client's thread
+    waiting 20-40 ms now and then). So it is skipped, with the numbers, when the load
+    average exceeds the core count before or after the run."""
+    cores = os.cpu_count() or 1
     load = os.getloadavg()[0]
-    if load > (os.cpu_count() or 1):
-        pytest.skip(f"load average {load:.1f} > {os.cpu_count()} cores: timing not measurable")
+    if load > cores:
+        pytest.skip(f"load average {load:.1f} > {cores} cores: timing not measurable")
     with running_controller(backend="kinematic") as ctl:
         r = RtdeRobot(UR5E, ctl.host, speed_fraction=0.5)
         try:
@@ -278,15 +277,19 @@ def test_servo_period_over_10_s_is_within_1_percent_of_nominal():
             r.close()
         st = ctl.state()
     servo = st["servo"]
+    load_after = os.getloadavg()[0]
     seen = (  # what to report when it fails
         f"{servo}; client's own mean period {client_s / 5000 * 1e3:.4f} ms, "
         f"{r.overruns} late calls; load average {load:.2f} before, "
-        f"{os.getloadavg()[0]:.2f} after; controller loop max gap "
+        f"{load_after:.2f} after; controller loop max gap "
         f"{st['loop_max_gap_s'] * 1e3:.1f} ms, {st['loop_slips']} slips"
     )
     print(f"servo period at the controller: {seen}")  # shown with -s
+    if load_after > cores:
+        pytest.skip(f"load average rose to {load_after:.1f} > {cores} cores meanwhile: {seen}")
     assert servo["count"] >= 5000, seen
     assert servo.get("stream_count", 0) >= 5000, seen  # one stream: no pause over 0.1 s
+    # 1 %: the issue's bound on the mean period over 10 s
     assert abs(servo["mean_period_s"] - 0.002) <= 0.01 * 0.002, seen
 
 

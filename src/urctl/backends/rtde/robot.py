@@ -9,7 +9,6 @@ streaming servo targets, running a moveJ, freedrive); stopping sends ``servoStop
 from __future__ import annotations
 
 import threading
-import time as _time
 from collections.abc import Callable
 from datetime import timedelta
 from typing import Any, NoReturn
@@ -33,19 +32,20 @@ from urctl.backends.rtde.limits import (
     check_range,
     check_step,
 )
+from urctl.backends.rtde.pacing import (
+    no_call,
+    trapezoid_time,
+)
 from urctl.backends.rtde.probe import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
 from urctl.backends.rtde.session import (
     _MOVING,
     SERVO_STOP_DECEL,
     STOPJ_DECEL,
     ControlMode,
-    RtdeSession,
     _env_window,
-    _no_call,
-    _seconds,
-    _trapezoid_time,
 )
 from urctl.backends.rtde.status import LINK_ERRORS, REJECTED_ERRORS, StallWatch
+from urctl.backends.rtde.streaming import RtdeStreaming
 from urctl.backends.rtde.workers import Caller
 from urctl.errors import (
     BackendError,
@@ -74,13 +74,10 @@ MAX_STREAM_GAP_S = 0.05
 #: timestamp not advancing, for this long. 50 ms, not less: on a loaded client machine the
 #: receive thread can miss 20-40 ms of packets without anything being wrong.
 STALL_WINDOW_S = 0.05
-#: How long (s) before a period's end the wait stops sleeping and lets ur_rtde's waitPeriod
-#: spin (its precise end; the sleep before it may wake this much late without harm).
-WAIT_SPIN_S = 0.0002
 
 
 # --------------------------------------------------------------------------- the backend
-class RtdeRobot(RtdeSession):
+class RtdeRobot(RtdeStreaming):
     """A UR arm over RTDE (ur_rtde), implementing :class:`~urctl.backends.base.Robot`.
 
     No physical robot or URSim was available while this was written; the behaviour is tested
@@ -188,7 +185,7 @@ class RtdeRobot(RtdeSession):
         self._inflight: threading.Thread | Caller | None = None
         self._caller: Caller | None = None
         self._rt_pending = False
-        self._rt_fn: Callable[..., Any] = _no_call
+        self._rt_fn: Callable[..., Any] = no_call
         self._rt_t0 = 0.0
         self._rcv_program_seen = False
         self._teardown: threading.Thread | None = None
@@ -356,54 +353,6 @@ class RtdeRobot(RtdeSession):
         self._t_period = t_start + self._dt_td
         self._periods += 1
 
-    def _schedule(self, now: Any) -> Any:
-        """The start of this control period on the fixed schedule ``t0 + k * period``,
-        given the time ``now`` (steady clock) this call came; a stall fault when it came
-        too late while moving.
-
-        A call that missed its period altogether (``now`` is ``m >= 1`` periods past it)
-        skips the ``m`` periods it missed: it is sent in the period ``now`` falls in and
-        the schedule goes on from there, on the same grid. So at most one target goes out
-        per period, never a burst of the missed ones (the arm would see several steps in
-        one of its cycles: up to several times the checked speed), and the time lost is
-        the missed periods, no more (restarting the schedule at ``now`` would also lose the
-        phase)."""
-        t_start = self._t_period
-        if t_start is None:
-            return now
-        late = _seconds(now - t_start)
-        if self._moving and late > self.max_stream_gap_s:
-            self._raise_fault(
-                FaultKind.STALL,
-                f"the servo stream fell behind: {late * 1000:.0f} ms between two targets "
-                f"while moving (limit {self.max_stream_gap_s * 1000:.0f} ms)",
-                advice="stream_gap",
-            )
-        if late >= self.control_period:
-            if self._moving:
-                self.overruns += 1
-            missed = int(late / self.control_period)
-            t_start = t_start + self._dt_td * missed
-            if _seconds(now - t_start) >= self.control_period:  # float rounding at the edge
-                t_start = t_start + self._dt_td
-        return t_start
-
-    def _wait_period(self, t_start: Any) -> None:
-        """Return at the end of the control period that started at ``t_start``: ur_rtde's
-        ``waitPeriod``, after sleeping (no CPU) until :data:`WAIT_SPIN_S` before the end
-        when the interfaces are ur_rtde's own (its waitPeriod spins the last ~1 ms of
-        every period, half a core at 500 Hz, taken from the controller and everyone else
-        on a small machine)."""
-        if self._own:
-            left = _seconds(t_start) + self.control_period - WAIT_SPIN_S - _time.monotonic()
-            if left > 0.0:
-                _time.sleep(left)
-        self._call(self._ctrl.waitPeriod, t_start)
-
-    def _not_accepted(self) -> NoReturn:
-        self._check_faults()
-        self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
-
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
         """Run ``moveJ`` through the waypoints ``path`` ``(n, 6)`` (rad), one after the other.
 
@@ -437,7 +386,7 @@ class RtdeRobot(RtdeSession):
         """One asynchronous moveJ to ``q_goal``, polled once per period (see move_joints)."""
         ctrl = self._ctrl
         q_from = self._read_q()
-        expected = _trapezoid_time(float(np.max(np.abs(q_goal - q_from))), v, a)
+        expected = trapezoid_time(float(np.max(np.abs(q_goal - q_from))), v, a)
         ts0 = self._timestamp()
         self._mode = ControlMode.MOVEJ
         ok = self._blocking(ctrl.moveJ, [float(x) for x in q_goal], v, a, True)

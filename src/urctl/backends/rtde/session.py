@@ -14,12 +14,10 @@ still be inside the library are waited for at interpreter exit (:data:`EXIT_WAIT
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 import time as _time
 from collections.abc import Callable
-from datetime import timedelta
 from enum import Enum
 from typing import Any, NoReturn
 
@@ -286,59 +284,6 @@ class RtdeSession:
             self._library_exception(fn, err)
         return box.get("result")
 
-    def _realtime_submit(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
-        """Hand a real-time command (servoJ) to the robot's persistent caller thread and
-        return at once: its outcome is collected by :meth:`_realtime_finish` before the
-        control interface is used again (at the next period's start, or before any other
-        command). The period's own thread never waits for the hand-over here, so the
-        scheduler's wake-up of the caller thread (median ~30 us, but 1-8 ms now and then
-        on a loaded machine) delays this packet only, never the schedule."""
-        caller = self._caller
-        assert caller is not None  # only called with ur_rtde's own interfaces
-        if not self._settle_inflight(self.control_period):
-            self._raise_fault(
-                FaultKind.STALL,
-                "servoJ not sent: an earlier ur_rtde command is still waiting for the controller",
-            )
-        self._rt_fn = fn
-        self._rt_t0 = _time.monotonic()
-        self._rt_pending = True
-        caller.submit(fn, args)
-
-    def _realtime_finish(self) -> Any:
-        """The outcome of the real-time command handed over by :meth:`_realtime_submit`
-        (``None`` when none is pending). ur_rtde answers servoJ at once, except after a
-        lost link, when it reconnects (and uploads its script again) inside the call; the
-        wait is then in control-period slices with the receive side's fault checks in
-        between, so the fault is raised within a period and the call abandoned."""
-        caller = self._caller
-        if not self._rt_pending or caller is None:
-            return None
-        fn = self._rt_fn
-        wait = 0.0  # the usual case: done long ago (it had the whole last period)
-        while not caller.wait(wait):
-            wait = self.control_period
-            # the receive side only: the control interface is inside the call (ur_rtde
-            # replaces its cached state when it reconnects in there; reading it now races)
-            found = read_fault(Running(), self._rcv)
-            if found is None and _time.monotonic() - self._rt_t0 > self.max_stream_gap_s:
-                found = Fault(
-                    FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
-                    f"servoJ blocked for more than {self.max_stream_gap_s * 1000:.0f} ms "
-                    "inside ur_rtde",
-                )
-            if found is not None:
-                self._rt_pending = False
-                self._inflight = caller
-                self._raise_fault(*found)
-        self._rt_pending = False
-        err, result = caller.outcome()
-        if err is not None:
-            if not isinstance(err, Exception):
-                raise err
-            self._library_exception(fn, err)
-        return result
-
     def _bounded_quiet(self, fn: Callable[..., Any], *args: Any, timeout: float = 0.5) -> Any:
         """Best effort: ``fn(*args)`` in a worker, at most ``timeout`` s, errors swallowed."""
         if not self._settle_inflight(0.0):
@@ -581,10 +526,6 @@ class RtdeSession:
         return int(self._call(self._ctrl.getAsyncOperationProgress)) >= 0
 
 
-def _no_call(*args: Any) -> None:
-    """Placeholder for the real-time command not handed over yet."""
-
-
 def _env_window() -> float | None:
     """``URCTL_RTDE_STALL_S`` (s) when set to a number in [0.01, 10], else ``None``."""
     raw = os.environ.get("URCTL_RTDE_STALL_S")
@@ -598,17 +539,3 @@ def _env_window() -> float | None:
         ) from None
     check_range(v, 0.01, 10.0, "URCTL_RTDE_STALL_S (s)")
     return v
-
-
-def _seconds(dt: Any) -> float:
-    return dt.total_seconds() if isinstance(dt, timedelta) else float(dt)
-
-
-def _trapezoid_time(distance: float, v: float, a: float) -> float:
-    """Duration (s) of a rest-to-rest move over ``distance`` (rad) at speed ``v`` and
-    acceleration ``a`` (trapezoidal, or triangular when short)."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= v * v / a:
-        return distance / v + v / a
-    return 2.0 * math.sqrt(distance / a)
