@@ -338,7 +338,7 @@ class RtdeRobot(RtdeStreaming):
         )
         if self._caller is not None:
             # sent by the caller thread; its outcome is collected next period
-            self._realtime_submit(ctrl.servoJ, args)
+            self._realtime_submit(self._caller, ctrl.servoJ, args)
             self._mode = ControlMode.SERVO
         else:
             ok = self._call(ctrl.servoJ, *args)

@@ -12,7 +12,7 @@ from typing import Any, NoReturn
 from urctl.backends.rtde.pacing import period_start, sleep_until_spin
 from urctl.backends.rtde.session import RtdeSession
 from urctl.backends.rtde.status import Fault, read_fault
-from urctl.backends.rtde.workers import Running
+from urctl.backends.rtde.workers import Caller, Running
 from urctl.errors import FaultKind
 
 __all__ = ["RtdeStreaming"]
@@ -56,15 +56,15 @@ class RtdeStreaming(RtdeSession):
         self._check_faults()
         self._raise_fault(FaultKind.PROGRAM_STOPPED, "servoJ was not accepted")
 
-    def _realtime_submit(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
-        """Hand a real-time command (servoJ) to the robot's persistent caller thread and
+    def _realtime_submit(
+        self, caller: Caller, fn: Callable[..., Any], args: tuple[Any, ...]
+    ) -> None:
+        """Hand a real-time command (servoJ) to the robot's persistent ``caller`` thread and
         return at once: its outcome is collected by :meth:`_realtime_finish` before the
         control interface is used again (at the next period's start, or before any other
         command). The period's own thread never waits for the hand-over here, so the
         scheduler's wake-up of the caller thread (median ~30 us, but 1-8 ms now and then
         on a loaded machine) delays this packet only, never the schedule."""
-        caller = self._caller
-        assert caller is not None  # only called with ur_rtde's own interfaces
         if not self._settle_inflight(self.control_period):
             self._raise_fault(
                 FaultKind.STALL,
