@@ -260,9 +260,9 @@ def test_servo_period_over_10_s_is_within_1_percent_of_nominal():
     at the arm), so every OS stall of the client longer than a period costs those periods:
     the mean is within 1 % only while the machine is not oversubscribed. Measured on the
     2-core machine (load average at the start): 2.0002-2.0076 ms in 6 runs of 6 at <= 2;
-    12 of 14 within 1 % at 2-3 (the others 2.027 and 2.061 ms); 2 of 5 at 3-4.3 (up to
-    2.023 ms); 2.02-2.09 ms at 4-6 (the OS leaves the client's thread waiting 20-40 ms
-    now and then). So it is skipped, with the numbers, when the load average exceeds the
+    14 of 17 within 1 % at 2-3 (the others 2.027, 2.037 and 2.061 ms); 2 of 6 at 3-4.3
+    (up to 2.043 ms); 2.02-2.09 ms at 4-6 (the OS leaves the client's thread waiting
+    20-40 ms now and then). So it is skipped, with the numbers, when the load average exceeds the
     core count before or after the run."""
     cores = os.cpu_count() or 1
     load = os.getloadavg()[0]
