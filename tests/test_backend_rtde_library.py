@@ -108,18 +108,27 @@ def test_the_callers_work_is_inside_the_control_period():
     assert r.overruns == 0
 
 
-def test_a_late_iteration_keeps_the_schedule_and_catches_up():
+@pytest.mark.parametrize("work", [0.003, 0.0055, 0.02])
+def test_a_late_iteration_skips_the_periods_it_missed_and_never_bursts(work):
+    """One iteration takes ``work`` s (1.5, 2.75 and 10 periods): its target goes out late,
+    in the period it came in, and the schedule goes on on the same grid from there: one
+    target per period at most (a burst of the missed ones would show the arm several steps
+    in one of its cycles), and only the periods missed are lost."""
     sc, r = connect()
     q = r.q()
     for k in range(30):
-        sc._advance(sc.t + (0.003 if k == 10 else 0.0005))  # one 3 ms iteration
+        sc._advance(sc.t + (work if k == 10 else 0.0005))
         q = q + 1e-4
         r.servo(q)
     t = np.array([c.t for c in calls(sc, "servoJ")])
-    # targets 2..30 over 28 periods on the fixed schedule: the late one is sent late and
-    # the next one early; the end is where it would have been (exact on the virtual clock)
-    assert t[-1] - t[1] == pytest.approx(28 * 0.002, abs=1e-12)
-    assert np.diff(t).max() == pytest.approx(0.002 + 0.0025, abs=1e-12)
+    P = 0.002
+    t0 = t[1] - 0.0005  # the grid (the first period opens at the first call)
+    slot = np.floor((t[1:] - t0) / P + 1e-9).astype(int)  # 1e-9: float rounding
+    assert np.all(np.diff(slot) >= 1)  # never two targets in one period
+    missed = int(work / P)  # whole periods the late call came after its own began
+    # targets 2..30: 28 periods plus the missed ones, on the same grid (exact, virtual clock)
+    assert t[-1] - t[1] == pytest.approx((28 + missed) * P, abs=1e-12)
+    assert int(np.sum(np.diff(slot) > 1)) == 1  # one gap, where the late call was
     assert r.overruns == 1
 
 
@@ -132,6 +141,64 @@ def test_robot_time_is_the_controllers_clock():
         r.servo(q)
     sc._advance(sc.t + 0.5)  # the controller's clock runs on while nothing is sent
     assert r.time == pytest.approx(sc.t - t0, abs=1e-12)
+
+
+def _lagging_control_stream(sc, rcv_status_from=0):
+    """Interfaces on ``sc`` whose receive side reports robot_status_bits (bit 1: program
+    running) like ur_rtde's ``getRobotStatus``, and whose control side keeps saying the
+    program runs while ``lag["on"]``: its own RTDE stream lagging the receive stream.
+    The receive stream shows the program only from its ``rcv_status_from``-th read on."""
+    ifc = sc.interfaces()
+    lag = {"on": False, "reads": 0}
+
+    class Ctrl(ifc.control):
+        def isProgramRunning(self):
+            running = super().isProgramRunning()
+            return True if lag["on"] else running
+
+    class Rcv(ifc.receive):
+        def getRobotStatus(self):
+            lag["reads"] += 1
+            shown = sc.program_running and lag["reads"] > rcv_status_from
+            return 0b1 | (0b10 if shown else 0)  # power on | program running
+
+    return (Ctrl, Rcv, ifc.io, ifc.version), lag
+
+
+def test_a_stopped_program_on_the_receive_stream_is_found_while_the_control_stream_lags():
+    """The fault check reads the stopped program from the receive interface's own data (the
+    packet whose timestamp it records), not only from the control interface's stream: the
+    stop is found by the first check after it, before the next target."""
+    sc = StandinController()
+    ifc, lag = _lagging_control_stream(sc)
+    r = RtdeRobot(UR5E, "10.0.0.7", interfaces=ifc)
+    q = r.q()
+    for _ in range(10):
+        q = q + 1e-4
+        r.servo(q)
+    lag["on"] = True
+    sc.program_running = False  # shown on the receive stream only
+    n = len(calls(sc, "servoJ"))
+    with pytest.raises(RobotFaultError) as err:
+        r.servo(q + 1e-4)
+    assert err.value.kind == FaultKind.PROGRAM_STOPPED
+    assert "receive data" in str(err.value)
+    assert len(calls(sc, "servoJ")) == n  # nothing sent after the stop was visible
+    r.close()
+
+
+def test_a_receive_stream_that_has_not_shown_the_program_yet_is_not_a_fault():
+    """Right after connecting the receive stream may still show the time before the script
+    started: its program bit counts once it has been seen set."""
+    sc = StandinController()
+    ifc, _lag = _lagging_control_stream(sc, rcv_status_from=3)
+    r = RtdeRobot(UR5E, "10.0.0.7", interfaces=ifc)
+    q = r.q()
+    for _ in range(10):
+        q = q + 1e-4
+        r.servo(q)
+    assert r.fault is None
+    r.close()
 
 
 # ------------------------------------------------------------------- 3. rate, not getStepTime
@@ -280,3 +347,29 @@ def test_a_blocking_command_that_never_returns_is_a_fault(monkeypatch):
         assert "stopScript" not in sc.commands()
     finally:
         release.set()
+
+
+def test_the_caller_thread_hands_over_results_errors_and_a_call_in_progress():
+    """The persistent worker behind servoJ: a result or an exception comes back, a call
+    still running shows as alive (a fault abandons it), a second call is refused until the
+    first is out, and stop() ends the thread after the call."""
+    c = rtde_workers.Caller()
+    try:
+        c.submit(lambda a, b: a + b, (2, 3))
+        assert c.wait(1.0) and c.outcome() == (None, 5)
+        c.submit(lambda: 1 / 0, ())
+        assert c.wait(1.0)
+        err, _ = c.outcome()
+        assert isinstance(err, ZeroDivisionError)
+        gate = threading.Event()
+        c.submit(gate.wait, (5.0,))
+        assert not c.wait(0.0) and not c.wait(0.01) and c.is_alive()
+        with pytest.raises(RuntimeError, match="still running"):
+            c.submit(print, ())
+        gate.set()
+        c.join(1.0)
+        assert not c.is_alive() and c.outcome() == (None, True)
+    finally:
+        c.stop()
+    c._th.join(1.0)
+    assert not c._th.is_alive()

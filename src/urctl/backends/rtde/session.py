@@ -4,19 +4,20 @@ a lost link and ``close()``.
 
 ur_rtde is not written for calls from several threads at once; the rules kept here: a
 control-interface call runs on one worker at a time (:class:`Caller` for servoJ, a fresh
-thread for a blocking command); while one is in flight only the receive interface is read;
+thread for a blocking command); while one is in flight only the receive interface is read
+(and the control interface's ``initPeriod``/``waitPeriod``, which only read the steady
+clock and sleep); the servoJ handed over in one period is collected before the next
+period's fault check or any other command;
 the control interface is never disconnected while a call is inside it; threads that may
 still be inside the library are waited for at interpreter exit (:data:`EXIT_WAIT_S`).
 """
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 import time as _time
 from collections.abc import Callable
-from datetime import timedelta
 from enum import Enum
 from typing import Any, NoReturn
 
@@ -28,7 +29,13 @@ from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.interfaces import library_said, one_line
 from urctl.backends.rtde.limits import check_range
-from urctl.backends.rtde.status import Fault, StallWatch, fault_advice, read_fault
+from urctl.backends.rtde.status import (
+    Fault,
+    StallWatch,
+    fault_advice,
+    read_fault,
+    receive_program_running,
+)
 from urctl.backends.rtde.workers import (
     EXIT_WAIT_S,
     PENDING,
@@ -62,6 +69,10 @@ CLOSE_BUDGET_S = 0.9
 DASHBOARD_TIMEOUT_S = 0.25
 #: How often (s) close() asks a dashboard that did not answer again, after a lost link.
 DASHBOARD_RETRY_S = 0.05
+#: How long (s) a command waits at most for the servoJ handed over last period to leave
+#: ur_rtde before the command is given up (ur_rtde answers servoJ within microseconds;
+#: longer means it is reconnecting inside the call).
+RT_SETTLE_S = 0.01
 #: Slider positions below this count as "speed slider below 100 %" (RTDE
 #: target_speed_fraction, 0..1).
 FULL_SPEED_FRACTION = 0.999
@@ -102,6 +113,12 @@ class RtdeSession:
     _t_period: Any
     _inflight: threading.Thread | Caller | None
     _caller: Caller | None
+    #: a servoJ handed to the caller thread whose outcome is not collected yet
+    _rt_pending: bool
+    _rt_fn: Callable[..., Any]
+    _rt_t0: float
+    #: the receive interface has shown the program running since connecting
+    _rcv_program_seen: bool
     _teardown: threading.Thread | None
     _captured: bool
     _own: bool
@@ -267,41 +284,6 @@ class RtdeSession:
             self._library_exception(fn, err)
         return box.get("result")
 
-    def _realtime(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
-        """A real-time command (servoJ) on the robot's persistent caller thread, waited for
-        in control-period slices with the fault checks in between: ur_rtde answers it at
-        once, except after a lost link, when it reconnects (and uploads its script again)
-        inside the call; the fault is then raised within a period and the call abandoned."""
-        caller = self._caller
-        if caller is None:
-            return self._call(fn, *args)
-        if not self._settle_inflight(self.control_period):
-            self._raise_fault(
-                FaultKind.STALL,
-                "servoJ not sent: an earlier ur_rtde command is still waiting for the controller",
-            )
-        caller.submit(fn, args)
-        t0 = _time.monotonic()
-        while not caller.wait(self.control_period):
-            # the receive side only: the control interface is inside the call (ur_rtde
-            # replaces its cached state when it reconnects in there; reading it now races)
-            found = read_fault(Running(), self._rcv)
-            if found is None and _time.monotonic() - t0 > self.max_stream_gap_s:
-                found = Fault(
-                    FaultKind.DISCONNECT if self._library_reconnected() else FaultKind.STALL,
-                    f"servoJ blocked for more than {self.max_stream_gap_s * 1000:.0f} ms "
-                    "inside ur_rtde",
-                )
-            if found is not None:
-                self._inflight = caller
-                self._raise_fault(*found)
-        err, result = caller.outcome()
-        if err is not None:
-            if not isinstance(err, Exception):
-                raise err
-            self._library_exception(fn, err)
-        return result
-
     def _bounded_quiet(self, fn: Callable[..., Any], *args: Any, timeout: float = 0.5) -> Any:
         """Best effort: ``fn(*args)`` in a worker, at most ``timeout`` s, errors swallowed."""
         if not self._settle_inflight(0.0):
@@ -313,7 +295,15 @@ class RtdeSession:
         return box.get("result")
 
     def _settle_inflight(self, wait_s: float) -> bool:
-        """True when no abandoned ur_rtde command is still running (waits ``wait_s``)."""
+        """True when no ur_rtde command is still running: neither an abandoned one nor the
+        last servoJ handed to the caller thread (waits ``wait_s``, for that servoJ at least
+        :data:`RT_SETTLE_S`; its outcome is dropped here: the fault checks or the next
+        command see what it saw)."""
+        if self._rt_pending:
+            caller = self._caller
+            self._rt_pending = False
+            if caller is not None and not caller.wait(max(wait_s, RT_SETTLE_S)):
+                self._inflight = caller
         th = self._inflight
         if th is None:
             return True
@@ -447,11 +437,24 @@ class RtdeSession:
         self._t_period = None
 
     def _check_faults(self) -> None:
-        """Read the robot's state (cached RTDE data, no round trip) and raise on a fault."""
+        """Read the robot's state (cached RTDE data, no round trip) and raise on a fault.
+
+        A stopped program is looked for on both RTDE streams: the control interface's
+        (``isProgramRunning``) and the receive interface's robot_status_bits, whose
+        timestamp :attr:`last_clean_check_s` records; the latter counts once it has shown
+        the program running (right after connecting it may still show the time before
+        the script started)."""
         ts = self._timestamp()  # before: ur_rtde's cache only moves forward
         found = read_fault(self._ctrl, self._rcv)
         if found is not None:
             self._raise_fault(*found)
+        running = receive_program_running(self._rcv)
+        if running:
+            self._rcv_program_seen = True
+        elif running is False and self._rcv_program_seen:
+            self._raise_fault(
+                FaultKind.PROGRAM_STOPPED, "the receive data shows no program running"
+            )
         rcv_speed = getattr(self._rcv, "getTargetSpeedFraction", None)
         if rcv_speed is not None and self._mode is not ControlMode.TEACH:
             frac = self._quiet(rcv_speed)
@@ -536,17 +539,3 @@ def _env_window() -> float | None:
         ) from None
     check_range(v, 0.01, 10.0, "URCTL_RTDE_STALL_S (s)")
     return v
-
-
-def _seconds(dt: Any) -> float:
-    return dt.total_seconds() if isinstance(dt, timedelta) else float(dt)
-
-
-def _trapezoid_time(distance: float, v: float, a: float) -> float:
-    """Duration (s) of a rest-to-rest move over ``distance`` (rad) at speed ``v`` and
-    acceleration ``a`` (trapezoidal, or triangular when short)."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= v * v / a:
-        return distance / v + v / a
-    return 2.0 * math.sqrt(distance / a)
