@@ -15,11 +15,12 @@ TCP in ``base`` (what the pendant shows).
 
 How the :class:`~urctl.backends.base.Robot` protocol maps to ur_rtde:
 
-- :meth:`RtdeRobot.servo` streams one target per control period: the fault checks,
-  ``servoJ(q, 0, 0, period, lookahead_time, gain)`` (ur_rtde ignores servoJ's speed and
-  acceleration), the checks again, ``waitPeriod(t_start)``. The period is the caller's whole
-  loop iteration: it opens where the previous ``waitPeriod`` ended, on a fixed schedule
-  ``t0 + k * period``. Robot time is the controller's RTDE ``timestamp``. The rate is the
+- :meth:`RtdeRobot.servo` streams one target per control period: the previous servoJ's
+  outcome collected and the fault check, ``servoJ(q, 0, 0, period, lookahead_time, gain)``
+  handed to a worker thread (ur_rtde ignores servoJ's speed and acceleration), the stall
+  check, a sleep and ``waitPeriod(t_start)``. The period is the caller's whole loop
+  iteration, on a fixed schedule ``t0 + k * period``; a late call skips the periods it
+  missed (never a burst of targets). Robot time is the controller's RTDE ``timestamp``. The rate is the
   controller's (500 Hz e-Series, 125 Hz CB3), from the controller version (the rule ur_rtde
   uses; never ``getStepTime``, which answers 0.0 at first and on CB3) unless ``frequency``
   is given.
