@@ -6,7 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from urctl.control.carry import CarryLimit, predicted_slip, search_level
+from urctl.control.carry import (
+    CarryLimit,
+    predicted_slip,
+    search_level,
+    sim_grip_creep_s,
+    soft_contact_creep_s,
+)
+from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import fk
 from urctl.models import model
 from urctl.tools import GRIPPER
@@ -39,7 +46,9 @@ def test_predicted_slip_of_a_pan_turn_is_the_centripetal_creep(w):
     r_vec = np.array([T0[0, 3], T0[1, 3], 0.0])
     inward_tcp = T0[:3, :3].T @ (-r_vec / np.linalg.norm(r_vec))
     across = np.linalg.norm(inward_tcp[1:]) * w * w * np.linalg.norm(r_vec)
-    creep = 0.0056
+    creep = sim_grip_creep_s()  # the simulated grip's (1.46 ms)
+    if creep == 0.0:
+        pytest.skip("the simulated grip's creep needs MuJoCo (the sim extra)")
     slip = predicted_slip(UR5, T, turn, CarryLimit(1.0, creep_s=creep))
     # the integral is a 2 ms sum of a constant: exact but for the FK differences (1e-6)
     assert slip == pytest.approx(creep * across * turn.duration, rel=1e-4)
@@ -69,3 +78,17 @@ def test_search_level_finds_the_fastest_level_within_the_budget():
     assert 8.0 <= got <= 9.0
     # nothing within the budget: the least slipping (the lowest level tried, 64 / 2^10)
     assert search_level(64.0, 64.0, time_at, slip, 1e-9) == pytest.approx(64.0 / 1024)
+
+
+def test_soft_contact_creep_is_d_max_times_the_mixed_time_constant_over_two():
+    pad, pad_imp = (0.003, 1.0), (0.95, 0.99, 0.001, 0.5, 2.0)
+    default_ref, default_imp = (0.02, 1.0), (0.9, 0.95, 0.001, 0.5, 2.0)  # MuJoCo's
+    # the old soft cube: (0.003 + 0.02) / 2 = 0.0115 s, d_max (0.99 + 0.95) / 2 = 0.97:
+    # the 5.6 ms measured as ~1/180 s (1e-12: the same arithmetic)
+    old = soft_contact_creep_s(pad, default_ref, pad_imp, default_imp)
+    assert old == pytest.approx(0.97 * 0.0115 / 2, rel=1e-12)
+    # a cube with the pad's time constant: 3.9 times less creep
+    new = soft_contact_creep_s(pad, pad, pad_imp, default_imp)
+    assert new == pytest.approx(0.97 * 0.003 / 2, rel=1e-12)
+    with pytest.raises(InvalidInputError, match="timeconst"):
+        soft_contact_creep_s((0.0, 1.0), (0.0, 1.0), pad_imp, default_imp)

@@ -63,3 +63,28 @@ def test_the_mjcf_dump_compiles_to_the_same_model(name, tool):
         body = m.body(m.geom_bodyid[g]).name
         if body not in ("world", "table") and not body.startswith("cube/"):
             assert m.geom(g).name.startswith("robot/"), (body, m.geom(g).name)
+
+
+def test_a_grasped_cube_has_the_pads_contact_time_constant():
+    # a rigid cube on rubber pads: MuJoCo's default 0.02 s on the cube made the pad-cube
+    # contact an 11.5 ms soft spring in which a held cube crept (backends/sim/scene.py);
+    # the compiled geoms must keep the pad's time constant so that does not come back
+    from urctl.backends.sim.scene import OBJECT_SOLREF, PAD_SOLREF
+    from urctl.control.carry import sim_grip_creep_s, soft_contact_creep_s
+
+    robot = SimRobot(tool=GRIPPER)
+    T = np.eye(4)
+    T[:3, 3] = (-0.5, -0.1, 0.02)
+    robot.add_cube(T)
+    m = robot.mj_model
+    pads = [m.geom(f"robot/pad_{side}") for side in ("left", "right")]
+    cube = m.geom("cube/cube")
+    for pad in pads:
+        np.testing.assert_array_equal(cube.solref, pad.solref)  # same source: exact
+        np.testing.assert_array_equal(pad.solref, PAD_SOLREF)
+    assert tuple(OBJECT_SOLREF) == tuple(PAD_SOLREF)
+    # the carry's creep model reads the same contact: d_max 0.97 (the mean of the pad's
+    # 0.99 and the cube's 0.95) x 3 ms / 2; 1e-12 for round-off
+    expected = soft_contact_creep_s(pads[0].solref, cube.solref, pads[0].solimp, cube.solimp)
+    assert sim_grip_creep_s() == pytest.approx(expected, rel=1e-12)
+    assert sim_grip_creep_s() == pytest.approx(0.97 * 0.003 / 2, rel=1e-12)

@@ -1,10 +1,12 @@
 """A held object's limits on a motion (:class:`CarryLimit`) and the creep model that predicts
 how far it slips in the gripper's fingers over a timed motion (:func:`predicted_slip`), for
-:meth:`urctl.control.loop.Controller.move_through`.
+:meth:`urctl.control.loop.Controller.move_through`; the simulated grip's creep time
+(:func:`sim_grip_creep_s`) from the simulation's contact parameters.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -12,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from urctl.errors import InvalidInputError
 from urctl.kinematics.fk import fk
 from urctl.models import URModel
 
@@ -24,6 +27,8 @@ __all__ = [
     "max_tcp_accel",
     "predicted_slip",
     "search_level",
+    "sim_grip_creep_s",
+    "soft_contact_creep_s",
     "vp_across",
 ]
 
@@ -63,6 +68,43 @@ class CarryLimit:
     axial_creep_s: float = 0.0
     finger_creep_s: float = 0.0
     slip_budget_m: float = 1e-3
+
+
+def soft_contact_creep_s(
+    solref_a: ArrayLike, solref_b: ArrayLike, solimp_a: ArrayLike, solimp_b: ArrayLike
+) -> float:
+    """Creep time (s) of a MuJoCo soft frictional contact between two geoms with these
+    ``solref`` (time constant s, damping ratio) and ``solimp`` (``d0, d_max, width, ...``):
+    the contact (equal ``solmix``) takes their means; its friction rows are a damper of
+    rate ``2 / (d_max timeconst)`` on the sliding velocity, so an object held by it slides at
+    ``d_max * timeconst / 2`` times an acceleration it must follow (the velocity-dependent
+    TCP acceleration, which the held object is not driven along), far inside the friction
+    cone. Measured on the 0.0115 s contact (0.0056 s): 25 mm/s at 4.5 m/s^2 (a pan turn),
+    9.5 mm/s at 1.85 m/s^2, 70-80 mm/s at 13.7 m/s^2 (carries across the base)."""
+    timeconst = 0.5 * (float(np.asarray(solref_a)[0]) + float(np.asarray(solref_b)[0]))
+    d_max = 0.5 * (float(np.asarray(solimp_a)[1]) + float(np.asarray(solimp_b)[1]))
+    if not (timeconst > 0 and 0 < d_max < 1):
+        raise InvalidInputError(
+            f"a soft contact needs timeconst > 0 s and 0 < d_max < 1, got {timeconst}, {d_max}"
+        )
+    return d_max * timeconst / 2.0
+
+
+@functools.cache
+def sim_grip_creep_s() -> float:
+    """The simulated gripper's creep time (s, :attr:`CarryLimit.creep_s`): the pad-object
+    contact of :mod:`urctl.backends.sim.scene` (``PAD_SOLREF``/``OBJECT_SOLREF`` 0.003 s,
+    ``d_max`` 0.97: 1.46 ms) by :func:`soft_contact_creep_s`. Without MuJoCo (the ``sim``
+    extra) nothing simulated runs and no soft contact creeps: 0."""
+    from urctl.errors import OptionalDependencyError
+
+    try:
+        from urctl.backends.sim import scene
+    except OptionalDependencyError:
+        return 0.0
+    return soft_contact_creep_s(
+        scene.PAD_SOLREF, scene.OBJECT_SOLREF, scene.PAD_SOLIMP, scene.OBJECT_SOLIMP
+    )
 
 
 def samples_of(traj: Any, dt: float = 0.002) -> tuple[Array, Array, Array]:
