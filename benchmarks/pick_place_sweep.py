@@ -15,22 +15,28 @@ the 0.15 m gripper and a 0.15 m approach height), at any angle around the base, 
 least 0.15 m apart; a pair is kept when both frames and their raised approach frames have
 an IK solution with the gripper. Seeded: the same arguments give the same pairs.
 
-Measured (24 pairs, seed 0; cube within 5 mm / median cube error / median and max cycle):
+Measured (24 pairs, seed 0; cube within 5 mm / median cube error / median/max cycle;
+the carry limit's 1.0 rows re-measured on 97344d2 gave the same):
 
-=========  ===================================  ===================================
-run        before (2843374: joint limits only)  after (carry limit, fb7b634)
-=========  ===================================  ===================================
-ik  1.0    10/24, 9.1 mm, 3.43 s / 11.5 s        24/24, 2.4 mm, 4.66 s / 31.7 s
-ik  0.5    11/24, 5.9 mm, 4.56 s / 14.9 s        24/24, 2.3 mm, 5.09 s / 33.3 s
-dls 1.0    12/24, 5.1 mm, 3.24 s / 3.75 s        24/24, 2.5 mm, 4.41 s / 15.6 s
-dls 0.5    15/24, 3.3 mm, 4.23 s / 5.26 s        24/24, 2.3 mm, 4.90 s / 16.3 s
-=========  ===================================  ===================================
+=========  ==========================  ==========================  ==========================
+run        joint limits (2843374)      carry limit (fb7b634)       cube on pads' 3 ms
+=========  ==========================  ==========================  ==========================
+ik  1.0    10/24, 9.1 mm, 3.43/11.5 s  24/24, 2.4 mm, 4.66/31.7 s  24/24, 1.2 mm, 3.30/10.9 s
+ik  0.5    11/24, 5.9 mm, 4.56/14.9 s  24/24, 2.3 mm, 5.09/33.3 s  24/24, 0.7 mm, 4.23/11.7 s
+dls 1.0    12/24, 5.1 mm, 3.24/3.75 s  24/24, 2.5 mm, 4.41/15.6 s  24/24, 1.2 mm, 3.31/5.82 s
+dls 0.5    15/24, 3.3 mm, 4.23/5.26 s  24/24, 2.3 mm, 4.90/16.3 s  24/24, 0.7 mm, 4.23/6.56 s
+=========  ==========================  ==========================  ==========================
 
-Before, 9 of the 96 runs (all ik) dropped the cube (0.26-2.1 m off: it slid out of the fingers
-mid-carry); none collided. The slip is MuJoCo's soft friction creeping under the carry's
-velocity-dependent (centripetal) acceleration, far inside the friction cone (see
-``urctl.tasks.pick_place.SIM_GRIP_CREEP_S``), so the carry is slowed until the predicted
-creep is within 3 mm: the long cycles are those carries.
+With the joint limits only, 9 of the 96 runs (all ik) dropped the cube (0.26-2.1 m off: it
+slid out of the fingers mid-carry); none collided in any column. The slip is MuJoCo's soft
+contact creeping under the carry's velocity-dependent (centripetal) acceleration, far inside
+the friction cone, so the carry is slowed until the predicted creep
+(``urctl.control.carry.sim_grip_creep_s``) is within 3 mm: the long cycles are those carries.
+The cube had MuJoCo's default 0.02 s contact time constant, the pad-cube contact 0.0115 s
+(creep 5.6 ms x the acceleration); with the pads' 0.003 s on the cube
+(``urctl.backends.sim.scene.OBJECT_SOLREF``) it creeps 5.5 times less (measured in a pan
+turn at 4.5 m/s^2: 23.8 -> 4.3 mm/s; the model predicts 1.46 ms, measured 0.96 ms) and the
+carries need far less slowing.
 """
 
 from __future__ import annotations

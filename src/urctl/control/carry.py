@@ -80,7 +80,10 @@ def soft_contact_creep_s(
     ``d_max * timeconst / 2`` times an acceleration it must follow (the velocity-dependent
     TCP acceleration, which the held object is not driven along), far inside the friction
     cone. Measured on the 0.0115 s contact (0.0056 s): 25 mm/s at 4.5 m/s^2 (a pan turn),
-    9.5 mm/s at 1.85 m/s^2, 70-80 mm/s at 13.7 m/s^2 (carries across the base)."""
+    9.5 mm/s at 1.85 m/s^2, 70-80 mm/s at 13.7 m/s^2 (carries across the base); in a
+    constant pan turn across the pads (0.5-4.5 m/s^2, linear in it) 5.3 ms on that contact
+    and 0.96 ms on the 0.003 s one, where this predicts 1.46 ms: an upper bound, 1.5 times
+    the creep there (the carry is slowed a little more than it must be)."""
     timeconst = 0.5 * (float(np.asarray(solref_a)[0]) + float(np.asarray(solref_b)[0]))
     d_max = 0.5 * (float(np.asarray(solimp_a)[1]) + float(np.asarray(solimp_b)[1]))
     if not (timeconst > 0 and 0 < d_max < 1):

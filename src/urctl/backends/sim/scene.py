@@ -81,7 +81,9 @@ PAD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 #: (mu 1.2, 2 x 30 N, 60 g): an artefact of the soft contact, not friction. A rigid plastic
 #: cube on rubber pads is not an 11 ms spring: the cube takes the pad's time constant, so
 #: the contact's is 0.003 s and the creep 0.97 x 0.003 s / 2 = 1.5 ms per (m/s^2), 3.9 times
-#: less (friction unchanged: MuJoCo takes the larger coefficient, the pad's 1.2). The creep
+#: less (measured in a constant pan turn at 4.5 m/s^2 across the pads: 23.8 mm/s before,
+#: 4.3 mm/s after, 5.3 and 0.96 ms; friction unchanged: MuJoCo takes the larger coefficient,
+#: the pad's 1.2). The cube rests on the table 0.036 mm deep instead of 0.11 mm. The creep
 #: model of :func:`urctl.control.carry.sim_grip_creep_s` is computed from these values.
 #: ``solimp`` is MuJoCo's default, written out so that model can read it. 0.003 s is above
 #: MuJoCo's 2-step floor on time constants at the default 1 ms physics step.
