@@ -327,18 +327,19 @@ def test_blended_cycle_at_full_speed_in_sim(method):
 #: Off the demo's frames, across the base (issue 15's sweep, benchmarks/pick_place_sweep.py
 #: seed 0, pair 18): from in front of the base (-y) to behind and left of it, random yaws.
 #: Timed for the joint limits alone the carry's centripetal acceleration made the cube
-#: creep 10.6 mm out of the fingers (MuJoCo's soft friction, far inside the cone).
+#: creep 10.6 mm out of the fingers (MuJoCo's soft contact, far inside the cone, with the
+#: cube's then default 0.02 s contact time constant).
 ACROSS_START = se3.pose_from_vector([-0.1008, -0.6596, 0.02, 1.1982, -2.9041, 0.0])
 ACROSS_TARGET = se3.pose_from_vector([0.3884, 0.2334, 0.02, 3.0963, 0.5313, 0.0])
 
 
 def test_carry_limit_from_the_grip():
     from urctl.backends.sim.robot import with_tool
+    from urctl.control.carry import sim_grip_creep_s
     from urctl.tasks.pick_place import (
         CUBE_MASS_KG,
         GRIP_SAFETY_FACTOR,
         PAD_FRICTION,
-        SIM_GRIP_CREEP_S,
         SLIP_BUDGET_M,
         carry_limit,
     )
@@ -348,7 +349,7 @@ def test_carry_limit_from_the_grip():
     # (1e-12: the same arithmetic)
     cone = (2 * PAD_FRICTION * 30.0 / CUBE_MASS_KG - 9.81) / GRIP_SAFETY_FACTOR
     assert lim.accel_max == pytest.approx(cone, rel=1e-12)
-    assert lim.creep_s == SIM_GRIP_CREEP_S and lim.slip_budget_m == SLIP_BUDGET_M
+    assert lim.creep_s == sim_grip_creep_s() and lim.slip_budget_m == SLIP_BUDGET_M
     # along the closing axis: mass over both fingers' damping (2 x 30 N / 0.1 s = 600 N s/m)
     assert lim.axial_creep_s == pytest.approx(CUBE_MASS_KG / 600.0, rel=1e-12)
     assert lim.finger_creep_s == pytest.approx(0.14 / 600.0, rel=1e-12)
@@ -372,8 +373,9 @@ def test_cube_carried_across_the_base_at_full_speed_lands_within_5mm():
         robot.close()
     assert rep.success, rep.message
     assert grips and grips[0].data["object"] == "cube"
-    # issue 15: the cube within 5 mm of the target (placed 2.5 mm off in 6.4 s, measured;
-    # 10.6 mm off in 3.0 s timed for the joint limits alone)
+    # issue 15: the cube within 5 mm of the target (placed 1.9 mm off in 3.35 s, measured,
+    # with the cube on the pads' 3 ms contact; 2.5 mm in 6.4 s on the 11.5 ms one, whose
+    # creep slowed the carry more; 10.6 mm off in 3.0 s timed for the joint limits alone)
     assert rep.object_final_error_m is not None and rep.object_final_error_m <= 5e-3
     assert rep.collisions == 0, rep.collision_detail
     for w in rep.waypoints:

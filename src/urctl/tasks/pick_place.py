@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from urctl import se3
 from urctl.backends.base import GRIPPER, Robot, SupportsContacts, SupportsObjects, Tool
 from urctl.collision import HeldObject, Scene
+from urctl.control.carry import sim_grip_creep_s
 from urctl.control.loop import Controller, MoveResult, Observer
 from urctl.control.schemes import ControlParams
 from urctl.control.timed import CarryLimit, Leg
@@ -73,13 +74,6 @@ CUBE_MASS_KG = 0.06
 PAD_FRICTION = 1.2
 #: Safety factor on the Coulomb (friction-cone) bound of the carried object's acceleration.
 GRIP_SAFETY_FACTOR = 2.0
-#: The simulated grip's creep time (s): MuJoCo's soft friction lets a gripped object slide
-#: in the fingers at ``d_max * timeconst / 2`` times the velocity-dependent (centripetal,
-#: Coriolis) part of the TCP's acceleration, far inside the friction cone. The pad-cube
-#: contact mixes the pad's solref 0.003 s and the cube's default 0.02 s to ``timeconst``
-#: 0.0115 s, ``d_max`` 0.97 (solimp): 0.0056 s. Measured: 25 mm/s at 4.5 m/s^2 (a pan turn),
-#: 9.5 mm/s at 1.85 m/s^2 and 70-80 mm/s at 13.7 m/s^2 (carries across the base).
-SIM_GRIP_CREEP_S = 0.97 * 0.0115 / 2
 #: Along the fingers' closing axis the simulated gripper holds the object by force alone:
 #: both fingers press with the (saturated) grip force, so the fingers and the object
 #: slide together against the finger joints' damping (``grip_force / 0.1 s``, 300 N s/m,
@@ -207,10 +201,11 @@ def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit
       30 N) and hold up to ``2 mu F`` against the object's weight and inertia, so
       ``(2 mu F / m - g) / GRIP_SAFETY_FACTOR`` (``mu`` :data:`PAD_FRICTION`, ``g``
       gravity): 595 m/s^2 for the 60 g cube; or the tool's ``params["carry_accel_max"]``;
-    * the grip's creep within :data:`SLIP_BUDGET_M`: across the pads
-      :data:`SIM_GRIP_CREEP_S` (or the tool's ``params["creep_s"]``, 0 for a grip that
-      does not creep), along the closing axis the object's and the fingers' mass over the
-      fingers' damping (or ``params["axial_creep_s"]`` / ``["finger_creep_s"]``).
+    * the grip's creep within :data:`SLIP_BUDGET_M`: across the pads the simulated
+      contact's :func:`~urctl.control.carry.sim_grip_creep_s` (or the tool's
+      ``params["creep_s"]``, 0 for a grip that does not creep), along the closing axis
+      the object's and the fingers' mass over the fingers' damping (or
+      ``params["axial_creep_s"]`` / ``["finger_creep_s"]``).
 
     Raises :class:`~urctl.errors.SafetyError` when the grip cannot even hold the weight."""
     from urctl.tools import gripper_geometry
@@ -219,7 +214,7 @@ def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit
         raise UrctlError(f"the carried object's mass must be > 0 kg, got {mass_kg}")
     force = gripper_geometry(tool)["force"]
     damping = 2.0 * force / FINGER_DAMPING_S  # both fingers' joint damping (N s/m)
-    creep = float(tool.params.get("creep_s", SIM_GRIP_CREEP_S))
+    creep = float(tool.params.get("creep_s", sim_grip_creep_s()))
     axial = float(tool.params.get("axial_creep_s", mass_kg / damping))
     finger = float(tool.params.get("finger_creep_s", 2.0 * FINGER_MASS_KG / damping))
     for key, v in (("creep_s", creep), ("axial_creep_s", axial), ("finger_creep_s", finger)):
