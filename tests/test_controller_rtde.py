@@ -292,6 +292,13 @@ def test_an_unreachable_movel_stops_the_program_like_a_script_error(robot):
     _home(c, r)
     far = np.array(r.getActualTCPPose()) + np.array([3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert not c.moveL(far.tolist(), 0.25, 1.2)
+    # the stopped program and the controller's log line reach the client through its RTDE
+    # stream and the stderr reader thread: a few ms late on a loaded machine (1 s: ample)
+    deadline = time.monotonic() + 1.0
+    while time.monotonic() < deadline and (
+        c.isProgramRunning() or not any("inverse kinematics" in x for x in ctl.stderr_lines)
+    ):
+        time.sleep(0.01)
     assert not c.isProgramRunning()
     assert any("inverse kinematics" in line for line in ctl.stderr_lines)
     assert c.reuploadScript()
