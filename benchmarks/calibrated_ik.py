@@ -12,8 +12,8 @@ near-singular ``wrist`` / ``elbow`` (q5 / q3 within 1e-6..1e-2 rad of 0 or pi),
 A *miss* is a configuration not among the returned rows, or a returned row whose FK
 residual exceeds 1e-10 (m, and rad). "Among" means within ``max(1e-10, 1e-14 / s)`` rad
 (largest joint, wrapped) with ``s`` the smallest singular value of the calibrated Jacobian
-at ``q``: the pose fixes ``q`` only to rounding (1e-16) amplified by ``1 / s``, with 100x
-margin; away from singularities that is 1e-10.
+at ``q``: Newton's residual (<= 1e-15, rounding) fixes ``q`` only to ``1e-15 / s``; 100x
+margin; that is 1e-10 wherever ``s >= 1e-3``.
 
 ``q_ref``: ``near`` (``q`` plus 0.02 rad noise, the way a taught pose is solved next to the
 current joints) and ``none`` (zeros). Near the wrist singularity a calibrated arm can have
@@ -84,9 +84,9 @@ def configs(rng: np.random.Generator, kind: str, n: int, m: urctl.URModel) -> np
 
 
 def recover_tol(model: urctl.URModel, q: np.ndarray) -> np.ndarray:
-    """``max(1e-10, 1e-14 / smallest singular value of J(q))`` (see the module docstring)."""
+    """``max(1e-10, 1e-13 / smallest singular value of J(q))`` (see the module docstring)."""
     s = np.linalg.svd(urctl.jacobian_space(model, q), compute_uv=False)[..., -1]
-    return np.maximum(1e-10, 1e-14 / np.maximum(s, 1e-300))
+    return np.maximum(1e-10, 1e-13 / np.maximum(s, 1e-300))
 
 
 def score(model: urctl.URModel, q: np.ndarray, sols: np.ndarray, T: np.ndarray) -> tuple[int, int]:

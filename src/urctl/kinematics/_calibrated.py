@@ -67,6 +67,10 @@ DUPLICATE_RAD = 1e-8
 #: A singularity factor (``|sin q3|``, ``|sin q5|``, shoulder reach / (|a2| + |a3|)) below
 #: this makes a pose "near" (searched). Calibration moves solutions by ~1e-3 rad at 0.05.
 NEAR = 0.05
+#: Below this ``|sin q5|`` (closed form, per shoulder branch) a slot without a seed is
+#: searched when :data:`WIDE_SLACK` gives it one, and the wrist scan runs.
+WRIST_WIDE = 0.3
+WIDE_SLACK = 0.5
 #: Candidate q6 values of the wrist scan (evenly spaced over the circle).
 Q6_CANDIDATES = 32
 #: Offsets (rad) along the Jacobian's weakest direction at which merging partners are sought.
@@ -339,13 +343,24 @@ def _solve_flat(model: URModel, T: Array, q_ref: Array) -> Array:
     clear_rows &= ~np.any(has_seed & np.any(np.abs(fs) < NEAR, axis=-1), axis=-1)
     s5 = _wrist_sin(model, T)
     clear_rows &= ~np.any(s5 < NEAR, axis=-1)
+    # A slot without a seed has no solution, unless its wrist is within WRIST_WIDE of
+    # singular and a wider acos slack gives it one: the surrogate's q6 is then off by
+    # ~calibration / |sin q5|, which can throw its elbow out of reach (seen at |sin q5| = 0.065).
+    from urctl.kinematics.ik import ik_numpy
+
+    unseeded = ~has_seed & np.repeat(s5 < WRIST_WIDE, 4, axis=-1)
+    maybe = np.nonzero(np.any(unseeded, axis=-1) & clear_rows)[0]
+    if len(maybe):
+        with np.errstate(all="ignore"):
+            wide = ik_numpy(surrogate(model), T[maybe], q_ref[maybe, 5], WIDE_SLACK)
+        clear_rows[maybe] &= ~np.any(unseeded[maybe] & np.all(np.isfinite(wide), axis=-1), axis=-1)
     d = _dist(q[:, :, None], q[:, None, :])
     same = (d < DUPLICATE_RAD) & ok[:, :, None] & ok[:, None, :] & ~np.eye(8, dtype=bool)
     clear_rows &= ~np.any(same, axis=(1, 2))
     out = np.where(ok[..., None], q, np.nan)
     hard = np.nonzero(~clear_rows)[0]
     if len(hard):
-        wrist = np.any(s5[hard] < NEAR, axis=-1)
+        wrist = np.any(s5[hard] < WRIST_WIDE, axis=-1)
         out[hard] = _search(model, T[hard], q_ref[hard], q[hard], r[hard], raw[hard], wrist)
     return out
 
@@ -378,7 +393,10 @@ def _search(
     out = np.full((n, 8, 6), np.nan)
     for i in range(n):
         out[i] = _assign(model, pool[i], q_ref[i])
-    return out
+    # Polish: candidates accepted at ACCEPT_TOL after a slow (near-fold) convergence get
+    # the last digits.
+    qp, rp = newton(model, np.broadcast_to(T[:, None], (n, 8, 4, 4)), out, iters=6)
+    return np.where((rp <= ACCEPT_TOL)[..., None], qp, np.nan)
 
 
 def _add(pool: list[list[Array]], rows: Array, q: Array, r: Array) -> None:
@@ -404,7 +422,7 @@ def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) 
         )
     seeds = allq - off  # (G, K, 8, 6)
     with np.errstate(all="ignore"):
-        near = np.abs(factors(model, seeds)[..., 1]) < 2 * NEAR
+        near = np.abs(factors(model, seeds)[..., 1]) < WRIST_WIDE + NEAR
     fin = np.all(np.isfinite(seeds), axis=-1) & near
     gi, ki, si = np.nonzero(fin)
     if not len(gi):
@@ -414,6 +432,96 @@ def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) 
     s5, _ = newton(model, Ts, s0, iters=10, hold=5)
     qn, rn = newton(model, Ts, s5)
     _add(pool, rows[gi], qn, rn)
+    # Walk the curve from one start per (row, shoulder, elbow) slot group (the first q6
+    # value whose seed exists): the scan above misses roots closer together than its
+    # spacing and roots where q6 turns back along the curve (the curve's elbow fold).
+    key = gi * 8 + (si & 5)
+    _, first = np.unique(key, return_index=True)
+    seeds = _walk(model, Ts[first], s5[first])
+    if len(seeds[0]):
+        idx, qs = seeds
+        qn, rn = newton(model, Ts[first][idx], qs)
+        _add(pool, rows[gi[first]][idx], qn, rn)
+
+
+#: Curve walk near the wrist singularity: arclength step bounds (rad) and step budget.
+WALK_STEP = (0.005, 0.08)
+WALK_MAX = 400
+
+
+def _svd_last(J: Array) -> tuple[Array, Array, Array, Array, Array]:
+    U, S, Vt = np.linalg.svd(J)
+    return U, S, Vt, U[:, :, -1], Vt[:, -1, :]
+
+
+def _project(model: URModel, T: Array, q: Array, iters: int = 3) -> Array:
+    """Gauss-Newton on the five strong directions of the Jacobian: onto the curve where
+    only the weakest component of the error is left."""
+    for _ in range(iters):
+        Tq, J = _pose_and_jacobian(model, q)
+        e, _r = _error(Tq, T)
+        U, S, Vt = np.linalg.svd(J)
+        c = np.einsum("nij,ni->nj", U[:, :, :5], e) / S[:, :5]
+        q = q + np.einsum("nji,nj->ni", Vt[:, :5, :], c)
+    return q
+
+
+def _walk(model: URModel, T: Array, q0: Array) -> tuple[Array, Array]:
+    """Walk the curve through ``q0`` (n, 6) on which the error is along the Jacobian's
+    weakest left direction ``u`` (near the wrist singularity: the nominal arm's singular
+    curve, perturbed), all the way round, and return seeds ``(index, q)`` at each sign change
+    of ``g = u . e`` (a root between two steps) and at each local minimum of ``|g|`` (two
+    roots closer than a step). ``u`` and the tangent keep their orientation by continuity."""
+    n = len(q0)
+    q = _project(model, T, q0.copy())
+    Tq, J = _pose_and_jacobian(model, q)
+    e, _r = _error(Tq, T)
+    _, _, _, u, v = _svd_last(J)
+    g = np.einsum("ni,ni->n", u, e)
+    start = q.copy()
+    g_prev = g.copy()
+    h = np.full(n, WALK_STEP[1] / 2)
+    travelled = np.zeros(n)
+    alive = np.ones(n, dtype=bool)
+    out_i: list[Array] = []
+    out_q: list[Array] = []
+    for _ in range(WALK_MAX):
+        act = np.nonzero(alive)[0]
+        if not len(act):
+            break
+        qa = q[act] + h[act, None] * v[act]
+        qa = _project(model, T[act], qa, iters=2)
+        Tq, J = _pose_and_jacobian(model, qa)
+        en, _r = _error(Tq, T[act])
+        _, _, _, un, vn = _svd_last(J)
+        flip_v = np.einsum("ni,ni->n", vn, v[act]) < 0.0
+        vn[flip_v] *= -1.0
+        flip_u = np.einsum("ni,ni->n", un, u[act]) < 0.0
+        un[flip_u] *= -1.0
+        gn = np.einsum("ni,ni->n", un, en)
+        ga = g[act]
+        cross = np.sign(gn) != np.sign(ga)
+        lmin = (np.abs(ga) < np.abs(gn)) & (np.abs(ga) < np.abs(g_prev[act]))
+        for sel, pts in ((cross, (q[act], qa)), (lmin, (q[act],))):
+            w = np.nonzero(sel)[0]
+            for pt in pts:
+                out_i.append(act[w])
+                out_q.append(pt[w])
+            if sel is cross and len(w):  # and the secant estimate of the crossing
+                t = (ga[w] / (ga[w] - gn[w]))[:, None]
+                out_i.append(act[w])
+                out_q.append(q[act][w] + t * (qa[w] - q[act][w]))
+        step = np.max(np.abs(_wrap(qa - q[act])), axis=-1)
+        travelled[act] += step
+        slope = np.abs(gn - ga) / np.maximum(step, 1e-12)
+        h[act] = np.clip(0.5 * np.abs(gn) / np.maximum(slope, 1e-300), *WALK_STEP)
+        g_prev[act] = ga
+        q[act], g[act], u[act], v[act] = qa, gn, un, vn
+        back = (_dist(qa, start[act]) < 2 * WALK_STEP[1]) & (travelled[act] > 8 * WALK_STEP[1])
+        alive[act[back]] = False
+    if not out_i:
+        return np.zeros(0, dtype=np.intp), np.zeros((0, 6))
+    return np.concatenate(out_i), np.concatenate(out_q)
 
 
 def _fold_search(model: URModel, T: Array, pool: list[list[Array]]) -> None:
