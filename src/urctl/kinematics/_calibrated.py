@@ -75,6 +75,8 @@ WIDE_SLACK = 0.5
 Q6_CANDIDATES = 32
 #: Offsets (rad) along the Jacobian's weakest direction at which merging partners are sought.
 FOLD_STEPS = (3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.2, 0.4)
+#: A candidate whose smallest Jacobian singular value is below this is fold-searched.
+FOLD_SIGMA = 1e-3
 #: Rounds of the fold search (each searches from the candidates the previous one found).
 FOLD_ROUNDS = 2
 
@@ -400,10 +402,22 @@ def _search(
 
 
 def _add(pool: list[list[Array]], rows: Array, q: Array, r: Array) -> None:
+    """Append the converged candidates ``q`` (rows ``rows``) that are new to their row's pool."""
     ok = r <= ACCEPT_TOL
-    for i, x in zip(rows[ok].tolist(), q[ok], strict=True):
-        if all(_dist(x, u) >= DUPLICATE_RAD for u in pool[i]):
-            pool[i].append(x)
+    rows_ok, q_ok = rows[ok], q[ok]
+    if not len(rows_ok):
+        return
+    order = np.argsort(rows_ok, kind="stable")
+    rows_ok, q_ok = rows_ok[order], q_ok[order]
+    bounds = np.nonzero(np.diff(rows_ok))[0] + 1
+    for idx, X in zip(np.split(rows_ok, bounds), np.split(q_ok, bounds), strict=True):
+        i = int(idx[0])
+        have = np.array(pool[i]).reshape(-1, 6)
+        if len(have):
+            X = X[np.min(_dist(X[:, None], have[None]), axis=-1) >= DUPLICATE_RAD]
+        while len(X):
+            pool[i].append(X[0])
+            X = X[1:][_dist(X[1:], X[0]) >= DUPLICATE_RAD]
 
 
 def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) -> None:
@@ -435,8 +449,12 @@ def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) 
     # Walk the curve from one start per (row, shoulder, elbow) slot group (the first q6
     # value whose seed exists): the scan above misses roots closer together than its
     # spacing and roots where q6 turns back along the curve (the curve's elbow fold).
-    key = gi * 8 + (si & 5)
+    close = np.abs(factors(model, s5)[:, 1]) < 2 * NEAR
+    key = np.where(close, gi * 8 + (si & 5), -1)
     _, first = np.unique(key, return_index=True)
+    first = first[key[first] >= 0]
+    if not len(first):
+        return
     seeds = _walk(model, Ts[first], s5[first])
     if len(seeds[0]):
         idx, qs = seeds
@@ -445,8 +463,8 @@ def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) 
 
 
 #: Curve walk near the wrist singularity: arclength step bounds (rad) and step budget.
-WALK_STEP = (0.005, 0.08)
-WALK_MAX = 400
+WALK_STEP = (0.01, 0.15)
+WALK_MAX = 250
 
 
 def _svd_last(J: Array) -> tuple[Array, Array, Array, Array, Array]:
@@ -542,12 +560,15 @@ def _fold_search(model: URModel, T: Array, pool: list[list[Array]]) -> None:
             return
         X = np.array(xs)
         R = np.array(rows)
-        near = np.any(np.abs(factors(model, X)) < NEAR, axis=-1)
+        f = np.abs(factors(model, X))
+        _, J = _pose_and_jacobian(model, X)
+        _, S, Vt = np.linalg.svd(J)
+        # elbow or shoulder near, or nearly singular otherwise (a fold of the calibrated
+        # arm; the wrist curve away from its folds is the walk's)
+        near = np.any(f[:, [0, 2]] < NEAR, axis=-1) | (S[:, -1] < FOLD_SIGMA)
         if not np.any(near):
             return
-        X, R = X[near], R[near]
-        _, J = _pose_and_jacobian(model, X)
-        _, _, Vt = np.linalg.svd(J)
+        X, R, Vt = X[near], R[near], Vt[near]
         v = Vt[:, -1, :]  # weakest direction (n, 6)
         steps = np.array(FOLD_STEPS)
         steps = np.concatenate([steps, -steps])
