@@ -1,39 +1,59 @@
 """IK of calibrated models (factory-sized DH corrections): every configuration recovered,
 near the wrist, elbow and shoulder singularities included; every row passes the FK check.
 
-Semantics checked (see kinematics/_calibrated.py): the solution set contains the
-configuration the pose came from. Near the wrist singularity a calibrated arm can have
-more than 8 solutions (a general 6R arm has up to 16); the wrist pair of slots then holds
-the two nearest ``q_ref``, so these tests pass ``q_ref`` near (not at) the configuration.
+What "recovered" means (kinematics/_calibrated.py explains the solution structure):
+
+* For ``T = fk(cal, q)``, some returned row lies within ``recover_tol(q)`` of ``q``
+  (largest joint, wrapped): ``max(1e-10, 1e-13 / s)`` with ``s`` the smallest singular
+  value of the calibrated Jacobian at ``q``. Newton stops at a residual of rounding size
+  (1e-15), which fixes ``q`` to ``1e-15 / s``; the factor 100 is margin. Wherever
+  ``s >= 1e-3`` (all but a sliver next to the calibrated arm's own singular set) that is
+  the brief's 1e-10. Exactly at a fold of the calibrated arm two solutions merge and
+  cannot be told apart; the tolerance grows there as the pose's own precision does.
+* Every returned row reaches ``T`` to 1e-10 (m, and rad): Newton's 1e-15 plus margin.
+* Rows are distinct (two rows closer than ``DUPLICATE_RAD`` would be one solution twice).
+* Near the wrist singularity a calibrated arm can have more solutions than the 8 slots
+  (10 measured in ~15 % of near-wrist poses); the ones farthest from ``q_ref`` are left
+  out. So with ``q_ref`` next to ``q`` (0.02 rad noise: a taught pose solved next to the
+  current joints) ``q`` must always be found; with no ``q_ref`` it must be found unless all
+  8 rows are full of valid, distinct solutions.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
-from hypothesis import assume, given, settings
+import pytest
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import urctl
 from urctl import se3
+from urctl.kinematics import _calibrated
 
-#: Largest FK residual of a returned row (m, and DESIGN.md's rotation metric): the brief's
-#: 1e-10; Newton stops at 1e-14 and the rows are accepted at 1e-12.
+#: FK residual of a returned row (m, and rad): the brief's 1e-10 (Newton reaches 1e-15).
 RESID = 1e-10
-#: A row "is" the configuration within this (rad, largest joint). The configurations below
-#: are >= 1e-6 from the nominal singular values and the calibration moves the singularity
-#: by ~1e-3, so rounding (1e-16) is amplified at most ~1e6 times: 1e-10; 1e-7 leaves margin
-#: and is far below the spacing of distinct solutions there (measured >= 1e-4).
-RECOVER = 1e-7
-#: q_ref is the configuration plus noise this large (rad): near the wrist singularity the
-#: slots keep the solutions nearest q_ref, and a reference within a few degrees must do.
+#: q_ref = q + noise of this size (rad), see the module docstring.
 REF_NOISE = 0.02
 
-mm = st.floats(-2e-3, 2e-3)
-mrad = st.floats(-2e-3, 2e-3)
-six = arrays(np.float64, 6, elements=st.floats(-1.0, 1.0))
+#: Calibration deltas, in units of 2 mm / 2 mrad: each 0.005..1 of that, either sign. A
+#: factory calibration corrects every parameter; a table within 1e-5 of nominal would be
+#: the nominal arm, whose exactly singular poses have a continuum of solutions.
+delta = st.floats(0.005, 1.0).flatmap(lambda x: st.sampled_from([-x, x]))
+six = st.lists(delta, min_size=6, max_size=6).map(np.array)
+
+
+def recover_tol(model, q):
+    """``max(1e-10, 1e-13 / s_min(J(q)))`` (see the module docstring)."""
+    s = np.linalg.svd(urctl.jacobian_space(model, q), compute_uv=False)[..., -1]
+    return np.maximum(1e-10, 1e-13 / np.maximum(s, 1e-300))
+
+
+def wrapped(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
 
 
 @st.composite
@@ -46,76 +66,129 @@ def calibrations(draw):
     )
 
 
+#: How a configuration is put next to a singularity: exactly on the nominal singular value,
+#: 1e-6 off, or a log-uniform 1e-6..1e-2 off.
+NEAR_KINDS = ("free", "wrist", "elbow", "shoulder", "wrist+elbow")
+
+
 @st.composite
 def configurations(draw, model):
     q = draw(arrays(np.float64, 6, elements=st.floats(-math.pi, math.pi)))
-    kind = draw(st.sampled_from(["free", "wrist", "elbow", "shoulder"]))
-    eps = 10.0 ** draw(st.floats(-6.0, -2.0)) * draw(st.sampled_from([-1.0, 1.0]))
-    if kind == "wrist":
-        q[4] = eps + draw(st.sampled_from([0.0, math.pi]))
-    elif kind == "elbow":
-        q[2] = eps + draw(st.sampled_from([0.0, math.pi]))
-    elif kind == "shoulder":  # q4 such that a2 c2 + a3 c23 + d5 s234 = eps (wrist on axis 1)
+    kind = draw(st.sampled_from(NEAR_KINDS))
+
+    def eps():
+        how = draw(st.sampled_from(["exact", "1e-6", "log"]))
+        sign = draw(st.sampled_from([-1.0, 1.0]))
+        if how == "exact":
+            return 0.0
+        if how == "1e-6":
+            return 1e-6 * sign
+        return 10.0 ** draw(st.floats(-6.0, -2.0)) * sign
+
+    if kind in ("wrist", "wrist+elbow"):
+        q[4] = eps() + draw(st.sampled_from([0.0, math.pi]))
+    if kind in ("elbow", "wrist+elbow"):
+        q[2] = eps() + draw(st.sampled_from([0.0, math.pi]))
+    if kind == "shoulder":  # q4 such that a2 c2 + a3 c23 + d5 s234 = eps (wrist on axis 1)
         a2, a3, d5 = model.a[1], model.a[2], model.d[4]
-        s = (eps - a2 * math.cos(q[1]) - a3 * math.cos(q[1] + q[2])) / d5
+        s = (eps() - a2 * math.cos(q[1]) - a3 * math.cos(q[1] + q[2])) / d5
         if abs(s) < 1.0:
             q[3] = math.asin(s) - q[1] - q[2]
-    q = (q + math.pi) % (2 * math.pi) - math.pi
-    # At an exact singularity (e.g. q = 0: stretched and wrist-aligned) the solutions form a
-    # continuum and "the" configuration is not recoverable; keep >= 1e-7 away (the kinds
-    # above are >= 1e-6 from the nominal singular values by construction).
-    assume(float(urctl.singularity_measure(model, q)) >= 1e-7)
-    return q
+    return wrapped(q)
+
+
+def check_rows(model, T, sols):
+    """Every row reaches T and rows are distinct; returns the finite-row mask."""
+    ok = np.all(np.isfinite(sols), axis=-1)
+    Tq = urctl.fk(model, np.where(ok[..., None], sols, 0.0))
+    assert np.all(se3.position_error(Tq, T[..., None, :, :])[ok] <= RESID)
+    assert np.all(se3.rotation_error(Tq, T[..., None, :, :])[ok] <= RESID)
+    d = np.max(np.abs(wrapped(sols[..., :, None, :] - sols[..., None, :, :])), axis=-1)
+    pair = ok[..., :, None] & ok[..., None, :] & ~np.eye(8, dtype=bool)
+    assert np.all(d[pair] >= _calibrated.DUPLICATE_RAD)
+    return ok
+
+
+def found(model, q, sols):
+    ok = np.all(np.isfinite(sols), axis=-1)
+    dist = np.max(np.abs(wrapped(sols - q[..., None, :])), axis=-1)
+    return np.min(np.where(ok, dist, np.inf), axis=-1) <= recover_tol(model, q)
 
 
 def check(model, q, q_ref):
     T = urctl.fk(model, q)
-    sols = urctl.ik(model, T, q_ref)
-    ok = np.all(np.isfinite(sols), axis=-1)
-    Tq = urctl.fk(model, np.where(ok[:, None], sols, 0.0))
-    assert np.all(se3.position_error(Tq, T)[ok] <= RESID)
-    assert np.all(se3.rotation_error(Tq, T)[ok] <= RESID)
-    dist = np.max(np.abs((sols - q + math.pi) % (2 * math.pi) - math.pi), axis=-1)
-    assert np.nanmin(np.where(ok, dist, np.inf)) <= RECOVER, (q, dist)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning (overflow, invalid) on the way
+        sols = urctl.ik(model, T, q_ref)
+        sols0 = urctl.ik(model, T)
+    check_rows(model, T, sols)
+    ok0 = check_rows(model, T, sols0)
+    assert found(model, q, sols), q
+    assert found(model, q, sols0) or ok0.all(), q
 
 
-@settings(max_examples=15)  # up to ~0.5 s per example near singularities
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_calibrated_ik_recovers_every_configuration(data):
+    """Random calibrations x random configurations, a fifth of them generic, the rest next
+    to (or exactly at the nominal value of) each singularity and the wrist+elbow pair."""
     model = data.draw(calibrations())
     q = data.draw(configurations(model))
     noise = data.draw(arrays(np.float64, 6, elements=st.floats(-REF_NOISE, REF_NOISE)))
     check(model, q, q + noise)
 
 
-def test_calibrated_ik_sweep_has_no_misses():
-    """A fixed sweep: wrist- and elbow-near configurations, 2 calibrations x 20, batched."""
-    rng = np.random.default_rng(5)
-    for k, name in enumerate(("ur5e", "ur10")):
-        base = urctl.model(name)
-        cal = urctl.from_dh(
-            base,
-            d=base.d + rng.uniform(-2e-3, 2e-3, 6),
-            a=base.a + rng.uniform(-2e-3, 2e-3, 6),
-            alpha=base.alpha + rng.uniform(-2e-3, 2e-3, 6),
-            q_offset=rng.uniform(-2e-3, 2e-3, 6),
-        )
-        q = rng.uniform(-math.pi, math.pi, (20, 6))
-        eps = 10.0 ** rng.uniform(-6, -2, 20) * rng.choice([-1, 1], 20)
-        q[:, (4, 2)[k]] = eps + rng.choice([0.0, math.pi], 20)
+def _cal(rng, name):
+    base = urctl.model(name)
+    return urctl.from_dh(
+        base,
+        d=base.d + rng.uniform(-2e-3, 2e-3, 6),
+        a=base.a + rng.uniform(-2e-3, 2e-3, 6),
+        alpha=base.alpha + rng.uniform(-2e-3, 2e-3, 6),
+        q_offset=rng.uniform(-2e-3, 2e-3, 6),
+    )
+
+
+#: The deterministic sweep's offsets from the nominal singular value (rad): exact, 1e-6 on
+#: both sides, and uniform in +-1e-3 (where the calibrated arm's own singular set lies).
+def _offsets(rng, n):
+    fixed = np.array([0.0, 1e-6, -1e-6])
+    return np.concatenate([fixed, rng.uniform(-1e-3, 1e-3, n - 3)])
+
+
+@pytest.mark.parametrize("joint", [4, 2], ids=["wrist", "elbow"])
+def test_calibrated_ik_sweep_next_to_singularities_has_no_misses(joint):
+    """q5 (or q3) at 0 and pi exactly, +-1e-6 and uniform in +-1e-3, on two calibrations, batched."""
+    rng = np.random.default_rng(5 + joint)
+    for name in ("ur5e", "ur10"):
+        cal = _cal(rng, name)
+        q = rng.uniform(-math.pi, math.pi, (16, 6))
+        q[:, joint] = _offsets(rng, 16) + np.where(np.arange(16) % 2, math.pi, 0.0)
         T = urctl.fk(cal, q)
         sols = urctl.ik(cal, T, q + rng.uniform(-REF_NOISE, REF_NOISE, q.shape))
-        ok = np.all(np.isfinite(sols), axis=-1)
-        Tq = urctl.fk(cal, np.where(ok[..., None], sols, 0.0))
-        assert np.all(se3.position_error(Tq, T[:, None])[ok] <= RESID)
-        dist = np.max(np.abs((sols - q[:, None] + math.pi) % (2 * math.pi) - math.pi), axis=-1)
-        found = np.min(np.where(ok, dist, np.inf), axis=-1) <= RECOVER
-        assert found.all(), q[~found]
+        check_rows(cal, T, sols)
+        hit = found(cal, q, sols)
+        assert hit.all(), q[~hit]
+
+
+def test_calibrated_ik_wrist_and_elbow_singular_at_once():
+    """q3 and q5 both at their nominal singular values (0 exactly, or 1e-6): the nominal arm
+    is doubly singular there; the calibrated arm's solutions are still all recovered."""
+    rng = np.random.default_rng(11)
+    cal = _cal(rng, "ur5e")
+    q = rng.uniform(-math.pi, math.pi, (8, 6))
+    q[:, 2] = [0.0, 1e-6, -1e-6, 0.0, math.pi, 0.0, 1e-6, math.pi]
+    q[:, 4] = [0.0, 0.0, 1e-6, -1e-6, 0.0, math.pi, math.pi, math.pi]
+    T = urctl.fk(cal, q)
+    sols = urctl.ik(cal, T, q + rng.uniform(-REF_NOISE, REF_NOISE, q.shape))
+    check_rows(cal, T, sols)
+    assert found(cal, q, sols).all()
 
 
 def test_calibrated_ik_returns_all_eight_on_a_generic_pose():
     """Away from singularities and the workspace boundary all 8 branches are there and
-    distinct, each within a few mrad of the nominal closed form's row in the same slot."""
+    distinct, each within a few mrad of the nominal closed form's row in the same slot,
+    and each recovered from its own pose to 1e-10."""
     base = urctl.model("ur5e")
     cal = urctl.from_dh(base, d=base.d + 1e-3, a=base.a - 1e-3, q_offset=np.full(6, 1e-3))
     q = np.array([0.3, -1.2, 1.4, -1.7, -1.5, 0.2])
@@ -124,4 +197,53 @@ def test_calibrated_ik_returns_all_eight_on_a_generic_pose():
     nominal = urctl.ik(base, T, q)
     assert np.all(np.isfinite(sols))
     # 0.05 rad: mm-level corrections move a solution by ~1e-2 rad at most at these poses.
-    assert np.max(np.abs((sols - nominal + math.pi) % (2 * math.pi) - math.pi)) < 0.05
+    assert np.max(np.abs(wrapped(sols - nominal))) < 0.05
+    again = urctl.ik(cal, urctl.fk(cal, sols), sols)
+    # 1e-10 rad: each row is well conditioned here (s_min > 1e-2), rounding ~1e-14.
+    assert np.max(np.abs(wrapped(again - sols[:, None, :])), axis=-1).min(axis=-1).max() <= 1e-10
+
+
+def test_more_solutions_than_slots_keeps_the_ones_nearest_q_ref():
+    """A pose next to the wrist singularity with 10 solutions (found by the sweep): each of
+    them is returned when it is q_ref, and every returned row is a solution."""
+    rng = np.random.default_rng(2)
+    cal = _cal(rng, "ur5e")
+    for _ in range(40):
+        q = rng.uniform(-math.pi, math.pi, 6)
+        q[4] = rng.uniform(-1e-3, 1e-3)
+        T = urctl.fk(cal, q)
+        sols = urctl.ik(cal, T)
+        if np.all(np.isfinite(sols)) and not found(cal, q, sols):
+            break
+    else:
+        pytest.skip("no pose with more solutions than slots in this sample")
+    check_rows(cal, T, sols)
+    assert found(cal, q, urctl.ik(cal, T, q))
+
+
+def test_error_is_the_rotation_log_without_warnings():
+    """The solver's own pose error equals se3.so3_log's rotation vector (1e-12: both are
+    rounding-exact) on rotations near identity, generic, and near pi, in one batch, and
+    raises no RuntimeWarning (so3_log's near-pi branch ran over the whole batch and
+    overflowed on rows near identity: the warning the calibrated solver used to emit)."""
+    rng = np.random.default_rng(0)
+    angles = np.array([0.0, 1e-12, 1e-8, 1e-4, 0.5, 2.0, math.pi - 1e-4, math.pi - 1e-9])
+    axes = rng.normal(size=(len(angles), 3))
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    R = se3.so3_exp(axes * angles[:, None])
+    T = np.broadcast_to(np.eye(4), (len(angles), 4, 4)).copy()
+    Tt = T.copy()
+    Tt[:, :3, :3] = R
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        e, r = _calibrated._error(T, Tt)
+    want = se3.so3_log(R)
+    # near pi the rotation vector's direction is +-axis: compare up to sign there
+    same = np.minimum(
+        np.max(np.abs(e[:, 3:] - want), axis=-1), np.max(np.abs(e[:, 3:] + want), axis=-1)
+    )
+    # 1e-6: at pi - 1e-9 sin(angle) = 1e-9 carries the axis, so rounding (1e-16) in it
+    # is 1e-7 of the axis (and so3_log, from the symmetric part, differs by as much)
+    assert np.all(same <= 1e-6)
+    assert np.all(same[angles < 3.0] <= 1e-12)
+    np.testing.assert_allclose(r, angles, atol=1e-12)  # the residual is the angle, exactly

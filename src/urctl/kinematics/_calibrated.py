@@ -161,11 +161,23 @@ def _error(T: Array, Tt: Array) -> tuple[Array, Array]:
     s = np.linalg.norm(v, axis=-1)
     c = 0.5 * (M[..., 0, 0] + M[..., 1, 1] + M[..., 2, 2] - 1.0)
     ang = np.arctan2(s, c)
-    # angle / sin(angle); 1 + s^2/6 below 1e-8 (exact to rounding there)
-    f = np.where(s > 1e-8, ang / np.where(s > 1e-8, s, 1.0), 1.0 + s * s / 6.0)
+    # angle / sin(angle) (atan2 keeps it exact down to tiny angles; 1 at the identity)
+    f = np.where(s > 0.0, ang / np.where(s > 0.0, s, 1.0), 1.0)
+    w = f[..., None] * v
+    # Within 1e-6 of pi sin(angle) carries the axis badly: take it from the symmetric part
+    # (M + M^T) / 2 - c I = (1 - c) u u^T, on those rows only, the sign from v.
+    pi_rows = np.nonzero((c < 0.0) & (s < 1e-6))
+    if len(pi_rows[0]):
+        Mp = M[pi_rows]
+        B = 0.5 * (Mp + np.swapaxes(Mp, -1, -2)) - c[pi_rows][..., None, None] * np.eye(3)
+        k = np.argmax(np.diagonal(B, axis1=-2, axis2=-1), axis=-1)
+        col = np.take_along_axis(B, k[:, None, None], axis=-1)[..., 0]
+        u = col / np.linalg.norm(col, axis=-1, keepdims=True)
+        sign = np.where(np.einsum("ni,ni->n", u, v[pi_rows]) < 0.0, -1.0, 1.0)
+        w[pi_rows] = (sign * ang[pi_rows])[:, None] * u
     e = np.empty((*T.shape[:-2], 6))
     e[..., :3] = Tt[..., :3, 3] - T[..., :3, 3]
-    e[..., 3:] = f[..., None] * v
+    e[..., 3:] = w
     r = np.maximum(np.max(np.abs(e[..., :3]), axis=-1), ang)
     return e, r
 
@@ -398,7 +410,12 @@ def _search(
     # Polish: candidates accepted at ACCEPT_TOL after a slow (near-fold) convergence get
     # the last digits.
     qp, rp = newton(model, np.broadcast_to(T[:, None], (n, 8, 4, 4)), out, iters=6)
-    return np.where((rp <= ACCEPT_TOL)[..., None], qp, np.nan)
+    ok = rp <= ACCEPT_TOL
+    # two candidates just over DUPLICATE_RAD apart can polish onto one point: keep one
+    d = _dist(qp[:, :, None], qp[:, None, :])
+    lower = np.tril(np.ones((8, 8), dtype=bool), k=-1)
+    ok &= ~np.any((d < DUPLICATE_RAD) & ok[:, None, :] & lower, axis=-1)
+    return np.where(ok[..., None], qp, np.nan)
 
 
 def _add(pool: list[list[Array]], rows: Array, q: Array, r: Array) -> None:
