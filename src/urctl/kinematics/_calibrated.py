@@ -29,9 +29,11 @@ The solver:
    solution along the Jacobian's weakest direction, where a merging partner lies;
 5. the distinct solutions go into slots by their branch bits, nearest ``q_ref`` first; a
    solution whose slot is taken goes into the slot with the bit of its nearest singularity
-   flipped (near a calibrated fold both partners can have the same sign of ``sin q3``);
-   solutions with no free slot left are dropped (only near the wrist singularity, where
-   there can be 10: then the ones farthest from ``q_ref`` are not returned).
+   flipped (near a calibrated fold both partners can have the same sign of ``sin q3``),
+   else any free slot (a shoulder branch next to the wrist singularity can have 6
+   solutions while the other has 2); solutions with no free slot left are dropped (only
+   near the wrist singularity, where there can be 10: the ones farthest from ``q_ref``).
+   So near singularities a row's slot is a preference, not a guarantee of its branch bits.
 
 The caller's FK check (``ik._check``) then keeps only rows that reach the pose.
 """
@@ -40,6 +42,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +51,7 @@ from urctl.models import URModel
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
+Ints = NDArray[Any]
 
 _SURROGATES: weakref.WeakKeyDictionary[URModel, URModel] = weakref.WeakKeyDictionary()
 
@@ -74,9 +78,11 @@ WIDE_SLACK = 0.5
 #: Candidate q6 values of the wrist scan (evenly spaced over the circle).
 Q6_CANDIDATES = 32
 #: Offsets (rad) along the Jacobian's weakest direction at which merging partners are sought.
-FOLD_STEPS = (3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.2, 0.4)
+FOLD_STEPS = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.2, 0.4)
 #: A candidate whose smallest Jacobian singular value is below this is fold-searched.
 FOLD_SIGMA = 1e-3
+#: ... and along the second weakest direction too when that singular value is below this.
+FOLD_SIGMA2 = 1e-2
 #: Rounds of the fold search (each searches from the candidates the previous one found).
 FOLD_ROUNDS = 2
 
@@ -399,9 +405,9 @@ def _search(
     # Wrist scan where a seed or a solution is near the wrist singularity.
     with np.errstate(all="ignore"):
         s5 = np.abs(factors(model, np.concatenate([raw, q], axis=1))[..., 1])
-    wrist = np.nonzero(wrist | np.any(s5 < NEAR, axis=-1))[0]
-    if len(wrist):
-        _wrist_scan(model, T, pool, wrist)
+    wrist_rows = np.nonzero(wrist | np.any(s5 < NEAR, axis=-1))[0]
+    if len(wrist_rows):
+        _wrist_scan(model, T, pool, wrist_rows)
     # Folds: both sides of every candidate along the Jacobian's weakest direction.
     _fold_search(model, T, pool)
     out = np.full((n, 8, 6), np.nan)
@@ -409,7 +415,7 @@ def _search(
         out[i] = _assign(model, pool[i], q_ref[i])
     # Polish: candidates accepted at ACCEPT_TOL after a slow (near-fold) convergence get
     # the last digits.
-    qp, rp = newton(model, np.broadcast_to(T[:, None], (n, 8, 4, 4)), out, iters=6)
+    qp, rp = newton(model, np.broadcast_to(T[:, None], (n, 8, 4, 4)), out, iters=2 * NEWTON_ITERS)
     ok = rp <= ACCEPT_TOL
     # two candidates just over DUPLICATE_RAD apart can polish onto one point: keep one
     d = _dist(qp[:, :, None], qp[:, None, :])
@@ -418,7 +424,7 @@ def _search(
     return np.where(ok[..., None], qp, np.nan)
 
 
-def _add(pool: list[list[Array]], rows: Array, q: Array, r: Array) -> None:
+def _add(pool: list[list[Array]], rows: Ints, q: Array, r: Array) -> None:
     """Append the converged candidates ``q`` (rows ``rows``) that are new to their row's pool."""
     ok = r <= ACCEPT_TOL
     rows_ok, q_ok = rows[ok], q[ok]
@@ -437,7 +443,7 @@ def _add(pool: list[list[Array]], rows: Array, q: Array, r: Array) -> None:
             X = X[1:][_dist(X[1:], X[0]) >= DUPLICATE_RAD]
 
 
-def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) -> None:
+def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Ints) -> None:
     """Solutions from ``q6`` held at evenly spaced values: joints 1-5 fitted with q6 held,
     then all six (the q6 curve of the nominal arm's singular wrist, broken by calibration)."""
     from urctl.kinematics.ik import ik_numpy
@@ -472,9 +478,8 @@ def _wrist_scan(model: URModel, T: Array, pool: list[list[Array]], rows: Array) 
     first = first[key[first] >= 0]
     if not len(first):
         return
-    seeds = _walk(model, Ts[first], s5[first])
-    if len(seeds[0]):
-        idx, qs = seeds
+    idx, qs = _walk(model, Ts[first], s5[first])
+    if len(idx):
         qn, rn = newton(model, Ts[first][idx], qs)
         _add(pool, rows[gi[first]][idx], qn, rn)
 
@@ -501,7 +506,7 @@ def _project(model: URModel, T: Array, q: Array, iters: int = 3) -> Array:
     return q
 
 
-def _walk(model: URModel, T: Array, q0: Array) -> tuple[Array, Array]:
+def _walk(model: URModel, T: Array, q0: Array) -> tuple[Ints, Array]:
     """Walk the curve through ``q0`` (n, 6) on which the error is along the Jacobian's
     weakest left direction ``u`` (near the wrist singularity: the nominal arm's singular
     curve, perturbed), all the way round, and return seeds ``(index, q)`` at each sign change
@@ -518,7 +523,7 @@ def _walk(model: URModel, T: Array, q0: Array) -> tuple[Array, Array]:
     h = np.full(n, WALK_STEP[1] / 2)
     travelled = np.zeros(n)
     alive = np.ones(n, dtype=bool)
-    out_i: list[Array] = []
+    out_i: list[Ints] = []
     out_q: list[Array] = []
     for _ in range(WALK_MAX):
         act = np.nonzero(alive)[0]
@@ -585,8 +590,12 @@ def _fold_search(model: URModel, T: Array, pool: list[list[Array]]) -> None:
         near = np.any(f[:, [0, 2]] < NEAR, axis=-1) | (S[:, -1] < FOLD_SIGMA)
         if not np.any(near):
             return
-        X, R, Vt = X[near], R[near], Vt[near]
-        v = Vt[:, -1, :]  # weakest direction (n, 6)
+        X, R, Vt, S = X[near], R[near], Vt[near], S[near]
+        # the weakest direction; where two singular values are small (e.g. the elbow
+        # folded and the wrist singular at once) the second weakest as well
+        two = np.nonzero(S[:, -2] < FOLD_SIGMA2)[0]
+        v = np.concatenate([Vt[:, -1, :], Vt[two, -2, :]])
+        X, R = np.concatenate([X, X[two]]), np.concatenate([R, R[two]])
         steps = np.array(FOLD_STEPS)
         steps = np.concatenate([steps, -steps])
         seeds = X[:, None, :] + steps[None, :, None] * v[:, None, :]
@@ -637,4 +646,7 @@ def _alternatives(slot: int, f: Array) -> list[int]:
             masks.append(m)
     if 1 in near:  # wrist bit
         masks += [m for m in (1, 2, 3) if m not in masks]
+    # last, any slot: a shoulder branch next to the wrist singularity can hold 6 solutions
+    # while the other has 2 (measured); the 8 rows then hold all of them
+    masks += [m for m in (1, 2, 4, 3, 5, 6, 7) if m not in masks]
     return [slot ^ m for m in masks]
