@@ -23,11 +23,13 @@ arm's reach: then the nearest of 16 evenly spaced values around ``q_ref[5]`` tha
 used instead (one solution per branch; the others differ only in ``q6``).
 
 Calibrated models (a DH table off UR's nominal structure, :func:`urctl.from_dh`) are solved
-by :mod:`urctl.kinematics._calibrated`: the closed form of a nominal-structure surrogate,
-continued onto the exact calibrated FK (Newton to rounding level), with searches near
-singularities. There a calibrated arm can have more than 8 solutions (a general 6R arm has
-up to 16): the solution Newton reaches from ``q_ref`` is always among the rows, and each
-wrist pair near the wrist singularity holds the two nearest ``q_ref``.
+by :mod:`urctl.kinematics._calibrated`: seeds from the closed form of a nominal-structure
+surrogate (corrected towards the calibrated FK), damped Newton on the exact calibrated FK to
+rounding level, and searches near singularities (from ``q_ref``, a ``q6`` scan and a walk
+along the broken wrist curve, partners across each fold); the distinct solutions are put
+into slots by their branch bits. Near the wrist singularity a calibrated arm can have up to
+10 solutions (a general 6R arm up to 16): the ones farthest from ``q_ref`` are dropped, so
+there a row's slot is a preference, and the solution nearest ``q_ref`` is always kept.
 
 Angles are returned in ``(-pi, pi]`` when that lies inside the joint limits, otherwise
 shifted by ``2 pi`` into them (NaN if no shift fits). Use
