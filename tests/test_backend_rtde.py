@@ -814,3 +814,29 @@ def test_ur_rtde_read_error_says_what_the_library_said(exc, shown):
     msg = str(err.value)
     assert msg.endswith(f"failed: {shown}") and "\n" not in msg
     r.close()
+
+
+def test_a_pause_after_a_stopping_step_is_no_stall_but_one_mid_motion_is():
+    """A timed piece ends at rest (its last step ~0.5 a dt^2): planning the next piece may
+    take longer than the stream-gap window there (a first run compiles its kernels: 0.9 s
+    measured through the real ur_rtde) without a fault; the same pause after a fast step is
+    a stall. (The stand-in's clock is virtual: ``overrun`` delays it by 0.06 s, 3x the
+    window, after the 5th and the 11th servoJ.)"""
+    from urctl.backends.rtde.robot import STREAM_GAP_SPEED
+
+    sc, r = connect(max_stream_gap_s=0.02)
+    sc.inject("overrun", count=5, seconds=0.06)
+    sc.inject("overrun", count=11, seconds=0.06)
+    q = r.q()
+    slow = 0.2 * STREAM_GAP_SPEED * r.control_period  # rad per period: nearly at rest
+    for _ in range(6):
+        q = q + slow
+        r.servo(q)  # the 6th comes after the pause: no fault
+    fast = 3 * STREAM_GAP_SPEED * r.control_period  # 0.3 rad/s, inside 0.25 x the limit
+    for _ in range(5):
+        q = q + fast
+        r.servo(q)
+    with pytest.raises(RobotFaultError) as err:
+        r.servo(q + fast)
+    assert "fell behind" in str(err.value)
+    r.close()

@@ -63,6 +63,11 @@ __all__ = ["ControlMode", "RtdeRobot"]
 
 #: A joint "moved" in one period when it changed by more than this (rad).
 MOVING_STEP_RAD = 1e-6
+#: A gap in the servo stream is a stall only while a joint was commanded faster than this
+#: (rad/s): at the end of a timed piece the last step is ~0.5 a dt^2 (0.02 rad/s at
+#: 20 rad/s^2 and 2 ms, 0.08 at 8 ms), and the arm holds that last target through a pause
+#: (planning the next piece) without a jump; a stall at under 0.1 rad/s lags < 5 mrad / 50 ms.
+STREAM_GAP_SPEED = 0.1
 #: moveJ counts as finished when the async operation ended, every joint is within this of
 #: the goal (rad) and slower than :data:`MOVEJ_DONE_QD` (rad/s).
 MOVEJ_DONE_TOL_RAD = 1e-3
@@ -246,6 +251,7 @@ class RtdeRobot(RtdeStreaming):
         self._t_period: Any = None
         self._dt_td = timedelta(seconds=self.control_period)
         self._moving = False
+        self._streaming = False  # the last step faster than STREAM_GAP_SPEED
         self._tool = tool
         version = self._version_list()
         data = {"host": self.host, "control_rate_hz": float(rate), "controller_version": version}
@@ -346,6 +352,7 @@ class RtdeRobot(RtdeStreaming):
             if ok is False:
                 self._not_accepted()
         self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
+        self._streaming = bool(np.max(np.abs(step)) > STREAM_GAP_SPEED * self.control_period)
         self._q_ref = q_t
         self._t_period = t_start
         self._check_stall(commanded_moving=self._moving)
@@ -369,7 +376,7 @@ class RtdeRobot(RtdeStreaming):
         ctrl = self._ctrl
         self._blocking(ctrl.servoStop, SERVO_STOP_DECEL)
         self._mode = ControlMode.IDLE
-        self._moving = False
+        self._moving = self._streaming = False
         self._t_period = None
         try:
             for q_goal in P:

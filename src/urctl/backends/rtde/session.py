@@ -110,6 +110,7 @@ class RtdeSession:
     _fault: RobotFaultError | None
     _mode: ControlMode
     _moving: bool
+    _streaming: bool
     _t_period: Any
     _inflight: threading.Thread | Caller | None
     _caller: Caller | None
@@ -433,7 +434,7 @@ class RtdeSession:
             self._bounded_quiet(self._ctrl.stopJ, STOPJ_DECEL, False)
         if self._mode is not ControlMode.TEACH:
             self._mode = ControlMode.IDLE
-        self._moving = False
+        self._moving = self._streaming = False
         self._t_period = None
 
     def _check_faults(self) -> None:

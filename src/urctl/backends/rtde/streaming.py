@@ -23,6 +23,7 @@ class RtdeStreaming(RtdeSession):
     the attributes are set by RtdeRobot's constructor)."""
 
     overruns: int
+    _streaming: bool
     _own: bool
     _dt_td: Any
 
@@ -33,7 +34,7 @@ class RtdeStreaming(RtdeSession):
         if self._t_period is None:
             return now
         t_start, late = period_start(self._t_period, now, self._dt_td, self.control_period)
-        if self._moving and late > self.max_stream_gap_s:
+        if self._streaming and late > self.max_stream_gap_s:
             self._raise_fault(
                 FaultKind.STALL,
                 f"the servo stream fell behind: {late * 1000:.0f} ms between two targets "
