@@ -37,6 +37,17 @@ ARC_STEP_RAD = math.radians(10.0)
 LINE_STEP_M = 0.002
 
 
+def _distinct_points(P: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
+    """``P`` as an ``(n, d)`` float array without consecutive duplicates, and the mask of
+    the rows kept."""
+    P = np.asarray(P, dtype=np.float64)
+    if P.ndim != 2 or len(P) == 0:
+        raise InvalidInputError("a pen path needs (n, d) points")
+    keep = np.ones(len(P), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9
+    return P[keep], keep
+
+
 def blend_polyline(
     P: ArrayLike, tol_m: float, t_max: ArrayLike | None = None
 ) -> tuple[Array, NDArray[np.bool_]]:
@@ -48,12 +59,7 @@ def blend_polyline(
     :data:`LINE_STEP_M` at most, arcs every :data:`ARC_STEP_RAD`) and a mask of the points
     where the motion must stop (the ends and cusps). Consecutive duplicate points are dropped.
     """
-    P = np.asarray(P, dtype=np.float64)
-    if P.ndim != 2 or len(P) == 0:
-        raise InvalidInputError("a pen path needs (n, d) points")
-    keep = np.ones(len(P), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9
-    P = P[keep]
+    P, keep = _distinct_points(P)
     tm = None if t_max is None else np.asarray(t_max, dtype=np.float64)[keep]
     n = len(P)
     if n == 1:
@@ -154,12 +160,7 @@ def smooth_polyline(
     allows. The ends and the cusps (turns over :data:`CUSP_RAD`) stay fixed: the motion
     stops there. Returns the dense points and the stop mask, like :func:`blend_polyline`.
     """
-    P = np.asarray(P, dtype=np.float64)
-    if P.ndim != 2 or len(P) == 0:
-        raise InvalidInputError("a pen path needs (n, d) points")
-    keep = np.ones(len(P), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9
-    P = P[keep]
+    P, _ = _distinct_points(P)
     if len(P) == 1:
         return P.copy(), np.ones(1, dtype=bool)
     U = np.diff(P, axis=0)
