@@ -98,6 +98,20 @@ class ControllerProcess:
             return f.readline().decode().strip()
 
 
+def sample_calibration():
+    """A calibrated UR5e as a factory calibration makes one: mm and mrad off the nominal
+    table (the one the calibrated-controller tests serve)."""
+    from urctl.calibration import from_deltas
+
+    return from_deltas(
+        "ur5e",
+        delta_theta=[1e-4, -2e-4, 3e-4, 0.0, 1e-4, 0.0],
+        delta_a=[0.0, 1.5e-3, -1e-3, 0.0, 0.0, 0.0],
+        delta_d=[2e-4, 0.0, 0.0, -5e-4, 3e-4, 0.0],
+        delta_alpha=[1e-4, 0.0, 0.0, -1e-4, 0.0, 0.0],
+    )
+
+
 def _die_with_parent() -> None:
     """In the child before exec (Linux): SIGTERM when the test process dies, so a crashed
     or killed test run leaves no controller behind (one ran on for an hour once)."""

@@ -29,7 +29,7 @@ pytest.importorskip("rtde_control")
 pytest.importorskip("rtde_receive")
 
 import urctl
-from controller_proc import SRC, running_controller
+from controller_proc import SRC, running_controller, sample_calibration
 from urctl import se3
 from urctl.backends.base import GRIPPER
 from urctl.backends.rtde import RtdeRobot
@@ -506,15 +506,9 @@ def test_cli_move_on_a_calibrated_controller_with_its_calibration(tmp_path):
     """The controller serves a calibrated UR5e (mm off the nominal table): the calibration
     read back with `urctl calibration --host` and given to `move` makes the TCP pose the
     controller reports land on the goal; the nominal model would miss it by mm."""
-    from urctl.calibration import from_deltas, save
+    from urctl.calibration import save
 
-    cal = from_deltas(
-        "ur5e",
-        delta_theta=[1e-4, -2e-4, 3e-4, 0.0, 1e-4, 0.0],
-        delta_a=[0.0, 1.5e-3, -1e-3, 0.0, 0.0, 0.0],
-        delta_d=[2e-4, 0.0, 0.0, -5e-4, 3e-4, 0.0],
-        delta_alpha=[1e-4, 0.0, 0.0, -1e-4, 0.0, 0.0],
-    )
+    cal = sample_calibration()
     served = tmp_path / "served.toml"
     save(cal, served)
     goal = "0.40,0.10,0.30,3.14159,0,0"

@@ -21,7 +21,7 @@ import rtde_io
 import rtde_receive
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from controller_proc import running_controller
+from controller_proc import running_controller, sample_calibration
 from urctl.kinematics.fk import fk
 from urctl.models import model as get_model
 from urctl.se3 import pose_from_vector, pose_to_vector
@@ -173,16 +173,10 @@ def test_io_interface_sets_standard_digital_outputs(robot):
 
 
 def test_calibrated_controller_reports_the_calibrated_tcp_and_serves_its_table(tmp_path):
-    from urctl.calibration import from_deltas, save
+    from urctl.calibration import save
     from urctl.calibration.primary import read_calibration
 
-    cal = from_deltas(
-        "ur5e",
-        delta_theta=[1e-4, -2e-4, 3e-4, 0.0, 1e-4, 0.0],
-        delta_a=[0.0, 1.5e-3, -1e-3, 0.0, 0.0, 0.0],
-        delta_d=[2e-4, 0.0, 0.0, -5e-4, 3e-4, 0.0],
-        delta_alpha=[1e-4, 0.0, 0.0, -1e-4, 0.0, 0.0],
-    )
+    cal = sample_calibration()
     path = tmp_path / "cal.toml"
     save(cal, path)
     with running_controller("--calibration", str(path), backend="kinematic") as ctl:

@@ -351,8 +351,9 @@ class RtdeRobot(RtdeStreaming):
             self._mode = ControlMode.SERVO
             if ok is False:
                 self._not_accepted()
-        self._moving = bool(np.max(np.abs(step)) > MOVING_STEP_RAD)
-        self._streaming = bool(np.max(np.abs(step)) > STREAM_GAP_SPEED * self.control_period)
+        peak = float(np.max(np.abs(step)))
+        self._moving = peak > MOVING_STEP_RAD
+        self._streaming = peak > STREAM_GAP_SPEED * self.control_period
         self._q_ref = q_t
         self._t_period = t_start
         self._check_stall(commanded_moving=self._moving)
