@@ -153,3 +153,39 @@ def test_ur_rtde_control_script_still_runs_beside_urscript() -> None:
             c.stopScript()
             c.disconnect()
         np.testing.assert_allclose(ctl.state()["q"], Q1, atol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("accel_ff", [True, False])
+def test_program_moves_are_tracked_with_acceleration_feed_forward(monkeypatch, accel_ff) -> None:
+    """A program's own acceleration reaches the simulated servo (as UR's controller knows its
+    trajectory and the arm's dynamics): blended movep corners, where the path turns fastest,
+    are tracked within 1 mrad on every joint (measured 0.38 mrad). With the velocity alone
+    (``accel_ff`` false: the acceleration term cut to 0) they lag by 2.1 mrad, what took the
+    pen 0.61 mm from the exported camera drawing's strokes (0.40 mm with it)."""
+    pytest.importorskip("mujoco")
+    from urctl.controller import core
+
+    if not accel_ff:
+        monkeypatch.setattr(core, "PROGRAM_FF_ACCEL", 0.0)
+    ctl = build_controller("ur5e", "sim")
+    try:
+        with ctl.state.lock:
+            script_received(
+                ctl,
+                "def corners():\n  x = get_actual_tcp_pose()\n"
+                "  movep(pose_trans(x, p[0.05, 0, 0, 0, 0, 0]), a=2.5, v=0.3, r=0.01)\n"
+                "  movep(pose_trans(x, p[0.05, 0.05, 0, 0, 0, 0]), a=2.5, v=0.3, r=0.01)\n"
+                "  movep(pose_trans(x, p[0, 0.05, 0, 0, 0, 0]), a=2.5, v=0.3, r=0.01)\n"
+                "  movel(x, a=2.5, v=0.3)\nend\n",
+            )
+        ticks(ctl, 5)
+        assert dashboard.answer(ctl, "programState") == "PLAYING corners"
+        ticks(ctl, 1000)
+        assert dashboard.answer(ctl, "programState").startswith("STOPPED")
+        log = ctl.robot.tracking_log()
+        lag = float(np.max(np.abs(log.q_cmd - log.q)))
+    finally:
+        ctl.close()
+    # 1 mrad: 2.6x the lag measured with both feed-forwards, half of it with velocity alone
+    assert (lag < 1e-3) == accel_ff, lag

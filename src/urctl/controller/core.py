@@ -60,6 +60,10 @@ CONTROL_PORT = 30010
 MAX_LAG_S = 0.05
 #: The interpreter's thread switch interval while the controller runs (s).
 GIL_SWITCH_S = 0.0005
+#: A program's acceleration feed-forward is cut to this multiple of the model's planning
+#: acceleration limits: a move's last, partial period ends its speed in one step, a jump the
+#: arm's own trajectory does not have, and one period's torque from it would jolt the servo.
+PROGRAM_FF_ACCEL = 3.0
 #: A gap between two periods' starts above this (s) counts as late in ``state``.
 LATE_GAP_S = 0.010
 #: Joint mode code "running" (RTDE joint_mode, every joint).
@@ -160,6 +164,7 @@ class Controller:
         self.watchdog_stops = 0
         self._in_tick = False
         self._command_written_k = 0  # the control period of the last command-register write
+        self._qd_program = np.zeros(6)  # a program's commanded joint speeds one period ago
         #: For each fault kind, the RTDE timestamp (s) of the first output packet that shows
         #: it (the period it fired in, for --inject; the next period for the control port).
         self.fault_times: dict[str, float] = {}
@@ -284,10 +289,20 @@ class Controller:
         q_cmd = np.clip(self.script.q_cmd, self.model.q_min, self.model.q_max)
         servo_ff = getattr(robot, "servo_ff", None)
         if servo_ff is not None and self.script.program is not None and self.state.program_running:
-            # a URScript program's own trajectory: its velocity is known (as UR's joint servo
-            # knows it), so the sim's servo gets it as feed-forward
-            servo_ff(q_cmd, self.script.qd_cmd)
+            # a URScript program's own trajectory: its velocity and acceleration are known (as
+            # UR's joint servo, with its dynamic model, knows them), so the sim's servo gets
+            # them as feed-forward, as a streamed path's (control/loop.py): the commanded step's
+            # mean speed, extrapolated to the period's end, and the change of that speed
+            qd = self.script.qd_cmd
+            acc = np.clip(
+                (qd - self._qd_program) / self.period,
+                -PROGRAM_FF_ACCEL * self.model.qdd_max,
+                PROGRAM_FF_ACCEL * self.model.qdd_max,
+            )
+            self._qd_program = qd.copy()
+            servo_ff(q_cmd, qd + 0.5 * self.period * acc, acc)
         else:
+            self._qd_program = np.zeros(6)
             robot.servo(q_cmd)
         self.k += 1
         wd = self.script.watchdog_hz
