@@ -371,3 +371,40 @@ def test_the_joint_pieces_left_out_never_meet_the_other_link():
                             F[hbody[b]], -1, F[0, 0, :3], F[0, :3, :3], F[0, 0, :3]),
                     )  # fmt: skip
         assert best - LEVER * step > 0.0, (link, other, best)
+
+
+def test_fold_tables_bound_the_pieces_distance_from_below_and_tightly():
+    """The fold pair's table (``scripts/fit_folds.py``) replaces its GJK call: at random
+    configurations over the whole +-2 pi range, where the pieces are apart (GJK converged, so
+    its value is the distance to GJK_TOL_M), the interpolated table is never above it and at
+    most two allowances plus the 0.1 mm storage unit below (the grid values less one
+    allowance, and the distance moving up to one allowance between the grid points mixed)."""
+    from urctl.collision import _kernels
+    from urctl.collision.geometry import _LINKS_ALL, FOLD_UNIT_M, fold_tables
+
+    chk = CollisionChecker(UR5, exact=True)
+    hv, hoff, hbody, hsph, lpo, _, _ = chk._hull
+    ft = fold_tables(UR5)
+    assert ft[0] == 1  # one fold pair on the UR5: forearm - wrist 2
+    la, lb, joint, n = (int(v) for v in ft[1:5])
+    assert (_LINKS_ALL[la], _LINKS_ALL[lb], joint) == ("forearm_link", "wrist_2_link", 3)
+    # the distance's rates (m/rad) times half a grid step; the stored rates are those rounded
+    # up to whole storage units per step
+    allowance = float(ft[5] + ft[6]) * math.pi / n
+    NL = len(_LINKS_ALL)
+    rng = np.random.default_rng(5)
+    W = np.empty((len(chk.capsules), 2, 3))
+    F = np.empty((7, 4, 4))
+    apart = 0
+    for q in rng.uniform(UR5.q_min, UR5.q_max, (3000, 6)):
+        _kernels._world_frames(q, chk._dh, chk._cb, chk._cp, W, F)
+        d = _kernels._link_link(hv, hoff, hbody, hsph, lpo, la, lb, F)
+        cache = np.full(NL * NL, np.nan)
+        _kernels._fold_fill(q, ft, cache, NL)
+        t = cache[la * NL + lb]
+        assert t == cache[lb * NL + la]
+        if d > 0.0:
+            apart += 1
+            assert t <= d + GJK_TOL_M, (q.tolist(), t, d)
+            assert d - t <= 2 * allowance + FOLD_UNIT_M + GJK_TOL_M, (q.tolist(), t, d)
+    assert apart > 2500  # the pieces overlap in ~5 % of configurations

@@ -257,7 +257,7 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
         )
     )
     chk = checker(UR5, boards)
-    fb, ib = chk.kernel_args()
+    args = chk.kernel_args()
     rng = np.random.default_rng(21)
     t = np.linspace(0.0, 1.0, 2000)[:, None]
     seen = {0: 0, 1: 0, -1: 0}
@@ -268,7 +268,7 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
             continue
         b = a + rng.uniform(-1.5, 1.5, 6)
         res = np.zeros(3)
-        st = int(_rrt.edge(a, b, fb, ib, 1e-3, 600, res))
+        st = int(_rrt.edge(a, b, *args, 1e-3, 600, res))
         seen[st] += 1
         cl = chk.clearance(a + t * (b - a))
         if st == 1:

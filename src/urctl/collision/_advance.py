@@ -47,6 +47,7 @@ def _edge(
     lpo,
     clink,
     refine,
+    fold,
     min_step,
     max_evals,
     res,
@@ -65,7 +66,7 @@ def _edge(
     info = np.empty(3, dtype=np.int64)
     arrays = (
         dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
-        hv, hoff, hbody, hsph, lpo, clink, refine,
+        hv, hoff, hbody, hsph, lpo, clink, refine, fold,
     )  # fmt: skip
     # both ends first; then a few coarse samples (midpoint, quarters, eighths) so a segment
     # through an obstacle fails in a few evaluations instead of creeping up to it

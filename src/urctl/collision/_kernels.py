@@ -176,6 +176,53 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     return best
 
 
+def _fold_fill(q, fold, selfc, NL):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Put the tabulated pieces distance of each fold pair at ``q`` into the pair cache
+    ``selfc`` (so the exact stage reads it instead of calling GJK). ``fold``: the number of
+    tables, then per table ``link a, link b, joint j, n, rate a, rate b`` and ``n * n`` grid
+    values (m) over ``(q[j], q[j + 1])``, point ``(r, c)`` at ``2 pi (r, c) / n``, interpolated
+    bilinearly: a lower bound on the two links' pieces distance, Lipschitz with the rates
+    (m/rad) in ``q[j]`` and ``q[j + 1]`` (:func:`urctl.collision.geometry.fold_tables`)."""
+    o = 1
+    for _ in range(int(fold[0])):
+        la = int(fold[o])
+        lb = int(fold[o + 1])
+        j = int(fold[o + 2])
+        n = int(fold[o + 3])
+        per = n / (2.0 * math.pi)
+        x = (q[j] % (2.0 * math.pi)) * per
+        y = (q[j + 1] % (2.0 * math.pi)) * per
+        r0 = int(x)
+        c0 = int(y)
+        u = x - r0
+        w = y - c0
+        r0 %= n
+        c0 %= n
+        r1 = (r0 + 1) % n
+        c1 = (c0 + 1) % n
+        g = fold[o + 6 :]
+        v = (1.0 - u) * ((1.0 - w) * g[r0 * n + c0] + w * g[r0 * n + c1]) + u * (
+            (1.0 - w) * g[r1 * n + c0] + w * g[r1 * n + c1]
+        )
+        selfc[la * NL + lb] = v
+        selfc[lb * NL + la] = v
+        o += 6 + n * n
+
+
+def _fold_rate(fold, la, lb, dqa):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """How fast the fold table of links ``la``, ``lb`` can change per unit of the step ``dqa``
+    (m): its rates times the step of its two joints; 0 when the pair has no table."""
+    o = 1
+    for _ in range(int(fold[0])):
+        if (int(fold[o]) == la and int(fold[o + 1]) == lb) or (
+            int(fold[o]) == lb and int(fold[o + 1]) == la
+        ):
+            j = int(fold[o + 2])
+            return fold[o + 4] * dqa[j] + fold[o + 5] * dqa[j + 1]
+        o += 6 + int(fold[o + 3]) ** 2
+    return 0.0
+
+
 def _refined(kind, a, b, d, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, smarg, emarg,
              ok, oc, oR, odim, tabc, selfc, obsc):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
     """The pair's capsule bound ``d`` (margin off) raised to its links' convex pieces' bound
@@ -236,6 +283,7 @@ def _evaluate_t(
     lpo,
     clink,
     refine,
+    fold,
     info,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
     """(clearance, step) at q: the smallest pair distance minus its margin (m), and the
@@ -305,6 +353,7 @@ def _evaluate_t(
     tabc[:] = np.nan
     selfc[:] = np.nan
     obsc[:] = np.nan
+    _fold_fill(q, fold, selfc, NL)
     hull = (hv, hoff, hbody, hsph, lpo, clink)
     cache = (tabc, selfc, obsc)
     # pairs left for the exact stage: capsule bound, its motion bound (0 for a clearance
@@ -447,6 +496,9 @@ def _evaluate_t(
             r = pre[b, cb[b]] - pre[b, cb[a]]
         else:
             r = pre[a, cb[a]] - pre[a, cb[b]]
+        if fold[0] > 0.0 and moving:
+            # a fold pair's value is its table's: the step must follow the table's rates
+            r = max(r, _fold_rate(fold, clink[a], clink[b], dqa))
         ex = mx[a] - mx[b]
         ey = my[a] - my[b]
         ez = mz[a] - mz[b]
@@ -534,12 +586,12 @@ def _evaluate_t(
 
 def _evaluate(
     q, dqa, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg,
-    rad, hv, hoff, hbody, hsph, lpo, clink, refine, info,
+    rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, info,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
     """The full query of :func:`_evaluate_t` (``target = inf``)."""
     return _evaluate_t(
         q, dqa, _INF, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
-        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, info,
+        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, info,
     )  # fmt: skip
 
 
@@ -568,6 +620,7 @@ def _clearance_batch(
     lpo,
     clink,
     refine,
+    fold,
     out,
     info,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -600,6 +653,7 @@ def _clearance_batch(
             lpo,
             clink,
             refine,
+            fold,
             inf,
         )
         info[n, 0] = inf[0]
@@ -632,6 +686,7 @@ def _clearance_batch_par(
     lpo,
     clink,
     refine,
+    fold,
     out,
     info,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -664,6 +719,7 @@ def _clearance_batch_par(
             lpo,
             clink,
             refine,
+            fold,
             inf,
         )
         info[n, 0] = inf[0]
@@ -680,6 +736,8 @@ if HAVE_NUMBA:  # pragma: no cover
     _sphere_solid = _jit(_sphere_solid)
     _link_solid = _jit(_link_solid)
     _link_link = _jit(_link_link)
+    _fold_fill = _jit(_fold_fill)
+    _fold_rate = _jit(_fold_rate)
     _refined = _jit(_refined)
     _evaluate_t = _jit(_evaluate_t)
     _evaluate = _jit(_evaluate)

@@ -2,6 +2,9 @@
 compiled call then type-checks two arguments (numba's dispatch costs ~0.15 us per argument,
 more than half of a single-configuration query). :func:`pack` builds the buffers once per
 checker; the ``*_p`` kernels unpack views of them and call :mod:`urctl.collision._kernels`.
+A third argument ``ft``, the fold pairs' distance tables
+(:func:`urctl.collision.geometry.fold_tables`, megabytes, shared by every checker of a
+model), is passed as it is rather than copied into each checker's buffers.
 """
 
 from __future__ import annotations
@@ -111,24 +114,24 @@ def _unpack(fb, ib):  # type: ignore[no-untyped-def]  # pragma: no cover
     )  # fmt: skip
 
 
-def _evaluate_p(q, dqa, fb, ib, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    return _evaluate(q, dqa, *_unpack(fb, ib), info)  # type: ignore[call-arg]
+def _evaluate_p(q, dqa, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    return _evaluate(q, dqa, *_unpack(fb, ib), ft, info)  # type: ignore[call-arg]
 
 
-def _evaluate_tp(q, dqa, target, fb, ib, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    return _evaluate_t(q, dqa, target, *_unpack(fb, ib), info)  # type: ignore[call-arg]
+def _evaluate_tp(q, dqa, target, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    return _evaluate_t(q, dqa, target, *_unpack(fb, ib), ft, info)  # type: ignore[call-arg]
 
 
-def _edge_p(qa, qb, fb, ib, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
-    return _edge(qa, qb, *_unpack(fb, ib), min_step, max_evals, res)  # type: ignore[call-arg]
+def _edge_p(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
+    return _edge(qa, qb, *_unpack(fb, ib), ft, min_step, max_evals, res)  # type: ignore[call-arg]
 
 
-def _clearance_batch_p(Q, fb, ib, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    _clearance_batch(Q, *_unpack(fb, ib), out, info)  # type: ignore[call-arg]
+def _clearance_batch_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    _clearance_batch(Q, *_unpack(fb, ib), ft, out, info)  # type: ignore[call-arg]
 
 
-def _clearance_batch_par_p(Q, fb, ib, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    _clearance_batch_par(Q, *_unpack(fb, ib), out, info)  # type: ignore[call-arg]
+def _clearance_batch_par_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    _clearance_batch_par(Q, *_unpack(fb, ib), ft, out, info)  # type: ignore[call-arg]
 
 
 evaluate_p: Any

@@ -34,12 +34,14 @@ from urctl import se3
 from urctl.collision import _kernels
 from urctl.collision.geometry import (
     _LINKS_ALL,
+    _NO_FOLDS,
     ALLOWED_PAIRS,
     JOINT_PIECES,
     PIECES_ONLY_PAIRS,
     Capsule,
     arm_capsules,
     arm_hulls,
+    fold_tables,
     object_capsules,
     tool_capsules,
 )
@@ -325,12 +327,15 @@ class CollisionChecker:
         self._pairs = _pairs(caps, with_pieces)
         self._args = self._margin_args(margins)
         self._args0 = self._margin_args(_ZERO)
-        # the same as two flat buffers: what the compiled entry points take
-        self._pk = _kernels.pack(self._args, self._hull)
-        self._pk0 = _kernels.pack(self._args0, self._hull)
+        # the same as two flat buffers, and the fold pairs' distance tables (shared, not
+        # copied): what the compiled entry points take
+        fold = fold_tables(model) if exact and lpo[-1] > 0 else _NO_FOLDS
+        self._pk = (*_kernels.pack(self._args, self._hull), fold)
+        self._pk0 = (*_kernels.pack(self._args0, self._hull), fold)
         # touching allowed where it is (finger tips, a held cube on the table), else none
-        self._pkc = _kernels.pack(
-            self._margin_args(Margins(0.0, 0.0, 0.0, margins.touch_m)), self._hull
+        self._pkc = (
+            *_kernels.pack(self._margin_args(Margins(0.0, 0.0, 0.0, margins.touch_m)), self._hull),
+            fold,
         )
 
     # -- internals ------------------------------------------------------------------------
@@ -369,11 +374,11 @@ class CollisionChecker:
         Q = np.ascontiguousarray(qa.reshape(-1, 6))
         out = np.empty(Q.shape[0])
         info = np.empty((Q.shape[0], 3), dtype=np.int64)
-        fb, ib = self._pk if margins else self._pk0
+        pk = self._pk if margins else self._pk0
         if _kernels.HAVE_NUMBA and Q.shape[0] >= 4096:
-            _kernels.clearance_batch_par_p(Q, fb, ib, out, info)
+            _kernels.clearance_batch_par_p(Q, *pk, out, info)
         elif _kernels.HAVE_NUMBA:
-            _kernels.clearance_batch_p(Q, fb, ib, out, info)
+            _kernels.clearance_batch_p(Q, *pk, out, info)
         else:
             from urctl.collision import _numpy
 
@@ -382,7 +387,7 @@ class CollisionChecker:
             # (interpreted) gives the pieces' distance; elsewhere it equals the capsule value
             if self._hull[-1] > -1e299:
                 for n in np.flatnonzero(out < self._hull[-1]):
-                    out[n], _ = _kernels.evaluate_p(Q[n], _ZERO_STEP, fb, ib, info[n])
+                    out[n], _ = _kernels.evaluate_p(Q[n], _ZERO_STEP, *pk, info[n])
         return out.reshape(qa.shape[:-1]), info.reshape(*qa.shape[:-1], 3)
 
     # -- queries --------------------------------------------------------------------------
@@ -486,7 +491,8 @@ class CollisionChecker:
         )
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The two flat buffers the compiled ``*_p`` kernels take (for the planner)."""
+        """The arguments the compiled ``*_p`` kernels take (for the planner): the two flat
+        buffers and the fold tables."""
         return self._pk
 
     def world_capsules(self, q: ArrayLike) -> tuple[Array, Array]:

@@ -59,6 +59,8 @@ __all__ = [
     "ALLOWED_PAIRS",
     "FINGER_INSET_M",
     "FINGER_TIP_OVERHANG_M",
+    "FOLDS_FILE",
+    "FOLD_UNIT_M",
     "JOINT_PIECES",
     "PAD_M",
     "PIECES_ONLY_PAIRS",
@@ -67,6 +69,7 @@ __all__ = [
     "arm_hulls",
     "dh_fixed",
     "dh_link_ends",
+    "fold_tables",
     "max_extent_from_joint",
     "object_capsules",
     "sim_radii",
@@ -227,6 +230,52 @@ def arm_hulls(model: URModel) -> tuple[Array, NDArray[np.int64], NDArray[np.int6
             a.setflags(write=False)
         _HULLS[name] = (v, off, body)
     return _HULLS[name]
+
+
+#: The fold pairs' distance tables (``scripts/fit_folds.py`` writes them from the pieces above):
+#: per model and pair ``<model>/<link a>+<link b>/table`` (int16, units of :data:`FOLD_UNIT_M`,
+#: ``(n, n)`` grid points over ``(q[joint], q[joint + 1])`` in ``[0, 2 pi)^2``), ``.../joint``
+#: and ``.../rates`` (see :func:`fold_tables`).
+FOLDS_FILE = "folds.npz"
+FOLD_UNIT_M = 1e-4
+_NO_FOLDS = np.zeros(1)
+_NO_FOLDS.setflags(write=False)
+_FOLDS: dict[str, Array] = {}
+
+
+def fold_tables(model: URModel) -> Array:
+    """The distance tables of :data:`PIECES_ONLY_PAIRS` as the kernels' flat array: the
+    number of tables, then per table ``link a, link b`` (indices in ``_LINKS_ALL``), the
+    first joint's index ``j``, ``n``, the rates (m/rad) at which the table may change per
+    radian of ``q[j]`` and of ``q[j + 1]``, and its ``n * n`` grid values (m, row-major:
+    ``q[j]`` rows). ``[0]`` where the model has none (every model without :func:`arm_hulls`).
+    Only two joints move such a pair's links relative to each other, so its distance is a
+    function of their two angles: a lookup (bilinear, ``_kernels._fold_fill``) replaces the
+    GJK call the pair needs at every evaluation. ``scripts/fit_folds.py`` says why the values
+    are a lower bound on the pieces' distance and why the rates make edge proofs agree with
+    point queries."""
+    if not _uses_meshes(model):
+        return _NO_FOLDS
+    name = model.name
+    if name not in _FOLDS:
+        from importlib import resources
+
+        parts: list[Array] = []
+        with resources.files("urctl.collision").joinpath(FOLDS_FILE).open("rb") as f:
+            z = np.load(f)
+            for key in sorted(
+                k for k in z.files if k.startswith(f"{name}/") and k.endswith("/table")
+            ):
+                a, b = key[len(name) + 1 : -len("/table")].split("+")
+                table = np.asarray(z[key], dtype=np.float64) * FOLD_UNIT_M
+                joint = int(z[key[: -len("table")] + "joint"])
+                rates = [float(v) for v in z[key[: -len("table")] + "rates"]]
+                head = [_LINKS_ALL.index(a), _LINKS_ALL.index(b), joint, table.shape[0], *rates]
+                parts += [np.array(head, dtype=float), table.ravel()]
+        flat = np.ascontiguousarray(np.concatenate([np.array([len(parts) // 2], float), *parts]))
+        flat.setflags(write=False)
+        _FOLDS[name] = flat
+    return _FOLDS[name]
 
 
 # ---------------------------------------------------------------------------- DH models

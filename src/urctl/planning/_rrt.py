@@ -36,7 +36,7 @@ def _seed(s):  # type: ignore[no-untyped-def]  # pragma: no cover
 QUEUE = 1024
 
 
-def _edge(qa, qb, fb, ib, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Prove the straight joint segment ``qa -> qb`` free by conservative advancement in
     bisection order: every evaluation at ``t`` (fraction of the segment) with clearance
     ``c >= 0`` proves ``[t - s, t + s]`` free, ``s`` the fraction the motion bound allows
@@ -65,8 +65,8 @@ def _edge(qa, qb, fb, ib, min_step, max_evals, res):  # type: ignore[no-untyped-
     cov_hi = np.empty(max_evals + 2)
     qlo = np.empty(QUEUE)
     qhi = np.empty(QUEUE)
-    c0, s0 = ck.evaluate_tp(qa, dqa, 1.0, fb, ib, info)
-    c1, s1 = ck.evaluate_tp(qb, dqa, 1.0, fb, ib, info)
+    c0, s0 = ck.evaluate_tp(qa, dqa, 1.0, fb, ib, ft, info)
+    c1, s1 = ck.evaluate_tp(qb, dqa, 1.0, fb, ib, ft, info)
     n = 2
     cmin = min(c0, c1)
     res[0] = cmin
@@ -81,7 +81,7 @@ def _edge(qa, qb, fb, ib, min_step, max_evals, res):  # type: ignore[no-untyped-
         while lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
-            c, s = ck.evaluate_tp(q, dqa, 1.0 - lo, fb, ib, info)
+            c, s = ck.evaluate_tp(q, dqa, 1.0 - lo, fb, ib, ft, info)
             n += 1
             cmin = min(cmin, c)
             if c < 0.0 or (s < min_step and s < 1.0 - lo):
@@ -114,7 +114,7 @@ def _edge(qa, qb, fb, ib, min_step, max_evals, res):  # type: ignore[no-untyped-
         half = 0.5 * (b - a)
         for i in range(6):
             q[i] = qa[i] + t * dq[i]
-        c, s = ck.evaluate_tp(q, dqa, half, fb, ib, info)
+        c, s = ck.evaluate_tp(q, dqa, half, fb, ib, ft, info)
         n += 1
         cmin = min(cmin, c)
         if c < 0.0:
@@ -189,8 +189,8 @@ def _grow(T, P, cnt, t, target, max_len, args, res):  # type: ignore[no-untyped-
     qb = np.empty(6)
     for j in range(6):
         qb[j] = qn[j] + f * (target[j] - qn[j])
-    fb, ib = args
-    st = _edge(qn.copy(), qb, fb, ib, 1e-3, 600, res)
+    fb, ib, ft = args
+    st = _edge(qn.copy(), qb, fb, ib, ft, 1e-3, 600, res)
     if st == 1:
         frac = 1.0
     else:
@@ -241,8 +241,8 @@ def _iterate(T, P, cnt, lo, hi, step, n_iter, args, link):  # type: ignore[no-un
 
 
 def _edge_free(a, b, args, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
-    fb, ib = args
-    return _edge(a, b, fb, ib, 1e-3, max_evals, res) == 1
+    fb, ib, ft = args
+    return _edge(a, b, fb, ib, ft, 1e-3, max_evals, res) == 1
 
 
 def _seglen(P, a, b):  # type: ignore[no-untyped-def]  # pragma: no cover
