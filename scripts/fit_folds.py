@@ -5,26 +5,29 @@ capsules overlapping in every configuration, so the checker decides it on the li
 pieces: a GJK call at every evaluation, about half of an evaluation's time. But only the two
 joints between the links move them relative to each other (forearm body 3, wrist 2 body 5:
 joints ``q[3]`` and ``q[4]``), so their distance is a function of two angles, periodic in
-2 pi. This script tabulates it once on an ``N x N`` grid over ``[0, 2 pi)^2``, and the kernel
-interpolates it bilinearly (``_kernels._fold_fill``). What is stored must keep two promises:
+2 pi. This script tabulates it once on an ``N x N`` grid over ``[0, 2 pi)^2``
+(``h = 2 pi / N``), and the kernel bounds it between grid points (``_kernels._fold_fill``).
+What is stored must keep two promises:
 
 * **a lower bound** on the pieces' distance everywhere. A turn by ``delta`` about an axis moves a
   point at most its distance from the axis times ``|delta|``, and the distance between two
   bodies changes at most by the largest displacement of a point, so the distance ``D`` obeys
-  ``|D(q) - D(q')| <= rho_a |dq_a| + rho_b |dq_b|`` with ``rho_b`` the largest distance of a
-  wrist-2 vertex from joint 5's axis and ``rho_a`` that from joint 4's axis over every angle of
-  joint 5 (both computed here from the vertices, sampled in q5 with the sampling's slack
-  added). The bilinear weights put ``q`` at most ``h / 2`` (weighted) from the grid points
-  they mix, so grid values ``D(vertex) - (rho_a + rho_b) h / 2`` (``h = 2 pi / N``; ``D`` the
-  kernel's own GJK lower bound, ``_kernels._link_link``, with the same left-out joint pieces)
-  interpolate to a lower bound;
-* **Lipschitz with the constants the edge proof uses**, so that what conservative advancement
+  ``D(q) >= D(v) - rho_a |q_a - v_a| - rho_b |q_b - v_b|`` for any grid point ``v``, with
+  ``rho_b`` the largest distance of a wrist-2 vertex from joint 5's axis and ``rho_a`` that from
+  joint 4's axis over every angle of joint 5 (both computed here from the vertices, sampled in
+  q5 with the sampling's slack added). The kernel takes the largest of these cones from the
+  four grid points around ``q``: exact at a grid point, at most ``(rho_a + rho_b) h / 2`` low
+  in a cell's centre. ``D(v)`` is the kernel's own GJK lower bound (``_kernels._link_link``,
+  with the same left-out joint pieces), rounded down to the storage unit;
+* **Lipschitz with the rates the edge proof uses**, so that what conservative advancement
   proves from the table at one configuration, the table confirms at the next (the checker's
   point queries and its edge proofs agree). GJK's bound is loose where the pieces overlap, so
   the grid is raised to its Lipschitz envelope ``g(v) = max_n g(n) - rate |v - n|`` (sound: a
   lower bound at ``n`` less the most the distance can fall on the way is a lower bound at
-  ``v``), in whole storage units: the per-cell decrement is ``rho h`` rounded up to units,
-  and the rates stored (``rate = units / h``) are what the kernel's motion bound takes.
+  ``v``), in whole storage units: the per-step decrement is ``rho h`` rounded up to units,
+  and the rates stored (``rate = units / h``, used for the cones too) are what the kernel's
+  motion bound takes. On such a grid the four cones equal the cones of every grid point
+  (continuous across cells) and their maximum changes at most at those rates.
 
 Values are rounded down to 0.1 mm and stored as int16. ``tests/test_collision_hulls.py``
 checks the table against the pieces at random angles (never above, within two allowances),
@@ -57,7 +60,7 @@ from urctl.collision.geometry import _LINKS_ALL, PIECES_ONLY_PAIRS, dh_fixed  # 
 from urctl.models import model as get_model  # noqa: E402
 
 OUT = ROOT / "src" / "urctl" / "collision" / "folds.npz"
-#: Grid points per joint turn: h = 6.1 mrad, an allowance of about 0.6 mm on the UR5's pair.
+#: Grid points per joint turn: h = 6.1 mrad; the cones lose at most 0.6 mm on the UR5's pair.
 N = 1024
 #: Storage unit (m); values are rounded down to it.
 UNIT_M = 1e-4
@@ -134,8 +137,8 @@ def main() -> int:
             _grid(N, joint, chk._dh, chk._cb, chk._cp, (hv, hoff, hbody, hsph, lpo), la, lb, d)
             rho_a, rho_b = rates(model, hv, hoff, lpo, lb, joint)
             h = 2.0 * math.pi / N
-            allowance = (rho_a + rho_b) * h / 2.0
-            low = np.floor((d - allowance) / UNIT_M)
+            allowance = (rho_a + rho_b) * h / 2.0  # the most the cones lose, mid-cell
+            low = np.floor(d / UNIT_M)
             da, db = math.ceil(rho_a * h / UNIT_M), math.ceil(rho_b * h / UNIT_M)
             g = envelope(low, da, db)
             if g.min() < -32768:

@@ -376,9 +376,9 @@ def test_the_joint_pieces_left_out_never_meet_the_other_link():
 def test_fold_tables_bound_the_pieces_distance_from_below_and_tightly():
     """The fold pair's table (``scripts/fit_folds.py``) replaces its GJK call: at random
     configurations over the whole +-2 pi range, where the pieces are apart (GJK converged, so
-    its value is the distance to GJK_TOL_M), the interpolated table is never above it and at
-    most two allowances plus the 0.1 mm storage unit below (the grid values less one
-    allowance, and the distance moving up to one allowance between the grid points mixed)."""
+    its value is the distance to GJK_TOL_M), the table's cones are never above it and at most
+    two allowances plus the 0.1 mm storage unit below (the nearest grid point's cone loses up
+    to one allowance, and the distance moves up to one allowance on the way to it)."""
     from urctl.collision import _kernels
     from urctl.collision.geometry import _LINKS_ALL, FOLD_UNIT_M, fold_tables
 

@@ -180,9 +180,10 @@ def _fold_fill(q, fold, selfc, NL):  # type: ignore[no-untyped-def]  # pragma: n
     """Put the tabulated pieces distance of each fold pair at ``q`` into the pair cache
     ``selfc`` (so the exact stage reads it instead of calling GJK). ``fold``: the number of
     tables, then per table ``link a, link b, joint j, n, rate a, rate b`` and ``n * n`` grid
-    values (m) over ``(q[j], q[j + 1])``, point ``(r, c)`` at ``2 pi (r, c) / n``, interpolated
-    bilinearly: a lower bound on the two links' pieces distance, Lipschitz with the rates
-    (m/rad) in ``q[j]`` and ``q[j + 1]`` (:func:`urctl.collision.geometry.fold_tables`)."""
+    values (m) over ``(q[j], q[j + 1])``, point ``(r, c)`` at ``2 pi (r, c) / n``. The value at
+    ``q`` is the largest of the four cones ``g(v) - rate a |q[j] - v_a| - rate b |q[j+1] - v_b|``
+    from the grid points around it: a lower bound on the two links' pieces distance, Lipschitz
+    with the rates (m/rad) (:func:`urctl.collision.geometry.fold_tables`, ``scripts/fit_folds.py``)."""
     o = 1
     for _ in range(int(fold[0])):
         la = int(fold[o])
@@ -190,19 +191,25 @@ def _fold_fill(q, fold, selfc, NL):  # type: ignore[no-untyped-def]  # pragma: n
         j = int(fold[o + 2])
         n = int(fold[o + 3])
         per = n / (2.0 * math.pi)
+        h = 2.0 * math.pi / n
         x = (q[j] % (2.0 * math.pi)) * per
         y = (q[j + 1] % (2.0 * math.pi)) * per
         r0 = int(x)
         c0 = int(y)
-        u = x - r0
-        w = y - c0
+        u = (x - r0) * h  # rad from the lower grid lines
+        w = (y - c0) * h
         r0 %= n
         c0 %= n
         r1 = (r0 + 1) % n
         c1 = (c0 + 1) % n
+        ra = fold[o + 4]
+        rb = fold[o + 5]
         g = fold[o + 6 :]
-        v = (1.0 - u) * ((1.0 - w) * g[r0 * n + c0] + w * g[r0 * n + c1]) + u * (
-            (1.0 - w) * g[r1 * n + c0] + w * g[r1 * n + c1]
+        v = max(
+            max(g[r0 * n + c0] - ra * u - rb * w, g[r1 * n + c0] - ra * (h - u) - rb * w),
+            max(
+                g[r0 * n + c1] - ra * u - rb * (h - w), g[r1 * n + c1] - ra * (h - u) - rb * (h - w)
+            ),
         )
         selfc[la * NL + lb] = v
         selfc[lb * NL + la] = v

@@ -250,7 +250,7 @@ def fold_tables(model: URModel) -> Array:
     radian of ``q[j]`` and of ``q[j + 1]``, and its ``n * n`` grid values (m, row-major:
     ``q[j]`` rows). ``[0]`` where the model has none (every model without :func:`arm_hulls`).
     Only two joints move such a pair's links relative to each other, so its distance is a
-    function of their two angles: a lookup (bilinear, ``_kernels._fold_fill``) replaces the
+    function of their two angles: a lookup (``_kernels._fold_fill``) replaces the
     GJK call the pair needs at every evaluation. ``scripts/fit_folds.py`` says why the values
     are a lower bound on the pieces' distance and why the rates make edge proofs agree with
     point queries."""
