@@ -132,6 +132,24 @@ def test_a_late_iteration_skips_the_periods_it_missed_and_never_bursts(work):
     assert r.overruns == 1
 
 
+def test_unpaced_servo_calls_that_come_early_wait_for_their_period():
+    """``servo_unpaced`` (what the supervised child runs: it answers before the period ends and
+    the parent waits) returns at once; a next call that comes before that period's end waits
+    for it first. So the targets still go out one per period, on the grid, each at the end
+    the call before it returned."""
+    sc, r = connect()
+    q = r.q()
+    ends = []
+    for _ in range(30):
+        sc._advance(sc.t + 0.0003)  # the caller's work, shorter than a period
+        q = q + 1e-4
+        ends.append(r.servo_unpaced(q))
+    t = np.array([c.t for c in calls(sc, "servoJ")])
+    assert np.allclose(np.diff(t), 0.002, atol=1e-12)  # none early: no burst
+    assert np.allclose(t[1:], np.array(ends[:-1]), atol=1e-12)
+    assert r.overruns == 0
+
+
 def test_robot_time_is_the_controllers_clock():
     sc, r = connect()
     t0 = sc.t

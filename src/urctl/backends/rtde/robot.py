@@ -33,6 +33,7 @@ from urctl.backends.rtde.limits import (
 )
 from urctl.backends.rtde.pacing import (
     no_call,
+    seconds,
     trapezoid_time,
 )
 from urctl.backends.rtde.probe import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
@@ -185,6 +186,7 @@ class RtdeRobot(RtdeStreaming):
         self._fault: RobotFaultError | None = None
         self._mode = ControlMode.IDLE
         self._periods = 0
+        self._unwaited: Any = None  # the start of a period servo_unpaced did not wait out
         self._move_time = 0.0
         self._t_last = 0.0
         self._ts0: float | None = None
@@ -324,6 +326,21 @@ class RtdeRobot(RtdeStreaming):
         an exception) is collected at the start of the next call, before the fault check
         (or before any other command), so the thread hand-over never delays the
         schedule."""
+        self._wait_period(self._servo_send(q_target))
+
+    def servo_unpaced(self, q_target: NDArray[np.float64]) -> float:
+        """:meth:`servo` without the wait for the period's end: returns that end (s, on the
+        steady clock of ``time.monotonic`` and of ur_rtde's ``initPeriod``) for the caller to
+        wait for. A supervising process calls this in the ur_rtde child and waits itself, so
+        the child's answer travels while the period runs instead of after it, off the path
+        of the next target. A call that comes before the period it follows has ended waits
+        for that end first: at most one target per period."""
+        t_start = self._servo_send(q_target)
+        self._unwaited = t_start
+        return seconds(t_start) + self.control_period
+
+    def _servo_send(self, q_target: NDArray[np.float64]) -> Any:
+        """Everything :meth:`servo` does before its wait; returns the period's start."""
         self._usable()
         q_t = check_servo_target(self.model, q_target, "servo target")
         step = q_t - self._q_ref
@@ -334,6 +351,11 @@ class RtdeRobot(RtdeStreaming):
             raise
         ctrl = self._ctrl
         now = self._call(ctrl.initPeriod)
+        if self._unwaited is not None:
+            t_prev, self._unwaited = self._unwaited, None
+            if seconds(now) < seconds(t_prev) + self.control_period:
+                self._wait_period(t_prev)  # early: the last period is not over yet
+                now = self._call(ctrl.initPeriod)
         t_start = self._schedule(now)
         if self._mode is ControlMode.MOVEJ:
             self._blocking(ctrl.stopJ, STOPJ_DECEL, False)
@@ -368,9 +390,9 @@ class RtdeRobot(RtdeStreaming):
         self._q_ref = q_t
         self._t_period = t_start
         self._check_stall(commanded_moving=self._moving)
-        self._wait_period(t_start)
         self._t_period = t_start + self._dt_td
         self._periods += 1
+        return t_start
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
         """Run ``moveJ`` through the waypoints ``path`` ``(n, 6)`` (rad), one after the other.

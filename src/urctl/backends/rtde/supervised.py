@@ -47,6 +47,7 @@ from urctl import se3
 from urctl.backends.base import RobotEvent, Tool
 from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.interfaces import one_line
+from urctl.backends.rtde.pacing import WAIT_SPIN_S
 from urctl.backends.rtde.probe import DASHBOARD_PORT
 from urctl.backends.rtde.session import WATCHDOG_HZ
 from urctl.backends.rtde.status import fault_advice
@@ -185,8 +186,15 @@ class SupervisedRtdeRobot:
 
     def servo(self, q_target: NDArray[np.float64]) -> None:
         """One servoJ target (rad), returning at the end of the control period (see
-        :meth:`RtdeRobot.servo <urctl.backends.rtde.RtdeRobot.servo>`)."""
-        self._request("servo", np.asarray(q_target, dtype=np.float64))
+        :meth:`RtdeRobot.servo <urctl.backends.rtde.RtdeRobot.servo>`). The child answers
+        once the target is handed over (``servo_unpaced``) and this process waits out the
+        period: the answer's trip is then inside the period, not on the next target's path."""
+        t_end = float(self._request("servo_unpaced", np.asarray(q_target, dtype=np.float64)))
+        left = t_end - WAIT_SPIN_S - _time.monotonic()
+        if left > 0.0:
+            _time.sleep(left)
+        while _time.monotonic() < t_end:  # the last WAIT_SPIN_S: a sleep wakes too late
+            pass
 
     def move_joints(self, path: NDArray[np.float64], speed: float, accel: float) -> None:
         """moveJ through ``path`` ``(n, 6)`` (rad) at ``speed`` (rad/s), ``accel`` (rad/s^2)."""
