@@ -158,6 +158,31 @@ def motion_radii(model: URModel, capsules: tuple[Capsule, ...]) -> Array:
     return rad
 
 
+#: :func:`_hull_arrays`' results by what they depend on: a planner builds a checker per scene,
+#: and these arrays (half of a build's 1.6 ms) do not depend on the scene. Read-only; bounded.
+_HULL_CACHE: dict[tuple[Any, ...], tuple[Any, ...]] = {}
+_HULL_CACHE_MAX = 64
+
+
+def _hull_arrays_cached(
+    model: URModel, caps: tuple[Capsule, ...], held: HeldObject | None, exact: bool
+) -> tuple[Any, ...]:
+    """:func:`_hull_arrays`, kept per arm pieces (``arm_hulls``' own cached arrays, so per
+    model whose meshes they are), capsule links, held object and ``exact``."""
+    hulls = arm_hulls(model) if exact else None
+    held_key = None if held is None else (held.size_m, held.T_tool0_object.tobytes())
+    key = (id(hulls), exact, held_key, tuple(c.link for c in caps))
+    out = _HULL_CACHE.get(key)
+    if out is None:
+        out = _hull_arrays(model, caps, held, exact)
+        for a in out[:-1]:
+            a.setflags(write=False)
+        if len(_HULL_CACHE) >= _HULL_CACHE_MAX:
+            _HULL_CACHE.clear()
+        _HULL_CACHE[key] = out
+    return out
+
+
 def _hull_arrays(
     model: URModel, caps: tuple[Capsule, ...], held: HeldObject | None, exact: bool
 ) -> tuple[Any, ...]:
@@ -321,7 +346,7 @@ class CollisionChecker:
                 self._odim[k, :2] = (o.radius, 0.5 * o.height)
                 self._obnd[k] = math.hypot(o.radius, 0.5 * o.height)
         self.rad = motion_radii(model, caps)
-        self._hull = _hull_arrays(model, caps, held, exact)
+        self._hull = _hull_arrays_cached(model, caps, held, exact)
         lpo = self._hull[4]
         with_pieces = frozenset(n for i, n in enumerate(_LINKS_ALL) if lpo[i + 1] > lpo[i])
         self._pairs = _pairs(caps, with_pieces)
