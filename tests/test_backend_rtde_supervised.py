@@ -184,3 +184,20 @@ def test_a_link_lost_while_the_caller_plans_ends_the_run(kind):
         st = ctl.state()
         # ur_rtde could not upload its script again behind our back: its process is gone
         assert not st["program_running"]
+
+
+def test_the_servo_request_is_watched_for_progress(monkeypatch):
+    """``servo`` asks the child for ``servo_unpaced``: a child that goes on beating but makes
+    no progress inside that request for SILENCE_S is stuck inside the library (a lost link),
+    as for every servo call; and the user reads ``servo`` in the message, not the request."""
+    from urctl.backends.rtde import supervised
+
+    r = object.__new__(SupervisedRtdeRobot)
+    sent = []
+    monkeypatch.setattr(r, "_request", lambda method, *args: sent.append(method) or 0.0)
+    r.servo(np.zeros(6))
+    (method,) = sent
+    r._progress = (7, time.monotonic() - 2 * supervised.SILENCE_S)
+    assert r._stuck(method, 7)  # the same progress count for twice the silence: stuck
+    assert not r._stuck(method, 8)  # progress: not stuck
+    assert supervised.SHOWN.get(method, method) == "servo"

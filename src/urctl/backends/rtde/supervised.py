@@ -71,7 +71,9 @@ START_MARGIN_S = 30.0
 #: close(): how long (s) the child gets for its own orderly close (stopScript, disconnect).
 CLOSE_WAIT_S = 1.0
 #: Requests whose child must show progress (state checks, waits) while they run.
-WATCHED = ("servo", "move_joints")
+WATCHED = ("servo", "servo_unpaced", "move_joints")
+#: How a request is named to the user (``servo`` asks the child for ``servo_unpaced``).
+SHOWN = {"servo_unpaced": "servo"}
 #: How often (s) the watcher looks at the socket while no request is out.
 WATCH_S = 0.02
 
@@ -300,6 +302,7 @@ class SupervisedRtdeRobot:
         """The answer to the last request; beats in between are skipped. A dead or silent
         child is a lost link (:meth:`_lost`)."""
         t_end = None if timeout is None else _time.monotonic() + timeout
+        shown = SHOWN.get(method, method)
         self._unanswered += 1
         while True:
             wait = SILENCE_S if t_end is None else min(SILENCE_S, t_end - _time.monotonic())
@@ -314,14 +317,14 @@ class SupervisedRtdeRobot:
                 if t_end is None and _time.monotonic() - self._last_heard < SILENCE_S:
                     continue
                 self._lost(
-                    f"the ur_rtde client process did not answer {method} within "
+                    f"the ur_rtde client process did not answer {shown} within "
                     f"{SILENCE_S if t_end is None else timeout:g} s"
                 )
             self._last_heard = _time.monotonic()
             if msg[0] == "beat":
                 if self._stuck(method, msg[1]):
                     self._lost(
-                        f"the ur_rtde client process is stuck inside the library ({method} "
+                        f"the ur_rtde client process is stuck inside the library ({shown} "
                         f"made no progress for {SILENCE_S:g} s)"
                     )
                 continue
@@ -417,6 +420,7 @@ class SupervisedRtdeRobot:
         )
 
     def _death(self, method: str) -> str:
+        method = SHOWN.get(method, method)
         rc = None
         with contextlib.suppress(subprocess.TimeoutExpired):
             rc = self._proc.wait(0.05)
