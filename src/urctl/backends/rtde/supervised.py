@@ -294,8 +294,8 @@ class SupervisedRtdeRobot:
         self._progress = (None, _time.monotonic())  # the first beat sets the baseline
         try:
             self._conn.send((method, args))
-        except OSError:
-            self._lost("the ur_rtde client process is gone")
+        except OSError:  # the child closed its end: found at the send, between two calls
+            self._lost(self._death(method))
         return self._wait_reply(method, timeout)
 
     def _wait_reply(self, method: str, timeout: float | None) -> Any:
@@ -430,6 +430,8 @@ class SupervisedRtdeRobot:
             except ValueError:
                 sig = f"signal {-rc}"
             return f"the ur_rtde client process crashed ({sig}) during {method}"
+        if rc is None:
+            return f"the ur_rtde client process is gone (its end closed at {method})"
         return f"the ur_rtde client process ended (exit code {rc}) during {method}"
 
     def _lost(self, detail: str) -> NoReturn:
