@@ -410,3 +410,62 @@ def test_the_summary_names_what_each_clearance_measures_and_blended_waypoints(ca
     assert a and b
     assert f"closest approach {rep['min_clearance_m'] * 1000:.1f} mm: {a} to {b}" in stdout
     assert "passed within" in stdout and "(blended)" in stdout and "(passed)" not in stdout
+
+
+# -- an approach the straight line from 0.15 m cannot take (issue 24) ----------------------
+
+
+def _shelf(tmp_path, z):
+    """A 20 x 20 cm board, 2 cm thick, at height ``z`` over the pick."""
+    path = tmp_path / f"shelf{z}.toml"
+    path.write_text(
+        f'[[obstacles]]\ntype = "box"\ncenter = [-0.45, 0.25, {z}]\nsize = [0.2, 0.2, 0.02]\n'
+    )
+    return str(path)
+
+
+def test_a_pick_under_a_shelf_lowers_its_approach_and_says_so(capsys, tmp_path):
+    out = tmp_path / "run"
+    code, stdout, err = pick_place(capsys, out, "--scene", _shelf(tmp_path, 0.46))
+    assert code == 0, err
+    assert (
+        "approach above the start lowered to 0.12 m: at 0.15 m wrist_2_link is 19.1 mm into "
+        "obstacle 1 (box at [-0.45, 0.25, 0.46])"
+    ) in " ".join(stdout.split())
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["success"] and rep["approach_m"] == {"pick": 0.12, "place": 0.15}
+    assert rep["approach_notes"] == [
+        "approach above the start lowered to 0.12 m: at 0.15 m wrist_2_link is 19.1 mm into "
+        "obstacle 1 (box at [-0.45, 0.25, 0.46])"
+    ]
+
+
+def test_a_pick_no_approach_reaches_is_refused_naming_options_and_leaves_no_folder(
+    capsys, tmp_path
+):
+    out = tmp_path / "run"
+    code, stdout, err = pick_place(capsys, out, "--scene", _shelf(tmp_path, 0.35))
+    assert code == 2 and stdout == ""
+    assert err == (
+        "urctl: error: start frame: no straight approach from above is clear at any height "
+        "from 0.15 m down to 0.05 m (at 0.15 m wrist_3_link is 40.0 mm into obstacle 1 (box at "
+        "[-0.45, 0.25, 0.35]); at 0.05 m wrist_2_link is 29.1 mm into obstacle 1 (box at "
+        "[-0.45, 0.25, 0.35])); move the start frame (--start) or the obstacle (--scene)\n"
+    )
+    assert not out.exists()  # refused before the folder, the robot and the video
+
+
+@pytest.mark.slow
+def test_in_the_simulator_the_lowered_approach_picks_and_places_the_cube(capsys, tmp_path):
+    """Under a board 0.38 m over the pick only the lowest approach (0.05 m) is clear: the
+    simulated gripper still grips the cube (its open fingertips come in 20 mm above its top)
+    and places it, with no contact but the grip's."""
+    out = tmp_path / "sim"
+    code, stdout, err = pick_place(
+        capsys, out, "--scene", _shelf(tmp_path, 0.38), "--json", backend="sim"
+    )
+    assert code == 0, err
+    rep = json.loads(stdout)
+    assert rep["approach_m"] == {"pick": 0.05, "place": 0.15}
+    assert rep["success"] and rep["collisions"] == 0
+    assert rep["object_final_error_m"] <= 5e-3  # issue 5's bound

@@ -194,17 +194,12 @@ def _frame(x, y, z, rx=np.pi, ry=0.0, rz=0.0):
             SafetyError,
             ["target frame", "points away"],
         ),
-        # Reachable itself but its approach frame 0.45 m higher is not.
-        ("start", _frame(-0.70, 0.25, 0.05), UnreachablePoseError, ["start + z_offset"]),
     ],
 )
 def test_bad_frames_are_refused_before_any_motion(which, frame, error, words):
     robot = SpyRobot(UR5, q0=HOME)
     frames = {"start": START, "target": TARGET, which: frame}
-    z_offset = 0.45 if "start + z_offset" in words else 0.15
-    task = PickPlaceTask(
-        start=frames["start"], target=frames["target"], home=HOME, z_offset=z_offset
-    )
+    task = PickPlaceTask(start=frames["start"], target=frames["target"], home=HOME)
     with pytest.raises(error) as exc:
         run_pick_place(robot, task, "rr")
     msg = str(exc.value)
@@ -415,7 +410,8 @@ def test_the_held_cube_joins_the_model_where_the_gripper_holds_it(tool, monkeypa
     task = PickPlaceTask(start=START, target=TARGET, home=HOME, tool=tool)
     rep = run_pick_place(KinematicRobot(UR5, q0=HOME), task, "ik", ControlParams(TOL_P, TOL_R))
     assert rep.success
-    held, q_grip = next((h, q) for h, q in seen if h is not None)
+    # the last grasp is the run's (the approach check before motion holds the cube too)
+    held, q_grip = [(h, q) for h, q in seen if h is not None][-1]
     T_base_cube = fk(UR5, q_grip) @ held.T_tool0_object
     # the arm stopped at the pick frame within the run's 0.1 mm tolerance
     assert np.linalg.norm(T_base_cube[:3, 3] - START[:3, 3]) < 2 * TOL_P
@@ -475,3 +471,111 @@ def test_pick_place_and_draw_keep_the_margins_asked_for(tmp_path, capsys):
     }
     plan = json.loads((tmp_path / "c" / "plan.json").read_text())
     assert plan["margins"]["self_mm"] == 6.0  # --resume keeps them
+
+
+def _board(z: float, x: float = -0.45, y: float = 0.25):
+    """A 20 x 20 cm shelf board, 2 cm thick, centred over (x, y) at height ``z``."""
+    from urctl.collision import Box, Scene
+
+    return Scene(obstacles=(Box(center=(x, y, z), size=(0.2, 0.2, 0.02)),))
+
+
+def test_an_approach_under_a_shelf_is_lowered_to_the_highest_clear_height_and_said():
+    """A board 0.46 m over the pick: at the 0.15 m approach the wrist is inside it, so the
+    pick's approach comes down to the highest clear height of ``APPROACH_HEIGHTS_M``; the
+    place keeps its 0.15 m. The run takes those frames and the report says why."""
+    from urctl.control.loop import Controller, ControllerConfig
+    from urctl.tasks.pick_place import APPROACH_HEIGHTS_M, choose_approach
+
+    scene = _board(0.46)
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME)
+    rep = run_pick_place(
+        KinematicRobot(UR5, q0=HOME), task, "ik", ControlParams(TOL_P, TOL_R),
+        options=PickPlaceOptions(scene=scene),
+    )
+    assert rep.success, rep.message
+    up_pick, up_place = rep.approach
+    assert up_place == 0.15 and up_pick in APPROACH_HEIGHTS_M
+    assert rep.approach_notes == [
+        f"approach above the start lowered to {up_pick:.2f} m: at 0.15 m wrist_2_link is "
+        "19.1 mm into obstacle 1 (box at [-0.45, 0.25, 0.46])"
+    ]
+    # the run went to the lowered frame: the arm passed (blended) above the pick at that
+    # height, not 0.15 m
+    assert rep.to_dict()["approach_m"] == {"pick": up_pick, "place": 0.15}
+    # every higher height is really blocked (checked again, one at a time)
+    config = ControllerConfig(tool=GRIPPER, scene=scene)
+    ctl = Controller(KinematicRobot(UR5, q0=HOME, tool=GRIPPER), "ik", config=config)
+    for h in [0.15, *[h for h in APPROACH_HEIGHTS_M if h > up_pick]]:
+        with pytest.raises(SafetyError):
+            choose_approach(PickPlaceTask(START, TARGET, HOME, approach=(h, 0.15)), ctl)
+    choose_approach(PickPlaceTask(START, TARGET, HOME, approach=(up_pick, 0.15)), ctl)
+
+
+def test_without_the_lowered_approach_the_task_under_a_shelf_fails():
+    """The asked height alone (``approach`` given) is refused, before any motion."""
+    robot = SpyRobot(UR5, q0=HOME)
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME, approach=(0.15, 0.15))
+    with pytest.raises(SafetyError) as exc:
+        run_pick_place(robot, task, "ik", options=PickPlaceOptions(scene=_board(0.46)))
+    assert str(exc.value) == (
+        "start frame: the straight approach from 0.15 m above is not clear (wrist_2_link is "
+        "19.1 mm into obstacle 1 (box at [-0.45, 0.25, 0.46])); move the start frame (--start) "
+        "or the obstacle (--scene), or set another approach height with --z-offset"
+    )
+    assert robot.servo_calls == 0 and robot.events() == []
+
+
+def test_a_held_cube_counts_on_the_place_side():
+    """The place's approach is checked with the cube in the gripper: a 5 mm ball 32 mm beside
+    the target, at the cube's height, is 17 mm from the empty fingers (clear of the 10 mm
+    margin) but 7 mm from the held cube's face, so the target's side is refused before any
+    motion, naming the held object; the same approach without the cube is clear."""
+    from urctl.collision import Scene, Sphere
+    from urctl.control.loop import Controller, ControllerConfig
+    from urctl.tasks.pick_place import _approach_blocked
+
+    c = TARGET[:3, 3] + np.array([0.0, 0.032, 0.0])
+    scene = Scene(obstacles=(Sphere(center=tuple(c), radius=0.005),))
+    config = ControllerConfig(tool=GRIPPER, scene=scene)
+    robot = SpyRobot(UR5, q0=HOME, tool=GRIPPER)
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME)
+    with pytest.raises(SafetyError) as exc:
+        run_pick_place(robot, task, "ik", options=PickPlaceOptions(scene=scene))
+    msg = str(exc.value)
+    assert msg.startswith(
+        "target frame: no straight approach from above is clear at any height from 0.15 m "
+        "down to 0.05 m (at 0.15 m the held object comes within 8.9 mm of obstacle 1 "
+        "(sphere at [-0.4, -0.268, 0.02])"
+    ), msg
+    assert robot.servo_calls == 0 and robot.events() == []
+    empty = Controller(KinematicRobot(UR5, q0=HOME, tool=GRIPPER), "ik", config=config)
+    assert _approach_blocked(task, empty, TARGET, 0.15, "target") is None
+
+
+def test_no_clear_approach_at_any_height_is_refused_naming_the_options():
+    """A board 0.35 m over the pick blocks every height from 0.15 m down to 0.05 m (the
+    grasp itself is clear): refused before any motion, both ends' reasons named."""
+    robot = SpyRobot(UR5, q0=HOME)
+    task = PickPlaceTask(start=START, target=TARGET, home=HOME)
+    with pytest.raises(SafetyError) as exc:
+        run_pick_place(robot, task, "ik", options=PickPlaceOptions(scene=_board(0.35)))
+    assert str(exc.value) == (
+        "start frame: no straight approach from above is clear at any height from 0.15 m down "
+        "to 0.05 m (at 0.15 m wrist_3_link is 40.0 mm into obstacle 1 (box at [-0.45, 0.25, "
+        "0.35]); at 0.05 m wrist_2_link is 29.1 mm into obstacle 1 (box at [-0.45, 0.25, "
+        "0.35])); move the start frame (--start) or the obstacle (--scene)"
+    )
+    assert robot.servo_calls == 0 and robot.events() == []
+
+
+def test_an_approach_frame_out_of_reach_is_lowered():
+    """Reachable itself, but its approach frame 0.45 m higher is not: the approach comes down
+    to a reachable height, and the note says the 0.45 m frame was out of reach."""
+    start = _frame(-0.70, 0.25, 0.05)
+    task = PickPlaceTask(start=start, target=TARGET, home=HOME, z_offset=0.45)
+    rep = run_pick_place(KinematicRobot(UR5, q0=HOME), task, "ik", ControlParams(TOL_P, TOL_R))
+    assert rep.success, rep.message
+    assert rep.approach[0] < 0.45 and rep.approach[1] == 0.45
+    assert len(rep.approach_notes) == 1
+    assert "at 0.45 m start + z_offset frame is out of reach" in rep.approach_notes[0]

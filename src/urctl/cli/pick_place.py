@@ -244,6 +244,8 @@ def print_report(r: dict[str, Any]) -> None:
             f"margins: table {mg['table_mm']:g} mm, obstacles {mg['obstacle_mm']:g} mm, "
             f"between links {mg['self_mm']:g} mm"
         )
+    for note in r.get("approach_notes") or ():
+        c.print(note)
     if r.get("final_tcp_pose"):
         c.print("final TCP pose (m, rad): " + ",".join(f"{v:.4f}" for v in r["final_tcp_pose"]))
     split = r.get("time_split") or {}

@@ -476,6 +476,18 @@ class CollisionChecker:
         kind, a, b = (int(v) for v in info[0])
         return (*self.describe_pair(kind, a, b), float(d[0]))
 
+    def margin_breach(self, q: ArrayLike) -> tuple[str, str, str, float | None]:
+        """The pair at ``q (6,)`` that breaks its margin most (not merely the closest pair):
+        ``(part, other part, how, distance)``, ``how`` as in "12.0 mm into", "3.0 mm from"
+        (the pair's own distance, also returned) or "4.0 mm inside its margin from" (when
+        the pair breaking its margin is not the closest one; distance None)."""
+        a, b, d = self.closest(q, with_margins=True)
+        a0, b0, d0 = self.closest(q)
+        if (a0, b0) != (a, b):
+            return a, b, f"{-d * 1000:.1f} mm inside its margin from", None
+        how = f"{-d0 * 1000:.1f} mm into" if d0 < 0 else f"{d0 * 1000:.1f} mm from"
+        return a, b, how, d0
+
     def describe_pair(self, kind: int, a: int, b: int) -> tuple[str, str]:
         """Names of the parts of a pair as the kernels report it (kind 0 self, 1 table, 2 obstacle)."""
         if kind < 0:

@@ -207,10 +207,10 @@ class Router:
                 except ControlError:
                     break
                 if self.ctl.collision.clearance1(q_prev) < 0.0:
-                    a, b, d = self.ctl.collision.closest(q_prev)
+                    a, b, where, d = self.ctl.collision.margin_breach(q_prev)
                     raise CollisionError(
-                        f"{name}: the straight line would bring {a} within {d * 1000:.1f} mm "
-                        f"of {b} (below the margin); move the goal or use a planned move",
+                        f"{name}: on the straight line {a} would be {where} {b} (below the "
+                        "margin); move the goal or use a planned move",
                         (a, b),
                         d,
                     )

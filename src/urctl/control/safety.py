@@ -252,13 +252,7 @@ def check_goal(
         cands = goal_candidates(model, T_flange, q_ref)
         free = cands[admissible(cands)]
         if len(free) == 0:
-            # the pair that breaks its margin (not merely the closest pair), and by how much
-            a, b, d = coll.closest(q, with_margins=True)
-            a0, b0, d0 = coll.closest(q)
-            if (a0, b0) == (a, b):
-                where = f"{-d0 * 1000:.1f} mm into" if d0 < 0 else f"{d0 * 1000:.1f} mm from"
-            else:
-                where = f"{-d * 1000:.1f} mm inside its margin from"
+            a, b, where, d0 = coll.margin_breach(q)
             mg = coll.margins
             raise CollisionError(
                 f"{name} is in collision at every arm configuration that reaches it: {a} is "
@@ -266,7 +260,7 @@ def check_goal(
                 f"{mg.obstacle_m * 1000:g} mm to obstacles, {mg.self_m * 1000:g} mm between "
                 "links); move the goal (raise it) or the obstacle",
                 (a, b),
-                d0 if (a0, b0) == (a, b) else None,
+                d0,
             )
         return free[0]
     return q

@@ -137,8 +137,9 @@ class TimedPlanner:
         self._stay_in_branch = False
 
     @contextlib.contextmanager
-    def _planning_from(self, q: Array) -> Iterator[None]:
-        """Plan as if the command were ``q`` (nothing is streamed meanwhile)."""
+    def planning_from(self, q: Array) -> Iterator[None]:
+        """Plan and check as if the command were ``q`` (nothing is streamed meanwhile; the
+        command is put back on leaving)."""
         saved = self.ctl.q_cmd
         self.ctl.q_cmd = np.asarray(q, float).copy()
         try:
@@ -298,7 +299,7 @@ class TimedPlanner:
         q = self.ctl.q_cmd.copy()
         for leg in legs:
             T = se3.validate_pose(leg.T_base_tcp, leg.name)
-            with self._planning_from(q):
+            with self.planning_from(q):
                 piece = (
                     self._straight_piece(q, T, leg.name)
                     if leg.straight

@@ -4,14 +4,15 @@ The plan is urctl's own: the task runs on the kinematic backend (ideal tracking,
 nothing moves), and each blended motion's :class:`~urctl.control.timed.TimedPlan` gives the
 legs, their joint paths and timing. Per leg: a straight leg is a ``movel`` to its goal, a
 joint leg a ``movej`` to each vertex of its planned (collision-free) joint path; a
-pass-through waypoint keeps the plan's blend radius (``z_offset`` minus the straight
-approach), cut to half of the adjacent moves and refereed by the collision model. The
+pass-through waypoint keeps the plan's blend radius (its approach height minus the
+straight approach), cut to half of the adjacent moves and refereed by the collision model. The
 gripper closes on a tool output, the program then waits the plan's grip time and sets the
 payload (the cube's mass at the TCP); opening clears it again.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -28,9 +29,9 @@ from urctl.tasks.pick_place import (
     CUBE_SIZE,
     GRIP_TIME_S,
     PASS_THROUGH,
-    STRAIGHT_APPROACH_M,
     PickPlaceOptions,
     PickPlaceTask,
+    blend_radius,
     plan_waypoints,
     run_pick_place,
 )
@@ -76,7 +77,9 @@ def leg_limits(
     return float(np.max(np.linalg.norm(V, axis=1))), float(np.max(np.linalg.norm(A, axis=1)))
 
 
-def _plan_items(plan: Any, model: Any, T_tool0_tcp: Array, radius: float, dt: float) -> list[Item]:
+def _plan_items(
+    plan: Any, model: Any, T_tool0_tcp: Array, task: PickPlaceTask, dt: float
+) -> list[Item]:
     ts = np.arange(0.0, plan.traj.duration + dt, dt)
     S = [plan.traj.sample(float(t)) for t in ts]
     Q = np.array([s[0] for s in S])
@@ -89,7 +92,7 @@ def _plan_items(plan: Any, model: Any, T_tool0_tcp: Array, radius: float, dt: fl
         span = slice(i0, max(i1 + 1, i0 + 3))
         v, a = leg_limits(Q[span], QD[span], QDD[span], model, T_tool0_tcp, dt, leg.straight)
         last = k == len(plan.legs) - 1
-        r_plan = 0.0 if last or leg.name not in PASS_THROUGH else radius
+        r_plan = 0.0 if last or leg.name not in PASS_THROUGH else blend_radius(task, leg.name)
         if leg.straight:
             items.append(
                 Item("movel", leg.name, T=np.asarray(leg.T_base_tcp), v=v, a=a, r_plan=r_plan)
@@ -156,7 +159,7 @@ def export_pick_place(
         raise _failed(rep.message)
     dt = float(robot.control_period)
     T_tcp = np.asarray(task.tool.T_tool0_tcp)
-    radius = max(0.0, task.z_offset - STRAIGHT_APPROACH_M)
+    task = replace(task, approach=rep.approach)  # the heights the plan took
     items: list[Item] = [Item("movej", "home", q=np.asarray(task.home), v=1.0, a=1.4)]
     plans = iter(rep.plans)
     wps = plan_waypoints(task, m)
@@ -172,7 +175,7 @@ def export_pick_place(
             i += 1
             continue
         plan = next(plans)
-        items += _plan_items(plan, m, T_tcp, radius, dt)
+        items += _plan_items(plan, m, T_tcp, task, dt)
         i += len(plan.legs)
     _cut_radii(items, m, T_tcp, np.asarray(task.home))
     scn = scene if scene is not None else Scene(T_world_base=task.T_world_base)

@@ -26,6 +26,7 @@ from urctl.tasks.pick_place import (
     PickPlaceOptions,
     PickPlaceReport,
     PickPlaceTask,
+    approach_on_ideal_arm,
     plan_waypoints,
     run_pick_place,
 )
@@ -34,7 +35,13 @@ from urctl.tasks.scenefile import margins_mm
 if TYPE_CHECKING:
     from urctl.collision import Scene
 
-__all__ = ["PickPlaceJob", "WaypointProgress", "pick_place_once", "run_pick_place_job"]
+__all__ = [
+    "PickPlaceJob",
+    "WaypointProgress",
+    "approach_for",
+    "pick_place_once",
+    "run_pick_place_job",
+]
 
 Array = NDArray[np.float64]
 
@@ -110,6 +117,23 @@ def _plots(rep: PickPlaceReport, run: RunSession, params: ControlParams) -> dict
     return out
 
 
+def _params(opts: RunOptions) -> ControlParams:
+    return ControlParams(speed_fraction=opts.speed_fraction, tol_p=TOL_P_M, tol_r=TOL_R)
+
+
+def approach_for(job: PickPlaceJob, opts: RunOptions) -> tuple[PickPlaceTask, list[str]]:
+    """The job's task with the approach heights its run takes, and why a side was lowered
+    (:func:`~urctl.tasks.pick_place.approach_on_ideal_arm`); raises when no approach is
+    clear, before any folder or robot exists."""
+    return approach_on_ideal_arm(
+        job.task(),
+        job.model,
+        job.method,
+        _params(opts),
+        PickPlaceOptions(scene=job.scene, margins=job.margins),
+    )
+
+
 def pick_place_once(
     job: PickPlaceJob,
     opts: RunOptions,
@@ -117,13 +141,17 @@ def pick_place_once(
     *,
     progress: WaypointProgress | None = None,
     q_start: Array | None = None,
+    approach: tuple[PickPlaceTask, list[str]] | None = None,
 ) -> dict[str, Any]:
     """Run one pick-and-place in the run folder ``out`` and write it (``log.jsonl``,
-    ``report.json``, plots, video); a simulated arm starts at ``q_start`` (default home)."""
-    task = job.task()
+    ``report.json``, plots, video); a simulated arm starts at ``q_start`` (default home).
+    ``approach``: the task with its approach heights and their notes
+    (:func:`approach_for`; None: chosen here)."""
     tool = job.tool_spec
-    params = ControlParams(speed_fraction=opts.speed_fraction, tol_p=TOL_P_M, tol_r=TOL_R)
+    params = _params(opts)
     q0 = job.q_home if q_start is None else q_start
+    # the frames every part of the run shows and takes
+    task, notes = approach or approach_for(job, opts)
     with RunSession.open(opts, out, job.model, q0, tool=tool, scene=job.scene) as run:
         robot, logger = run.robot, run.logger
         run.preview(
@@ -168,6 +196,7 @@ def pick_place_once(
             )
         logger.event("end", t=robot.time, success=rep.success, message=rep.message)
     report = rep.to_dict()
+    report["approach_notes"] = notes
     report.update({"tol_p": params.tol_p, "tol_r": params.tol_r})
     report["speed_fraction"] = params.speed_fraction
     report["margins"] = margins_mm(job.margins)
@@ -188,8 +217,9 @@ def run_pick_place_job(
     if opts.dry_run and opts.backend == "rtde":  # the real run starts where the robot is
         q_start = read_robot_joints(opts, job.model)
     opts = opts.for_dry_run()
+    chosen = approach_for(job, opts)  # bad frames leave no folder behind
     out = run_folder(opts.out, "pick-place", dry_run=opts.dry_run)
-    report = pick_place_once(job, opts, out, progress=progress, q_start=q_start)
+    report = pick_place_once(job, opts, out, progress=progress, q_start=q_start, approach=chosen)
     if report["success"]:
         return report, None
     where = (

@@ -18,13 +18,20 @@ up:
  -    release     open the gripper, dwell                        hold
  6    above_place target + z_offset                              straight line
 ====  ==========  =============================================  ==================
+
+The approach height is ``z_offset`` (0.15 m), on each side, unless that raised frame or
+the straight line down from it is blocked (a shelf board over the pick, a post beside
+it): then the side takes the highest of :data:`APPROACH_HEIGHTS_M` below ``z_offset`` whose
+frame and line are clear, the planned transfer brings the tool there, and the report says
+so. When no height is clear the task is refused before anything moves
+(:func:`choose_approach`).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -37,7 +44,14 @@ from urctl.control.carry import sim_grip_creep_s
 from urctl.control.loop import Controller, ControllerConfig, MoveResult, Observer
 from urctl.control.params import ControlParams
 from urctl.control.timed import CarryLimit, Leg
-from urctl.errors import RobotFaultError, SafetyError, UnreachablePoseError, UrctlError
+from urctl.errors import (
+    CollisionError,
+    ControlError,
+    RobotFaultError,
+    SafetyError,
+    UnreachablePoseError,
+    UrctlError,
+)
 from urctl.kinematics.fk import fk
 
 Array = NDArray[np.float64]
@@ -49,6 +63,9 @@ __all__ = [
     "PickPlaceReport",
     "PickPlaceTask",
     "Waypoint",
+    "approach_on_ideal_arm",
+    "blend_radius",
+    "choose_approach",
     "plan_waypoints",
     "run_pick_place",
 ]
@@ -71,6 +88,11 @@ STRAIGHT_APPROACH_M = 0.02
 PASS_THROUGH = ("above_pick", "above_place")
 #: The tool's z axis must point at least this much downwards (cosine with world -z).
 MIN_DOWNWARD_COS = 0.0
+#: Lower approach heights (m) tried, highest first, when the one asked (``z_offset``) is
+#: blocked. The lowest keeps the open fingertips (``tip_beyond_tcp`` 10 mm past the TCP)
+#: 20 mm above the cube's top at the raised frame, and the straight last
+#: ``STRAIGHT_APPROACH_M`` of the approach.
+APPROACH_HEIGHTS_M = (0.12, 0.10, 0.08, 0.06, 0.05)
 #: Mass of the simulated cube (kg; the simulation's default, ``SimRobot.add_cube``).
 CUBE_MASS_KG = 0.06
 #: Friction coefficient of the gripper's pads on the object (the simulation's pad geoms,
@@ -110,6 +132,13 @@ class PickPlaceTask:
     z_offset: float = DEFAULT_Z_OFFSET_M
     tool: Tool = GRIPPER
     T_world_base: Array = field(default_factory=lambda: np.eye(4))
+    #: The approach heights (m) above the start and the target the run takes (None:
+    #: ``z_offset`` at both); :func:`choose_approach` sets them.
+    approach: tuple[float, float] | None = None
+
+    def heights(self) -> tuple[float, float]:
+        """The approach heights (m) above the start and above the target."""
+        return self.approach if self.approach is not None else (self.z_offset, self.z_offset)
 
 
 @dataclass
@@ -138,6 +167,10 @@ class PickPlaceReport:
     planned_s: float | None = None
     #: What each blended motion planned (:class:`~urctl.control.timed.TimedPlan`).
     plans: list[Any] = field(default_factory=list, repr=False)
+    #: The approach heights (m) above the start and the target that the run took.
+    approach: tuple[float, float] | None = None
+    #: Why an approach was lowered below ``z_offset``, one line a side.
+    approach_notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -163,6 +196,10 @@ class PickPlaceReport:
             "time_split": self.time_split,
             "lower_bound_s": self.lower_bound_s,
             "planned_s": self.planned_s,
+            "approach_m": (
+                {"pick": self.approach[0], "place": self.approach[1]} if self.approach else None
+            ),
+            "approach_notes": self.approach_notes,
         }
 
 
@@ -190,8 +227,9 @@ def _raised(T: Array, dz: float, T_world_base: Array) -> Array:
 def plan_waypoints(task: PickPlaceTask, model: Any) -> list[Waypoint]:
     """The waypoint sequence of the module docstring."""
     T_home = fk(model, task.home) @ task.tool.T_tool0_tcp
-    above_pick = _raised(task.start, task.z_offset, task.T_world_base)
-    above_place = _raised(task.target, task.z_offset, task.T_world_base)
+    up_pick, up_place = task.heights()
+    above_pick = _raised(task.start, up_pick, task.T_world_base)
+    above_place = _raised(task.target, up_place, task.T_world_base)
     return [
         Waypoint("home", "scheme", T_home),
         Waypoint("above_pick", "scheme", above_pick),
@@ -203,6 +241,14 @@ def plan_waypoints(task: PickPlaceTask, model: Any) -> list[Waypoint]:
         Waypoint("release", "release"),
         Waypoint("above_place", "straight", above_place),
     ]
+
+
+def blend_radius(task: PickPlaceTask, name: str) -> float:
+    """The blend radius (m) at pass-through waypoint ``name``: its side's approach height
+    minus the straight ``STRAIGHT_APPROACH_M`` (0 at any other waypoint)."""
+    up_pick, up_place = task.heights()
+    dz = {"above_pick": up_pick, "above_place": up_place}.get(name)
+    return 0.0 if dz is None else max(0.0, dz - STRAIGHT_APPROACH_M)
 
 
 def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit:
@@ -248,8 +294,8 @@ def carry_limit(tool: Tool, mass_kg: float, gravity: float = 9.81) -> CarryLimit
 
 
 def check_frames(task: PickPlaceTask, controller: Controller) -> None:
-    """Refuse the task before motion: frames valid, above the table, tool pointing down into
-    the table's half-space, reachable with the tool (with their raised approach frames)."""
+    """Refuse a start or target frame that is invalid, points the tool away from the table,
+    or is unreachable or colliding with the tool."""
     down_world = np.array([0.0, 0.0, -1.0])
     for label, T in (("start", task.start), ("target", task.target)):
         se3.validate_pose(T, f"{label} frame")
@@ -260,14 +306,121 @@ def check_frames(task: PickPlaceTask, controller: Controller) -> None:
                 f"(cosine with down = {z_world:.2f}); rotate it so the tool approaches from above, "
                 "e.g. rx=3.14159 for straight down"
             )
-        for name, TT in (
-            (label, T),
-            (f"{label} + z_offset", _raised(T, task.z_offset, task.T_world_base)),
-        ):
-            try:
-                controller.check_goal(TT, f"{name} frame")
-            except UnreachablePoseError as exc:
-                raise UnreachablePoseError(str(exc), exc.distance_out_of_reach_m) from None
+        try:
+            controller.check_goal(T, f"{label} frame")
+        except UnreachablePoseError as exc:
+            raise UnreachablePoseError(str(exc), exc.distance_out_of_reach_m) from None
+
+
+def choose_approach(task: PickPlaceTask, controller: Controller) -> tuple[PickPlaceTask, list[str]]:
+    """Check the frames (:func:`check_frames`) and pick each side's approach height before
+    anything moves: ``task.approach`` when given, else ``z_offset`` when its raised frame
+    and the straight line down from it are clear (the held cube counted on the target's
+    side), else the highest clear one of :data:`APPROACH_HEIGHTS_M` below it. Returns the
+    task with ``approach`` set and a note for each side that was lowered. Raises the
+    reason at the asked height, with what to change, when no height is clear."""
+    check_frames(task, controller)
+    asked = task.heights()
+    chosen: list[float] = []
+    notes: list[str] = []
+    sides = (("start", task.start, None), ("target", task.target, CUBE_SIZE))
+    for (label, T, held), want in zip(sides, asked, strict=True):
+        tries = [want] if task.approach is not None else _heights_below(want)
+        if held is not None:
+            controller.set_held(HeldObject(task.tool.T_tool0_tcp, held))
+        try:
+            why = [_approach_blocked(task, controller, T, tries[0], label)]
+            while why[-1] is not None and len(why) < len(tries):
+                why.append(_approach_blocked(task, controller, T, tries[len(why)], label))
+        finally:
+            if held is not None:
+                controller.set_held(None)
+        first, dz = why[0], tries[len(why) - 1]
+        if first is not None and why[-1] is not None:
+            raise _no_approach(first, why[-1], label, want, tries[-1])
+        if first is not None:
+            notes.append(
+                f"approach above the {label} lowered to {dz:.2f} m: at {want:.2f} m "
+                f"{_reason(first)}"
+            )
+        chosen.append(dz)
+    return replace(task, approach=(chosen[0], chosen[1])), notes
+
+
+def approach_on_ideal_arm(
+    task: PickPlaceTask,
+    model: Any,
+    method: str,
+    params: ControlParams | None = None,
+    options: PickPlaceOptions | None = None,
+) -> tuple[PickPlaceTask, list[str]]:
+    """:func:`choose_approach` on the ideal (kinematic) arm at ``task.home``, before a run:
+    the frames the run will take, for its viewer, video and program."""
+    from urctl.backends.kinematic import KinematicRobot
+
+    opt = options or PickPlaceOptions()
+    robot = KinematicRobot(model, q0=task.home, tool=task.tool, T_world_base=task.T_world_base)
+    config = ControllerConfig(
+        tool=task.tool, T_world_base=task.T_world_base, scene=opt.scene, margins=opt.margins
+    )
+    return choose_approach(task, Controller(robot, method, params or ControlParams(), config))
+
+
+def _heights_below(z_offset: float) -> list[float]:
+    return [z_offset] + [h for h in APPROACH_HEIGHTS_M if h < z_offset - 1e-9]
+
+
+def _approach_blocked(
+    task: PickPlaceTask, ctl: Controller, T: Array, dz: float, label: str
+) -> UrctlError | None:
+    """Why the approach ``dz`` above ``T`` cannot be taken (None: its raised frame is
+    reachable and clear, and so is the straight line from there down to ``T``)."""
+    T_up = _raised(T, dz, task.T_world_base)
+    try:
+        q_up = ctl.check_goal(T_up, f"{label} + z_offset frame")
+        with ctl.timed.planning_from(q_up):
+            ctl.router.check_straight(T, f"the approach to the {label}")
+    except (SafetyError, UnreachablePoseError, ControlError) as exc:
+        return exc
+    return None
+
+
+def _no_approach(
+    first: UrctlError, last: UrctlError, label: str, want: float, lowest: float
+) -> UrctlError:
+    """The refusal when no approach height above the ``label`` frame is clear: the reason
+    at the asked height ``want`` and at the ``lowest`` tried, and the options that change
+    them."""
+    if lowest < want:
+        text = (
+            f"{label} frame: no straight approach from above is clear at any height from "
+            f"{want:.2f} m down to {lowest:.2f} m (at {want:.2f} m {_reason(first)}; at "
+            f"{lowest:.2f} m {_reason(last)}); move the {label} frame (--{label}) or the "
+            "obstacle (--scene)"
+        )
+    else:
+        text = (
+            f"{label} frame: the straight approach from {want:.2f} m above is not clear "
+            f"({_reason(first)}); move the {label} frame (--{label}) or the obstacle "
+            "(--scene), or set another approach height with --z-offset"
+        )
+    if isinstance(first, CollisionError):
+        return CollisionError(text, first.pair, first.distance_m)
+    if isinstance(first, UnreachablePoseError):
+        return UnreachablePoseError(text, first.distance_out_of_reach_m)
+    return type(first)(text)
+
+
+def _reason(exc: UrctlError) -> str:
+    """The short reason of a refused approach: the pair and its distance, or the message's
+    first clause."""
+    if isinstance(exc, CollisionError) and exc.pair is not None and exc.distance_m is not None:
+        a, b = exc.pair
+        d = exc.distance_m * 1000
+        return f"{a} is {-d:.1f} mm into {b}" if d < 0 else f"{a} comes within {d:.1f} mm of {b}"
+    if isinstance(exc, CollisionError) and exc.pair is not None:
+        return f"{exc.pair[0]} is inside its margin from {exc.pair[1]}"
+    return str(exc).split(";")[0]
 
 
 @dataclass(frozen=True)
@@ -323,10 +476,12 @@ def run_pick_place(
         margins=opt.margins,
     )
     ctl = Controller(robot, method, params, config=config)
-    check_frames(task, ctl)
+    task, notes = choose_approach(task, ctl)
     run = _PickPlaceRun(ctl, task, opt)
     run.run(plan_waypoints(task, robot.model))
-    return run.report(method)
+    rep = run.report(method)
+    rep.approach_notes = notes
+    return rep
 
 
 class _PickPlaceRun:
@@ -398,8 +553,7 @@ class _PickPlaceRun:
                 )
                 for g in group
             ]
-            radius = max(0.0, self.task.z_offset - STRAIGHT_APPROACH_M)
-            radii = [(radius, radius)] * (len(legs) - 1)
+            radii = [(r, r) for r in (blend_radius(self.task, g.name) for g in group[:-1])]
             res_list, plan = ctl.move_through(
                 legs, blend_radius_m=radii, carry=self.carry if self.holding else None
             )
@@ -496,6 +650,7 @@ class _PickPlaceRun:
             lower_bound_s=(sum(p.lower_bound_s for p in plans) + dwell_s) if plans else None,
             planned_s=(sum(p.traj.duration for p in plans) + dwell_s) if plans else None,
             plans=plans,
+            approach=self.task.heights(),
         )
 
 
