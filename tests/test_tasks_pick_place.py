@@ -490,7 +490,10 @@ def test_an_approach_under_a_shelf_is_lowered_to_the_highest_clear_height_and_sa
     scene = _board(0.46)
     task = PickPlaceTask(start=START, target=TARGET, home=HOME)
     rep = run_pick_place(
-        KinematicRobot(UR5, q0=HOME), task, "ik", ControlParams(TOL_P, TOL_R),
+        KinematicRobot(UR5, q0=HOME),
+        task,
+        "ik",
+        ControlParams(TOL_P, TOL_R),
         options=PickPlaceOptions(scene=scene),
     )
     assert rep.success, rep.message
