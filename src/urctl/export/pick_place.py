@@ -12,6 +12,7 @@ payload (the cube's mass at the TCP); opening clears it again.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -78,8 +79,10 @@ def leg_limits(
 
 
 def _plan_items(
-    plan: Any, model: Any, T_tool0_tcp: Array, task: PickPlaceTask, dt: float
+    plan: Any, model: Any, T_tool0_tcp: Array, radius_at: Callable[[str], float], dt: float
 ) -> list[Item]:
+    """The plan's legs as moves; ``radius_at(name)``: the blend radius (m) at a pass-through
+    waypoint of that name."""
     ts = np.arange(0.0, plan.traj.duration + dt, dt)
     S = [plan.traj.sample(float(t)) for t in ts]
     Q = np.array([s[0] for s in S])
@@ -92,7 +95,7 @@ def _plan_items(
         span = slice(i0, max(i1 + 1, i0 + 3))
         v, a = leg_limits(Q[span], QD[span], QDD[span], model, T_tool0_tcp, dt, leg.straight)
         last = k == len(plan.legs) - 1
-        r_plan = 0.0 if last or leg.name not in PASS_THROUGH else blend_radius(task, leg.name)
+        r_plan = 0.0 if last or leg.name not in PASS_THROUGH else radius_at(leg.name)
         if leg.straight:
             items.append(
                 Item("movel", leg.name, T=np.asarray(leg.T_base_tcp), v=v, a=a, r_plan=r_plan)
@@ -175,7 +178,7 @@ def export_pick_place(
             i += 1
             continue
         plan = next(plans)
-        items += _plan_items(plan, m, T_tcp, task, dt)
+        items += _plan_items(plan, m, T_tcp, lambda name: blend_radius(task, name), dt)
         i += len(plan.legs)
     _cut_radii(items, m, T_tcp, np.asarray(task.home))
     scn = scene if scene is not None else Scene(T_world_base=task.T_world_base)
