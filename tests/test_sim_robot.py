@@ -10,7 +10,7 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo is first imported
 pytest.importorskip("mujoco")
 
-from urctl.backends.base import GRIPPER, NO_TOOL, PEN, Robot, SupportsNativeJointMoves
+from urctl.backends.base import GRIPPER, NO_TOOL, PEN, Cube, Robot, SupportsNativeJointMoves
 from urctl.backends.sim import SimRobot
 from urctl.backends.sim._testing import ik_numeric, move, quintic_path
 from urctl.errors import BackendError, InvalidInputError, JointLimitError
@@ -131,7 +131,7 @@ def test_self_and_object_contacts_are_counted():
     assert robot.collisions()["robot_self"] > 0, robot.collision_pairs()
     other = SimRobot(tool=NO_TOOL)
     T = fk(other.model, other.q())  # a cube where the flange is
-    other.add_cube(T, size=0.05)
+    other.add_cube(T, Cube(size=0.05))
     other.servo(other.q())
     assert other.collisions()["robot_object"] > 0
 

@@ -10,7 +10,7 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo is first imported
 pytest.importorskip("mujoco")
 
-from urctl.backends.base import GRIPPER, PEN
+from urctl.backends.base import GRIPPER, PEN, Cube
 from urctl.backends.sim import SimRobot
 from urctl.backends.sim._testing import ik_numeric, move
 from urctl.kinematics.fk import fk
@@ -37,7 +37,7 @@ def test_gripper_picks_lifts_moves_and_releases_a_cube():
     robot = SimRobot(tool=GRIPPER)
     T_cube = np.eye(4)
     T_cube[:3, 3] = (-0.5, -0.1, 0.02)  # resting on the table (world z = 0, base at origin)
-    robot.add_cube(T_cube, size=0.04)
+    robot.add_cube(T_cube, Cube(size=0.04))
     q_above = _ik(robot, [-0.5, -0.1, 0.12], DEFAULT_Q0)
     q_grasp = _ik(robot, [-0.5, -0.1, 0.02], q_above)
     q_over = _ik(robot, [-0.5, 0.05, 0.12], q_above)

@@ -46,6 +46,7 @@ __all__ = [
     "PEN",
     "SPEED_CHECK_SLACK",
     "VIEWS",
+    "Cube",
     "Framing",
     "RemoteRobot",
     "Robot",
@@ -67,6 +68,17 @@ __all__ = [
 #: carry encoder noise (~1e-5 rad). The real robot's stream and the simulator preview of a
 #: run for it check with the same slack.
 SPEED_CHECK_SLACK = 0.02
+
+
+@dataclass(frozen=True)
+class Cube:
+    """A free cube to pick (:meth:`SupportsObjects.add_cube`): edge ``size`` (m), ``mass``
+    (kg), its ``name`` and colour ``rgba``. The defaults are the pick-and-place's cube."""
+
+    size: float = 0.04
+    mass: float = 0.06
+    name: str = "cube"
+    rgba: tuple[float, float, float, float] = (0.85, 0.2, 0.15, 1.0)
 
 
 @dataclass(frozen=True)
@@ -181,15 +193,9 @@ class SupportsContacts(Protocol):
 class SupportsObjects(Protocol):
     """A backend that can place free cubes to pick (the simulation)."""
 
-    def add_cube(
-        self,
-        T_base_cube: ArrayLike,
-        size: float = 0.04,
-        name: str = "cube",
-        mass: float = 0.06,
-        rgba: tuple[float, float, float, float] = (0.85, 0.2, 0.15, 1.0),
-    ) -> None:
-        """Add a cube with its centre at ``T_base_cube`` (4x4, m, base frame)."""
+    def add_cube(self, T_base_cube: ArrayLike, cube: Cube | None = None) -> None:
+        """Add ``cube`` (default :class:`Cube`) with its centre at ``T_base_cube`` (4x4, m,
+        base frame)."""
         ...
 
     def object_pose(self, name: str = "cube") -> NDArray[np.float64]:

@@ -32,6 +32,7 @@ from urctl.models import URModel
 if TYPE_CHECKING:
     from collections.abc import Iterable
 
+    from urctl.backends.base import Cube
     from urctl.backends.records import PenTrace, TrackingLog
     from urctl.collision.scene import Obstacle, Scene
 
@@ -50,15 +51,8 @@ class _ForwardContacts(_Inner):
 
 
 class _ForwardObjects(_Inner):
-    def add_cube(
-        self,
-        T_base_cube: ArrayLike,
-        size: float = 0.04,
-        name: str = "cube",
-        mass: float = 0.06,
-        rgba: tuple[float, float, float, float] = (0.85, 0.2, 0.15, 1.0),
-    ) -> None:
-        self.inner.add_cube(T_base_cube, size, name, mass, rgba)
+    def add_cube(self, T_base_cube: ArrayLike, cube: Cube | None = None) -> None:
+        self.inner.add_cube(T_base_cube, cube)
 
     def object_pose(self, name: str = "cube") -> Array:
         return np.asarray(self.inner.object_pose(name))

@@ -87,9 +87,8 @@ def build_controller(
         if backend != "sim":
             raise InvalidInputError("a cube needs the sim backend")
         from urctl.se3 import pose_from_vector
-        from urctl.tasks.pick_place import CUBE_MASS_KG, CUBE_SIZE
 
-        robot.add_cube(pose_from_vector(cube), size=CUBE_SIZE, mass=CUBE_MASS_KG)
+        robot.add_cube(pose_from_vector(cube))  # the pick-and-place's cube
     if paper is not None:
         if backend != "sim":
             raise InvalidInputError("a paper sheet needs the sim backend")

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urctl import se3
-from urctl.backends.base import GRIPPER, Robot, SupportsContacts, SupportsObjects, Tool
+from urctl.backends.base import GRIPPER, Cube, Robot, SupportsContacts, SupportsObjects, Tool
 from urctl.collision import DEFAULT_MARGINS, HeldObject, Margins, Scene
 from urctl.control.carry import sim_grip_creep_s
 from urctl.control.loop import Controller, ControllerConfig, MoveResult, Observer
@@ -73,7 +73,7 @@ __all__ = [
 #: Approach height above the pick and place frames (m), along world z.
 DEFAULT_Z_OFFSET_M = 0.15
 #: Edge of the simulated cube (m); the grasp frame is its centre.
-CUBE_SIZE = 0.04
+CUBE_SIZE = Cube().size
 #: Gripper dwell after closing/opening (s) in the step-by-step sequence (``blend=False``).
 GRIP_DWELL_S = 0.4
 #: Time the gripper gets to close / open in the blended sequence (s), counting the backend's
@@ -93,8 +93,8 @@ MIN_DOWNWARD_COS = 0.0
 #: 20 mm above the cube's top at the raised frame, and the straight last
 #: ``STRAIGHT_APPROACH_M`` of the approach.
 APPROACH_HEIGHTS_M = (0.12, 0.10, 0.08, 0.06, 0.05)
-#: Mass of the simulated cube (kg; the simulation's default, ``SimRobot.add_cube``).
-CUBE_MASS_KG = 0.06
+#: Mass of the simulated cube (kg).
+CUBE_MASS_KG = Cube().mass
 #: Friction coefficient of the gripper's pads on the object (the simulation's pad geoms,
 #: ``backends/sim/scene.py``: 1.2; MuJoCo takes the larger of the pad's and the cube's 1.0).
 PAD_FRICTION = 1.2
@@ -496,7 +496,7 @@ class _PickPlaceRun:
         )
         if self.has_object:
             cube = task.start.copy()
-            robot.add_cube(cube, size=CUBE_SIZE, mass=CUBE_MASS_KG)  # type: ignore[attr-defined]
+            robot.add_cube(cube)  # type: ignore[attr-defined]
         self.results: list[MoveResult] = []
         self.rows: list[dict[str, Any]] = []
         self.wall0 = time.perf_counter()

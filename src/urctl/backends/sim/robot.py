@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
-from urctl.backends.base import NO_TOOL, Framing, RobotEvent, Tool, check_servo_target
+from urctl.backends.base import NO_TOOL, Cube, Framing, RobotEvent, Tool, check_servo_target
 from urctl.backends.sim._mj import mujoco
 from urctl.backends.sim.contacts import COLLISION_KINDS, ContactMonitor
 from urctl.backends.sim.pen import PenRecorder, PenTrace
@@ -403,21 +403,17 @@ class SimRobot:
         T[:3, 3] = self._d.site_xpos[site]
         return T
 
-    def add_cube(
-        self,
-        T_base_cube: ArrayLike,
-        size: float = 0.04,
-        name: str = "cube",
-        mass: float = 0.06,
-        rgba: tuple[float, float, float, float] = (0.85, 0.2, 0.15, 1.0),
-    ) -> None:
-        """Add a free cube with its centre at ``T_base_cube`` (4x4, m, base frame).
+    def add_cube(self, T_base_cube: ArrayLike, cube: Cube | None = None) -> None:
+        """Add a free ``cube`` (default :class:`~urctl.backends.base.Cube`) with its centre at
+        ``T_base_cube`` (4x4, m, base frame).
 
-        ``size`` is the edge length (m, 1-20 cm), ``mass`` in kg. To rest on the table its
+        Its edge ``size`` is 1-20 cm, its ``mass`` 0.001-10 kg. To rest on the table its
         centre must be ``size / 2`` above the world plane ``z = 0``. Rebuilds the scene.
         """
         self._check_open()
         T = _as_pose(T_base_cube, "T_base_cube")
+        c = cube or Cube()
+        size, mass, name, rgba = c.size, c.mass, c.name, c.rgba
         if not (0.01 <= size <= 0.2) or not (0.001 <= mass <= 10.0):
             raise InvalidInputError(
                 f"cube size must be 0.01-0.2 m and mass 0.001-10 kg; got {size}, {mass}"
@@ -432,8 +428,7 @@ class SimRobot:
                 f"the cube would be {-(T_world[2, 3] - size / 2) * 1000:.1f} mm inside the table; "
                 f"put its centre at least size/2 = {size / 2} m above world z = 0"
             )
-        rgba_f = tuple(float(c) for c in rgba)
-        self._cubes[name] = CubeSpec(name, T_world, float(size), float(mass), rgba_f)
+        self._cubes[name] = CubeSpec(T_world, c)
         self._scene.add_cube(self._cubes[name])
         self._build()
 

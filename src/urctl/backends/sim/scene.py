@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.backends.base import Cube
 from urctl.backends.sim._mj import mujoco
 from urctl.backends.sim.arm import (
     ARM_JOINTS,
@@ -74,14 +75,10 @@ _G = mujoco.mjtGeom
 
 @dataclass(frozen=True)
 class CubeSpec:
-    """A free cube: ``name``, centre pose in world ``T_world_cube`` (4x4), edge ``size`` (m),
-    ``mass`` (kg), ``rgba``."""
+    """A free cube placed: its centre pose in world ``T_world_cube`` (4x4) and what it is."""
 
-    name: str
     T_world_cube: Array
-    size: float = 0.04
-    mass: float = 0.06
-    rgba: tuple[float, ...] = (0.85, 0.2, 0.15, 1.0)
+    cube: Cube
 
 
 @dataclass(frozen=True)
@@ -341,15 +338,15 @@ class SimScene:
 
     def add_cube(self, c: CubeSpec) -> None:
         """A free cube (freejoint ``cube/<name>``, geom ``cube/<name>``)."""
-        h = c.size / 2
-        body = self.spec.worldbody.add_body(name=f"cube/{c.name}", **pose_kwargs(c.T_world_cube))
-        body.add_freejoint(name=f"cube/{c.name}")
+        cube, h = c.cube, c.cube.size / 2
+        body = self.spec.worldbody.add_body(name=f"cube/{cube.name}", **pose_kwargs(c.T_world_cube))
+        body.add_freejoint(name=f"cube/{cube.name}")
         body.add_geom(
-            name=f"cube/{c.name}",
+            name=f"cube/{cube.name}",
             type=_G.mjGEOM_BOX,
             size=[h, h, h],
-            mass=c.mass,
-            rgba=list(c.rgba),
+            mass=cube.mass,
+            rgba=[float(v) for v in cube.rgba],
             friction=[1.0, 0.01, 0.001],
             condim=4,
             solref=list(OBJECT_SOLREF),
