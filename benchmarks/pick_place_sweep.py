@@ -127,7 +127,7 @@ def run_one(
     pngs: list[str] = []
     try:
         if video is not None:
-            robot.start_video(video, fps=30.0)  # type: ignore[attr-defined]
+            robot.start_video(video)  # type: ignore[attr-defined]
         snaps = dict(frames_at or {})
 
         def observer(t: float, *_: Any) -> None:

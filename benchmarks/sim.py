@@ -31,7 +31,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
-from urctl.backends.base import GRIPPER, NO_TOOL, PEN
+from urctl.backends.base import GRIPPER, NO_TOOL, PEN, Video
 from urctl.backends.sim import SimRobot
 from urctl.backends.sim._testing import quintic_path
 from urctl.models import DEFAULT_HOME as DEFAULT_Q0
@@ -70,7 +70,7 @@ def run_case(case: dict, repeat: int) -> dict:
             tmp = Path(tempfile.mkdtemp()) / "bench.mp4"
             w, h = case["video"]
             t0, c0 = time.perf_counter(), time.process_time()
-            robot.start_video(tmp, fps=30, width=w, height=h)
+            robot.start_video(tmp, Video(fps=30, width=w, height=h))
         else:
             t0, c0 = time.perf_counter(), time.process_time()
         for q in path:

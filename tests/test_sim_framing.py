@@ -214,7 +214,7 @@ def test_auto_camera_keeps_a_drawing_and_its_paper_in_view(tmp_path, capsys):
 
 @pytest.mark.parametrize("view", ["auto", "front", "side", "top", "iso"])
 def test_every_view_frames_the_task_points(tmp_path, view):
-    from urctl.backends.base import GRIPPER, Framing
+    from urctl.backends.base import GRIPPER, Framing, Video
     from urctl.backends.sim import SimRobot
 
     pick, place = (-0.45, 0.25, 0.02), (0.40, 0.30, 0.02)
@@ -222,10 +222,7 @@ def test_every_view_frames_the_task_points(tmp_path, view):
     try:
         robot.start_video(
             tmp_path / "v.mp4",
-            fps=10,
-            width=320,
-            height=240,
-            camera=Framing.of(view, [pick, place]),
+            Video(fps=10, width=320, height=240, camera=Framing.of(view, [pick, place])),
         )
         for _ in range(60):
             robot.servo(robot.q())

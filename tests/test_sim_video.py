@@ -11,7 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo is first imported
 pytest.importorskip("mujoco")
 imageio = pytest.importorskip("imageio.v2")
 
-from urctl.backends.base import GRIPPER  # noqa: E402
+from urctl.backends.base import GRIPPER, Video  # noqa: E402
 from urctl.backends.sim import SimRobot  # noqa: E402
 from urctl.backends.sim._testing import move  # noqa: E402
 from urctl.errors import InvalidInputError  # noqa: E402
@@ -26,7 +26,7 @@ def test_mp4_is_valid_and_shows_motion(tmp_path):
     T[:3, 3] = (-0.5, -0.1, 0.02)
     robot.add_cube(T)
     path = tmp_path / "run.mp4"
-    robot.start_video(path, fps=20, width=320, height=240)
+    robot.start_video(path, Video(fps=20, width=320, height=240))
     move(robot, DEFAULT_Q0 + np.array([1.0, 0.3, -0.4, 0.3, 0.5, 1.0]), duration=1.0)
     assert robot.stop_video() == path
     assert path.stat().st_size > 1000
@@ -59,7 +59,7 @@ def test_png_and_cameras(tmp_path):
 def test_video_survives_a_scene_rebuild(tmp_path):
     robot = SimRobot()
     path = tmp_path / "rebuild.mp4"
-    robot.start_video(path, fps=10, width=160, height=128)
+    robot.start_video(path, Video(fps=10, width=160, height=128))
     for _ in range(50):
         robot.servo(robot.q())
     T = np.eye(4)

@@ -60,6 +60,7 @@ __all__ = [
     "SupportsTracking",
     "SupportsVideo",
     "Tool",
+    "Video",
     "check_servo_target",
 ]
 
@@ -262,20 +263,24 @@ class Framing:
             )
 
 
+@dataclass(frozen=True)
+class Video:
+    """How a video is recorded (:meth:`SupportsVideo.start_video`): ``fps`` frames per
+    second of robot time, ``width`` x ``height`` pixels, from the scene camera ``camera``
+    (``"overview"``, ``"top"``) or from one that frames what a :class:`Framing` names."""
+
+    fps: float = 30.0
+    width: int = 640
+    height: int = 480
+    camera: str | Framing = "overview"
+
+
 @runtime_checkable
 class SupportsVideo(Protocol):
     """A backend that renders its run to a video file (the simulation)."""
 
-    def start_video(
-        self,
-        path: str | Path,
-        fps: float = 30.0,
-        width: int = 640,
-        height: int = 480,
-        camera: str | Framing = "overview",
-    ) -> None:
-        """Start recording an MP4 at ``path`` from the scene camera ``camera``, or from a
-        camera that frames what a :class:`Framing` names."""
+    def start_video(self, path: str | Path, video: Video | None = None) -> None:
+        """Start recording an MP4 at ``path`` as ``video`` says (default :class:`Video`)."""
         ...
 
     def stop_video(self) -> Path | None:

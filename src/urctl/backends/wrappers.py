@@ -32,7 +32,7 @@ from urctl.models import URModel
 if TYPE_CHECKING:
     from collections.abc import Iterable
 
-    from urctl.backends.base import Cube
+    from urctl.backends.base import Cube, Video
     from urctl.backends.records import PenTrace, TrackingLog
     from urctl.collision.scene import Obstacle, Scene
 
@@ -74,15 +74,8 @@ class _ForwardObstacles(_Inner):
 
 
 class _ForwardVideo(_Inner):
-    def start_video(
-        self,
-        path: str | Path,
-        fps: float = 30.0,
-        width: int = 640,
-        height: int = 480,
-        camera: str = "overview",
-    ) -> None:
-        self.inner.start_video(path, fps, width, height, camera)
+    def start_video(self, path: str | Path, video: Video | None = None) -> None:
+        self.inner.start_video(path, video)
 
     def stop_video(self) -> Path | None:
         return self.inner.stop_video()  # type: ignore[no-any-return]

@@ -13,7 +13,7 @@ import time
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
-from urctl.backends.base import Framing, SupportsVideo
+from urctl.backends.base import Framing, SupportsVideo, Video
 from urctl.errors import InvalidInputError
 from urctl.models import URModel
 from urctl.runs.options import RunOptions
@@ -141,7 +141,7 @@ def maybe_video(
         return
     if not isinstance(robot, SupportsVideo):
         raise InvalidInputError("--video needs the sim backend (--backend sim)")
-    robot.start_video(path, camera=framing or "overview")
+    robot.start_video(path, Video(camera=framing or "overview"))
     try:
         yield path
     finally:

@@ -47,7 +47,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
-from urctl.backends.base import NO_TOOL, Cube, Framing, RobotEvent, Tool, check_servo_target
+from urctl.backends.base import (
+    NO_TOOL,
+    Cube,
+    RobotEvent,
+    Tool,
+    Video,
+    check_servo_target,
+)
 from urctl.backends.sim._mj import mujoco
 from urctl.backends.sim.contacts import COLLISION_KINDS, ContactMonitor
 from urctl.backends.sim.pen import PenRecorder, PenTrace
@@ -526,15 +533,9 @@ class SimRobot:
         return self._pen.ink_segments(self._papers)
 
     # ------------------------------------------------------------------ video
-    def start_video(
-        self,
-        path: str | Path,
-        fps: float = 30.0,
-        width: int = 640,
-        height: int = 480,
-        camera: str | Framing = "overview",
-    ) -> None:
-        """Record an MP4 (H.264) from ``camera``: ``"overview"``, ``"top"`` or a ``Framing``.
+    def start_video(self, path: str | Path, video: Video | None = None) -> None:
+        """Record an MP4 (H.264) as ``video`` says (default :class:`~urctl.backends.base.Video`:
+        30 fps, 640 x 480, the ``"overview"`` camera; or ``"top"``, or a ``Framing``).
 
         Frames are rendered offscreen (``MUJOCO_GL=egl``) every ``1 / fps`` s of robot time,
         starting now; :meth:`stop_video` (or :meth:`close`) finishes the file.
@@ -544,7 +545,7 @@ class SimRobot:
 
         if self._video is not None:
             raise BackendError("a video is already recording; call stop_video() first")
-        self._video = VideoRecorder(self._m, Path(path), fps, width, height, camera, self._scene)
+        self._video = VideoRecorder(self._m, Path(path), video or Video(), self._scene)
         self._video.capture(self._d, self.time, self._ink_segments())
 
     def stop_video(self) -> Path | None:

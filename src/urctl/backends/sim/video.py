@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.backends.base import Framing
+from urctl.backends.base import Framing, Video
 from urctl.backends.sim._mj import mujoco
 from urctl.errors import BackendError, InvalidInputError, OptionalDependencyError
 
@@ -192,16 +192,8 @@ class VideoRecorder:
         scene: the simulation's scene (for a framing).
     """
 
-    def __init__(
-        self,
-        model: Any,
-        path: Path,
-        fps: float,
-        width: int,
-        height: int,
-        camera: str | Framing,
-        scene: Any = None,
-    ):
+    def __init__(self, model: Any, path: Path, video: Video, scene: Any = None):
+        fps, width, height, camera = video.fps, video.width, video.height, video.camera
         if not (1.0 <= float(fps) <= 120.0):
             raise InvalidInputError(f"fps must be 1-120, got {fps}")
         width = int(-(-int(width) // 16) * 16)
