@@ -121,17 +121,12 @@ def _params(opts: RunOptions) -> ControlParams:
     return ControlParams(speed_fraction=opts.speed_fraction, tol_p=TOL_P_M, tol_r=TOL_R)
 
 
-def approach_for(job: PickPlaceJob, opts: RunOptions) -> tuple[PickPlaceTask, list[str]]:
+def approach_for(job: PickPlaceJob) -> tuple[PickPlaceTask, list[str]]:
     """The job's task with the approach heights its run takes, and why a side was lowered
     (:func:`~urctl.tasks.pick_place.approach_on_ideal_arm`); raises when no approach is
     clear, before any folder or robot exists."""
-    return approach_on_ideal_arm(
-        job.task(),
-        job.model,
-        job.method,
-        _params(opts),
-        PickPlaceOptions(scene=job.scene, margins=job.margins),
-    )
+    options = PickPlaceOptions(scene=job.scene, margins=job.margins)
+    return approach_on_ideal_arm(job.task(), job.model, job.method, options)
 
 
 def pick_place_once(
@@ -151,7 +146,7 @@ def pick_place_once(
     params = _params(opts)
     q0 = job.q_home if q_start is None else q_start
     # the frames every part of the run shows and takes
-    task, notes = approach or approach_for(job, opts)
+    task, notes = approach or approach_for(job)
     with RunSession.open(opts, out, job.model, q0, tool=tool, scene=job.scene) as run:
         robot, logger = run.robot, run.logger
         run.preview(
@@ -217,7 +212,7 @@ def run_pick_place_job(
     if opts.dry_run and opts.backend == "rtde":  # the real run starts where the robot is
         q_start = read_robot_joints(opts, job.model)
     opts = opts.for_dry_run()
-    chosen = approach_for(job, opts)  # bad frames leave no folder behind
+    chosen = approach_for(job)  # bad frames leave no folder behind
     out = run_folder(opts.out, "pick-place", dry_run=opts.dry_run)
     report = pick_place_once(job, opts, out, progress=progress, q_start=q_start, approach=chosen)
     if report["success"]:

@@ -348,22 +348,29 @@ def choose_approach(task: PickPlaceTask, controller: Controller) -> tuple[PickPl
 
 
 def approach_on_ideal_arm(
-    task: PickPlaceTask,
-    model: Any,
-    method: str,
-    params: ControlParams | None = None,
-    options: PickPlaceOptions | None = None,
+    task: PickPlaceTask, model: Any, method: str, options: PickPlaceOptions
 ) -> tuple[PickPlaceTask, list[str]]:
     """:func:`choose_approach` on the ideal (kinematic) arm at ``task.home``, before a run:
     the frames the run will take, for its viewer, video and program."""
     from urctl.backends.kinematic import KinematicRobot
 
-    opt = options or PickPlaceOptions()
     robot = KinematicRobot(model, q0=task.home, tool=task.tool, T_world_base=task.T_world_base)
+    return choose_approach(task, _controller(robot, task, method, ControlParams(), options))
+
+
+def _controller(
+    robot: Robot, task: PickPlaceTask, method: str, params: ControlParams, opt: PickPlaceOptions
+) -> Controller:
+    """The controller a pick-and-place runs on: the task's tool and base, the options'
+    observer, scene and margins."""
     config = ControllerConfig(
-        tool=task.tool, T_world_base=task.T_world_base, scene=opt.scene, margins=opt.margins
+        tool=task.tool,
+        T_world_base=task.T_world_base,
+        observer=opt.observer,
+        scene=opt.scene,
+        margins=opt.margins,
     )
-    return choose_approach(task, Controller(robot, method, params or ControlParams(), config))
+    return Controller(robot, method, params, config=config)
 
 
 def _heights_below(z_offset: float) -> list[float]:
@@ -465,17 +472,9 @@ def run_pick_place(
     until the grip's predicted creep is within :data:`SLIP_BUDGET_M`). ``blend=False``: the step-by-step sequence, a
     stop at every waypoint, straight moves at ``params.cart_speed``, ``GRIP_DWELL_S``
     dwells. ``options.margins``: the safety margins the controller and its planner keep."""
-    params = params or ControlParams()
     opt = options or PickPlaceOptions()
     robot.set_tool(task.tool)
-    config = ControllerConfig(
-        tool=task.tool,
-        T_world_base=task.T_world_base,
-        observer=opt.observer,
-        scene=opt.scene,
-        margins=opt.margins,
-    )
-    ctl = Controller(robot, method, params, config=config)
+    ctl = _controller(robot, task, method, params or ControlParams(), opt)
     task, notes = choose_approach(task, ctl)
     run = _PickPlaceRun(ctl, task, opt)
     run.run(plan_waypoints(task, robot.model))
