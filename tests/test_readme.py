@@ -2,10 +2,12 @@
 
 Every line starting with ``urctl`` in a fenced ``sh`` block of README.md is a test case, so
 a command added to the README is picked up without touching this file. Each runs in a
-fresh folder that looks like a clone of the repository (its top-level files linked in), after
-the README's TOML examples are written there under the name their first comment line gives
-(``# task.toml: ...``), and after the README command that writes a run folder another
-command needs (``--out runs/smiley`` before ``draw --resume runs/smiley``).
+fresh folder that looks like a clone of the repository (its top-level files linked in: the
+README's TOML examples ship as ``examples/*.toml``, and :func:`test_the_toml_examples_are_the_shipped_files`
+keeps them equal), and after the README command that writes a run folder another command needs
+(``--out runs/smiley`` before ``draw --resume runs/smiley``). Every file a command reads ships
+with the repository or is written by an earlier README line
+(:func:`test_every_file_a_command_reads_ships_or_an_earlier_line_writes_it`).
 
 How a command runs (see :func:`variants`):
 
@@ -130,12 +132,13 @@ def readme_commands(text: str | None = None) -> list[Command]:
 
 
 def toml_files(text: str | None = None) -> dict[str, str]:
-    """The README's TOML examples whose first comment line names a file (``# wall.toml``)."""
+    """The README's TOML examples whose first comment line names a file
+    (``# examples/wall.toml``)."""
     text = README.read_text(encoding="utf-8") if text is None else text
     files = {}
     for m in re.finditer(r"^[ \t]*```toml\n(.*?)^[ \t]*```", text, flags=re.S | re.M):
         body = "\n".join(ln.strip() for ln in m.group(1).splitlines()) + "\n"
-        name = re.match(r"#\s*([\w.-]+\.toml)\b", body)
+        name = re.match(r"#\s*([\w./-]+\.toml)\b", body)
         if name:
             files[name.group(1)] = body
     return files
@@ -230,14 +233,12 @@ def _free_port() -> int:
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder that looks like a fresh clone: the repository's top-level entries linked in
-    (runs/, build/ and caches left out), and the README's named TOML examples written."""
+    (runs/, build/ and caches left out); nothing is written into it beforehand."""
     d = tmp_path_factory.mktemp("clone")
     skip = {".git", ".venv", "runs", "build", ".pytest_cache", ".mypy_cache", ".ruff_cache"}
     for p in ROOT.iterdir():
         if p.name not in skip and not p.name.endswith(".egg-info"):
             (d / p.name).symlink_to(p)
-    for name, body in toml_files().items():
-        (d / name).write_text(body, encoding="utf-8")
     return d
 
 
@@ -328,7 +329,8 @@ def _check(v: Variant, code: int, out: str, err: str) -> None:
         if v.command.sub == "move":
             assert doc["converged"] is True, where
         return
-    key = EXPECT.get(v.command.sub)
+    # a plan written as a program (--urscript) says what it wrote instead of running it
+    key = r"wrote \S+\.script" if "--urscript" in v.argv else EXPECT.get(v.command.sub)
     if key is not None:
         assert re.search(key, out + err), f"{where}: no line matching {key!r} in:\n{out[-2000:]}"
     else:
@@ -392,6 +394,8 @@ def test_extraction_reads_sh_blocks_only_and_strips_comments() -> None:
     ]
     assert cmds[0].lineno == 2
     assert toml_files(text) == {"wall.toml": "# wall.toml\n[[obstacles]]\n"}
+    named = "```toml\n# examples/wall.toml\n[[obstacles]]\n```\n"
+    assert list(toml_files(named)) == ["examples/wall.toml"]
 
 
 def test_variants_classify_backend_robot_and_serving_commands() -> None:
@@ -413,3 +417,75 @@ def test_variants_classify_backend_robot_and_serving_commands() -> None:
     assert v("urctl pick-place --task task.toml") == [("run", True, ())]
     assert v("urctl draw x.png --plan-only") == [("run", False, ())]
     assert v("urctl move --to=-0.4,0.3,0.2,3.14,0,0 --keep-viewer")[0][0] == "serve"
+
+
+def test_the_toml_examples_are_the_shipped_files() -> None:
+    """Each named TOML example of the README is a file of the repository, word for word
+    (its comments included), so the README's commands can read it as they are written."""
+    files = toml_files()
+    assert set(files) == {"examples/task.toml", "examples/wall.toml"}
+    for name, body in files.items():
+        shipped = (ROOT / name).read_text(encoding="utf-8")
+        assert [ln.strip() for ln in shipped.splitlines()] == body.splitlines(), name
+
+
+#: Options whose value is a file or folder a command reads, and those it writes.
+READS = ("--task", "--scene", "--calibration", "--resume", "--from-conf", "--paper-file")
+WRITES = ("--save", "--strokes-out", "--svg-out", "--out", "--urscript", "--json-out")
+
+
+def _reads(cmd: Command) -> list[str]:
+    """The files and folders ``cmd`` reads: its reading options' values, and the image of
+    ``draw`` and the task or plan file of ``export`` (their first positional argument)."""
+    out = [v for o in READS if (v := _value(cmd.argv, o)) is not None]
+    if cmd.sub in ("draw", "export"):
+        args = list(cmd.argv[2:])
+        i = 0
+        while i < len(args):
+            a = args[i]
+            if a.startswith("-"):
+                # an option with a value (not a flag) skips it; "--x=v" carries its own
+                flag = "=" in a or a in _flags(cmd.sub)
+                i += 1 if flag else 2
+                continue
+            out.append(a)
+            break
+    return out
+
+
+def _flags(sub: str) -> set[str]:
+    """The options of ``sub`` that take no value."""
+    from urctl.cli.main import build_parser
+
+    parser = build_parser()
+    for a in parser._actions:
+        if hasattr(a, "choices") and isinstance(a.choices, dict) and sub in a.choices:
+            return {
+                o
+                for act in a.choices[sub]._actions
+                if act.nargs == 0
+                for o in act.option_strings
+            }
+    return set()
+
+
+def test_every_file_a_command_reads_ships_or_an_earlier_line_writes_it() -> None:
+    """"Each line runs as written from a clone": every input a README command names is in
+    the repository, or an earlier README line writes it (issue 24)."""
+    made: set[str] = set()
+    missing = []
+    for cmd in readme_commands():
+        for path in _reads(cmd):
+            if not ((ROOT / path).exists() or path in made):
+                missing.append(f"README line {cmd.lineno}: {path}")
+        made.update(v for o in WRITES if (v := _value(cmd.argv, o)) is not None)
+    assert not missing, missing
+
+
+def test_the_input_check_sees_a_missing_file() -> None:
+    """The check above finds what it is for: a task file nobody ships or writes."""
+    cmd = Command(1, "", ("urctl", "pick-place", "--task", "nowhere.toml"))
+    assert _reads(cmd) == ["nowhere.toml"]
+    draw = Command(2, "", ("urctl", "draw", "--paper", "a4", "--plan-only", "pic.png"))
+    assert _reads(draw) == ["pic.png"]
+    assert not (ROOT / "nowhere.toml").exists() and not (ROOT / "pic.png").exists()

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.errors import InvalidInputError, UrctlError
+from urctl.errors import BackendError, InvalidInputError, UrctlError
 from urctl.kinematics.fk import fk
 from urctl.models import URModel
 from urctl.se3 import pose_to_vector
@@ -319,7 +319,10 @@ def send_program(text: str, host: str, port: int = 30002, timeout_s: float = 5.0
             except OSError:
                 pass
     except OSError as exc:
-        raise UrctlError(f"cannot send the program to {host}:{port}: {exc}") from None
+        raise BackendError(
+            f"cannot send the program to {host}:{port}: {exc}; check that the controller is on "
+            "and reachable, and that its script port is open"
+        ) from None
 
 
 def _program_state(host: str, timeout_s: float) -> str:
