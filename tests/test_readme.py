@@ -461,16 +461,13 @@ def _flags(sub: str) -> set[str]:
     for a in parser._actions:
         if hasattr(a, "choices") and isinstance(a.choices, dict) and sub in a.choices:
             return {
-                o
-                for act in a.choices[sub]._actions
-                if act.nargs == 0
-                for o in act.option_strings
+                o for act in a.choices[sub]._actions if act.nargs == 0 for o in act.option_strings
             }
     return set()
 
 
 def test_every_file_a_command_reads_ships_or_an_earlier_line_writes_it() -> None:
-    """"Each line runs as written from a clone": every input a README command names is in
+    """ "Each line runs as written from a clone": every input a README command names is in
     the repository, or an earlier README line writes it (issue 24)."""
     made: set[str] = set()
     missing = []
@@ -489,3 +486,67 @@ def test_the_input_check_sees_a_missing_file() -> None:
     draw = Command(2, "", ("urctl", "draw", "--paper", "a4", "--plan-only", "pic.png"))
     assert _reads(draw) == ["pic.png"]
     assert not (ROOT / "nowhere.toml").exists() and not (ROOT / "pic.png").exists()
+
+
+def _served_sim_block() -> list[Command]:
+    """The README's walkthrough of a served simulation: the ``urctl controller ... &`` line
+    and the commands after it in the same block."""
+    cmds = readme_commands()
+    start = next(
+        i
+        for i, c in enumerate(cmds)
+        if c.sub == "controller"
+        and "--backend" in c.argv
+        and "&" in c.argv
+        and _value(c.argv, "--backend") == "sim"
+    )
+    block = [cmds[start]]
+    for c in cmds[start + 1 :]:
+        if c.lineno != block[-1].lineno + 1:
+            break
+        block.append(c)
+    return block
+
+
+@pytest.mark.slow
+def test_the_served_simulation_keeps_its_pose(clone: Path) -> None:
+    """The README's served simulation keeps the arm where the last command left it: after
+    its two ``move --by 0,0,-0.05`` lines the TCP is 10 cm below home (issue 24: "a
+    simulated robot that keeps its pose between commands"). The lines run as written but on
+    an address of their own (parallel tests may serve on the README's)."""
+    block = _served_sim_block()
+    assert [c.sub for c in block] == ["controller", "move", "move", "pose"]
+    readme_host = _value(block[0].argv, "--host")
+    host = f"127.{os.getpid() % 200 + 20}.{time.time_ns() % 200 + 20}.3"
+    server_argv = tuple(a.replace(readme_host, host) for a in block[0].argv if a != "&")
+    env = _env()
+    server = subprocess.Popen(
+        [sys.executable, "-c", _RUN_URCTL, *server_argv[1:]],
+        cwd=clone,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        first = server.stdout.readline() if server.stdout else ""
+        assert host in first, first
+        zs = []
+        for c in [block[3], *block[1:]]:  # the pose at home first, then the README's order
+            argv = tuple(a.replace(readme_host, host) for a in c.argv)
+            res = _run(argv, clone, FAST_TIMEOUT_S)
+            assert res.returncode == 0, res.stdout + res.stderr
+            if c.sub == "pose":
+                m = re.search(
+                    r"tcp_pose \(m, rad\)\s*=\s*([-\d.]+),([-\d.]+),([-\d.]+)", res.stdout
+                )
+                assert m, res.stdout
+                zs.append(float(m.group(3)))
+        # 10 cm lower, within the moves' 0.1 mm tolerance and the reading's 1e-6 m rounding
+        assert zs[1] == pytest.approx(zs[0] - 0.10, abs=2e-4), zs
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            server.kill()
