@@ -240,3 +240,44 @@ def test_every_view_frames_the_task_points(tmp_path, view):
         )
         assert np.all(z > 0)
         _assert_inside(px, 320, 240)
+
+
+_CAMERA_SCENE = (
+    '[[obstacles]]\ntype = "box"\ncenter = [-0.45, 0.08, 0.15]\nsize = [0.3, 0.04, 0.3]\n\n'
+    '[[cameras]]\nname = "door"\neye = [-1.2, -0.9, 0.7]\ntarget = [-0.3, 0.1, 0.2]\n'
+)
+
+
+def test_an_unknown_camera_is_refused_before_the_run_naming_every_choice(tmp_path, capsys):
+    scene = tmp_path / "cam.toml"
+    scene.write_text(_CAMERA_SCENE)
+    out = tmp_path / "move"
+    code = main(
+        ["move", "--to=-0.45,0.30,0.10,3.14159,0,0", "--backend", "kinematic", "--scene",
+         str(scene), "--camera", "window", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 2
+    assert capsys.readouterr().err == (
+        "urctl: error: unknown camera 'window'; choose auto, front, side, top, iso, overview "
+        "(the simulation's fixed camera) or a [[cameras]] name of the --scene file (door)\n"
+    )
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_named_scene_camera_records_the_video(tmp_path, capsys):
+    """``--camera door`` films from the scene file's camera: the run's video has its frames,
+    and no framing track (the camera stands still)."""
+    scene = tmp_path / "cam.toml"
+    scene.write_text(_CAMERA_SCENE)
+    out = tmp_path / "move"
+    code = main(
+        ["move", "--to=-0.45,0.30,0.10,3.14159,0,0", "--method", "ik", "--scene", str(scene),
+         "--video", "--camera", "door", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    import imageio.v3 as iio
+
+    frames = iio.imread(out / "video.mp4", index=None)
+    assert frames.shape[0] > 10 and frames.shape[1:] == (480, 640, 3)
+    assert not (out / "video.camera.json").exists()

@@ -141,3 +141,35 @@ def test_the_ur5_collides_as_the_checkers_convex_pieces():
             X = world(mesh.id)
             out = np.min([np.max(X @ e[:, :3].T + e[:, 3], axis=1) for e in eqs], axis=0)
             assert out.max() < 1e-6, (link, float(out.max()))  # same float32 rounding
+
+
+def test_a_scene_camera_sits_at_its_eye_and_looks_at_its_target():
+    """A scene's named camera (``--camera NAME``) is a MuJoCo camera at its eye (base frame,
+    here on a base raised 0.3 m and turned 90 deg), its view axis (-z) through its target,
+    the image's up towards world +z, with its field of view; a picture from it renders."""
+    from urctl.collision import Camera, Scene
+
+    Tb = np.eye(4)
+    Tb[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    Tb[2, 3] = 0.3
+    cam = Camera("door", eye=(-1.2, -0.9, 0.7), target=(-0.3, 0.1, 0.2), fovy=50.0)
+    robot = SimRobot(T_world_base=Tb)
+    try:
+        robot.add_obstacles(Scene(T_world_base=Tb, cameras=(cam,)))
+        m, d = robot._m, robot._d
+        import mujoco
+
+        mujoco.mj_forward(m, d)
+        c = m.camera("door")
+        eye_w = Tb[:3, :3] @ np.array(cam.eye) + Tb[:3, 3]
+        target_w = Tb[:3, :3] @ np.array(cam.target) + Tb[:3, 3]
+        np.testing.assert_allclose(d.cam_xpos[c.id], eye_w, atol=1e-9)
+        R = d.cam_xmat[c.id].reshape(3, 3)
+        view = target_w - eye_w
+        np.testing.assert_allclose(-R[:, 2], view / np.linalg.norm(view), atol=1e-9)
+        assert R[2, 1] > 0 and abs(R[2, 0]) < 1e-9  # image up has world +z, x is level
+        assert float(m.cam_fovy[c.id]) == 50.0
+        img = robot.render(64, 48, camera="door")
+        assert img.shape == (48, 64, 3) and img.std() > 0
+    finally:
+        robot.close()

@@ -79,3 +79,67 @@ def test_an_obstacle_through_the_table_is_kept(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text('[[obstacles]]\ntype = "box"\ncenter = [-0.3, 0.3, 0.0]\nsize = [0.1, 0.1, 0.2]\n')
     assert len(load_scene_file(p).obstacles) == 1
+
+
+# -- named cameras (``--camera NAME``, issue 24) ------------------------------------------
+
+_CAMERA = """[[obstacles]]
+type = "sphere"
+center = [-0.3, 0.3, 0.15]
+radius = 0.05
+
+[[cameras]]
+name = "door"
+eye = [-1.2, -0.9, 0.7]
+target = [-0.3, 0.1, 0.2]
+fovy = 50
+"""
+
+
+def test_a_scene_files_cameras_are_read(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(_CAMERA)
+    scene = load_scene_file(p)
+    assert len(scene.obstacles) == 1
+    (cam,) = scene.cameras
+    assert (cam.name, cam.eye, cam.target, cam.fovy) == (
+        "door",
+        (-1.2, -0.9, 0.7),
+        (-0.3, 0.1, 0.2),
+        50.0,
+    )
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            ('fovy = 50', 'fov = 50'),
+            "s.toml:6: camera 1: unknown key 'fov'; a camera has name, eye, target, fovy",
+        ),
+        (
+            ('name = "door"', 'name = "top"'),
+            "s.toml:6: camera 1: the name 'top' is one of the video's own cameras (auto, front, "
+            "side, top, iso, overview); pick another",
+        ),
+        (
+            ("eye = [-1.2, -0.9, 0.7]", "eye = [-1.2, -0.9]"),
+            "s.toml:6: camera 1: camera door: eye must be 3 finite numbers (m)",
+        ),
+        (
+            ("fovy = 50", "fovy = 170"),
+            "s.toml:6: camera 1: camera door: fovy must be 10-120 deg, got 170.0",
+        ),
+        (
+            ("target = [-0.3, 0.1, 0.2]", "target = [-1.2, -0.9, 0.2]"),
+            "s.toml:6: camera 1: camera door: looking straight up or down leaves its image's "
+            "up undefined; move the eye a little sideways",
+        ),
+    ],
+)
+def test_a_bad_camera_is_refused_naming_its_table(tmp_path, change, message):
+    p = tmp_path / "s.toml"
+    p.write_text(_CAMERA.replace(*change))
+    with pytest.raises(SceneFileError) as exc:
+        load_scene_file(p)
+    assert str(exc.value) == f"{p.parent}/{message}"

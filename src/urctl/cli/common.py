@@ -49,6 +49,7 @@ def run_options(
         gripper_output=getattr(args, "gripper_output", None),
         video=getattr(args, "video", None),
         camera=getattr(args, "camera", None) or "auto",
+        scene_cameras=_scene_cameras(args),
         inject=getattr(args, "inject", None),
         viewer=bool(getattr(args, "viewer", False) or keep),
         viewer_port=int(getattr(args, "viewer_port", DEFAULT_VIEWER_PORT)),
@@ -59,6 +60,14 @@ def run_options(
         dry_run=bool(getattr(args, "dry_run", False)),
         plots=getattr(args, "plots", None),
     )
+
+
+def _scene_cameras(args: argparse.Namespace) -> tuple[str, ...]:
+    """The names of the ``--scene`` file's cameras (none without one)."""
+    if not getattr(args, "scene", None):
+        return ()
+    scene = load_scene(args)
+    return tuple(c.name for c in scene.cameras) if scene is not None else ()
 
 
 def add_model(p: argparse.ArgumentParser) -> None:
@@ -164,9 +173,11 @@ def add_run_options(p: argparse.ArgumentParser, methods: tuple[str, ...] = METHO
     p.add_argument(
         "--camera",
         default="auto",
-        choices=VIEWS,
+        metavar="|".join((*VIEWS, "NAME")),
         help="the video's camera: auto (default) frames the arm, the task's points, the "
-        "paper and the obstacles the whole run; front, side, top, iso fix the direction",
+        "paper and the obstacles the whole run; front, side, top, iso fix the direction; "
+        "overview, the simulation's fixed camera, or NAME, a [[cameras]] table of the "
+        "--scene file, stands still",
     )
     p.add_argument(
         "--inject",
@@ -228,7 +239,8 @@ def load_margins(args: argparse.Namespace, cfg: dict[str, Any] | None = None) ->
 
 
 def load_scene(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
-    """The obstacles of ``--scene`` and of a task file's ``[[obstacles]]`` (None if neither)."""
+    """The obstacles of ``--scene`` and of a task file's ``[[obstacles]]`` (None if neither),
+    and the scene file's cameras."""
     from urctl.collision import Scene
 
     parts = []
@@ -242,7 +254,8 @@ def load_scene(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> A
         return None
     obstacles = tuple(o for sc in parts for o in sc.obstacles)
     names = tuple(n for sc in parts for n in (sc.names or ("",) * len(sc.obstacles)))
-    return Scene(obstacles=obstacles, names=names if any(names) else ())
+    cameras = tuple(c for sc in parts for c in sc.cameras)
+    return Scene(obstacles=obstacles, names=names if any(names) else (), cameras=cameras)
 
 
 def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:

@@ -29,13 +29,22 @@ from urctl.collision.checker import (
     motion_radii,
 )
 from urctl.collision.geometry import Capsule, arm_capsules, object_capsules, tool_capsules
-from urctl.collision.scene import Box, Cylinder, Obstacle, Scene, Sphere, obstacle_from_dict
+from urctl.collision.scene import (
+    Box,
+    Camera,
+    Cylinder,
+    Obstacle,
+    Scene,
+    Sphere,
+    obstacle_from_dict,
+)
 from urctl.models import URModel
 from urctl.tools import Tool
 
 __all__ = [
     "DEFAULT_MARGINS",
     "Box",
+    "Camera",
     "Capsule",
     "CollisionChecker",
     "Cylinder",

@@ -31,6 +31,7 @@ Array = NDArray[np.float64]
 
 __all__ = [
     "Box",
+    "Camera",
     "Cylinder",
     "Obstacle",
     "Scene",
@@ -224,6 +225,39 @@ def check_above_table(ob: Obstacle, T_world_base: Array, where: str) -> None:
 
 
 @dataclass(frozen=True)
+class Camera:
+    """A named camera for the simulation's videos: at ``eye``, looking at ``target`` (base
+    frame, m, the image's up towards world +z), ``fovy`` its vertical field of view (deg)."""
+
+    name: str
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    fovy: float = 45.0
+
+    def __post_init__(self) -> None:
+        if not re.fullmatch(r"[A-Za-z][\w-]{0,39}", self.name):
+            raise InvalidInputError(
+                f"camera name {self.name!r} must be a word (letters, digits, _ or -, "
+                "starting with a letter)"
+            )
+        for key in ("eye", "target"):
+            v = np.asarray(getattr(self, key), dtype=float).reshape(-1)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise InvalidInputError(f"camera {self.name}: {key} must be 3 finite numbers (m)")
+            object.__setattr__(self, key, tuple(float(x) for x in v))
+        d = np.subtract(self.target, self.eye)
+        if float(np.linalg.norm(d)) < 0.05:
+            raise InvalidInputError(f"camera {self.name}: eye and target must be >= 5 cm apart")
+        if float(np.linalg.norm(d[:2])) < 1e-3 * float(np.linalg.norm(d)):
+            raise InvalidInputError(
+                f"camera {self.name}: looking straight up or down leaves its image's up "
+                "undefined; move the eye a little sideways"
+            )
+        if not (10.0 <= float(self.fovy) <= 120.0):
+            raise InvalidInputError(f"camera {self.name}: fovy must be 10-120 deg, got {self.fovy}")
+
+
+@dataclass(frozen=True)
 class Scene:
     """What the robot must not touch besides itself: the table plane and ``obstacles``.
 
@@ -231,11 +265,14 @@ class Scene:
         obstacles: boxes, spheres and cylinders in ``base`` (metres).
         T_world_base: the robot base in the table frame; the table top is ``z = 0`` of world.
         names: optional display names, one per obstacle (e.g. from a scene file).
+        cameras: named cameras of the scene for the simulation's videos (``--camera NAME``);
+            the collision model ignores them.
     """
 
     obstacles: tuple[Obstacle, ...] = ()
     T_world_base: Array = field(default_factory=lambda: np.eye(4))
     names: tuple[str, ...] = ()
+    cameras: tuple[Camera, ...] = ()
 
     def __post_init__(self) -> None:
         obs = tuple(self.obstacles)
@@ -252,6 +289,11 @@ class Scene:
         if names and len(names) != len(obs):
             raise InvalidInputError("Scene.names must give one name per obstacle")
         object.__setattr__(self, "names", names)
+        cams = tuple(self.cameras)
+        seen = [c.name for c in cams]
+        if len(set(seen)) != len(seen):
+            raise InvalidInputError(f"camera names must differ, got {seen}")
+        object.__setattr__(self, "cameras", cams)
 
     @classmethod
     def from_dicts(

@@ -132,16 +132,17 @@ def viewer_observer(viewer: Any, real_time: bool = True) -> Observer | None:
 
 @contextlib.contextmanager
 def maybe_video(
-    robot: Any, path: str | None, framing: Framing | None = None
+    robot: Any, path: str | None, camera: str | Framing = "overview"
 ) -> Iterator[str | None]:
     """Record the run to ``path`` when given and the backend can render, from a camera that
-    frames ``framing`` when given (:mod:`urctl.backends.framing`)."""
+    frames a :class:`Framing` (:mod:`urctl.backends.framing`) or a camera of the scene by
+    name."""
     if path is None:
         yield None
         return
     if not isinstance(robot, SupportsVideo):
         raise InvalidInputError("--video needs the sim backend (--backend sim)")
-    robot.start_video(path, Video(camera=framing or "overview"))
+    robot.start_video(path, Video(camera=camera))
     try:
         yield path
     finally:

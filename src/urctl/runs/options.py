@@ -72,7 +72,9 @@ class RunOptions:
         gripper_output: the standard digital output that closes the gripper (``rtde``).
         video: MP4 path ("" for ``video.mp4`` in the run folder; ``sim`` only), or None.
         camera: the video's camera (:data:`~urctl.backends.base.VIEWS`; ``auto`` frames the
-            work, :mod:`urctl.backends.framing`).
+            work, :mod:`urctl.backends.framing`), ``overview`` (the simulation's fixed
+            camera) or the name of one of ``scene_cameras``.
+        scene_cameras: the names of the scene file's cameras (``[[cameras]]``).
         inject: a fault to inject (``KIND@T``, simulated backends only), or None.
         viewer / viewer_port / no_browser / keep_viewer: the live browser viewer.
         json: the caller prints JSON only (no progress bars).
@@ -93,6 +95,7 @@ class RunOptions:
     gripper_output: int | None = None
     video: str | None = None
     camera: str = "auto"
+    scene_cameras: tuple[str, ...] = ()
     inject: str | None = None
     viewer: bool = False
     viewer_port: int = DEFAULT_VIEWER_PORT
@@ -116,7 +119,12 @@ class RunOptions:
             parse_inject(self.inject)
         if name == "rtde" and not self.host:
             raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
-        check_choice(self.camera, VIEWS, "camera")
+        if self.camera not in (*VIEWS, "overview", *self.scene_cameras):
+            named = ", ".join(self.scene_cameras) or "none in the scene file"
+            raise InvalidInputError(
+                f"unknown camera {self.camera!r}; choose {', '.join(VIEWS)}, overview (the "
+                f"simulation's fixed camera) or a [[cameras]] name of the --scene file ({named})"
+            )
         if self.video is not None and name != "sim":
             raise InvalidInputError(f"--video needs the sim backend (--backend sim), not {name}")
         if name == "sim" and importlib.util.find_spec("mujoco") is None:

@@ -3,6 +3,7 @@ from it at the end (tracking, final state, a fault that never fired)."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from typing import TYPE_CHECKING, Any
 
@@ -62,8 +63,14 @@ def read_robot_joints(opts: RunOptions, model: URModel) -> NDArray[np.float64]:
 
 
 def add_obstacles(robot: Any, scene: Scene | None) -> None:
-    """Put the scene's obstacles into a simulated backend (MuJoCo referees the planner)."""
-    if scene is not None and scene.obstacles and isinstance(robot, SupportsObstacles):
+    """Put the scene's obstacles (MuJoCo referees the planner) and its named cameras into a
+    simulated backend; both are given in base, so the scene takes the robot's placement."""
+    if scene is None or not isinstance(robot, SupportsObstacles):
+        return
+    if scene.cameras:
+        T = getattr(robot, "T_world_base", scene.T_world_base)
+        robot.add_obstacles(dataclasses.replace(scene, T_world_base=T))
+    elif scene.obstacles:
         robot.add_obstacles(scene.obstacles)
 
 

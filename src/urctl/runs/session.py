@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.backends.base import NO_TOOL, Framing, Robot, Tool
+from urctl.backends.base import NO_TOOL, VIEWS, Framing, Robot, Tool
 from urctl.errors import RobotFaultError, UrctlError
 from urctl.models import URModel
 from urctl.reports.runlog import LOG_NAME, RunLogger
@@ -158,10 +158,10 @@ class RunSession:
         """Records the video while open when the options ask for one, from ``--camera``
         framing the task's ``points`` and the planned TCP ``paths`` (base, m), the ``goals``
         drawn as frames (base 4x4): :class:`~urctl.backends.base.Framing`."""
-        framing = None
-        if self.video_path is not None:
-            framing = Framing.of(self.opts.camera, points, paths, goals)
-        return maybe_video(self.robot, self.video_path, framing)
+        camera: str | Framing = self.opts.camera  # a fixed camera, by its name
+        if self.video_path is not None and camera in VIEWS:
+            camera = Framing.of(self.opts.camera, points, paths, goals)
+        return maybe_video(self.robot, self.video_path, camera)
 
     @contextlib.contextmanager
     def logged_errors(self) -> Iterator[None]:

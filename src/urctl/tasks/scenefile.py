@@ -33,13 +33,14 @@ from __future__ import annotations
 
 import re
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from urctl.collision import DEFAULT_MARGINS, Margins
-from urctl.collision.scene import Scene, check_above_table, obstacle_from_dict
+from urctl.collision.scene import Camera, Scene, check_above_table, obstacle_from_dict
 from urctl.errors import InvalidInputError, SceneFileError
 
 if sys.version_info >= (3, 11):
@@ -60,11 +61,11 @@ __all__ = [
 MAX_BYTES = 1_000_000
 
 
-def _table_lines(text: str) -> list[int]:
-    """Line numbers of the ``[[obstacles]]`` headers, in order."""
+def _table_lines(text: str, table: str = "obstacles") -> list[int]:
+    """Line numbers of the ``[[obstacles]]`` (``[[<table>]]``) headers, in order."""
     return [
         text.count("\n", 0, m.start()) + 1
-        for m in re.finditer(r"^[ \t]*\[\[[ \t]*obstacles[ \t]*\]\]", text, flags=re.MULTILINE)
+        for m in re.finditer(rf"^[ \t]*\[\[[ \t]*{table}[ \t]*\]\]", text, flags=re.MULTILINE)
     ]
 
 
@@ -186,11 +187,46 @@ def load_scene_file(path: str | Path) -> Scene:
     p = Path(path)
     text, data = _read(p)
     for key in data:
-        if key not in ("obstacles", "margins"):
+        if key not in ("obstacles", "margins", "cameras"):
             raise SceneFileError(
-                f"{p}: unknown key {key!r}; a scene file holds [[obstacles]] tables and "
-                "margins only"
+                f"{p}: unknown key {key!r}; a scene file holds [[obstacles]] and [[cameras]] "
+                "tables and margins only"
             )
     if "margins" in data:
         load_scene_margins(p)  # a bad value is refused whichever of the two reads the file
-    return scene_from_toml(text, data, str(p))
+    scene = scene_from_toml(text, data, str(p))
+    return replace(scene, cameras=cameras_from_toml(text, data, str(p)))
+
+
+#: The keys of a ``[[cameras]]`` table.
+CAMERA_KEYS = ("name", "eye", "target", "fovy")
+
+
+def cameras_from_toml(text: str, data: dict[str, Any], source: str) -> tuple[Camera, ...]:
+    """The named video cameras of a scene file's ``[[cameras]]`` tables: ``name``, ``eye``
+    and ``target`` (base frame, m), optional ``fovy`` (deg, default 45). A name may not be
+    one of the video's own views (``auto``, ``front``, ...) or ``overview``."""
+    from urctl.backends.base import VIEWS
+
+    items = data.get("cameras", [])
+    lines = _table_lines(text, "cameras")
+    if not isinstance(items, list) or not all(isinstance(d, dict) for d in items):
+        raise SceneFileError(f"{source}: cameras must be [[cameras]] tables (name, eye, target)")
+    out = []
+    for i, d in enumerate(items):
+        where = f"{source}:{lines[i]}: camera {i + 1}" if i < len(lines) else source
+        unknown = sorted(set(d) - set(CAMERA_KEYS))
+        missing = [k for k in ("name", "eye", "target") if k not in d]
+        if unknown or missing:
+            what = f"unknown key {unknown[0]!r}" if unknown else f"missing {missing[0]!r}"
+            raise SceneFileError(f"{where}: {what}; a camera has {', '.join(CAMERA_KEYS)}")
+        if d["name"] in (*VIEWS, "overview"):
+            raise SceneFileError(
+                f"{where}: the name {d['name']!r} is one of the video's own cameras "
+                f"({', '.join((*VIEWS, 'overview'))}); pick another"
+            )
+        try:
+            out.append(Camera(str(d["name"]), d["eye"], d["target"], float(d.get("fovy", 45.0))))
+        except (InvalidInputError, TypeError, ValueError) as exc:
+            raise SceneFileError(f"{where}: {exc}") from None
+    return tuple(out)

@@ -447,13 +447,17 @@ class SimRobot:
         obstacles (metres, radians; rpy as in URDF, ``R = Rz(yaw) Ry(pitch) Rx(roll)``).
         They become fixed geoms named ``obstacle/<i>`` (numbered from 0 in the order
         added); arm or tool contacts with them are counted as ``robot_obstacle`` in
-        :meth:`collisions`.
+        :meth:`collisions`. A scene's named cameras (:class:`~urctl.collision.Camera`) join
+        the simulation's, for :meth:`start_video` and :meth:`render` by name.
         """
         self._check_open()
         new = self._obstacle_specs(obstacles, len(self._scene.obstacles))
         for ob in new:
             self._scene.add_obstacle(ob)
-        if new:
+        cams = obstacles.cameras if isinstance(obstacles, Scene) else ()
+        for cam in cams:
+            self._scene.add_camera(cam)
+        if new or cams:
             self._build()
 
     def _obstacle_specs(

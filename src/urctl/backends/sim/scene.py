@@ -40,7 +40,7 @@ from urctl.backends.sim.arm import (
     remove_tool,
     uses_urdf_meshes,
 )
-from urctl.collision.scene import Box, Cylinder, Obstacle, Sphere, rpy_matrix
+from urctl.collision.scene import Box, Camera, Cylinder, Obstacle, Sphere, rpy_matrix
 from urctl.errors import BackendError, InvalidInputError
 from urctl.models import URModel
 from urctl.se3 import quat_from_matrix
@@ -315,6 +315,8 @@ class SimScene:
         self.spec: Any = ur5_urdf_spec() if uses_urdf_meshes(model) else mujoco.MjSpec()
         self.tool = tool
         self.cubes: list[CubeSpec] = []
+        #: the scene's named cameras added (:meth:`add_camera`)
+        self.cameras: list[Camera] = []
         self.papers: list[PaperSpec] = []
         self.obstacles: list[ObstacleSpec] = []
         _options(self.spec, model, physics_dt)
@@ -460,6 +462,19 @@ class SimScene:
             cam = self.spec.camera(name)
             cam.pos = list(at)
             cam.quat = _look_at(at, look)
+
+    def add_camera(self, cam: Camera) -> None:
+        """A fixed camera named ``cam.name`` at its eye, looking at its target (both in the
+        robot's base frame)."""
+        if cam.name in [c.name for c in self.cameras]:
+            raise InvalidInputError(f"the simulation has a camera {cam.name!r} already")
+        Tb = self.T_world_base
+        eye = Tb[:3, :3] @ np.asarray(cam.eye) + Tb[:3, 3]
+        target = Tb[:3, :3] @ np.asarray(cam.target) + Tb[:3, 3]
+        self.spec.worldbody.add_camera(
+            name=cam.name, fovy=float(cam.fovy), pos=list(eye), quat=_look_at(eye, target)
+        )
+        self.cameras.append(cam)
 
     # ---------------------------------------------------------------- compile
     def compile(self) -> Any:
