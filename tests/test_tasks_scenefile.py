@@ -114,7 +114,7 @@ def test_a_scene_files_cameras_are_read(tmp_path):
     ("change", "message"),
     [
         (
-            ('fovy = 50', 'fov = 50'),
+            ("fovy = 50", "fov = 50"),
             "s.toml:6: camera 1: unknown key 'fov'; a camera has name, eye, target, fovy",
         ),
         (
