@@ -38,7 +38,7 @@ import numpy as np
 from urctl.tasks.draw import demo_images
 from urctl.tasks.draw._deps import cv2 as _cv2
 from urctl.tasks.draw.order import order_strokes, pen_up_travel
-from urctl.tasks.draw.plan import StrokeOptions, plan_drawing
+from urctl.tasks.draw.plan import StrokeOptions, TraceOptions, plan_drawing
 
 ORIGINAL_JUMP_PX = 3.0  # the original project's pen-lift threshold
 ORIGINAL_ON = ("smiley_256", "photo_synth_512")  # O(n^2): small edge maps only
@@ -139,11 +139,13 @@ def run(repeats: int = 3, only: str | None = None) -> list[dict]:
             continue
         best_plan = None
         for _ in range(repeats):
-            plan = plan_drawing(img, paper="a4", **opts)
+            plan = plan_drawing(img, paper="a4", trace=TraceOptions(**opts))
             if best_plan is None or plan.plan_time_s < best_plan.plan_time_s:
                 best_plan = plan
         plan = best_plan
-        unordered = plan_drawing(img, paper="a4", **opts, strokes=StrokeOptions(optimize=False))
+        unordered = plan_drawing(
+            img, paper="a4", trace=TraceOptions(**opts), strokes=StrokeOptions(optimize=False)
+        )
         strokes = unordered.strokes
         t = time.perf_counter()
         ours = order_strokes(strokes).apply(strokes)
