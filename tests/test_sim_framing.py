@@ -22,6 +22,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo is first imported
 pytest.importorskip("mujoco")
 imageio = pytest.importorskip("imageio.v2")
 
+from urctl import se3  # noqa: E402
 from urctl.backends.framing import camera_axes, fit_camera, project  # noqa: E402
 from urctl.cli.main import main  # noqa: E402
 
@@ -281,3 +282,62 @@ def test_a_named_scene_camera_records_the_video(tmp_path, capsys):
     frames = iio.imread(out / "video.mp4", index=None)
     assert frames.shape[0] > 10 and frames.shape[1:] == (480, 640, 3)
     assert not (out / "video.camera.json").exists()
+
+
+def _near(frame: np.ndarray, xy: np.ndarray, ok, radius: int = 3) -> bool:
+    """Whether a pixel within ``radius`` of ``xy`` passes ``ok(r, g, b)``."""
+    x, y = (int(round(v)) for v in xy)
+    h, w, _ = frame.shape
+    patch = frame[
+        max(0, y - radius) : min(h, y + radius + 1), max(0, x - radius) : min(w, x + radius + 1)
+    ]
+    rgb = patch.reshape(-1, 3).astype(int)
+    return bool(any(ok(*p) for p in rgb))
+
+
+def test_the_video_draws_the_planned_path_and_the_goal_frames(tmp_path):
+    """The planned TCP path (orange) and a goal frame's axes (x red, y green, z blue) are
+    drawn into the video where the camera sees them (projected with the frame's own camera
+    from ``video.camera.json``); the background there is the table's beige or the grey floor,
+    so only the drawing can give those colours."""
+    from urctl.backends.base import Framing, Video
+    from urctl.backends.sim import SimRobot
+
+    path = np.array([[-0.60, 0.35, 0.08], [-0.60, -0.35, 0.08]])  # along base y, low
+    goal = np.eye(4)
+    goal[:3, :3] = se3.so3_exp([0.5, -0.7, 0.9])  # no axis along the line of sight
+    goal[:3, 3] = (-0.35, 0.0, 0.12)
+    robot = SimRobot()
+    out = tmp_path / "v.mp4"
+    try:
+        framing = Framing.of("front", [path[0], path[1], goal[:3, 3]], [path], [goal])
+        robot.start_video(out, Video(fps=30, width=640, height=480, camera=framing))
+        for _ in range(40):
+            robot.servo(robot.q())
+        robot.stop_video()
+    finally:
+        robot.close()
+    track = json.loads(out.with_suffix(".camera.json").read_text())
+    fr = track["frames"][-1]
+    import imageio.v3 as iio
+
+    img = np.asarray(iio.imread(out, index=None)[-1])
+    w, h, fovy = track["width"], track["height"], track["fovy_deg"]
+
+    def px(p):
+        return _pinhole(np.asarray(p, float), fr["pos"], fr["forward"], fr["up"], fovy, w, h)[0][0]
+
+    def orange(r, g, b):
+        return r > 170 and 70 < g < 190 and b < 90 and r - b > 120
+
+    for s in (0.2, 0.35, 0.65, 0.8):  # along the path, away from the arm
+        assert _near(img, px(path[0] + s * (path[1] - path[0])), orange), s
+    tips = {
+        "x": (goal[:3, 3] + 0.045 * goal[:3, 0], lambda r, g, b: r > 150 and g < 90 and b < 90),
+        "y": (goal[:3, 3] + 0.045 * goal[:3, 1], lambda r, g, b: g > 120 and r < 100 and b < 100),
+        "z": (goal[:3, 3] + 0.045 * goal[:3, 2], lambda r, g, b: b > 150 and r < 100 and g < 120),
+    }
+    origin = px(goal[:3, 3])
+    for axis, (p, colour) in tips.items():
+        assert np.linalg.norm(px(p) - origin) > 12, axis  # the axis is seen from the side
+        assert _near(img, px(p), colour), axis
