@@ -286,7 +286,7 @@ def test_a_named_scene_camera_records_the_video(tmp_path, capsys):
 
 def _near(frame: np.ndarray, xy: np.ndarray, ok, radius: int = 3) -> bool:
     """Whether a pixel within ``radius`` of ``xy`` passes ``ok(r, g, b)``."""
-    x, y = (int(round(v)) for v in xy)
+    x, y = (round(float(v)) for v in xy)
     h, w, _ = frame.shape
     patch = frame[
         max(0, y - radius) : min(h, y + radius + 1), max(0, x - radius) : min(w, x + radius + 1)
