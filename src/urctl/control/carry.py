@@ -1,6 +1,6 @@
 """A held object's limits on a motion (:class:`CarryLimit`) and the creep model that predicts
 how far it slips in the gripper's fingers over a timed motion (:func:`predicted_slip`), for
-:meth:`urctl.control.loop.Controller.move_through`; the simulated grip's creep time
+:meth:`urctl.control.timed.TimedPlanner.move_through`; the simulated grip's creep time
 (:func:`sim_grip_creep_s`) from the simulation's contact parameters.
 """
 
@@ -44,7 +44,7 @@ CARRY_BISECTIONS = 3
 
 @dataclass(frozen=True)
 class CarryLimit:
-    """What a held object allows (:meth:`~urctl.control.loop.Controller.move_through`'s ``carry``).
+    """What a held object allows (:meth:`~urctl.control.timed.TimedPlanner.move_through`'s ``carry``).
 
     Attributes:
         accel_max: TCP linear acceleration limit (m/s^2), e.g. the grip's friction cone

@@ -27,7 +27,7 @@ from urctl.control.results import MoveLog, MoveResult, merge_results
 from urctl.control.routes import TJ_MAX_DIRECT_M, TJ_MAX_DIRECT_ROTATION_RAD, Router
 from urctl.control.safety import POINTS_TABLE_MARGIN_M, SafetyConfig, SafetyFilter, check_goal
 from urctl.control.schemes import STEPS, ControlParams, check_method
-from urctl.control.timed import CarryLimit, Leg, TimedPlan, TimedPlanner
+from urctl.control.timed import TimedPlanner
 from urctl.errors import (
     CollisionError,
     ControlError,
@@ -132,7 +132,8 @@ class Controller:
     and runs moves (the move runner: :meth:`move_to`, :meth:`follow`, :meth:`hold`); a
     :class:`~urctl.control.routes.Router` (:attr:`router`) chooses how a move gets to its
     goal, a :class:`~urctl.control.timed.TimedPlanner` (:attr:`timed`) plans blended
-    time-optimal moves through several goals (:meth:`move_through`).
+    time-optimal moves through several goals (:meth:`TimedPlanner.move_through
+    <urctl.control.timed.TimedPlanner.move_through>` of :attr:`timed`).
 
     Args:
         robot: any backend implementing :class:`~urctl.backends.base.Robot`.
@@ -661,39 +662,6 @@ class Controller:
         if r <= 1.0:
             return dq
         return self.dq_prev + ddq / r
-
-    def plan_through(
-        self,
-        legs: list[Leg],
-        blend_radius_m: Any,
-        *,
-        tcp_accel_max: float | None = None,
-        carry: CarryLimit | None = None,
-    ) -> TimedPlan:
-        """The blended, timed joint path through ``legs`` without moving
-        (:meth:`TimedPlanner.plan_through <urctl.control.timed.TimedPlanner.plan_through>`)."""
-        return self.timed.plan_through(
-            legs, blend_radius_m, tcp_accel_max=tcp_accel_max, carry=carry
-        )
-
-    def move_through(
-        self,
-        legs: list[Leg],
-        *,
-        blend_radius_m: Any = 0.05,
-        settle: bool = True,
-        tcp_accel_max: float | None = None,
-        carry: CarryLimit | None = None,
-    ) -> tuple[list[MoveResult], TimedPlan]:
-        """Move the TCP through ``legs`` in one time-optimal motion
-        (:meth:`TimedPlanner.move_through <urctl.control.timed.TimedPlanner.move_through>`)."""
-        return self.timed.move_through(
-            legs,
-            blend_radius_m=blend_radius_m,
-            settle=settle,
-            tcp_accel_max=tcp_accel_max,
-            carry=carry,
-        )
 
     def require(self, result: MoveResult) -> MoveResult:
         """Raise :class:`ControlError` when ``result`` did not converge."""

@@ -50,7 +50,7 @@ def export_move(
     else:
         robot = KinematicRobot(model, q0=q_start)
         ctl = Controller(robot, "ik", params or ControlParams(), ControllerConfig(scene=scene))
-        plan = ctl.plan_through([Leg(np.asarray(T_goal), False, "goal")], 0.0)
+        plan = ctl.timed.plan_through([Leg(np.asarray(T_goal), False, "goal")], 0.0)
         items = _plan_items(plan, model, T_tcp, lambda _name: 0.0, float(robot.control_period))
         planned = float(plan.traj.duration)
     chk = checker(model, scene or Scene(), NO_TOOL)

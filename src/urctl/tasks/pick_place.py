@@ -465,7 +465,7 @@ def run_pick_place(
 
     ``options.blend`` (default): the raised waypoints are passed through, not stopped at: each run
     of moves up to an exact waypoint (at_pick, at_place, the last) is one time-optimal
-    motion (:meth:`~urctl.control.loop.Controller.move_through`) that keeps the last
+    motion (:meth:`~urctl.control.timed.TimedPlanner.move_through`) that keeps the last
     ``STRAIGHT_APPROACH_M`` of every approach and retreat straight; the gripper gets
     ``GRIP_TIME_S`` (its own wait included); while the gripper holds the object, the TCP's
     motion stays within :func:`carry_limit` (the grip's acceleration bound, and slowed
@@ -553,7 +553,7 @@ class _PickPlaceRun:
                 for g in group
             ]
             radii = [(r, r) for r in (blend_radius(self.task, g.name) for g in group[:-1])]
-            res_list, plan = ctl.move_through(
+            res_list, plan = ctl.timed.move_through(
                 legs, blend_radius_m=radii, carry=self.carry if self.holding else None
             )
             self.plans.append(plan)

@@ -89,17 +89,7 @@ _INK_WIDTH_PX = 2.5
 
 def _add_ink(scene: Any, segments: list[tuple[Any, Any]] | None) -> None:
     """Append the pen's ink strokes (world-frame segments) to a ``MjvScene`` as lines."""
-    if not segments:
-        return
-    eye3 = np.eye(3).ravel()
-    zero = np.zeros(3)
-    for a, b in segments:
-        if scene.ngeom >= scene.maxgeom:
-            break
-        g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, zero, zero, eye3, _INK_RGBA)
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, _INK_WIDTH_PX, a, b)
-        scene.ngeom += 1
+    _add_lines(scene, segments or (), _INK_RGBA, _INK_WIDTH_PX)
 
 
 _PLAN_RGBA = np.array([1.0, 0.55, 0.0, 0.9], dtype=np.float32)
