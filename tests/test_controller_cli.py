@@ -121,3 +121,21 @@ def test_viewer_shows_the_controllers_arm():
             assert page.status == 200
         assert ctl.command("quit") == "ok"
         assert ctl.proc.wait(timeout=START_S) == 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--cube", "1,2"], "--cube '1,2': write X,Y,Z,RX,RY,RZ (m, rad)"),
+        (["--cube", "1,2,3,4,5,x"], "--cube '1,2,3,4,5,x': write X,Y,Z,RX,RY,RZ (m, rad)"),
+        (
+            ["--paper", "1,2,3,4,5,6,7"],
+            "--paper '1,2,3,4,5,6,7': write X,Y,Z,RX,RY,RZ,WIDTH,HEIGHT (m, rad)",
+        ),
+    ],
+)
+def test_a_bad_cube_or_paper_is_one_line_before_anything_serves(argv, message, capsys):
+    from urctl.cli.main import main
+
+    assert main(["controller", "--backend", "sim", *argv]) == 2
+    assert capsys.readouterr().err == f"urctl: error: {message}\n"

@@ -223,27 +223,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cube(text: str | None) -> list[float] | None:
-    if text is None:
-        return None
+def _numbers(text: str, option: str, spelled: str) -> list[float]:
+    """The comma-separated numbers of ``option``, one per name before the units of
+    ``spelled`` (``"X,Y,Z (m)"``: three)."""
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 6:
-        raise InvalidInputError(f"--cube {text!r}: write X,Y,Z,RX,RY,RZ (m, rad)")
+    if len(values) != len(spelled.split(" ")[0].split(",")):
+        raise InvalidInputError(f"{option} {text!r}: write {spelled}")
     return values
+
+
+def _cube(text: str | None) -> list[float] | None:
+    return None if text is None else _numbers(text, "--cube", "X,Y,Z,RX,RY,RZ (m, rad)")
 
 
 def _paper(text: str | None) -> tuple[list[float], float, float] | None:
     if text is None:
         return None
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) != 8:
-        raise InvalidInputError(f"--paper {text!r}: write X,Y,Z,RX,RY,RZ,WIDTH,HEIGHT (m, rad)")
+    values = _numbers(text, "--paper", "X,Y,Z,RX,RY,RZ,WIDTH,HEIGHT (m, rad)")
     return values[:6], values[6], values[7]
 
 
