@@ -13,8 +13,8 @@ import pytest
 
 pytest.importorskip("cv2")
 
+from urctl.errors import DrawingInputError
 from urctl.tasks.draw import demo_images
-from urctl.tasks.draw.errors import DrawingInputError
 from urctl.tasks.draw.hatch import hatch_image, hatch_spacing_mm, tone_levels
 from urctl.tasks.draw.image import fit_to_paper
 from urctl.tasks.draw.plan import TraceOptions, plan_drawing

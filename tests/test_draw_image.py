@@ -11,12 +11,12 @@ import cv2
 import numpy as np
 import pytest
 
-from urctl.errors import UrctlError
-from urctl.tasks.draw.errors import (
+from urctl.errors import (
     ImageDecodeError,
     ImageNotFoundError,
     ImageTooLargeError,
     NoEdgesError,
+    UrctlError,
 )
 from urctl.tasks.draw.image import (
     decode_image,

@@ -7,9 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from urctl.errors import UrctlError
+from urctl.errors import PaperSpecError, UrctlError
 from urctl.se3 import pose_from_vector
-from urctl.tasks.draw.errors import PaperSpecError
 from urctl.tasks.draw.paper import (
     T_base_paper_from_corner,
     T_base_paper_from_tcp,

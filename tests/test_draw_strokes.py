@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from urctl.errors import NoEdgesError
 from urctl.tasks.draw.edges import auto_canny_thresholds, detect_edges, thin_edges
-from urctl.tasks.draw.errors import NoEdgesError
 from urctl.tasks.draw.strokes import (
     distance_to_strokes,
     drop_short_strokes,

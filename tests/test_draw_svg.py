@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from urctl.tasks.draw.errors import ImageDecodeError, ImageNotFoundError, SvgParseError
+from urctl.errors import ImageDecodeError, ImageNotFoundError, SvgParseError
 from urctl.tasks.draw.svg import (
     flatten_path,
     parse_path_d,

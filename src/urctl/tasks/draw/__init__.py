@@ -22,7 +22,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from urctl.tasks.draw.errors import (
+    from urctl.errors import (
         DrawingInputError,
         ImageDecodeError,
         ImageNotFoundError,
@@ -47,15 +47,15 @@ if TYPE_CHECKING:
 #: Where each name of the package lives; loaded on first use, so a light module of the
 #: package (:mod:`.settings`, :mod:`.paper`) does not load OpenCV with it.
 _HOMES = {
-    "DrawingInputError": "urctl.tasks.draw.errors",
+    "DrawingInputError": "urctl.errors",
     "DrawingPlan": "urctl.tasks.draw.plan",
-    "ImageDecodeError": "urctl.tasks.draw.errors",
-    "ImageNotFoundError": "urctl.tasks.draw.errors",
-    "ImageTooLargeError": "urctl.tasks.draw.errors",
-    "NoEdgesError": "urctl.tasks.draw.errors",
-    "PaperSpecError": "urctl.tasks.draw.errors",
+    "ImageDecodeError": "urctl.errors",
+    "ImageNotFoundError": "urctl.errors",
+    "ImageTooLargeError": "urctl.errors",
+    "NoEdgesError": "urctl.errors",
+    "PaperSpecError": "urctl.errors",
     "PenWaypoint": "urctl.tasks.draw.paper",
-    "SvgParseError": "urctl.tasks.draw.errors",
+    "SvgParseError": "urctl.errors",
     "T_base_paper_from_corner": "urctl.tasks.draw.paper",
     "T_base_paper_from_tcp": "urctl.tasks.draw.paper",
     "distance_to_strokes": "urctl.tasks.draw.strokes",

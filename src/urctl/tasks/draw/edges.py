@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.errors import NoEdgesError
 from urctl.tasks.draw._deps import cv2 as _cv2
-from urctl.tasks.draw.errors import NoEdgesError
 from urctl.tasks.draw.settings import TRACE_MODES
 
 __all__ = [

@@ -23,8 +23,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.errors import DrawingInputError
 from urctl.tasks.draw._deps import cv2 as _cv2
-from urctl.tasks.draw.errors import DrawingInputError
 from urctl.tasks.draw.image import PaperFit
 
 __all__ = [

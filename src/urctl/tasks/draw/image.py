@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from urctl.tasks.draw._deps import cv2 as _cv2
-from urctl.tasks.draw.errors import (
+from urctl.errors import (
     ImageDecodeError,
     ImageNotFoundError,
     ImageTooLargeError,
     NoEdgesError,
 )
+from urctl.tasks.draw._deps import cv2 as _cv2
 from urctl.tasks.draw.paper import check_margin, paper_size_mm
 
 __all__ = [

@@ -22,8 +22,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from urctl.errors import PaperSpecError
 from urctl.se3 import as_pose, inverse
-from urctl.tasks.draw.errors import PaperSpecError
 
 __all__ = [
     "PAPER_SIZES_MM",

@@ -20,17 +20,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from urctl.errors import (
+    DrawingInputError,
+    ImageDecodeError,
+    ImageTooLargeError,
+    NoEdgesError,
+)
 from urctl.tasks.draw.edges import (
     DEFAULT_BLUR_SIGMA_PX,
     centerlines,
     choose_trace_mode,
     detect_edges,
-)
-from urctl.tasks.draw.errors import (
-    DrawingInputError,
-    ImageDecodeError,
-    ImageTooLargeError,
-    NoEdgesError,
 )
 from urctl.tasks.draw.hatch import DEFAULT_DETAIL, DEFAULT_LEVELS, hatch_image, hatch_spacing_mm
 from urctl.tasks.draw.image import (
@@ -396,7 +396,7 @@ def plan_drawing(
     ``mode``, or hatched tones), ``strokes`` how they are cleaned and ordered
     (:class:`StrokeOptions`). Lengths ``*_mm`` are on the paper.
     Raises a
-    :class:`~urctl.tasks.draw.errors.DrawingInputError` subclass for a missing, corrupt,
+    :class:`~urctl.errors.DrawingInputError` subclass for a missing, corrupt,
     blank, edge-less or huge input or a bad paper spec.
     """
     t0 = time.perf_counter()

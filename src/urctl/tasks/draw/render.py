@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from urctl.errors import DrawingInputError
 from urctl.tasks.draw._deps import cv2 as _cv2
-from urctl.tasks.draw.errors import DrawingInputError
 from urctl.tasks.draw.image import PaperFit
 
 __all__ = ["edges_on_paper", "render_strokes", "render_strokes_png", "side_by_side"]

@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from urctl.errors import ImageDecodeError, ImageNotFoundError, SvgParseError
 from urctl.tasks.draw import svgfill
 from urctl.tasks.draw._deps import svgelements as _svgelements
-from urctl.tasks.draw.errors import ImageDecodeError, ImageNotFoundError, SvgParseError
 
 #: How ``parse_svg`` draws a shape's fill: ``none`` (only its stroke), ``hatch``.
 FILLS = ("none", "hatch")
