@@ -98,6 +98,33 @@ def add_json(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_from_q(p: argparse.ArgumentParser, what: str, note: str = "") -> None:
+    """``--from-q``: ``what`` (start joints), radians or degrees with --deg, default home."""
+    p.add_argument(
+        "--from-q",
+        default=None,
+        metavar="Q1,...,Q6",
+        help=f"{what} in radians, degrees with --deg (default home "
+        f"0,-pi/2,pi/2,-pi/2,-pi/2,0{note})",
+    )
+
+
+def from_q(args: argparse.Namespace, model: Any) -> Any:
+    """The joints of ``--from-q`` (rad), checked against ``model``; None when not given."""
+    if args.from_q is None:
+        return None
+    from urctl.cli.parse import parse_joints
+
+    return parse_joints(args.from_q, "--from-q", model=model, deg=bool(getattr(args, "deg", False)))
+
+
+def add_tool(
+    p: argparse.ArgumentParser, tools: tuple[str, ...], default: str | None, text: str
+) -> None:
+    """``--tool``: one of ``tools`` (``text``: what it is for and the default)."""
+    p.add_argument("--tool", default=default, metavar="|".join(tools), help=text)
+
+
 def add_deg(p: argparse.ArgumentParser) -> None:
     """``--deg``: joint angles and rotation vectors on the command line are in degrees."""
     p.add_argument(

@@ -8,15 +8,17 @@ from typing import Any
 import numpy as np
 
 from urctl.cli.common import (
+    add_from_q,
     add_run_options,
     check_choice,
     finish_run,
+    from_q,
     load_margins,
     load_scene,
     run_options,
 )
 from urctl.cli.output import console
-from urctl.cli.parse import check_rotation_vector, parse_floats, parse_joints, parse_pose
+from urctl.cli.parse import check_rotation_vector, parse_floats, parse_pose
 from urctl.errors import InvalidInputError
 from urctl.models import model as get_model
 
@@ -47,13 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="axes of --by: base (translation and rotation about the base axes, the TCP "
         "stays the rotation centre) or tool (in the TCP's own axes) (default base)",
     )
-    p.add_argument(
-        "--from-q",
-        default=None,
-        metavar="Q1,...,Q6",
-        help="start joint angles in radians, degrees with --deg (default home "
-        "0,-pi/2,pi/2,-pi/2,-pi/2,0; simulated backends only)",
-    )
+    add_from_q(p, "start joint angles", "; simulated backends only")
     p.add_argument(
         "--straight",
         action="store_true",
@@ -125,7 +121,7 @@ def move_job(args: argparse.Namespace) -> Any:
         goal=parse_pose(args.to, "--to", deg=deg) if args.to is not None else None,
         by=by,
         frame=frame,
-        q0=None if args.from_q is None else parse_joints(args.from_q, "--from-q", model=m, deg=deg),
+        q0=from_q(args, m),
         straight=bool(args.straight),
         tool_speed=args.tool_speed,
         tol_p=args.tol_p,

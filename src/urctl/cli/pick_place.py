@@ -11,6 +11,7 @@ import numpy as np
 
 from urctl.cli.common import (
     add_run_options,
+    add_tool,
     check_choice,
     finish_run,
     load_margins,
@@ -48,9 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="M",
         help="approach height above the frames (default 0.15 m)",
     )
-    p.add_argument(
-        "--tool", default=None, metavar="gripper|none", help="tool on the flange (default gripper)"
-    )
+    add_tool(p, ("gripper", "none"), None, "tool on the flange (default gripper)")
     p.add_argument(
         "--home",
         default=None,

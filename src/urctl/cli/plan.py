@@ -8,11 +8,14 @@ import numpy as np
 
 from urctl.cli.common import (
     add_deg,
+    add_from_q,
     add_json,
     add_margins,
     add_model,
     add_scene,
+    add_tool,
     check_choice,
+    from_q,
     load_margins,
     load_scene,
 )
@@ -33,13 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "and shortcutting. Every segment of the printed path is proven to keep the safety "
         "margins (default 10 mm to the table and obstacles, 5 mm between links; --margins).",
     )
-    p.add_argument(
-        "--from-q",
-        default=None,
-        metavar="Q1,...,Q6",
-        help="start joint angles in radians, degrees with --deg "
-        "(default home 0,-pi/2,pi/2,-pi/2,-pi/2,0)",
-    )
+    add_from_q(p, "start joint angles")
     goal = p.add_mutually_exclusive_group(required=True)
     goal.add_argument(
         "--to",
@@ -49,11 +46,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     goal.add_argument(
         "--to-q", metavar="Q1,...,Q6", help="goal joint angles in radians (degrees with --deg)"
     )
-    p.add_argument(
-        "--tool",
-        default="none",
-        metavar="|".join(TOOLS),
-        help="mounted tool (its volume is checked; --to is its TCP): none (default), gripper, pen",
+    add_tool(
+        p,
+        TOOLS,
+        "none",
+        "mounted tool (its volume is checked; --to is its TCP): none (default), gripper, pen",
     )
     p.add_argument(
         "--seed", type=int, default=0, help="random seed (same seed, same path; default 0)"
@@ -75,7 +72,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     m = get_model(args.model)
     deg = args.deg
-    q0 = m.home if args.from_q is None else parse_joints(args.from_q, "--from-q", model=m, deg=deg)
+    q0 = from_q(args, m)
+    q0 = m.home if q0 is None else q0
     tool = TOOLS_BY_NAME[check_choice(args.tool, TOOLS, "tool")]
     if not (np.isfinite(args.timeout) and 0 < args.timeout <= 600):
         raise InvalidInputError(f"--timeout must be in (0, 600] s, got {args.timeout}")

@@ -14,9 +14,17 @@ from typing import Any
 import numpy as np
 
 from urctl.backends import BACKEND_NAMES
-from urctl.cli.common import add_deg, add_json, add_model, check_choice, run_options
+from urctl.cli.common import (
+    add_deg,
+    add_from_q,
+    add_json,
+    add_model,
+    add_tool,
+    check_choice,
+    from_q,
+    run_options,
+)
 from urctl.cli.output import console, print_json
-from urctl.cli.parse import parse_joints
 from urctl.models import model as get_model
 from urctl.se3 import pose_to_vector
 
@@ -38,19 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "(default sim when MuJoCo is installed, else kinematic)",
     )
     p.add_argument("--host", default=None, help="robot IP address for --backend rtde")
-    p.add_argument(
-        "--from-q",
-        default=None,
-        metavar="Q1,...,Q6",
-        help="joint angles of the simulated arm, radians or degrees with --deg "
-        "(default home 0,-pi/2,pi/2,-pi/2,-pi/2,0)",
-    )
-    p.add_argument(
-        "--tool",
-        default="none",
-        metavar="|".join(TOOLS),
-        help="tool whose TCP is reported: none (tool0, default), gripper, pen",
-    )
+    add_from_q(p, "joint angles of the simulated arm")
+    add_tool(p, TOOLS, "none", "tool whose TCP is reported: none (tool0, default), gripper, pen")
     add_deg(p)
     add_model(p)
     add_json(p)
@@ -68,11 +65,8 @@ def cmd_pose(args: argparse.Namespace) -> int:
         from urctl.errors import InvalidInputError
 
         raise InvalidInputError("--from-q sets the simulated arm; the robot's own joints are read")
-    q0 = (
-        m.home
-        if args.from_q is None
-        else parse_joints(args.from_q, "--from-q", model=m, deg=args.deg)
-    )
+    q0 = from_q(args, m)
+    q0 = m.home if q0 is None else q0
     from urctl.runs.robot import make_robot
 
     robot = make_robot(opts, m, q0, tool)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from urctl.cli.common import add_json, add_model
+from urctl.cli.common import add_json, add_model, add_tool
 from urctl.cli.output import console, print_json
 from urctl.errors import InvalidInputError
 from urctl.models import model as get_model
@@ -48,12 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="|".join(NAMES),
         help="which frame to record: start, target or corner (default start)",
     )
-    p.add_argument(
-        "--tool",
-        default=None,
-        metavar="|".join(TOOLS),
-        help="tool whose TCP is recorded (default gripper, pen for corner)",
-    )
+    add_tool(p, TOOLS, None, "tool whose TCP is recorded (default gripper, pen for corner)")
     add_model(p)
     add_json(p)
     p.set_defaults(func=cmd_teach)
