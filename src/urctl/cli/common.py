@@ -118,11 +118,25 @@ def from_q(args: argparse.Namespace, model: Any) -> Any:
     return parse_joints(args.from_q, "--from-q", model=model, deg=bool(getattr(args, "deg", False)))
 
 
+#: The tools a command may mount by name (``--tool``).
+TOOL_CHOICES = ("none", "gripper", "pen")
+
+
 def add_tool(
-    p: argparse.ArgumentParser, tools: tuple[str, ...], default: str | None, text: str
+    p: argparse.ArgumentParser,
+    text: str,
+    default: str | None = "none",
+    tools: tuple[str, ...] = TOOL_CHOICES,
 ) -> None:
     """``--tool``: one of ``tools`` (``text``: what it is for and the default)."""
     p.add_argument("--tool", default=default, metavar="|".join(tools), help=text)
+
+
+def tool_from(args: argparse.Namespace) -> Any:
+    """The :class:`~urctl.tools.Tool` that ``--tool`` names (checked)."""
+    from urctl.tools import TOOLS_BY_NAME
+
+    return TOOLS_BY_NAME[check_choice(args.tool, TOOL_CHOICES, "tool")]
 
 
 def add_deg(p: argparse.ArgumentParser) -> None:

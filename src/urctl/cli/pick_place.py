@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="M",
         help="approach height above the frames (default 0.15 m)",
     )
-    add_tool(p, ("gripper", "none"), None, "tool on the flange (default gripper)")
+    add_tool(p, "tool on the flange (default gripper)", None, ("gripper", "none"))
     p.add_argument(
         "--home",
         default=None,

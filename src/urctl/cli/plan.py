@@ -14,17 +14,15 @@ from urctl.cli.common import (
     add_model,
     add_scene,
     add_tool,
-    check_choice,
     from_q,
     load_margins,
     load_scene,
+    tool_from,
 )
 from urctl.cli.output import console, print_json
 from urctl.cli.parse import margins_dict, margins_text, parse_joints, parse_pose
 from urctl.errors import InvalidInputError
 from urctl.models import model as get_model
-
-TOOLS = ("none", "gripper", "pen")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -47,10 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--to-q", metavar="Q1,...,Q6", help="goal joint angles in radians (degrees with --deg)"
     )
     add_tool(
-        p,
-        TOOLS,
-        "none",
-        "mounted tool (its volume is checked; --to is its TCP): none (default), gripper, pen",
+        p, "mounted tool (its volume is checked; --to is its TCP): none (default), gripper, pen"
     )
     p.add_argument(
         "--seed", type=int, default=0, help="random seed (same seed, same path; default 0)"
@@ -68,13 +63,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from urctl.planning import plan
-    from urctl.tools import TOOLS_BY_NAME
 
     m = get_model(args.model)
     deg = args.deg
     q0 = from_q(args, m)
     q0 = m.home if q0 is None else q0
-    tool = TOOLS_BY_NAME[check_choice(args.tool, TOOLS, "tool")]
+    tool = tool_from(args)
     if not (np.isfinite(args.timeout) and 0 < args.timeout <= 600):
         raise InvalidInputError(f"--timeout must be in (0, 600] s, got {args.timeout}")
     goal = (

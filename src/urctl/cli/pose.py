@@ -20,15 +20,13 @@ from urctl.cli.common import (
     add_json,
     add_model,
     add_tool,
-    check_choice,
     from_q,
     run_options,
+    tool_from,
 )
 from urctl.cli.output import console, print_json
 from urctl.models import model as get_model
 from urctl.se3 import pose_to_vector
-
-TOOLS = ("none", "gripper", "pen")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -47,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--host", default=None, help="robot IP address for --backend rtde")
     add_from_q(p, "joint angles of the simulated arm")
-    add_tool(p, TOOLS, "none", "tool whose TCP is reported: none (tool0, default), gripper, pen")
+    add_tool(p, "tool whose TCP is reported: none (tool0, default), gripper, pen")
     add_deg(p)
     add_model(p)
     add_json(p)
@@ -55,10 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
-    from urctl.tools import TOOLS_BY_NAME
 
     m = get_model(args.model)
-    tool = TOOLS_BY_NAME[check_choice(args.tool, TOOLS, "tool")]
+    tool = tool_from(args)
     opts = run_options(args)
     backend = opts.backend
     if args.from_q is not None and backend == "rtde":

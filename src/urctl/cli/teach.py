@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="|".join(NAMES),
         help="which frame to record: start, target or corner (default start)",
     )
-    add_tool(p, TOOLS, None, "tool whose TCP is recorded (default gripper, pen for corner)")
+    add_tool(p, "tool whose TCP is recorded (default gripper, pen for corner)", None, TOOLS)
     add_model(p)
     add_json(p)
     p.set_defaults(func=cmd_teach)
