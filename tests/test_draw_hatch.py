@@ -186,4 +186,18 @@ def test_a_hatched_gradient_drawn_on_the_simulator_follows_the_plan(tmp_path, ca
     assert rep["plan"]["tone"] == "hatch"
     assert rep["max_path_deviation_m"] <= 0.5e-3
     assert rep["collisions"] == 0
-    assert (out / "compare.png").exists()
+    # compare.png: the image, the plan and the drawn result side by side (grey gaps between
+    # them); the drawn panel carries about the plan's ink (the pen's width differs a little)
+    import imageio.v3 as iio
+
+    cmp = np.asarray(iio.imread(out / "compare.png"))
+    cmp = cmp if cmp.ndim == 2 else cmp[..., :3].mean(axis=2)
+    body = cmp[cmp.shape[0] // 10 :]
+    gap = np.all(body == 128, axis=0)
+    edges = np.flatnonzero(np.diff(np.r_[0, gap.astype(int), 0]))
+    starts, ends = edges[0::2], edges[1::2]
+    cuts = [0, *[int(v) for pair in zip(starts, ends, strict=True) for v in pair], body.shape[1]]
+    panels = [body[:, cuts[i] : cuts[i + 1]] for i in range(0, len(cuts), 2)]
+    assert len(panels) == 3, cuts
+    ink = [float((pnl < 100).mean()) for pnl in panels]
+    assert ink[2] > 0.005 and 0.5 < ink[2] / ink[1] < 2.0, ink
