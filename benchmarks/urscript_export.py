@@ -42,9 +42,11 @@ def streamed(task: Any, m: Any) -> dict[str, Any]:
 
 
 def on_controller(text: str, m: Any, host: str) -> dict[str, Any]:
-    from urctl.controller import build_controller
+    from urctl.controller import Cell, Serving, build_controller
 
-    ctl = build_controller(m.name, "sim", host=host, tool="gripper", cube=START, control_port=0)
+    ctl = build_controller(
+        Cell(m.name, "sim", tool="gripper", cube=START), Serving(host=host, control_port=0)
+    )
     ctl.start()
     try:
         with socket.create_connection((host, 30002), timeout=5.0) as s:
@@ -97,7 +99,7 @@ def _run_parts(ctl: Any, host: str, parts: list[str]) -> tuple[float, str | None
 
 def drawing(image: str, host: str) -> dict[str, Any]:
     from urctl.backends.sim import SimRobot
-    from urctl.controller import build_controller
+    from urctl.controller import Cell, Serving, build_controller
     from urctl.export.draw import export_drawing, trace_to_plan_m
     from urctl.models import model
     from urctl.se3 import pose_to_vector
@@ -128,12 +130,8 @@ def drawing(image: str, host: str) -> dict[str, Any]:
             "success": rep.success,
         }
     ctl = build_controller(
-        m.name,
-        "sim",
-        host=host,
-        tool="pen",
-        control_port=0,
-        paper=(pose_to_vector(T).tolist(), w, h),
+        Cell(m.name, "sim", tool="pen", paper=(pose_to_vector(T).tolist(), w, h)),
+        Serving(host=host, control_port=0),
     )
     ctl.start()
     try:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from controller_proc import running_controller, wait_until
-from urctl.controller import build_controller, dashboard
+from urctl.controller import Cell, build_controller, dashboard
 from urctl.controller.ports import script_received
 from urctl.controller.state import RUNTIME_PLAYING, RUNTIME_STOPPED, STATUS_PROGRAM_RUNNING
 
@@ -30,7 +30,7 @@ def ticks(ctl, n: int) -> None:
 
 
 def test_program_runs_in_the_control_loop_and_shows_its_state() -> None:
-    ctl = build_controller("ur5e", "kinematic")
+    ctl = build_controller(Cell("ur5e", "kinematic"))
     try:
         with ctl.state.lock:
             script_received(
@@ -57,7 +57,7 @@ def test_program_runs_in_the_control_loop_and_shows_its_state() -> None:
 
 
 def test_dashboard_stop_and_protective_stop_end_a_program() -> None:
-    ctl = build_controller("ur5e", "kinematic")
+    ctl = build_controller(Cell("ur5e", "kinematic"))
     try:
         with ctl.state.lock:
             script_received(ctl, f"def slow():\n  movej({Q1}, a=0.5, v=0.2)\nend\n")
@@ -78,7 +78,7 @@ def test_dashboard_stop_and_protective_stop_end_a_program() -> None:
 
 
 def test_compile_error_does_not_start_and_secondary_program_runs_beside() -> None:
-    ctl = build_controller("ur5e", "kinematic")
+    ctl = build_controller(Cell("ur5e", "kinematic"))
     try:
         with ctl.state.lock:
             script_received(ctl, "def bad():\n  x = (1 + \nend\n")
@@ -168,7 +168,7 @@ def test_program_moves_are_tracked_with_acceleration_feed_forward(monkeypatch, a
 
     if not accel_ff:
         monkeypatch.setattr(core, "PROGRAM_FF_ACCEL", 0.0)
-    ctl = build_controller("ur5e", "sim")
+    ctl = build_controller(Cell("ur5e", "sim"))
     try:
         with ctl.state.lock:
             script_received(

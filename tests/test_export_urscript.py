@@ -207,11 +207,13 @@ def test_exported_pick_place_runs_on_the_controller_sim(exported) -> None:
     within 10 % of the streamed plan's robot time (the program runs in real time, ~4 s)."""
     pytest.importorskip("mujoco")
     from controller_proc import free_host
-    from urctl.controller import build_controller
+    from urctl.controller import Cell, Serving, build_controller
 
     result, plan = exported
     host = free_host()
-    ctl = build_controller("ur5e", "sim", host=host, tool="gripper", cube=START, control_port=0)
+    ctl = build_controller(
+        Cell("ur5e", "sim", tool="gripper", cube=START), Serving(host=host, control_port=0)
+    )
     ctl.start()
     try:
         with socket.create_connection((host, 30002), timeout=5.0) as s:
@@ -291,7 +293,7 @@ def test_send_parts_waits_for_each_part_on_the_controller() -> None:
     """Three moves in parts of two: the second part goes once the first has stopped, and
     the arm ends at the last move's joints."""
     from controller_proc import free_host
-    from urctl.controller import build_controller
+    from urctl.controller import Cell, Serving, build_controller
     from urctl.export.urscript import send_parts
 
     q = UR5E.home.copy()
@@ -300,7 +302,7 @@ def test_send_parts_waits_for_each_part_on_the_controller() -> None:
     parts = [render_program(p, f"part{i}", np.eye(4)) for i, p in enumerate(split_items(items, 2))]
     assert len(parts) == 2
     host = free_host()
-    ctl = build_controller("ur5e", "kinematic", host=host, control_port=0)
+    ctl = build_controller(Cell("ur5e", "kinematic"), Serving(host=host, control_port=0))
     ctl.start()
     try:
         send_parts(parts, host, 30003, part_timeout_s=30.0)

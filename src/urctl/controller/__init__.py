@@ -14,6 +14,7 @@ Start it from the command line (``urctl controller --help``) or with
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from urctl.controller.core import Controller, default_version, parse_version
@@ -21,8 +22,10 @@ from urctl.controller.faults import KINDS, Injection, parse_injection
 
 __all__ = [
     "KINDS",
+    "Cell",
     "Controller",
     "Injection",
+    "Serving",
     "build_controller",
     "default_version",
     "parse_injection",
@@ -30,32 +33,57 @@ __all__ = [
 ]
 
 
-def build_controller(
-    model: str = "ur5e",
-    backend: str = "sim",
-    host: str = "127.0.0.1",
-    version: str | None = None,
-    calibration: str | None = None,
-    injections: list[Injection] | None = None,
-    unlock_delay: float = 5.0,
-    control_port: int = 30010,
-    realtime: bool = False,
-    tool: str = "none",
-    cube: Any = None,
-    gripper_tool_output: int = 0,
-    paper: Any = None,
-) -> Controller:
-    """A controller for ``model`` (or the calibrated model in the ``calibration`` cal.toml
-    file) whose arm is the ``backend`` (``"sim"`` or ``"kinematic"``) at the model's home.
+@dataclass(frozen=True)
+class Cell:
+    """The work cell a controller serves (:func:`build_controller`).
 
-    ``tool``: ``"none"``, ``"gripper"`` or ``"pen"`` mounted on the flange (the sim builds
-    it); a gripper closes while tool digital output ``gripper_tool_output`` is high (a
-    URScript program's ``set_tool_digital_out``). ``cube``: a UR pose vector (m, rad) where
-    the sim puts urctl's 4 cm pick-and-place cube. ``paper``: ``(corner, width_m,
-    height_m)``, a sheet fixed on the table with its corner frame at the UR pose vector
-    ``corner`` (sim only; the pen's contacts with it are recorded). Not started: call
-    :meth:`Controller.start`.
+    Attributes:
+        model: the robot model's name (ignored with ``calibration``).
+        backend: what moves the arm: ``"sim"`` (MuJoCo) or ``"kinematic"``.
+        calibration: a cal.toml file whose calibrated model is served, or None.
+        tool: ``"none"``, ``"gripper"`` or ``"pen"`` on the flange (the sim builds it).
+        gripper_tool_output: the tool digital output (0 or 1) that closes a gripper.
+        cube: a UR pose vector (m, rad) where the sim puts urctl's pick-and-place cube.
+        paper: ``(corner, width_m, height_m)``, a sheet fixed on the table with its corner
+            frame at the UR pose vector ``corner`` (sim only).
     """
+
+    model: str = "ur5e"
+    backend: str = "sim"
+    calibration: str | None = None
+    tool: str = "none"
+    gripper_tool_output: int = 0
+    cube: Any = None
+    paper: Any = None
+
+
+@dataclass(frozen=True)
+class Serving:
+    """How a controller serves (:func:`build_controller`): its ``host`` address, the
+    controller ``version`` it reports (None: the series' default), the faults it
+    ``injections`` on schedule, the ``unlock_delay`` (s) before a protective stop can be
+    unlocked, its fault/control line port (``control_port``; 0: any free one), and whether
+    the arm runs in ``realtime`` even with no client."""
+
+    host: str = "127.0.0.1"
+    version: str | None = None
+    injections: list[Injection] | None = None
+    unlock_delay: float = 5.0
+    control_port: int = 30010
+    realtime: bool = False
+
+
+def build_controller(cell: Cell | None = None, serving: Serving | None = None) -> Controller:
+    """A controller of ``cell`` (default :class:`Cell`: a simulated UR5e) whose arm starts at
+    the model's home, served as ``serving`` says (default :class:`Serving`). A gripper
+    closes while the cell's tool digital output is high (a URScript program's
+    ``set_tool_digital_out``); the pen's contacts with the paper are recorded. Not
+    started: call :meth:`Controller.start`.
+    """
+    cell = cell or Cell()
+    serving = serving or Serving()
+    model, backend, calibration, tool = cell.model, cell.backend, cell.calibration, cell.tool
+    gripper_tool_output, cube, paper = cell.gripper_tool_output, cell.cube, cell.paper
     from urctl.errors import InvalidInputError
     from urctl.models import model as get_model
 
@@ -96,7 +124,16 @@ def build_controller(
 
         corner, width_m, height_m = paper
         robot.add_paper(pose_from_vector(corner), float(width_m), float(height_m))
-    ctl = _controller(robot, m, host, version, injections, unlock_delay, control_port, realtime)
+    ctl = Controller(
+        robot,
+        m,
+        host=serving.host,
+        version=parse_version(serving.version) if serving.version else None,
+        injections=serving.injections,
+        unlock_delay=serving.unlock_delay,
+        control_port=serving.control_port,
+        realtime=serving.realtime,
+    )
     if mounted.kind == "gripper" and hasattr(robot, "set_gripper"):
         bit = 16 + gripper_tool_output
 
@@ -109,25 +146,3 @@ def build_controller(
 
         ctl.on_digital_out = on_digital_out  # type: ignore[attr-defined]
     return ctl
-
-
-def _controller(
-    robot: Any,
-    m: Any,
-    host: str,
-    version: str | None,
-    injections: list[Injection] | None,
-    unlock_delay: float,
-    control_port: int,
-    realtime: bool,
-) -> Controller:
-    return Controller(
-        robot,
-        m,
-        host=host,
-        version=parse_version(version) if version else None,
-        injections=injections,
-        unlock_delay=unlock_delay,
-        control_port=control_port,
-        realtime=realtime,
-    )

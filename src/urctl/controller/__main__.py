@@ -170,27 +170,30 @@ def main(argv: list[str] | None = None, args: argparse.Namespace | None = None) 
 
 
 def run(args: argparse.Namespace) -> int:
-    from urctl.controller import build_controller, parse_injection
+    from urctl.controller import Cell, Serving, build_controller, parse_injection
 
     injections = [parse_injection(s) for s in args.inject]
     if args.unlock_delay < 0:
         raise InvalidInputError("--unlock-delay must be >= 0 seconds")
     backend = args.backend or default_backend()
-    ctl = build_controller(
+    cell = Cell(
         model=args.model,
         backend=backend,
+        calibration=args.calibration,
+        tool=args.tool,
+        gripper_tool_output=args.gripper_tool_output,
+        cube=_cube(args.cube),
+        paper=_paper(args.paper),
+    )
+    serving = Serving(
         host=args.host,
         version=args.controller_version,
-        calibration=args.calibration,
         injections=injections,
         unlock_delay=args.unlock_delay,
         control_port=args.control_port,
         realtime=args.realtime,
-        tool=args.tool,
-        cube=_cube(args.cube),
-        gripper_tool_output=args.gripper_tool_output,
-        paper=_paper(args.paper),
     )
+    ctl = build_controller(cell, serving)
     try:
         ctl.start()
     except OSError as exc:
