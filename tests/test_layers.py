@@ -246,7 +246,6 @@ LONG_ALLOWED: dict[str, str] = {
 PARAMS_ALLOWED: dict[str, str] = {
     "backends/rtde/robot.py:RtdeRobot.__init__": _API,
     "planning/planner.py:plan": _API,
-    "viewer/_viewer.py:Viewer.__init__": _API,
 }
 
 

@@ -93,12 +93,14 @@ def _changed_fraction(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.fixture(scope="module")
 def session():
-    from urctl.viewer import Viewer
+    from urctl.viewer import Look, Viewer
     from urctl.viewer.screenshot import launch_browser, open_viewer_page
 
     t0 = time.monotonic()
     # no shadows or environment map: software WebGL needs ~10 s for their first frame
-    viewer = Viewer(model("ur5"), port=_free_port(), q=Q_HOME, shadows=False, environment_map=False)
+    viewer = Viewer(
+        model("ur5"), port=_free_port(), q=Q_HOME, look=Look(shadows=False, environment_map=False)
+    )
     try:
         with launch_browser() as browser:
             page = open_viewer_page(browser, viewer.url, WIDTH, HEIGHT, PAGE_TIMEOUT_S)

@@ -21,12 +21,12 @@ def _free_port() -> int:
 
 @pytest.mark.sim
 def test_move_button_callback_drives_the_shown_robot_to_the_goal() -> None:
-    from urctl.viewer import Viewer
+    from urctl.viewer import Look, Viewer
     from urctl.viewer._serve import _sim_move_callback
 
     m = urctl.model("ur5")
     q0 = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
-    viewer = Viewer(m, port=_free_port(), q=q0, shadows=False, environment_map=False)
+    viewer = Viewer(m, port=_free_port(), q=q0, look=Look(shadows=False, environment_map=False))
     try:
         goal = urctl.fk(m, q0) @ se3.pose_from_vector([0.03, -0.02, 0.02, 0.0, 0.0, 0.1])
         _sim_move_callback(viewer, m)("dls", goal)

@@ -253,10 +253,10 @@ def _start_viewer(args: argparse.Namespace, ctl: Any) -> Any:
     """The browser viewer fed from the arm's joints at 20 Hz, when ``--viewer`` was given."""
     if not args.viewer:
         return None
-    from urctl.viewer import Viewer, check_port_free
+    from urctl.viewer import Look, Viewer, check_port_free
 
     check_port_free("127.0.0.1", args.viewer_port)
-    viewer = Viewer(ctl.model, port=args.viewer_port, open_browser=True)
+    viewer = Viewer(ctl.model, port=args.viewer_port, look=Look(open_browser=True))
 
     def feed() -> None:
         while not ctl.wait(0.05):

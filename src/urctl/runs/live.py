@@ -45,13 +45,15 @@ def start_run_viewer(opts: RunOptions, model: URModel, T_tool0_tcp: Any = None) 
     """
     if not opts.wants_viewer:
         return None
-    from urctl.viewer import Viewer, check_port_free
+    from urctl.viewer import Look, Viewer, check_port_free
 
     port = int(opts.viewer_port)
     if not (1 <= port <= 65535):
         raise InvalidInputError(f"--viewer-port must be 1-65535, got {port}")
     check_port_free("127.0.0.1", port)
-    viewer = Viewer(model, port=port, open_browser=not opts.no_browser, T_tool0_tcp=T_tool0_tcp)
+    viewer = Viewer(
+        model, port=port, T_tool0_tcp=T_tool0_tcp, look=Look(open_browser=not opts.no_browser)
+    )
     if opts.keep_viewer:
         _KEEP_IDS.add(id(viewer))
     after = "kept up after the run until Ctrl-C" if opts.keep_viewer else "closes when the run ends"

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 __all__ = [
     "METHODS",
+    "Look",
     "PortInUseError",
     "RunLog",
     "Viewer",
@@ -26,6 +27,7 @@ __all__ = [
 
 _LAZY = {
     "Viewer": "urctl.viewer._viewer",
+    "Look": "urctl.viewer._viewer",
     "PortInUseError": "urctl.viewer._viewer",
     "check_port_free": "urctl.viewer._viewer",
     "METHODS": "urctl.viewer._viewer",
@@ -39,7 +41,7 @@ _LAZY = {
 if TYPE_CHECKING:
     from urctl.viewer._replay import RunLog, read_run_log, replay
     from urctl.viewer._serve import run_view
-    from urctl.viewer._viewer import METHODS, PortInUseError, Viewer, check_port_free
+    from urctl.viewer._viewer import METHODS, Look, PortInUseError, Viewer, check_port_free
     from urctl.viewer.geometry import robot_geometry
 
 

@@ -223,7 +223,7 @@ def replay(
     Returns:
         The :class:`Replayer` (its ``viewer`` attribute is the :class:`Viewer`).
     """
-    from urctl.viewer._viewer import Viewer
+    from urctl.viewer._viewer import Look, Viewer
 
     log = read_run_log(run_dir)
     if model is None:
@@ -233,10 +233,9 @@ def replay(
         m,
         port=port,
         host=host,
-        open_browser=open_browser,
         q=log.q[0],
         T_tool0_tcp=log.T_tool0_tcp,
-        goal_controls=False,
+        look=Look(open_browser=open_browser, goal_controls=False),
     )
     try:
         rep = Replayer(viewer, log, camera)

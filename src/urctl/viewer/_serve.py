@@ -30,7 +30,7 @@ def run_view(
     viser not installed.
     """
     from urctl.viewer._replay import read_run_log, replay
-    from urctl.viewer._viewer import Viewer, check_port_free
+    from urctl.viewer._viewer import Look, Viewer, check_port_free
 
     check_port_free(host, port)
     log_model = None
@@ -55,7 +55,7 @@ def run_view(
                 camera=camera,
             )
             return 0
-        viewer = Viewer(m, port=port, host=host, open_browser=not no_browser)
+        viewer = Viewer(m, port=port, host=host, look=Look(open_browser=not no_browser))
         viewer.on_move = _sim_move_callback(viewer, m, scene)
         if scene is not None:
             viewer.show_obstacles(scene)

@@ -22,6 +22,7 @@ import threading
 import time
 import webbrowser
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -98,6 +99,30 @@ def nearest_solution(model: URModel, solutions: Array, q_ref: Array) -> Array | 
     return cand[int(np.argmin(d))]
 
 
+@dataclass(frozen=True)
+class Look:
+    """How a :class:`Viewer` shows itself.
+
+    Attributes:
+        open_browser: open the page in the default browser once the server is up.
+        display_hz: display rate of live updates (Hz).
+        prefer_meshes: draw the example-robot-data meshes when the model has them
+            (otherwise capsules along the DH links).
+        shadows, environment_map: rendering quality; turn both off for software-rendered
+            (headless) browsers, where they cost seconds per first frame.
+        goal_controls: show the goal gizmo and its "Goal" panel (off for replays).
+        label: the page's title (default ``urctl``).
+    """
+
+    open_browser: bool = False
+    display_hz: float = DEFAULT_DISPLAY_HZ
+    prefer_meshes: bool = True
+    shadows: bool = True
+    environment_map: bool = True
+    goal_controls: bool = True
+    label: str | None = None
+
+
 class Viewer(SceneMixin):
     """A viser server showing one UR arm, its frames and its plans; live and thread-safe.
 
@@ -105,7 +130,6 @@ class Viewer(SceneMixin):
         model: the arm (:func:`urctl.model`).
         port: TCP port of the web page (HTTP and websocket on the same port).
         host: address to bind; ``127.0.0.1`` keeps the viewer local.
-        open_browser: open the page in the default browser once the server is up.
         on_move: ``on_move(method, T_base_goal)`` called (in a worker thread) by the "Move"
             button, with ``method`` one of :data:`METHODS` and ``T_base_goal`` the goal pose
             of the TCP in ``base`` (4x4, metres). Default: move the drawn robot to the IK
@@ -114,12 +138,8 @@ class Viewer(SceneMixin):
             draws the TCP frame on tool0.
         T_world_base: where the robot's base stands on the table (4x4, metres).
         q: the initial joint angles (rad), default the model's home (:attr:`URModel.home`).
-        display_hz: display rate of live updates (Hz).
-        prefer_meshes: draw the example-robot-data meshes when the model has them
-            (otherwise capsules along the DH links).
-        shadows, environment_map: rendering quality; turn both off for software-rendered
-            (headless) browsers, where they cost seconds per first frame.
-        goal_controls: show the goal gizmo and its "Goal" panel (off for replays).
+        look: the browser, display rate, meshes, rendering quality and goal controls
+            (:class:`Look`).
 
     Raises:
         PortInUseError: ``port`` is taken (checked before viser starts).
@@ -131,19 +151,21 @@ class Viewer(SceneMixin):
         model: URModel,
         port: int = 8080,
         host: str = "127.0.0.1",
-        open_browser: bool = False,
         *,
         on_move: Callable[[str, Array], Any] | None = None,
         T_tool0_tcp: ArrayLike | None = None,
         T_world_base: ArrayLike | None = None,
         q: ArrayLike | None = None,
-        display_hz: float = DEFAULT_DISPLAY_HZ,
-        prefer_meshes: bool = True,
-        shadows: bool = True,
-        environment_map: bool = True,
-        goal_controls: bool = True,
-        label: str | None = None,
+        look: Look | None = None,
     ) -> None:
+        look = look or Look()
+        display_hz, prefer_meshes, label = look.display_hz, look.prefer_meshes, look.label
+        shadows, environment_map, goal_controls = (
+            look.shadows,
+            look.environment_map,
+            look.goal_controls,
+        )
+        open_browser = look.open_browser
         viser = _import_viser()
         if not display_hz > 0:
             raise InvalidInputError(f"display_hz must be positive, got {display_hz}")
