@@ -67,11 +67,9 @@ def add_obstacles(robot: Any, scene: Scene | None) -> None:
     simulated backend; both are given in base, so the scene takes the robot's placement."""
     if scene is None or not isinstance(robot, SupportsObstacles):
         return
-    if scene.cameras:
+    if scene.obstacles or scene.cameras:
         T = getattr(robot, "T_world_base", scene.T_world_base)
         robot.add_obstacles(dataclasses.replace(scene, T_world_base=T))
-    elif scene.obstacles:
-        robot.add_obstacles(scene.obstacles)
 
 
 def tracking_summary(robot: Any) -> dict[str, Any] | None:
