@@ -15,7 +15,9 @@ inside). ``tests/test_collision_hulls.py`` checks that every mesh vertex lies in
 The vertices are written, rounded outward by nothing (float64 as computed), to
 ``src/urctl/collision/hulls.npz``: per model ``<model>/vertices (V, 3)`` (m, DH frame of the
 piece's body), ``<model>/offsets (H + 1,)`` (piece ``h`` is rows ``offsets[h]:offsets[h+1]``),
-``<model>/body (H,)`` (1..6; 0 the base).
+``<model>/body (H,)`` (1..6; 0 the base), and the hulls' edge graph: vertex ``i``'s
+neighbours (global indices) are ``<model>/neighbours[neighbour_offsets[i]:neighbour_offsets[i+1]]``
+(:func:`neighbours`; the kernels' support function climbs it).
 
 Usage: ``python scripts/fit_hulls.py`` (needs ``pip install 'urctl[bench]'`` for pinocchio,
 and trimesh, scipy from ``urctl[dev]``; about 10 s).
@@ -150,22 +152,43 @@ def _slabs(V: np.ndarray, F: np.ndarray, c: np.ndarray, ax: np.ndarray, cuts) ->
     return out
 
 
+def neighbours(P: np.ndarray) -> list[np.ndarray]:
+    """Each hull vertex's neighbours on the hull (indices into ``P``, every vertex of ``P`` an
+    extreme point): the edges of Qhull's triangulated facets. The kernels' support function
+    climbs this graph (a vertex no neighbour beats along a direction is the hull's farthest
+    along it); a vertex left out of the graph would be missed, so none may be."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(P)
+    adj: list[set[int]] = [set() for _ in range(len(P))]
+    for a, b, c in hull.simplices:
+        adj[a] |= {b, c}
+        adj[b] |= {a, c}
+        adj[c] |= {a, b}
+    if any(not n for n in adj):
+        raise SystemExit("a hull vertex is on no facet: the pieces must be extreme points")
+    return [np.array(sorted(n), dtype=np.int64) for n in adj]
+
+
 def main() -> int:
     arrays: dict[str, np.ndarray] = {}
     for name in MODELS:
         meshes = link_meshes(name)
-        verts, offs, bodies = [], [0], []
+        verts, offs, bodies, nbrs = [], [0], [], []
         for link in LINKS:
             body, V, F = meshes[link]
             cuts = CUTS_X.get(name, {}).get(link)
             pieces = cut_hulls(V, F, cuts) if cuts else slab_hulls(V, F, PIECES.get(link, 1))
             for P in pieces:
+                nbrs += [n + offs[-1] for n in neighbours(P)]
                 verts.append(P)
                 offs.append(offs[-1] + len(P))
                 bodies.append(body)
         arrays[f"{name}/vertices"] = np.concatenate(verts)
         arrays[f"{name}/offsets"] = np.array(offs, dtype=np.int64)
         arrays[f"{name}/body"] = np.array(bodies, dtype=np.int64)
+        arrays[f"{name}/neighbour_offsets"] = np.cumsum([0] + [len(n) for n in nbrs])
+        arrays[f"{name}/neighbours"] = np.concatenate(nbrs)
         print(f"{name}: {len(bodies)} pieces, {offs[-1]} vertices")
     np.savez_compressed(OUT, **arrays)
     print(f"wrote {OUT.relative_to(ROOT)}")

@@ -408,3 +408,33 @@ def test_fold_tables_bound_the_pieces_distance_from_below_and_tightly():
             assert t <= d + GJK_TOL_M, (q.tolist(), t, d)
             assert d - t <= 2 * allowance + FOLD_UNIT_M + GJK_TOL_M, (q.tolist(), t, d)
     assert apart > 2500  # the pieces overlap in ~5 % of configurations
+
+
+@pytest.mark.parametrize("held", [False, True], ids=["arm", "arm-and-cube"])
+def test_the_climbing_support_finds_every_pieces_farthest_vertex(held):
+    """The kernels' support function climbs the pieces' edge graph (``hulls.npz``'s
+    neighbours; the held cube's own edges) instead of reading every vertex: along 2000
+    random directions per piece, from a random start vertex, the vertex it stops at is as far
+    along as the farthest of all (the reference reads every vertex). A graph that misses an
+    edge, or a start outside the piece, stops short and fails this."""
+    from urctl.collision import HeldObject
+    from urctl.collision._gjk import _hull_support
+
+    T = np.eye(4)
+    T[2, 3] = 0.15
+    obj = HeldObject(T, 0.04) if held else None
+    chk = CollisionChecker(UR5, Scene(), held=obj)
+    hv, hoff, hbody = chk._hull[0], chk._hull[1], chk._hull[2]
+    H = len(hbody)
+    assert len(hoff) > H + 1, "the pieces carry no edge graph"
+    rng = np.random.default_rng(7)
+    F = np.eye(4)
+    out = np.empty(3)
+    for h in range(H):
+        v0, v1 = int(hoff[h]), int(hoff[h + 1])
+        for d in rng.normal(size=(2000, 3)):
+            k0 = int(rng.integers(v0, v1))
+            k = _hull_support(hv, hoff, H + 1, v0, v1, k0, F, d[0], d[1], d[2], out)
+            assert v0 <= k < v1
+            # equal up to rounding in the dot products (1e-12 m on vertices within 1 m)
+            assert hv[k] @ d >= np.max(hv[v0:v1] @ d) - 1e-12, (h, k0, d)

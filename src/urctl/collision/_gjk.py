@@ -28,24 +28,48 @@ GJK_TOL_M = 1e-6
 #: ... or after this many support steps (the bound so far is returned: still sound).
 GJK_MAX_ITER = 48
 _INF = 1e300
+_NO_GRAPH = np.zeros(1, dtype=np.int64)
 
 
-def _hull_support(hv, v0, v1, F, dx, dy, dz, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """World point of the piece ``hv[v0:v1]`` (body frame ``F``, 4x4) farthest along ``d``."""
+def _hull_support(hv, hg, g0, v0, v1, k0, F, dx, dy, dz, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """World point of the piece ``hv[v0:v1]`` (body frame ``F``, 4x4) farthest along ``d``
+    into ``out``; returns its vertex index. With the pieces' edge graph (``g0 >= 0``: vertex
+    ``i``'s neighbours are ``hg[g0 + V + 1 + e]`` for ``e`` in ``hg[g0 + i] .. hg[g0 + i + 1]``,
+    ``V = len(hv)``) it climbs from vertex ``k0``, a few neighbours at a time: on a convex
+    hull a vertex that no neighbour beats is the farthest of all (the simplex method's
+    argument), and GJK's directions change little from one step to the next, so the climb
+    from the last answer is short. Without it (``g0 < 0``) every vertex is read."""
     lx = F[0, 0] * dx + F[1, 0] * dy + F[2, 0] * dz
     ly = F[0, 1] * dx + F[1, 1] * dy + F[2, 1] * dz
     lz = F[0, 2] * dx + F[1, 2] * dy + F[2, 2] * dz
-    best = -_INF
-    k = v0
-    for i in range(v0, v1):
-        s = hv[i, 0] * lx + hv[i, 1] * ly + hv[i, 2] * lz
-        if s > best:
-            best = s
-            k = i
+    if g0 < 0:
+        best = -_INF
+        k = v0
+        for i in range(v0, v1):
+            s = hv[i, 0] * lx + hv[i, 1] * ly + hv[i, 2] * lz
+            if s > best:
+                best = s
+                k = i
+    else:
+        e0 = g0 + hv.shape[0] + 1
+        k = k0
+        best = hv[k, 0] * lx + hv[k, 1] * ly + hv[k, 2] * lz
+        moved = True
+        while moved:
+            moved = False
+            for e in range(hg[g0 + k], hg[g0 + k + 1]):
+                j = hg[e0 + e]
+                s = hv[j, 0] * lx + hv[j, 1] * ly + hv[j, 2] * lz
+                if s > best:
+                    best = s
+                    k = j
+                    moved = True
+                    break
     x, y, z = hv[k, 0], hv[k, 1], hv[k, 2]
     out[0] = F[0, 0] * x + F[0, 1] * y + F[0, 2] * z + F[0, 3]
     out[1] = F[1, 0] * x + F[1, 1] * y + F[1, 2] * z + F[1, 3]
     out[2] = F[2, 0] * x + F[2, 1] * y + F[2, 2] * z + F[2, 3]
+    return k
 
 
 def _solid_support(kind, c, R, dim, dx, dy, dz, out):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -193,19 +217,32 @@ def _reduce(S, n, v, tmp, T):  # type: ignore[no-untyped-def]  # pragma: no cove
 def _gjk(hv, a0, a1, FA, b0, b1, FB, kind, c, R, dim):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Sound lower bound (m) on the signed distance between the piece ``hv[a0:a1]`` in frame
     ``FA`` and either the piece ``hv[b0:b1]`` in ``FB`` (``kind`` -1) or an obstacle
-    (``kind`` 0 a sphere's centre point, 1 a box, 2 a cylinder; see :func:`_solid_support`)."""
+    (``kind`` 0 a sphere's centre point, 1 a box, 2 a cylinder; see :func:`_solid_support`),
+    to convergence."""
+    return _gjk_to(hv, _NO_GRAPH, -1, a0, a1, FA, b0, b1, FB, kind, c, R, dim, _INF, 1.0, 0.0, 0.0)
+
+
+def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy, dz):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_gjk` that stops as soon as its lower bound reaches ``enough`` (m): a caller that
+    only asks whether the distance is at least that gets its answer in the first steps (the
+    value returned is then a sound lower bound >= ``enough``, not the distance). The search
+    starts along ``(dx, dy, dz)``, best from the first shape toward the second (their
+    bounding spheres' centres): the first separation is then already close to the distance.
+    ``hg``, ``g0``: the pieces' edge graph for the support function (:func:`_hull_support`;
+    ``g0 = -1``: none, every vertex is read)."""
     S = np.empty((4, 3))
     T = np.empty((3, 3))
     v = np.empty(3)
     tmp = np.empty(3)
     pa = np.empty(3)
     pb = np.empty(3)
-    # first point: along the line between the two shapes' first points
-    _hull_support(hv, a0, a1, FA, 1.0, 0.0, 0.0, pa)
+    # first point: the two shapes' points farthest toward each other along d
+    ka = _hull_support(hv, hg, g0, a0, a1, a0, FA, dx, dy, dz, pa)
+    kb = b0
     if kind < 0:
-        _hull_support(hv, b0, b1, FB, -1.0, 0.0, 0.0, pb)
+        kb = _hull_support(hv, hg, g0, b0, b1, b0, FB, -dx, -dy, -dz, pb)
     else:
-        _solid_support(kind, c, R, dim, -1.0, 0.0, 0.0, pb)
+        _solid_support(kind, c, R, dim, -dx, -dy, -dz, pb)
     S[0, 0], S[0, 1], S[0, 2] = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
     n = 1
     v[0], v[1], v[2] = S[0, 0], S[0, 1], S[0, 2]
@@ -214,9 +251,9 @@ def _gjk(hv, a0, a1, FA, b0, b1, FB, kind, c, R, dim):  # type: ignore[no-untype
         vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
         if vv < 1e-24:
             return max(lb, 0.0) if lb > 0.0 else lb  # touching / overlapping
-        _hull_support(hv, a0, a1, FA, -v[0], -v[1], -v[2], pa)
+        ka = _hull_support(hv, hg, g0, a0, a1, ka, FA, -v[0], -v[1], -v[2], pa)
         if kind < 0:
-            _hull_support(hv, b0, b1, FB, v[0], v[1], v[2], pb)
+            kb = _hull_support(hv, hg, g0, b0, b1, kb, FB, v[0], v[1], v[2], pb)
         else:
             _solid_support(kind, c, R, dim, v[0], v[1], v[2], pb)
         wx, wy, wz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
@@ -224,7 +261,7 @@ def _gjk(hv, a0, a1, FA, b0, b1, FB, kind, c, R, dim):  # type: ignore[no-untype
         sep = (v[0] * wx + v[1] * wy + v[2] * wz) / nv
         if sep > lb:
             lb = sep
-        if nv - lb <= GJK_TOL_M:
+        if nv - lb <= GJK_TOL_M or lb >= enough:
             return lb
         S[n, 0], S[n, 1], S[n, 2] = wx, wy, wz
         n = _reduce(S, n + 1, v, tmp, T)
@@ -233,18 +270,12 @@ def _gjk(hv, a0, a1, FA, b0, b1, FB, kind, c, R, dim):  # type: ignore[no-untype
     return lb
 
 
-def _hull_height(hv, v0, v1, F, plane):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Lowest height above the plane (``plane[:3] . p + plane[3]``) of the piece ``hv[v0:v1]``."""
-    nx = plane[0] * F[0, 0] + plane[1] * F[1, 0] + plane[2] * F[2, 0]
-    ny = plane[0] * F[0, 1] + plane[1] * F[1, 1] + plane[2] * F[2, 1]
-    nz = plane[0] * F[0, 2] + plane[1] * F[1, 2] + plane[2] * F[2, 2]
-    h0 = plane[0] * F[0, 3] + plane[1] * F[1, 3] + plane[2] * F[2, 3] + plane[3]
-    lo = _INF
-    for i in range(v0, v1):
-        s = hv[i, 0] * nx + hv[i, 1] * ny + hv[i, 2] * nz
-        if s < lo:
-            lo = s
-    return lo + h0
+def _hull_height(hv, hg, g0, v0, v1, F, plane):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Lowest height above the plane (``plane[:3] . p + plane[3]``) of the piece ``hv[v0:v1]``:
+    its point farthest along the plane's downward normal (:func:`_hull_support`)."""
+    p = np.empty(3)
+    _hull_support(hv, hg, g0, v0, v1, v0, F, -plane[0], -plane[1], -plane[2], p)
+    return plane[0] * p[0] + plane[1] * p[1] + plane[2] * p[2] + plane[3]
 
 
 if HAVE_NUMBA:  # pragma: no cover
@@ -254,8 +285,10 @@ if HAVE_NUMBA:  # pragma: no cover
     _closest_triangle = _jit(_closest_triangle)
     _outside = _jit(_outside)
     _reduce = _jit(_reduce)
+    _gjk_to = _jit(_gjk_to)
     _gjk = _jit(_gjk)
     _hull_height = _jit(_hull_height)
 
 gjk = _gjk
+gjk_to = _gjk_to
 hull_height = _hull_height

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from urctl.collision._gjk import gjk as _gjk
+from urctl.collision._gjk import gjk_to as _gjk_to
 from urctl.collision._gjk import hull_height as _hull_height
 from urctl.collision._primitives import _INF, GOLDEN_ITERATIONS
 from urctl.collision._primitives import pt_seg as _pt_seg
@@ -82,19 +82,32 @@ def _world_frames(q, dh, cb, cp, W, F):  # type: ignore[no-untyped-def]  # pragm
                 W[c, e, i] = F[b, i, 0] * x + F[b, i, 1] * y + F[b, i, 2] * z + F[b, i, 3]
 
 
+def _centre(Fh, hsph, h):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """World centre of piece ``h``'s bounding sphere (its body frame ``Fh``)."""
+    x = Fh[0, 0] * hsph[h, 0] + Fh[0, 1] * hsph[h, 1] + Fh[0, 2] * hsph[h, 2] + Fh[0, 3]
+    y = Fh[1, 0] * hsph[h, 0] + Fh[1, 1] * hsph[h, 1] + Fh[1, 2] * hsph[h, 2] + Fh[1, 3]
+    z = Fh[2, 0] * hsph[h, 0] + Fh[2, 1] * hsph[h, 1] + Fh[2, 2] * hsph[h, 2] + Fh[2, 3]
+    return x, y, z
+
+
+def _graph(hoff, hbody):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Where the pieces' edge graph starts in ``hoff`` (after the ``H + 1`` piece offsets;
+    :func:`urctl.collision.checker._hull_arrays`), -1 when it has none."""
+    H = hbody.shape[0]
+    return H + 1 if hoff.shape[0] > H + 1 else -1
+
+
 def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lowest height above the table of link ``lk``'s convex pieces (m); a piece whose bounding
     sphere is higher than the lowest so far is skipped (it cannot be lower)."""
     lo = _INF
     for h in range(lpo[lk], lpo[lk + 1]):
         Fh = F[hbody[h]]
-        s = plane[3]
-        for k in range(3):
-            ck = Fh[k, 0] * hsph[h, 0] + Fh[k, 1] * hsph[h, 1] + Fh[k, 2] * hsph[h, 2] + Fh[k, 3]
-            s += plane[k] * ck
+        x, y, z = _centre(Fh, hsph, h)
+        s = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
         if s - hsph[h, 3] >= lo:
             continue
-        lo = min(lo, _hull_height(hv, hoff[h], hoff[h + 1], Fh, plane))
+        lo = min(lo, _hull_height(hv, hoff, _graph(hoff, hbody), hoff[h], hoff[h + 1], Fh, plane))
     return lo
 
 
@@ -113,18 +126,25 @@ def _sphere_solid(x, y, z, kind, c, R, dim):  # type: ignore[no-untyped-def]  # 
     return math.sqrt(ex * ex + ey * ey + ez * ez) - r
 
 
-def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lower bound (m) on the distance of link ``lk``'s convex pieces to an obstacle; a piece
-    whose bounding sphere is farther than the best so far is skipped."""
+    whose bounding sphere is farther than the best so far is skipped. Each piece's GJK stops
+    once its bound reaches ``enough`` (m; ``inf`` for the distance itself)."""
     best = _INF
     for h in range(lpo[lk], lpo[lk + 1]):
         Fh = F[hbody[h]]
-        x = Fh[0, 0] * hsph[h, 0] + Fh[0, 1] * hsph[h, 1] + Fh[0, 2] * hsph[h, 2] + Fh[0, 3]
-        y = Fh[1, 0] * hsph[h, 0] + Fh[1, 1] * hsph[h, 1] + Fh[1, 2] * hsph[h, 2] + Fh[1, 3]
-        z = Fh[2, 0] * hsph[h, 0] + Fh[2, 1] * hsph[h, 1] + Fh[2, 2] * hsph[h, 2] + Fh[2, 3]
-        if _sphere_solid(x, y, z, kind, c, R, dim) - hsph[h, 3] >= best:
+        x, y, z = _centre(Fh, hsph, h)
+        sb = _sphere_solid(x, y, z, kind, c, R, dim) - hsph[h, 3]
+        if sb >= best:
             continue
-        d = _gjk(hv, hoff[h], hoff[h + 1], Fh, 0, 0, F[0], kind, c, R, dim)
+        if sb >= enough:  # enough: the sphere's bound stands for the piece
+            best = sb
+            continue
+        e = min(enough, best)  # a piece at or above the best so far cannot lower it
+        if kind == 0:
+            e += dim[0]
+        d = _gjk_to(hv, hoff, _graph(hoff, hbody), hoff[h], hoff[h + 1], Fh, 0, 0, F[0], kind,
+                    c, R, dim, e, c[0] - x, c[1] - y, c[2] - z)  # fmt: skip
         if kind == 0:
             d -= dim[0]
         best = min(best, d)
@@ -136,27 +156,22 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     the smallest over piece pairs, taken in the order of their bounding spheres' distances,
     stopping at the first pair whose spheres are farther apart than the best so far. A piece
     whose ``hsph[h, 4]`` names the other link is left out (a joint's own piece)."""
+    return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF)
+
+
+def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_link_link` whose GJK calls stop once their bound reaches ``enough`` (m): the
+    value is then a sound lower bound that is >= ``enough`` or the distance."""
     na = lpo[la + 1] - lpo[la]
     nb = lpo[lb + 1] - lpo[lb]
     bound = np.empty(na * nb)
     for i in range(na):
         hi = lpo[la] + i
-        Fa = F[hbody[hi]]
-        xa = Fa[0, 0] * hsph[hi, 0] + Fa[0, 1] * hsph[hi, 1] + Fa[0, 2] * hsph[hi, 2] + Fa[0, 3]
-        ya = Fa[1, 0] * hsph[hi, 0] + Fa[1, 1] * hsph[hi, 1] + Fa[1, 2] * hsph[hi, 2] + Fa[1, 3]
-        za = Fa[2, 0] * hsph[hi, 0] + Fa[2, 1] * hsph[hi, 1] + Fa[2, 2] * hsph[hi, 2] + Fa[2, 3]
+        xa, ya, za = _centre(F[hbody[hi]], hsph, hi)
         for j in range(nb):
             hj = lpo[lb] + j
-            Fb = F[hbody[hj]]
-            ex = xa - (
-                Fb[0, 0] * hsph[hj, 0] + Fb[0, 1] * hsph[hj, 1] + Fb[0, 2] * hsph[hj, 2] + Fb[0, 3]
-            )
-            ey = ya - (
-                Fb[1, 0] * hsph[hj, 0] + Fb[1, 1] * hsph[hj, 1] + Fb[1, 2] * hsph[hj, 2] + Fb[1, 3]
-            )
-            ez = za - (
-                Fb[2, 0] * hsph[hj, 0] + Fb[2, 1] * hsph[hj, 1] + Fb[2, 2] * hsph[hj, 2] + Fb[2, 3]
-            )
+            xb, yb, zb = _centre(F[hbody[hj]], hsph, hj)
+            ex, ey, ez = xa - xb, ya - yb, za - zb
             bound[i * nb + j] = math.sqrt(ex * ex + ey * ey + ez * ez) - hsph[hi, 3] - hsph[hj, 3]
             if hsph[hi, 4] == lb or hsph[hj, 4] == la:
                 bound[i * nb + j] = _INF  # a joint's own piece, not checked against that link
@@ -165,12 +180,22 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     for o in order:
         if bound[o] >= best:
             break
+        if bound[o] >= enough:  # enough: the spheres' bound stands for every pair left
+            best = bound[o]
+            break
         hi = lpo[la] + o // nb
         hj = lpo[lb] + o % nb
         Fa = F[hbody[hi]]
-        d = _gjk(
-            hv, hoff[hi], hoff[hi + 1], Fa, hoff[hj], hoff[hj + 1], F[hbody[hj]],
-            -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3],
+        Fb = F[hbody[hj]]
+        # GJK starts along the line from piece hi's bounding-sphere centre to hj's
+        xa, ya, za = _centre(Fa, hsph, hi)
+        xb, yb, zb = _centre(Fb, hsph, hj)
+        dx, dy, dz = xb - xa, yb - ya, zb - za
+        if dx * dx + dy * dy + dz * dz < 1e-24:
+            dx = 1.0
+        d = _gjk_to(
+            hv, hoff, _graph(hoff, hbody), hoff[hi], hoff[hi + 1], Fa, hoff[hj], hoff[hj + 1], Fb,
+            -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3], min(enough, best), dx, dy, dz,
         )  # fmt: skip
         best = min(best, d)
     return best
@@ -230,12 +255,17 @@ def _fold_rate(fold, la, lb, dqa):  # type: ignore[no-untyped-def]  # pragma: no
     return 0.0
 
 
-def _refined(kind, a, b, d, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, smarg, emarg,
-             ok, oc, oR, odim, tabc, selfc, obsc):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
+def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, smarg,
+             emarg, ok, oc, oR, odim, tabc, selfc, obsc, selfl, obsl):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
     """The pair's capsule bound ``d`` (margin off) raised to its links' convex pieces' bound
     (both are sound lower bounds; the pieces' is computed once per link pair per call and kept
     in ``tabc`` / ``selfc`` / ``obsc``). ``kind`` 0 self (capsules a, b), 1 table (capsule a),
-    2 obstacle (capsule a, obstacle b). Returns ``d`` when a link has no pieces."""
+    2 obstacle (capsule a, obstacle b). Returns ``d`` when a link has no pieces.
+
+    The caller needs the value only up to ``need`` (m, margin off): the pieces' GJK stops once
+    its bound reaches it. ``selfl`` / ``obsl`` keep the level each cached value was computed
+    to: a value at or above its level is only a bound, computed again when a later pair
+    needs more."""
     NL = lpo.shape[0] - 1
     la = clink[a]
     if lpo[la + 1] == lpo[la]:
@@ -248,18 +278,24 @@ def _refined(kind, a, b, d, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, 
         return max(d, h - cmarg[a])
     if kind == 2:
         K = ok.shape[0]
-        h = obsc[la * K + b]
-        if h != h:
-            h = _link_solid(hv, hoff, hbody, hsph, lpo, la, F, ok[b], oc[b], oR[b], odim[b])
-            obsc[la * K + b] = h
+        i = la * K + b
+        h = obsc[i]
+        e = need + emarg
+        if h != h or (h >= obsl[i] and h < e):
+            h = _link_solid(hv, hoff, hbody, hsph, lpo, la, F, ok[b], oc[b], oR[b], odim[b], e)
+            obsc[i] = h
+            obsl[i] = e
         return max(d, h - emarg)
     lb = clink[b]
     if lpo[lb + 1] == lpo[lb]:
         return d
-    h = selfc[la * NL + lb]
-    if h != h:
-        h = _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F)
-        selfc[la * NL + lb] = h
+    i = la * NL + lb
+    h = selfc[i]
+    e = need + smarg
+    if h != h or (h >= selfl[i] and h < e):
+        h = _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, e)
+        selfc[i] = h
+        selfl[i] = e
     return max(d, h - smarg)
 
 
@@ -314,7 +350,7 @@ def _evaluate_t(
     # one workspace for every per-call array (allocations cost more than the arithmetic)
     K = ok.shape[0]
     NL = lpo.shape[0] - 1
-    ws = np.empty(6 * C + 112 + 7 * C + 4 * C + NL * (1 + NL + K))
+    ws = np.empty(6 * C + 112 + 7 * C + 4 * C + NL * (1 + 2 * NL + 2 * K))
     W = ws[: 6 * C].reshape((C, 2, 3))
     F = ws[6 * C : 6 * C + 112].reshape((7, 4, 4))
     o = 6 * C + 112
@@ -357,12 +393,18 @@ def _evaluate_t(
     tabc = ws[o2 : o2 + NL]
     selfc = ws[o2 + NL : o2 + NL + NL * NL]
     obsc = ws[o2 + NL + NL * NL : o2 + NL * (1 + NL + K)]
+    # the level each cached pieces' value was computed to (inf: the distance itself)
+    o3 = o2 + NL * (1 + NL + K)
+    selfl = ws[o3 : o3 + NL * NL]
+    obsl = ws[o3 + NL * NL : o3 + NL * (NL + K)]
     tabc[:] = np.nan
     selfc[:] = np.nan
     obsc[:] = np.nan
+    selfl[:] = _INF
+    obsl[:] = _INF
     _fold_fill(q, fold, selfc, NL)
     hull = (hv, hoff, hbody, hsph, lpo, clink)
-    cache = (tabc, selfc, obsc)
+    cache = (tabc, selfc, obsc, selfl, obsl)
     # pairs left for the exact stage: capsule bound, its motion bound (0 for a clearance
     # query), kind, a, b
     M = pairs.shape[0] + C + C * K if refine > -_INF else 0
@@ -560,11 +602,16 @@ def _evaluate_t(
                 j = i
         if j < 0:
             break
+        # what decides: below ``cut`` it is the answer, below ``step * motion`` it sets the step
+        need = cut
+        if cm[j] > 0.0:
+            need = max(need, step * cm[j])
         v = _refined(
             ck[j],
             ca[j],
             cx[j],
             cd[j],
+            need,
             *hull,
             F,
             plane,
@@ -741,7 +788,10 @@ if HAVE_NUMBA:  # pragma: no cover
     _world = _jit(_world)
     _link_height = _jit(_link_height)
     _sphere_solid = _jit(_sphere_solid)
+    _centre = _jit(_centre)
+    _graph = _jit(_graph)
     _link_solid = _jit(_link_solid)
+    _link_link_to = _jit(_link_link_to)
     _link_link = _jit(_link_link)
     _fold_fill = _jit(_fold_fill)
     _fold_rate = _jit(_fold_rate)

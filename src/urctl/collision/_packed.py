@@ -47,7 +47,7 @@ def pack(args, hull):  # type: ignore[no-untyped-def]
     )
     ib = np.ascontiguousarray(
         np.concatenate(
-            [np.array([C, P, K, H, V, NL], dtype=np.int64)]
+            [np.array([C, P, K, H, V, NL, hoff.shape[0]], dtype=np.int64)]
             + [
                 np.asarray(a, dtype=np.int64).ravel()
                 for a in (cb, ctab, pairs, ok, hoff, hbody, lpo, clink)
@@ -64,6 +64,7 @@ def _unpack(fb, ib):  # type: ignore[no-untyped-def]  # pragma: no cover
     H = ib[3]
     V = ib[4]
     NL = ib[5]
+    HO = ib[6]  # the pieces' offsets and their edge graph (checker._hull_arrays)
     o = 0
     dh = fb[o : o + 30].reshape((5, 6))
     o += 30
@@ -92,7 +93,7 @@ def _unpack(fb, ib):  # type: ignore[no-untyped-def]  # pragma: no cover
     hv = fb[o : o + 3 * V].reshape((V, 3))
     o += 3 * V
     hsph = fb[o : o + 5 * H].reshape((H, 5))
-    j = 6
+    j = 7
     cb = ib[j : j + C]
     j += C
     ctab = ib[j : j + C]
@@ -101,8 +102,8 @@ def _unpack(fb, ib):  # type: ignore[no-untyped-def]  # pragma: no cover
     j += 2 * P
     ok = ib[j : j + K]
     j += K
-    hoff = ib[j : j + H + 1]
-    j += H + 1
+    hoff = ib[j : j + HO]
+    j += HO
     hbody = ib[j : j + H]
     j += H
     lpo = ib[j : j + NL + 1]

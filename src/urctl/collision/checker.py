@@ -40,6 +40,7 @@ from urctl.collision.geometry import (
     PIECES_ONLY_PAIRS,
     Capsule,
     arm_capsules,
+    arm_hull_neighbours,
     arm_hulls,
     fold_tables,
     object_capsules,
@@ -186,37 +187,61 @@ def _hull_arrays_cached(
 def _hull_arrays(
     model: URModel, caps: tuple[Capsule, ...], held: HeldObject | None, exact: bool
 ) -> tuple[Any, ...]:
-    """The exact stage's arrays: convex pieces ``hv (V, 3)`` (body frames), ``hoff (H+1,)``,
-    ``hbody (H,)``, bounding spheres ``hsph (H, 5)`` (centre in the body frame, radius; and
+    """The exact stage's arrays: convex pieces ``hv (V, 3)`` (body frames), ``hoff``: piece
+    ``h`` is ``hv[hoff[h]:hoff[h+1]]`` (``H+1`` values), then the pieces' edge graph (vertex
+    ``i``'s neighbours are ``nb[nbo[i]:nbo[i+1]]``, ``hoff = [offsets, nbo (V+1), nb]``: the
+    support function climbs it, :func:`urctl.collision._gjk._hull_support`), ``hbody (H,)``, bounding spheres ``hsph (H, 5)`` (centre in the body frame, radius; and
     the link id the piece is not checked against, -1 for none: ``JOINT_PIECES``),
     ``lpo (NL+1,)`` pieces of link ``l`` (index in ``geometry._LINKS_ALL``) are
     ``lpo[l]:lpo[l+1]``, ``clink (C,)`` each capsule's link, and the refine threshold (m;
     ``-inf`` when ``exact`` is off). The arm's pieces come from :func:`arm_hulls`; a held cube
     is its own 8 corners (exact)."""
-    pieces: list[tuple[int, int, Array]] = []  # (link id, body, vertices)
+    # (link id, body, vertices, each vertex's neighbours: local offsets and indices)
+    pieces: list[tuple[int, int, Array, NDArray[np.int64], NDArray[np.int64]]] = []
     hulls = arm_hulls(model) if exact else None
     if hulls is not None:
         v, off, body = hulls
+        nbo, nb = arm_hull_neighbours(model)  # type: ignore[misc]
         for h in range(len(body)):
-            pieces.append((int(body[h]), int(body[h]), v[off[h] : off[h + 1]]))
+            a, b = int(off[h]), int(off[h + 1])
+            local = nbo[a : b + 1] - nbo[a]
+            pieces.append((int(body[h]), int(body[h]), v[a:b], local, nb[nbo[a] : nbo[b]] - a))
     if held is not None and exact:
         s = 0.5 * held.size_m
         corners = np.array([[x, y, z] for x in (-s, s) for y in (-s, s) for z in (-s, s)])
         T = held.T_tool0_object
-        pieces.append((_LINKS_ALL.index("object"), 6, corners @ T[:3, :3].T + T[:3, 3]))
+        # corner 4 ix + 2 iy + iz: its cube edges go to the corners one sign away
+        cube_nb = np.array([[i ^ 4, i ^ 2, i ^ 1] for i in range(8)], dtype=np.int64).ravel()
+        pieces.append(
+            (
+                _LINKS_ALL.index("object"),
+                6,
+                corners @ T[:3, :3].T + T[:3, 3],
+                np.arange(0, 25, 3, dtype=np.int64),
+                cube_nb,
+            )
+        )
     pieces.sort(key=lambda p: p[0])
     NL = len(_LINKS_ALL)
     lpo = np.zeros(NL + 1, dtype=np.int64)
-    for lk, _, _ in pieces:
+    for lk, *_ in pieces:
         lpo[lk + 1 :] += 1
     hv = np.ascontiguousarray(
         np.concatenate([p[2] for p in pieces]) if pieces else np.zeros((0, 3)), dtype=float
     )
     hoff = np.cumsum([0] + [len(p[2]) for p in pieces]).astype(np.int64)
+    edges = np.cumsum([0] + [len(p[4]) for p in pieces]).astype(np.int64)
+    nbo_all = np.concatenate(
+        [p[3][:-1] + edges[h] for h, p in enumerate(pieces)] + [edges[-1:]]
+    ).astype(np.int64)
+    nb_all = np.concatenate(
+        [np.zeros(0, np.int64)] + [p[4] + hoff[h] for h, p in enumerate(pieces)]
+    )
+    hoff = np.concatenate([hoff, nbo_all, nb_all]).astype(np.int64)
     hbody = np.array([p[1] for p in pieces], dtype=np.int64)
     hsph = np.zeros((len(pieces), 5))
     hsph[:, 4] = -1.0
-    for h, (_, _, P) in enumerate(pieces):
+    for h, (_, _, P, _, _) in enumerate(pieces):
         c = 0.5 * (P.min(0) + P.max(0))
         hsph[h, :3] = c
         hsph[h, 3] = float(np.linalg.norm(P - c, axis=1).max()) + 1e-9

@@ -206,9 +206,11 @@ def _uses_meshes(model: URModel) -> bool:
 #: ``<model>/vertices (V, 3)`` (m, DH frame of the piece's body), ``<model>/offsets (H+1,)``,
 #: ``<model>/body (H,)``: each link's mesh cut into slabs (UR5: the upper arm into 20 and the
 #: forearm into 7 at the planes where their profiles step, the others whole; UR3, UR10: 4 and
-#: 6 uniform slabs) and the convex hull of each slab, so their union contains the mesh.
+#: 6 uniform slabs) and the convex hull of each slab, so their union contains the mesh. And
+#: the hulls' edge graph, ``<model>/neighbour_offsets (V+1,)``, ``<model>/neighbours``.
 HULLS_FILE = "hulls.npz"
 _HULLS: dict[str, tuple[Array, NDArray[np.int64], NDArray[np.int64]]] = {}
+_NEIGHBOURS: dict[str, tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
 
 
 def arm_hulls(model: URModel) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]] | None:
@@ -226,10 +228,21 @@ def arm_hulls(model: URModel) -> tuple[Array, NDArray[np.int64], NDArray[np.int6
             v = np.ascontiguousarray(z[f"{name}/vertices"], dtype=np.float64)
             off = np.ascontiguousarray(z[f"{name}/offsets"], dtype=np.int64)
             body = np.ascontiguousarray(z[f"{name}/body"], dtype=np.int64)
-        for a in (v, off, body):
+            nbo = np.ascontiguousarray(z[f"{name}/neighbour_offsets"], dtype=np.int64)
+            nb = np.ascontiguousarray(z[f"{name}/neighbours"], dtype=np.int64)
+        for a in (v, off, body, nbo, nb):
             a.setflags(write=False)
         _HULLS[name] = (v, off, body)
+        _NEIGHBOURS[name] = (nbo, nb)
     return _HULLS[name]
+
+
+def arm_hull_neighbours(model: URModel) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+    """The edge graph of :func:`arm_hulls`' pieces: vertex ``i``'s neighbours on its hull are
+    ``nb[nbo[i]:nbo[i + 1]]`` (indices into the vertices); None where there are no pieces."""
+    if arm_hulls(model) is None:
+        return None
+    return _NEIGHBOURS[model.name]
 
 
 #: The fold pairs' distance tables (``scripts/fit_folds.py`` writes them from the pieces above):

@@ -9,9 +9,11 @@ safety margin, see :mod:`urctl.collision.checker`).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,8 +66,9 @@ class JointPath:
             the compiled kernels' first load from numba's cache) is ``load_time_s``, apart.
         direct: True when the straight segment start -> goal was free.
         length_rad: sum of the segments' joint-space lengths (L2).
-        min_clearance_m: smallest robot-to-anything distance along the path (sampled every
-            ``REPORT_STEP_RAD``; the margins hold everywhere by proof).
+        min_clearance: the smallest robot-to-anything distance along the path (m), or the
+            function that measures it: :attr:`min_clearance_m` calls it on first use, so a
+            plan whose report nobody reads does not pay for it (~1 ms).
         goal_index: which goal candidate was reached (0 = the preferred one).
         iterations: RRT-Connect iterations spent (0 for a direct path).
         evaluations: clearance evaluations the search's edge proofs spent (0 for a direct path).
@@ -79,13 +82,21 @@ class JointPath:
     plan_time_s: float
     direct: bool
     length_rad: float
-    min_clearance_m: float
+    min_clearance: float | Callable[[], float] = field(repr=False)
     goal_index: int = 0
     iterations: int = 0
     closest: tuple[str, str] = field(default=("", ""))
     evaluations: int = 0
     shortcut_evaluations: int = 0
     load_time_s: float = 0.0
+
+    @property
+    def min_clearance_m(self) -> float:
+        """Smallest robot-to-anything distance along the path (m; sampled every
+        ``REPORT_STEP_RAD``: the margins hold everywhere by proof), measured on first use."""
+        if callable(self.min_clearance):
+            self.min_clearance = float(self.min_clearance())
+        return self.min_clearance
 
     def trajectory(
         self, model: URModel, speed: float = 1.0, accel: float = 1.0
@@ -300,7 +311,7 @@ def plan(
                 time.perf_counter() - t0,
                 True,
                 _length(q),
-                _report_clearance(chk, q),
+                functools.partial(_report_clearance, chk, q),
                 int(free_index[k]),
                 load_time_s=load_s,
             )
@@ -315,7 +326,7 @@ def plan(
         time.perf_counter() - t0 - rrt_load_s,
         False,
         _length(q),
-        _report_clearance(chk, q),
+        functools.partial(_report_clearance, chk, q),
         int(free_index[goal_index]),
         counts[0],
         evaluations=counts[1],
