@@ -15,7 +15,7 @@ coal) and by nothing else: a planner whose own model refuses a mesh-free endpoin
 problem, and the refusal is counted, never discarded. Each problem runs every planner back to
 back, in one process, warm (one untimed problem first), so machine load hits all alike.
 
-* urctl: ``urctl.plan(model, q_start, q_goal, scene=..., seed=i, timeout_s=5.0)`` with its
+* urctl: ``urctl.plan(model, q_start, q_goal, scene=..., options=PlanOptions(i, 5.0))`` with its
   default margins (``urctl``) and with zero margins (``urctl0``: what the meshes are refereed
   at), on plan()'s default collision model; ``urctlx`` / ``urctlx0`` the same with
   ``CollisionChecker(..., exact=True)`` (the convex pieces near contact) and ``urctlc`` /
@@ -149,6 +149,7 @@ def run_urctl(
 ) -> dict[str, Any]:
     from urctl.collision import CollisionChecker
     from urctl.errors import PlanningError
+    from urctl.planning import PlanOptions
 
     scene = problem.scene()
     qs, qg = np.array(problem.q_start), np.array(problem.q_goal)
@@ -162,9 +163,8 @@ def run_urctl(
             qs,
             qg,
             scene=scene,
-            seed=seed,
-            timeout_s=URCTL_TIMEOUT_S,
             margins=margins,
+            options=PlanOptions(seed, URCTL_TIMEOUT_S),
             collision=chk,
         )
     except PlanningError as exc:

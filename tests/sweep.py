@@ -28,7 +28,7 @@ from urctl import se3
 from urctl.collision import Box, CollisionChecker, Scene
 from urctl.errors import UrctlError
 from urctl.kinematics.fk import fk
-from urctl.planning import goal_candidates
+from urctl.planning import PlanOptions, goal_candidates
 
 
 @dataclass
@@ -131,7 +131,13 @@ def has_path(pb: Problem, timeout_s: float = 5.0) -> bool:
     from urctl.errors import PlanningError
 
     try:
-        urctl.plan(urctl.model("ur5"), pb.q_start, pb.T_goal, scene=pb.scene, timeout_s=timeout_s)
+        urctl.plan(
+            urctl.model("ur5"),
+            pb.q_start,
+            pb.T_goal,
+            scene=pb.scene,
+            options=PlanOptions(timeout_s=timeout_s),
+        )
     except PlanningError:
         return False
     return True

@@ -13,7 +13,7 @@ import urctl
 from urctl.collision import Box, CollisionChecker, Scene, Sphere
 from urctl.errors import InvalidInputError, PlanningError
 from urctl.kinematics.fk import fk
-from urctl.planning import JointPath, goal_candidates, plan
+from urctl.planning import JointPath, PlanOptions, goal_candidates, plan
 from urctl.tools import GRIPPER
 
 UR5 = urctl.model("ur5")
@@ -56,25 +56,25 @@ def test_direct_path() -> None:
 def test_wall_problem_is_not_direct_and_is_solved() -> None:
     chk = CollisionChecker(UR5, WALL)
     assert not chk.edge_free(Q0, Q1)
-    path = plan(UR5, Q0, Q1, scene=WALL, seed=1)
+    path = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(1))
     assert not path.direct and len(path.q) >= 3 and path.iterations > 0
     assert_path_ok(path, chk, Q0, Q1)
 
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_same_seed_same_path(seed: int) -> None:
-    a = plan(UR5, Q0, Q1, scene=WALL, seed=seed)
-    b = plan(UR5, Q0, Q1, scene=WALL, seed=seed)
+    a = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(seed))
+    b = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(seed))
     assert np.array_equal(a.q, b.q)
     assert a.iterations == b.iterations and a.goal_index == b.goal_index
 
 
 def test_seeds_do_not_leak_between_calls() -> None:
     """A call with another seed in between does not change the path for this seed."""
-    a = plan(UR5, Q0, Q1, scene=WALL, seed=2)
-    plan(UR5, Q0, Q1, scene=WALL, seed=5)
+    a = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(2))
+    plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(5))
     np.random.seed(123)  # noqa: NPY002 - the global generator must not matter
-    b = plan(UR5, Q0, Q1, scene=WALL, seed=2)
+    b = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(2))
     assert np.array_equal(a.q, b.q)
 
 
@@ -82,7 +82,7 @@ def test_pose_goal_reaches_the_pose() -> None:
     q_goal = np.array([0.5, -1.2, 1.7, -2.0, -1.57, 0.3])
     T_tcp = fk(UR5, q_goal) @ GRIPPER.T_tool0_tcp
     chk = CollisionChecker(UR5, WALL, GRIPPER)
-    path = plan(UR5, Q0, T_tcp, scene=WALL, tool=GRIPPER, seed=0)
+    path = plan(UR5, Q0, T_tcp, scene=WALL, tool=GRIPPER, options=PlanOptions(0))
     assert_path_ok(path, chk, Q0)
     T_end = fk(UR5, path.q[-1]) @ GRIPPER.T_tool0_tcp
     # 1e-9 m (and rad): analytic IK followed by FK, exact up to rounding
@@ -103,7 +103,7 @@ def test_goal_index_refers_to_goal_candidates() -> None:
     cands = goal_candidates(UR5, T_tcp, Q0, GRIPPER.T_tool0_tcp, collision=chk)
     free = chk.clearance(cands) >= 0
     assert free.any() <= free[0]  # with it (what plan does), a free one comes first if any is
-    path = plan(UR5, Q0, T_tcp, scene=wall, tool=GRIPPER, seed=0)
+    path = plan(UR5, Q0, T_tcp, scene=wall, tool=GRIPPER, options=PlanOptions(0))
     assert np.array_equal(path.q[-1], cands[path.goal_index])
 
 
@@ -173,7 +173,7 @@ def test_impossible_problem_times_out() -> None:
     q_goal[1] += 2 * math.pi
     assert CollisionChecker(UR5).clearance1(q_goal) >= 0  # the goal itself is free
     with pytest.raises(PlanningError) as exc:
-        plan(UR5, Q0, q_goal, timeout_s=0.25)
+        plan(UR5, Q0, q_goal, options=PlanOptions(timeout_s=0.25))
     assert exc.value.reason == "timeout" and "RRT-Connect" in str(exc.value)
 
 
@@ -199,7 +199,7 @@ def _tabletop(rng: np.random.Generator) -> tuple[Scene, np.ndarray, np.ndarray]:
 @pytest.mark.parametrize("seed", range(6))
 def test_random_tabletop_problems_are_solved(seed: int) -> None:
     scene, qa, qb = _tabletop(np.random.default_rng(100 + seed))
-    path = plan(UR5, qa, qb, scene=scene, seed=seed, timeout_s=3.0)
+    path = plan(UR5, qa, qb, scene=scene, options=PlanOptions(seed, 3.0))
     assert_path_ok(path, CollisionChecker(UR5, scene), qa, qb)
 
 
@@ -215,14 +215,14 @@ def test_some_tabletop_problems_needed_a_search() -> None:
 
 def test_path_has_no_zero_length_segments() -> None:
     for seed in range(4):
-        path = plan(UR5, Q0, Q1, scene=WALL, seed=seed)
+        path = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(seed))
         seg = np.linalg.norm(np.diff(path.q, axis=0), axis=-1)
         assert np.all(seg > 1e-9), (seed, seg.tolist())
 
 
 def test_bad_inputs() -> None:
     with pytest.raises(InvalidInputError, match="timeout"):
-        plan(UR5, Q0, Q1, timeout_s=0.0)
+        plan(UR5, Q0, Q1, options=PlanOptions(timeout_s=0.0))
     with pytest.raises(InvalidInputError, match="q_start"):
         plan(UR5, np.zeros(5), Q1)
     with pytest.raises(InvalidInputError, match="limits"):
@@ -232,7 +232,7 @@ def test_bad_inputs() -> None:
 
 
 def test_trajectory_of_a_path_visits_the_waypoints() -> None:
-    path = plan(UR5, Q0, Q1, scene=WALL, seed=1)
+    path = plan(UR5, Q0, Q1, scene=WALL, options=PlanOptions(1))
     traj = path.trajectory(UR5, speed=0.5, accel=0.5)
     for k, t in enumerate(traj.starts):
         q, _ = traj.sample(float(t))

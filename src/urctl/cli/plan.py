@@ -62,7 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from urctl.planning import plan
+    from urctl.planning import PlanOptions, plan
 
     m = get_model(args.model)
     deg = args.deg
@@ -84,9 +84,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         goal,
         scene=scene,
         tool=None if tool.kind == "none" else tool,
-        seed=args.seed,
-        timeout_s=args.timeout,
         margins=margins,
+        options=PlanOptions(args.seed, args.timeout),
     )
     from urctl.kinematics.fk import fk
     from urctl.se3 import pose_to_vector

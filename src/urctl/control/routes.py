@@ -15,7 +15,7 @@ from urctl.errors import CollisionError, ControlError, PlanningError
 from urctl.kinematics.ik import ik
 from urctl.kinematics.jacobian import singularity_measure
 from urctl.kinematics.select import DEFAULT_MIN_SINGULARITY, branch_of, nearest_equivalent
-from urctl.planning.planner import JointPath, goal_candidates, plan
+from urctl.planning.planner import JointPath, PlanOptions, goal_candidates, plan
 
 if TYPE_CHECKING:
     from urctl.backends.base import SupportsNativeJointMoves
@@ -151,8 +151,7 @@ class Router:
                 self.ctl.q_cmd,
                 goals,
                 collision=self.ctl.collision,
-                seed=self.ctl.seed,
-                timeout_s=self.ctl.plan_timeout_s,
+                options=PlanOptions(self.ctl.seed, self.ctl.plan_timeout_s),
             )
         except PlanningError as exc:
             raise PlanningError(f"{name}: {exc}", exc.reason) from None

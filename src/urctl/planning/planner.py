@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
-from urctl.collision import DEFAULT_MARGINS, CollisionChecker, HeldObject, Margins, Scene, checker
+from urctl.collision import DEFAULT_MARGINS, CollisionChecker, Margins, Scene, checker
 from urctl.errors import InvalidInputError, PlanningError, UnreachablePoseError
 from urctl.kinematics.ik import ik
 from urctl.kinematics.select import nearest_equivalent, select_ik
@@ -31,7 +31,7 @@ from urctl.trajectory.joint import WaypointTrajectory
 
 Array = NDArray[np.float64]
 
-__all__ = ["JointPath", "goal_candidates", "plan", "shortcut", "warm_up"]
+__all__ = ["JointPath", "PlanOptions", "goal_candidates", "plan", "shortcut", "warm_up"]
 
 #: Longest extension of a tree toward a random sample (rad, joint-space L2).
 EXTEND_RAD = 1.5
@@ -255,6 +255,30 @@ def _describe(chk: CollisionChecker, q: Array) -> tuple[str, str, float]:
     return chk.closest(q, with_margins=True)
 
 
+@dataclass(frozen=True)
+class PlanOptions:
+    """The search's knobs (as pyroboplan's ``RRTPlannerOptions`` or VAMP's ``RRTCSettings``).
+
+    Attributes:
+        seed: the random samples' seed: the same call with the same seed gives the same path.
+        timeout_s: how long RRT-Connect may search (s) before :func:`plan` gives up.
+    """
+
+    seed: int = 0
+    timeout_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        t = self.timeout_s
+        if (
+            isinstance(t, bool)
+            or not isinstance(t, (int, float))
+            or not (math.isfinite(t) and t > 0)
+        ):
+            raise InvalidInputError(f"timeout must be a positive number of seconds, got {t!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise InvalidInputError(f"seed must be an integer, got {self.seed!r}")
+
+
 def plan(
     model: URModel,
     q_start: ArrayLike,
@@ -262,11 +286,9 @@ def plan(
     *,
     scene: Scene | None = None,
     tool: Tool | None = None,
-    held: HeldObject | None = None,
     margins: Margins = DEFAULT_MARGINS,
-    seed: int = 0,
-    timeout_s: float = 1.0,
     collision: CollisionChecker | None = None,
+    options: PlanOptions = PlanOptions(),
 ) -> JointPath:
     """A collision-free joint path from ``q_start`` (rad, ``(6,)``) to ``goal``.
 
@@ -274,9 +296,13 @@ def plan(
     do, the first preferred), or a TCP pose ``T_base_tcp`` ``(4, 4)`` (the tool's TCP offset
     from ``tool``); for a pose every IK solution inside the limits is a goal candidate.
     The straight segment is tried first, then RRT-Connect (seeded: the same call gives the
-    same path) within ``timeout_s`` seconds, then shortcutting. Raises
+    same path) within ``options.timeout_s`` seconds, then shortcutting. Raises
     :class:`~urctl.errors.PlanningError` naming the colliding parts when the start or every
     goal candidate is in collision, or when no path was found in time.
+
+    The body checked is the arm with ``tool`` in ``scene`` within ``margins``; ``collision``,
+    a :func:`urctl.collision.checker` built beforehand, replaces those three (and is how a held
+    object, ``checker(model, scene, tool, held, margins)``, comes along).
 
     >>> import numpy as np, urctl
     >>> q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
@@ -285,8 +311,8 @@ def plan(
     (True, True)
     """
     t_load = time.perf_counter()
-    if not (math.isfinite(timeout_s) and timeout_s > 0):
-        raise InvalidInputError(f"timeout must be a positive number of seconds, got {timeout_s!r}")
+    if not isinstance(options, PlanOptions):
+        raise InvalidInputError("options must be a urctl.planning.PlanOptions")
     # a writable copy: a read-only start (a model's home) would load the kernels for read-only
     # arrays, and the writable goals then load them again inside the timed work (~70 ms)
     qs = np.array(q_start, dtype=float)
@@ -296,7 +322,7 @@ def plan(
         )
     if np.any(qs < model.q_min) or np.any(qs > model.q_max):
         raise InvalidInputError("q_start is outside the joint limits")
-    chk = collision if collision is not None else checker(model, scene, tool, held, margins)
+    chk = collision if collision is not None else checker(model, scene, tool, None, margins)
     _load_kernels(chk, qs)
     load_s = time.perf_counter() - t_load
     t0 = time.perf_counter()
@@ -318,7 +344,7 @@ def plan(
         if k >= 1:  # beyond the two preferred candidates, let the search pick
             break
     # 2. RRT-Connect, then shortcutting
-    q, goal_index, counts, rrt_load_s = _search(chk, qs, goals, c_start, seed, timeout_s)
+    q, goal_index, counts, rrt_load_s = _search(chk, qs, goals, c_start, options)
     sc = np.zeros(2, dtype=np.int64)
     q = shortcut(chk, q, stats=sc)
     return JointPath(
@@ -388,8 +414,7 @@ def _search(
     qs: Array,
     goals: Array,
     c_start: float,
-    seed: int,
-    timeout_s: float,
+    options: PlanOptions,
 ) -> tuple[Array, int, tuple[int, int], float]:
     """RRT-Connect from ``qs`` to any of ``goals`` (a start or goal that almost touches a
     margin backs away first): the joint path (start to the goal reached, exactly), the
@@ -416,7 +441,8 @@ def _search(
     t_rrt = time.perf_counter()
     _rrt.iterate(T, P, cnt, lo, hi, EXTEND_RAD, 0, args, link)
     rrt_load_s = time.perf_counter() - t_rrt
-    _rrt.seed(int(seed) & 0x7FFFFFFF)
+    _rrt.seed(int(options.seed) & 0x7FFFFFFF)
+    timeout_s = options.timeout_s
     t_search = time.perf_counter()
     iters = 0
     status = 0
