@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ from rtde_standin import StandinController
 from urctl.backends import make_backend
 from urctl.backends import rtde as rtde_mod
 from urctl.backends.base import GRIPPER, Robot, SupportsNativeJointMoves
-from urctl.backends.rtde import RtdeRobot, probe_controller
+from urctl.backends.rtde import RtdeLink, RtdeRobot, probe_controller
 from urctl.backends.rtde import robot as rtde_robot
 from urctl.cli.main import main
 from urctl.control import Controller, ControllerConfig, ControlParams
@@ -41,16 +42,18 @@ from urctl.models import model
 
 UR5E = model("ur5e")
 UR5 = model("ur5")
+#: The default link settings (each test's stand-in interfaces go in).
+LINK = RtdeLink()
 #: Relative slack the backend allows on streamed steps (encoder noise at stream start).
 SLACK = rtde_mod.SPEED_CHECK_SLACK
 
 
-def connect(m=UR5E, series="e", **kw):
+def connect(m=UR5E, series="e", link=LINK, **kw):
     sc = StandinController(model=m.name, series=series)
     faults = kw.pop("inject", [])
     for f in faults:
         sc.inject(*f[:1], **f[1])
-    r = RtdeRobot(m, "10.0.0.7", interfaces=sc.interfaces(), **kw)
+    r = RtdeRobot(m, "10.0.0.7", link=replace(link, interfaces=sc.interfaces()), **kw)
     return sc, r
 
 
@@ -174,7 +177,7 @@ def test_long_ik_move_through_the_controller():
 
 @pytest.mark.parametrize("scheme", ["rr", "tj", "dls", "straight"])
 def test_streaming_schemes_send_only_servoj(scheme):
-    sc, r = connect(lookahead_time=0.05, gain=500)
+    sc, r = connect(link=RtdeLink(lookahead_time=0.05, gain=500))
     method = "dls" if scheme == "straight" else scheme
     ctl = Controller(r, method, ControlParams(speed_fraction=0.25, cart_speed=0.1))
     res = ctl.move_to(goal_from(r, dx=0.04, dz=-0.02), straight=scheme == "straight")
@@ -337,7 +340,7 @@ def test_a_robot_already_stopped_refuses_to_start():
     sc.protective = True
     sc.safety_mode = 3
     with pytest.raises(RobotFaultError, match="unlock the protective stop"):
-        RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces())
+        RtdeRobot(UR5E, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
     assert sc.commands({"servoJ", "moveJ"}) == []
 
 
@@ -375,22 +378,27 @@ def test_close_stops_the_script_and_disconnects():
 
 def test_bad_options_are_input_errors():
     sc = StandinController()
+    for kw in ({"speed_fraction": 0.0}, {"gripper_output": 9}):
+        with pytest.raises(InvalidInputError):
+            RtdeRobot(UR5E, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()), **kw)
     for kw in (
-        {"speed_fraction": 0.0},
         {"lookahead_time": 0.5},
         {"gain": 50},
-        {"gripper_output": 9},
         {"frequency": 1000},
+        {"connect_timeout_s": 0.0},
+        {"max_stream_gap_s": 0.0},
+        {"stall_periods": 1},
+        {"watchdog_hz": 1000.0},
     ):
         with pytest.raises(InvalidInputError):
-            RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces(), **kw)
+            RtdeLink(**kw)  # refused where it is built, before anything connects
     with pytest.raises(InvalidInputError):
-        RtdeRobot(UR5E, " ", interfaces=sc.interfaces())
+        RtdeRobot(UR5E, " ", link=RtdeLink(interfaces=sc.interfaces()))
 
 
 def test_make_backend_builds_it_and_it_is_a_robot():
     sc = StandinController()
-    r = make_backend("rtde", UR5E, host="10.0.0.7", interfaces=sc.interfaces())
+    r = make_backend("rtde", UR5E, host="10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
     assert isinstance(r, Robot) and isinstance(r, SupportsNativeJointMoves)
     assert r.info()["control_rate_hz"] == 500.0
     r.close()
@@ -400,11 +408,11 @@ def test_make_backend_builds_it_and_it_is_a_robot():
 def test_library_errors_become_one_line_backend_errors():
     sc = StandinController(refuse=True)
     with pytest.raises(BackendError, match=r"10\.0\.0\.7") as err:
-        RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces())
+        RtdeRobot(UR5E, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
     assert "\n" not in str(err.value)
     sc = StandinController(remote_control=False)
     with pytest.raises(BackendError, match="Remote Control"):
-        RtdeRobot(UR5E, "10.0.0.7", interfaces=sc.interfaces())
+        RtdeRobot(UR5E, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
 
 
 def _free_port():
@@ -824,7 +832,7 @@ def test_a_pause_after_a_stopping_step_is_no_stall_but_one_mid_motion_is():
     window, after the 5th and the 11th servoJ.)"""
     from urctl.backends.rtde.robot import STREAM_GAP_SPEED
 
-    sc, r = connect(max_stream_gap_s=0.02)
+    sc, r = connect(link=RtdeLink(max_stream_gap_s=0.02))
     sc.inject("overrun", count=5, seconds=0.06)
     sc.inject("overrun", count=11, seconds=0.06)
     q = r.q()

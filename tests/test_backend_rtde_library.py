@@ -18,13 +18,14 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rtde_standin import StandinController
-from urctl.backends.rtde import RtdeRobot
+from urctl.backends.rtde import RtdeLink, RtdeRobot
 from urctl.backends.rtde import session as rtde_session
 from urctl.backends.rtde import workers as rtde_workers
 from urctl.backends.rtde.capture import library_output
@@ -34,11 +35,13 @@ from urctl.models import model
 
 UR5E = model("ur5e")
 UR5 = model("ur5")
+#: The default link settings (each test's stand-in interfaces go in).
+LINK = RtdeLink()
 
 
-def connect(m=UR5E, series="e", **kw):
+def connect(m=UR5E, series="e", link=LINK, **kw):
     sc = StandinController(model=m.name, series=series)
-    r = RtdeRobot(m, "10.0.0.7", interfaces=sc.interfaces(), **kw)
+    r = RtdeRobot(m, "10.0.0.7", link=replace(link, interfaces=sc.interfaces()), **kw)
     return sc, r
 
 
@@ -189,7 +192,7 @@ def test_a_stopped_program_on_the_receive_stream_is_found_while_the_control_stre
     stop is found by the first check after it, before the next target."""
     sc = StandinController()
     ifc, lag = _lagging_control_stream(sc)
-    r = RtdeRobot(UR5E, "10.0.0.7", interfaces=ifc)
+    r = RtdeRobot(UR5E, "10.0.0.7", link=RtdeLink(interfaces=ifc))
     q = r.q()
     for _ in range(10):
         q = q + 1e-4
@@ -210,7 +213,7 @@ def test_a_receive_stream_that_has_not_shown_the_program_yet_is_not_a_fault():
     started: its program bit counts once it has been seen set."""
     sc = StandinController()
     ifc, _lag = _lagging_control_stream(sc, rcv_status_from=3)
-    r = RtdeRobot(UR5E, "10.0.0.7", interfaces=ifc)
+    r = RtdeRobot(UR5E, "10.0.0.7", link=RtdeLink(interfaces=ifc))
     q = r.q()
     for _ in range(10):
         q = q + 1e-4
@@ -232,7 +235,7 @@ def test_the_rate_comes_from_the_controller_version(m, series, rate):
 def test_a_version_mismatch_with_the_model_is_refused():
     sc = StandinController(model="ur5", series="cb3", version=(5, 12, 0, 0))
     with pytest.raises(Exception, match="e-Series"):
-        RtdeRobot(UR5, "10.0.0.7", interfaces=sc.interfaces())
+        RtdeRobot(UR5, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
 
 
 # ---------------------------------------------------------------- 4. close after a lost link
@@ -268,7 +271,7 @@ def test_what_the_library_prints_goes_into_the_error_and_the_events(capfd):
     deadline = time.monotonic() + rtde_workers.RELEASE_WAIT_S + 1.0
     while library_output.active and time.monotonic() < deadline:
         time.sleep(0.05)
-    sc, r = connect(capture_output=True)
+    sc, r = connect(link=RtdeLink(capture_output=True))
     line = b"RTDEControlInterface: RTDE control script is not running!\n"
     sc.on_call("servoStop", lambda: os.write(2, line))
     sc.inject("program_stopped", after="servoJ", count=3)

@@ -24,7 +24,13 @@ pytest.importorskip("rtde_control")
 
 import urctl
 from controller_proc import running_controller
-from urctl.backends.rtde import WATCHDOG_HZ, RtdeRobot, SupervisedRtdeRobot, connect
+from urctl.backends.rtde import (
+    WATCHDOG_HZ,
+    RtdeLink,
+    RtdeRobot,
+    SupervisedRtdeRobot,
+    connect,
+)
 from urctl.errors import FaultKind, JointLimitError, RobotFaultError
 
 pytestmark = pytest.mark.xdist_group("ur_rtde")
@@ -72,7 +78,7 @@ def wait_for_fault(robot) -> RobotFaultError:
 def test_connect_gives_the_supervised_robot_and_a_stand_in_stays_in_process():
     from rtde_standin import StandinController
 
-    r = connect(UR5E, "10.0.0.1", interfaces=StandinController("ur5e").interfaces())
+    r = connect(UR5E, "10.0.0.1", link=RtdeLink(interfaces=StandinController("ur5e").interfaces()))
     try:
         assert isinstance(r, RtdeRobot)
     finally:

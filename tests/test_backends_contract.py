@@ -47,10 +47,10 @@ def _sim():
 
 
 def _rtde():
-    from urctl.backends.rtde import RtdeRobot
+    from urctl.backends.rtde import RtdeLink, RtdeRobot
 
     sc = StandinController(model="ur5", series="cb3", q0=Q0.tolist())
-    return RtdeRobot(UR5, "10.0.0.7", interfaces=sc.interfaces())
+    return RtdeRobot(UR5, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
 
 
 def _wrapped_sim():

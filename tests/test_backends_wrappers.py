@@ -76,11 +76,11 @@ def test_a_wrapped_simulation_keeps_its_capabilities_and_forwards_them(tmp_path)
 
 def test_native_joint_moves_come_with_the_wrapped_backend_only():
     from rtde_standin import StandinController
-    from urctl.backends.rtde import RtdeRobot
+    from urctl.backends.rtde import RtdeLink, RtdeRobot
 
     sc = StandinController(model="ur5", series="cb3")
     real = FaultInjectingRobot(
-        RtdeRobot(UR5, "10.0.0.7", interfaces=sc.interfaces()), _late_fault()
+        RtdeRobot(UR5, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces())), _late_fault()
     )
     assert isinstance(real, SupportsNativeJointMoves)
     assert not isinstance(

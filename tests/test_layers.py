@@ -244,7 +244,6 @@ LONG_ALLOWED: dict[str, str] = {
 
 #: The functions still taking more than MAX_PARAMS parameters, each with the reason.
 PARAMS_ALLOWED: dict[str, str] = {
-    "backends/rtde/robot.py:RtdeRobot.__init__": _API,
     "planning/planner.py:plan": _API,
 }
 

@@ -10,7 +10,7 @@ import pytest
 
 from rtde_standin import StandinController
 from urctl.backends.rtde import SPEED_CHECK_SLACK as SLACK
-from urctl.backends.rtde import RtdeRobot
+from urctl.backends.rtde import RtdeLink, RtdeRobot
 from urctl.control import Controller, ControlParams
 from urctl.kinematics.fk import fk
 from urctl.models import model
@@ -22,7 +22,7 @@ UR5 = model("ur5")
 
 def connect(m=UR5E, series="e"):
     sc = StandinController(model=m.name, series=series)
-    return sc, RtdeRobot(m, "10.0.0.7", interfaces=sc.interfaces())
+    return sc, RtdeRobot(m, "10.0.0.7", link=RtdeLink(interfaces=sc.interfaces()))
 
 
 def goal_from(r, dx=0.0):

@@ -73,10 +73,12 @@ Modules:
   emergency and safeguard stops, lost connection, stalled stream, stopped script).
 - :mod:`~urctl.backends.rtde.capture`: ur_rtde's console output, captured.
 - :mod:`~urctl.backends.rtde.dashboard`: dashboard queries from Python with timeouts.
+- :mod:`~urctl.backends.rtde.link`: :class:`RtdeLink`, the connection settings (servoJ
+  tracking, ports, interfaces, detection windows, watchdog), checked once.
 - :mod:`~urctl.backends.rtde.robot`: :class:`RtdeRobot`, the backend.
 
 Testing hook: :func:`set_interface_factory` (or this package's attribute
-``INTERFACE_FACTORY``) makes every ``RtdeRobot`` built without ``interfaces=`` use the given
+``INTERFACE_FACTORY``) makes every ``RtdeRobot`` built without ``RtdeLink.interfaces`` use the given
 factory, which is how the CLI tests drive ``urctl move/pick-place/draw/teach --backend rtde``
 in-process against the stand-in.
 
@@ -90,8 +92,14 @@ import os
 from collections.abc import Callable
 from typing import Any
 
+from urctl.backends.base import NO_TOOL, Tool
 from urctl.backends.rtde.interfaces import RtdeInterfaces
-from urctl.backends.rtde.limits import SPEED_CHECK_SLACK, STEP_CHECK_SLACK_RAD
+from urctl.backends.rtde.limits import (
+    DEFAULT_SPEED_FRACTION,
+    SPEED_CHECK_SLACK,
+    STEP_CHECK_SLACK_RAD,
+)
+from urctl.backends.rtde.link import MAX_STREAM_GAP_S, RtdeLink
 from urctl.backends.rtde.probe import (
     DASHBOARD_PORT,
     RTDE_PORT,
@@ -99,12 +107,13 @@ from urctl.backends.rtde.probe import (
     ControllerInfo,
     probe_controller,
 )
-from urctl.backends.rtde.robot import MAX_STREAM_GAP_S, ControlMode, RtdeRobot
+from urctl.backends.rtde.robot import ControlMode, RtdeRobot
 from urctl.backends.rtde.session import WATCHDOG_HZ
 from urctl.backends.rtde.supervised import SupervisedRtdeRobot
 
 __all__ = [
     "DASHBOARD_PORT",
+    "DEFAULT_SPEED_FRACTION",
     "INTERFACE_FACTORY",
     "MAX_STREAM_GAP_S",
     "RTDE_PORT",
@@ -115,6 +124,7 @@ __all__ = [
     "ControlMode",
     "ControllerInfo",
     "RtdeInterfaces",
+    "RtdeLink",
     "RtdeRobot",
     "SupervisedRtdeRobot",
     "connect",
@@ -122,28 +132,39 @@ __all__ = [
     "set_interface_factory",
 ]
 
-#: When set, :class:`RtdeRobot` objects built without ``interfaces=`` call this to get
+#: When set, :class:`RtdeRobot` objects built without ``RtdeLink.interfaces`` call this to get
 #: their interface factories (tests point it at the stand-in). See :func:`set_interface_factory`.
 INTERFACE_FACTORY: Callable[[], RtdeInterfaces] | None = None
 
 
 def set_interface_factory(factory: Callable[[], RtdeInterfaces] | None) -> None:
-    """Make every later ``RtdeRobot(...)`` without ``interfaces=`` use ``factory()`` instead
+    """Make every later ``RtdeRobot(...)`` without ``RtdeLink.interfaces`` use ``factory()`` instead
     of ur_rtde (``None`` restores ur_rtde). For tests and dry runs; the ports are not
     probed then."""
     global INTERFACE_FACTORY
     INTERFACE_FACTORY = factory
 
 
-def connect(model: Any, host: str, **kwargs: Any) -> RtdeRobot | SupervisedRtdeRobot:
-    """The robot at ``host`` (``kwargs``: :class:`RtdeRobot`'s): ur_rtde in a supervised
-    child process (:class:`SupervisedRtdeRobot`: a crash in the library is a ``disconnect``
-    fault, the controller's watchdog is set), unless ``interfaces=`` is given,
-    :data:`INTERFACE_FACTORY` is set (a stand-in: in this process) or the environment sets
-    ``URCTL_RTDE_IN_PROCESS=1`` (ur_rtde in this process, no watchdog)."""
+def connect(
+    model: Any,
+    host: str,
+    tool: Tool = NO_TOOL,
+    speed_fraction: float = DEFAULT_SPEED_FRACTION,
+    *,
+    gripper_output: int | None = None,
+    link: RtdeLink | None = None,
+) -> RtdeRobot | SupervisedRtdeRobot:
+    """The robot at ``host`` (the arguments are :class:`RtdeRobot`'s): ur_rtde in a
+    supervised child process (:class:`SupervisedRtdeRobot`: a crash in the library is a
+    ``disconnect`` fault, the controller's watchdog is set), unless ``link.interfaces`` is
+    given, :data:`INTERFACE_FACTORY` is set (a stand-in: in this process) or the environment
+    sets ``URCTL_RTDE_IN_PROCESS=1`` (ur_rtde in this process, no watchdog)."""
+    link = RtdeLink() if link is None else link
     in_process = os.environ.get("URCTL_RTDE_IN_PROCESS", "").strip() not in ("", "0")
-    if kwargs.get("interfaces") is not None or INTERFACE_FACTORY is not None or in_process:
-        return RtdeRobot(model, host, **kwargs)
+    if link.interfaces is not None or INTERFACE_FACTORY is not None or in_process:
+        return RtdeRobot(
+            model, host, tool, speed_fraction, gripper_output=gripper_output, link=link
+        )
     from urctl.backends.rtde.limits import check_range  # the cheap checks before a process
     from urctl.errors import InvalidInputError
     from urctl.models import URModel
@@ -154,12 +175,7 @@ def connect(model: Any, host: str, **kwargs: Any) -> RtdeRobot | SupervisedRtdeR
         raise InvalidInputError(
             "the robot host must be an IP address or name, e.g. --host 192.168.1.10"
         )
-    for key, lo, hi, what in (
-        ("speed_fraction", 0.0, 1.0, "speed_fraction"),
-        ("lookahead_time", 0.03, 0.2, "lookahead_time (s)"),
-        ("gain", 100.0, 2000.0, "gain"),
-    ):
-        if key in kwargs:
-            check_range(kwargs[key], lo, hi, what, open_low=key == "speed_fraction")
-    kwargs.pop("interfaces", None)
-    return SupervisedRtdeRobot(model, host, **kwargs)
+    check_range(speed_fraction, 0.0, 1.0, "speed_fraction", open_low=True)
+    return SupervisedRtdeRobot(
+        model, host, tool, speed_fraction, gripper_output=gripper_output, link=link
+    )

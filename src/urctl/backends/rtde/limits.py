@@ -19,6 +19,7 @@ from urctl.errors import InvalidInputError, SafetyError
 from urctl.models import URModel
 
 __all__ = [
+    "DEFAULT_SPEED_FRACTION",
     "SPEED_CHECK_SLACK",
     "STEP_CHECK_SLACK_RAD",
     "UR_JOINT_ACCELERATION_MAX",
@@ -31,6 +32,8 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+#: The robot's default cap on the fraction of the model's joint speed limits it uses.
+DEFAULT_SPEED_FRACTION = 0.25
 #: The largest moveJ/servoJ joint speed (rad/s) ur_rtde accepts: ``UR_JOINT_VELOCITY_MAX``
 #: in its rtde_control_interface.h (1.4-1.6); above it ``verifyValueIsWithin`` throws
 #: ``std::range_error`` (``ValueError`` in Python). It is below a UR5e's pi rad/s, so

@@ -18,12 +18,9 @@ from numpy.typing import NDArray
 
 from urctl import se3
 from urctl.backends.base import NO_TOOL, RobotEvent, Tool, check_servo_target
-from urctl.backends.rtde.interfaces import (
-    RtdeInterfaces,
-    one_line,
-    open_connection,
-)
+from urctl.backends.rtde.interfaces import one_line, open_connection
 from urctl.backends.rtde.limits import (
+    DEFAULT_SPEED_FRACTION,
     UR_JOINT_ACCELERATION_MAX,
     UR_JOINT_VELOCITY_MAX,
     check_gripper_output,
@@ -31,18 +28,17 @@ from urctl.backends.rtde.limits import (
     check_range,
     check_step,
 )
+from urctl.backends.rtde.link import RtdeLink
 from urctl.backends.rtde.pacing import (
     no_call,
     seconds,
     trapezoid_time,
 )
-from urctl.backends.rtde.probe import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
 from urctl.backends.rtde.session import (
     _MOVING,
     SERVO_STOP_DECEL,
     STOPJ_DECEL,
     ControlMode,
-    _env_window,
 )
 from urctl.backends.rtde.status import LINK_ERRORS, REJECTED_ERRORS, StallWatch
 from urctl.backends.rtde.streaming import RtdeStreaming
@@ -58,7 +54,7 @@ from urctl.models import URModel
 
 Array = NDArray[np.float64]
 
-__all__ = ["ControlMode", "RtdeRobot"]
+__all__ = ["ControlMode", "RtdeLink", "RtdeRobot"]
 
 
 #: A joint "moved" in one period when it changed by more than this (rad).
@@ -72,13 +68,6 @@ STREAM_GAP_SPEED = 0.1
 #: the goal (rad) and slower than :data:`MOVEJ_DONE_QD` (rad/s).
 MOVEJ_DONE_TOL_RAD = 1e-3
 MOVEJ_DONE_QD = 0.01
-#: Largest gap (s) between two servo targets while the arm moves before the stream counts
-#: as stalled (the client fell behind; a garbage-collection pause, a busy machine).
-MAX_STREAM_GAP_S = 0.05
-#: Default stall/stale detection window (s): the measured joints frozen, or the RTDE
-#: timestamp not advancing, for this long. 50 ms, not less: on a loaded client machine the
-#: receive thread can miss 20-40 ms of packets without anything being wrong.
-STALL_WINDOW_S = 0.05
 
 
 # --------------------------------------------------------------------------- the backend
@@ -97,34 +86,12 @@ class RtdeRobot(RtdeStreaming):
         tool: mounted tool; its ``T_tool0_tcp`` is sent with ``setTcp``.
         speed_fraction: hard cap, in (0, 1], on the fraction of the model's joint speed
             limits used by ``moveJ`` and by the streamed steps (default 0.25 on the robot).
-        lookahead_time: servoJ lookahead (s), 0.03-0.2 (default 0.1; smoother, more lag).
-        gain: servoJ proportional gain, 100-2000 (default 300).
-        frequency: servo rate (Hz); ``None`` detects it (500 e-Series, 125 CB3).
-        rtde_port, dashboard_port, script_port: ports probed before connecting (ur_rtde itself
-            uses the fixed defaults); ``None`` skips probing that port.
-        connect_timeout_s: time allowed for the probe (s).
         gripper_output: standard digital output (0-7) that closes the gripper when high
             (``None``: no gripper output; ``set_gripper`` only records an event).
-        interfaces: factories with ur_rtde's signatures (tests pass the stand-in's classes);
-            default: :data:`INTERFACE_FACTORY` if set, else ur_rtde itself.
-        probe: probe the ports first (default: only when the interfaces are ur_rtde's).
-        stall_periods: the stream counts as stalled when the measured joints stay frozen (or
-            the robot's timestamp stops) for this many consecutive periods while commanded
-            to move (default: :data:`STALL_WINDOW_S` worth, at least 3 periods).
-        max_stream_gap_s: largest time between two servo targets while moving (s; default
-            :data:`MAX_STREAM_GAP_S`).
-
-        capture_output: capture what the library prints on fd 1/2
-            (:mod:`urctl.backends.rtde.capture`) into the fault messages and the
-            ``library_output`` events (default: for ur_rtde's own interfaces).
-        watchdog_hz: ``setWatchdog`` at this frequency (Hz) on connecting: the control
-            script stops when the client writes nothing for 1/``watchdog_hz`` s; the caller
-            then keeps it fed while it plans (:meth:`kick_watchdog`). Default: none.
-
-    Environment: ``URCTL_RTDE_STALL_S`` (seconds) replaces the defaults of both detection
-    windows (``stall_periods`` worth and ``max_stream_gap_s``), for clients that cannot
-    keep 50 ms timing (a loaded machine, the tests running ``urctl controller`` next to
-    other jobs); explicit arguments win.
+        link: how to talk to the controller (servoJ lookahead and gain, rate, ports, probe,
+            interfaces, detection windows, captured output, watchdog):
+            :class:`~urctl.backends.rtde.link.RtdeLink`, checked where it is built
+            (default ``RtdeLink()``).
     """
 
     name = "rtde"
@@ -134,21 +101,10 @@ class RtdeRobot(RtdeStreaming):
         model: URModel,
         host: str,
         tool: Tool = NO_TOOL,
-        speed_fraction: float = 0.25,
-        lookahead_time: float = 0.1,
-        gain: float = 300.0,
-        frequency: float | None = None,
-        rtde_port: int = RTDE_PORT,
-        dashboard_port: int | None = DASHBOARD_PORT,
-        script_port: int | None = SCRIPT_PORT,
-        connect_timeout_s: float = 5.0,
+        speed_fraction: float = DEFAULT_SPEED_FRACTION,
+        *,
         gripper_output: int | None = None,
-        interfaces: RtdeInterfaces | tuple[Callable[..., Any], ...] | None = None,
-        probe: bool | None = None,
-        stall_periods: int | None = None,
-        max_stream_gap_s: float | None = None,
-        capture_output: bool | None = None,
-        watchdog_hz: float | None = None,
+        link: RtdeLink | None = None,
     ) -> None:
         if not isinstance(model, URModel):
             raise InvalidInputError("model must be a urctl URModel, e.g. urctl.model('ur5e')")
@@ -157,27 +113,20 @@ class RtdeRobot(RtdeStreaming):
                 "the robot host must be an IP address or name, e.g. --host 192.168.1.10"
             )
         check_range(speed_fraction, 0.0, 1.0, "speed_fraction", open_low=True)
-        check_range(lookahead_time, 0.03, 0.2, "lookahead_time (s)")
-        check_range(gain, 100.0, 2000.0, "gain")
-        if frequency is not None:
-            check_range(frequency, 1.0, 500.0, "frequency (Hz)")
-        check_range(connect_timeout_s, 0.1, 60.0, "connect_timeout_s (s)")
-        window = _env_window()
-        if max_stream_gap_s is None:
-            max_stream_gap_s = window if window is not None else MAX_STREAM_GAP_S
-        check_range(max_stream_gap_s, 0.001, 10.0, "max_stream_gap_s (s)")
+        link = RtdeLink() if link is None else link
+        if not isinstance(link, RtdeLink):
+            raise InvalidInputError("link must be an RtdeLink, e.g. RtdeLink(gain=500)")
         check_gripper_output(gripper_output)
-        if watchdog_hz is not None:
-            check_range(watchdog_hz, 0.1, 100.0, "watchdog_hz (Hz)")
         if not isinstance(tool, Tool):
             raise InvalidInputError("tool must be a urctl Tool (e.g. GRIPPER, PEN, NO_TOOL)")
         self.model = model
         self.host = host.strip()
         self.speed_fraction = float(speed_fraction)
-        self.lookahead_time = float(lookahead_time)
-        self.gain = float(gain)
+        self.link = link
+        self.lookahead_time = float(link.lookahead_time)
+        self.gain = float(link.gain)
         self.gripper_output = gripper_output
-        self.max_stream_gap_s = float(max_stream_gap_s)
+        self.max_stream_gap_s = link.stream_gap_s()
         #: the controller's watchdog frequency set on connecting (Hz), ``None``: not set
         self.watchdog_hz: float | None = None
         self._kicked = 0.0
@@ -207,7 +156,7 @@ class RtdeRobot(RtdeStreaming):
         self._captured = False
         self._own = False
         self._library_lines: list[str] = []
-        self.dashboard_port = dashboard_port
+        self.dashboard_port = link.dashboard_port
         #: servo calls that came after their control period had ended while the arm moved
         #: (the caller's work, or the machine, took longer than a period); each skipped
         #: the periods it missed
@@ -215,13 +164,13 @@ class RtdeRobot(RtdeStreaming):
 
         conn = open_connection(
             self.host,
-            interfaces,
-            probe,
-            frequency,
-            connect_timeout_s,
-            ports=(rtde_port, dashboard_port, script_port),
+            link.interfaces,
+            link.probe,
+            link.frequency,
+            link.connect_timeout_s,
+            ports=link.ports,
             with_io=gripper_output is not None,
-            capture_output=capture_output,
+            capture_output=link.capture_output,
         )
         self._ctrl, self._rcv, self._io = conn.ctrl, conn.rcv, conn.io
         self._captured = conn.captured
@@ -231,7 +180,11 @@ class RtdeRobot(RtdeStreaming):
         self.controller_version: tuple[int, ...] | None = conn.controller_version
         detected_series = conn.series
         rate = conn.rate_hz if conn.rate_hz is not None else float(model.control_rate_hz)
-        if frequency is None and detected_series is not None and detected_series != model.series:
+        if (
+            link.frequency is None
+            and detected_series is not None
+            and detected_series != model.series
+        ):
             self.close()
             have = "an e-Series (500 Hz)" if detected_series == "e" else "a CB3 (125 Hz)"
             want = "e-Series" if model.series == "e" else "CB3"
@@ -242,14 +195,7 @@ class RtdeRobot(RtdeStreaming):
             )
         #: Seconds per :meth:`servo` call.
         self.control_period = 1.0 / float(rate)
-        n_stall = (
-            stall_periods
-            if stall_periods is not None
-            else max(3, round((window or STALL_WINDOW_S) / self.control_period))
-        )
-        if isinstance(n_stall, bool) or not isinstance(n_stall, int) or n_stall < 2:
-            raise InvalidInputError(f"stall_periods must be an integer >= 2, got {stall_periods!r}")
-        self.stall_periods = n_stall
+        self.stall_periods = link.stall_count(self.control_period)
         try:
             self._q_ref = self._read_q()
             self._ts0 = self._timestamp()
@@ -269,8 +215,8 @@ class RtdeRobot(RtdeStreaming):
         try:
             self._check_faults()
             self._send_tcp(tool)
-            if watchdog_hz is not None:
-                self._set_watchdog(float(watchdog_hz))
+            if link.watchdog_hz is not None:
+                self._set_watchdog(float(link.watchdog_hz))
         except BaseException:
             self.close()
             raise

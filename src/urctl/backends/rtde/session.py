@@ -14,7 +14,6 @@ still be inside the library are waited for at interpreter exit (:data:`EXIT_WAIT
 
 from __future__ import annotations
 
-import os
 import threading
 import time as _time
 from collections.abc import Callable
@@ -28,7 +27,6 @@ from urctl.backends.base import RobotEvent
 from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.capture import library_output
 from urctl.backends.rtde.interfaces import library_said, one_line
-from urctl.backends.rtde.limits import check_range
 from urctl.backends.rtde.status import (
     Fault,
     StallWatch,
@@ -45,7 +43,7 @@ from urctl.backends.rtde.workers import (
     keep_forever,
     release_later,
 )
-from urctl.errors import BackendError, FaultKind, InvalidInputError, RobotFaultError
+from urctl.errors import BackendError, FaultKind, RobotFaultError
 
 Array = NDArray[np.float64]
 
@@ -593,18 +591,3 @@ class RtdeSession:
             st = self._call(ex)
             return bool(st.isAsyncOperationRunning())
         return int(self._call(self._ctrl.getAsyncOperationProgress)) >= 0
-
-
-def _env_window() -> float | None:
-    """``URCTL_RTDE_STALL_S`` (s) when set to a number in [0.01, 10], else ``None``."""
-    raw = os.environ.get("URCTL_RTDE_STALL_S")
-    if raw is None or not raw.strip():
-        return None
-    try:
-        v = float(raw)
-    except ValueError:
-        raise InvalidInputError(
-            f"URCTL_RTDE_STALL_S must be a number of seconds, got {raw!r}"
-        ) from None
-    check_range(v, 0.01, 10.0, "URCTL_RTDE_STALL_S (s)")
-    return v

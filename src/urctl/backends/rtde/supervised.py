@@ -15,7 +15,7 @@ owns the dashboard connection. What ends the child's connection ends it the same
   ``programState``; asked again for up to :data:`DASHBOARD_BUDGET_S` while it does not
   answer), and one :class:`~urctl.errors.RobotFaultError` (``disconnect``) is raised;
 - every streamed run has the controller's watchdog set (``setWatchdog`` at
-  :data:`~urctl.backends.rtde.robot.WATCHDOG_HZ`; servoJ and the child's kicks while the
+  :data:`~urctl.backends.rtde.session.WATCHDOG_HZ`; servoJ and the child's kicks while the
   caller plans keep it fed), so the control script stops by itself when the link stays
   down and the dashboard cannot be reached either.
 
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import logging
 import os
 import signal
@@ -44,11 +45,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urctl import se3
-from urctl.backends.base import RobotEvent, Tool
+from urctl.backends.base import NO_TOOL, RobotEvent, Tool
 from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.interfaces import one_line
+from urctl.backends.rtde.limits import DEFAULT_SPEED_FRACTION
+from urctl.backends.rtde.link import RtdeLink
 from urctl.backends.rtde.pacing import WAIT_SPIN_S
-from urctl.backends.rtde.probe import DASHBOARD_PORT
 from urctl.backends.rtde.session import WATCHDOG_HZ
 from urctl.backends.rtde.status import fault_advice
 from urctl.backends.rtde.wire import decode_error
@@ -89,7 +91,7 @@ class SupervisedRtdeRobot:
     """A UR arm over RTDE with ur_rtde in a child process (see the module docstring).
 
     Takes :class:`~urctl.backends.rtde.RtdeRobot`'s arguments (the interfaces are always
-    ur_rtde's own) and implements the same protocol: ``servo``, ``move_joints``, ``q``,
+    ur_rtde's own; ``link.watchdog_hz`` ``None`` sets :data:`WATCHDOG_HZ`) and implements the same protocol: ``servo``, ``move_joints``, ``q``,
     ``qd``, ``time``, ``tcp_pose``, ``tcp_pose_vector``, ``stop``, ``set_tool``,
     ``set_gripper``, ``teach_mode``, ``end_teach_mode``, ``events``, ``info``, ``close``.
     """
@@ -99,10 +101,21 @@ class SupervisedRtdeRobot:
     #: :meth:`_interrupt_owner`); set it to False to learn of it at the next call only
     interrupt_owner = True
 
-    def __init__(self, model: URModel, host: str, **kwargs: Any) -> None:
-        kwargs.setdefault("watchdog_hz", WATCHDOG_HZ)
+    def __init__(
+        self,
+        model: URModel,
+        host: str,
+        tool: Tool = NO_TOOL,
+        speed_fraction: float = DEFAULT_SPEED_FRACTION,
+        *,
+        gripper_output: int | None = None,
+        link: RtdeLink | None = None,
+    ) -> None:
+        link = RtdeLink() if link is None else link
+        if link.watchdog_hz is None:
+            link = dataclasses.replace(link, watchdog_hz=WATCHDOG_HZ)
         self.host = str(host).strip()
-        self.dashboard_port: int | None = kwargs.get("dashboard_port", DASHBOARD_PORT)
+        self.dashboard_port: int | None = link.dashboard_port
         self._closed = False
         self._fault: RobotFaultError | None = None
         self._unanswered = 0
@@ -135,8 +148,17 @@ class SupervisedRtdeRobot:
         threading.Thread(
             target=self._drain_stderr, name="urctl-rtde-child-err", daemon=True
         ).start()
-        self._conn.send({"model": model, "host": host, **kwargs})
-        timeout = float(kwargs.get("connect_timeout_s", 5.0)) + START_MARGIN_S
+        self._conn.send(
+            {
+                "model": model,
+                "host": host,
+                "tool": tool,
+                "speed_fraction": speed_fraction,
+                "gripper_output": gripper_output,
+                "link": link,
+            }
+        )
+        timeout = float(link.connect_timeout_s) + START_MARGIN_S
         with self._io:
             info = self._wait_reply("connect", timeout)
         self.model: URModel = info["model"]
