@@ -90,15 +90,10 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from urctl.backends.base import NO_TOOL, Tool
 from urctl.backends.rtde.interfaces import RtdeInterfaces
-from urctl.backends.rtde.limits import (
-    DEFAULT_SPEED_FRACTION,
-    SPEED_CHECK_SLACK,
-    STEP_CHECK_SLACK_RAD,
-)
+from urctl.backends.rtde.limits import SPEED_CHECK_SLACK, STEP_CHECK_SLACK_RAD
 from urctl.backends.rtde.link import MAX_STREAM_GAP_S, RtdeLink
 from urctl.backends.rtde.probe import (
     DASHBOARD_PORT,
@@ -107,13 +102,12 @@ from urctl.backends.rtde.probe import (
     ControllerInfo,
     probe_controller,
 )
-from urctl.backends.rtde.robot import ControlMode, RtdeRobot
+from urctl.backends.rtde.robot import ControlMode, RtdeArgs, RtdeRobot
 from urctl.backends.rtde.session import WATCHDOG_HZ
 from urctl.backends.rtde.supervised import SupervisedRtdeRobot
 
 __all__ = [
     "DASHBOARD_PORT",
-    "DEFAULT_SPEED_FRACTION",
     "INTERFACE_FACTORY",
     "MAX_STREAM_GAP_S",
     "RTDE_PORT",
@@ -123,6 +117,7 @@ __all__ = [
     "WATCHDOG_HZ",
     "ControlMode",
     "ControllerInfo",
+    "RtdeArgs",
     "RtdeInterfaces",
     "RtdeLink",
     "RtdeRobot",
@@ -131,6 +126,9 @@ __all__ = [
     "probe_controller",
     "set_interface_factory",
 ]
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 #: When set, :class:`RtdeRobot` objects built without ``RtdeLink.interfaces`` call this to get
 #: their interface factories (tests point it at the stand-in). See :func:`set_interface_factory`.
@@ -145,26 +143,16 @@ def set_interface_factory(factory: Callable[[], RtdeInterfaces] | None) -> None:
     INTERFACE_FACTORY = factory
 
 
-def connect(
-    model: Any,
-    host: str,
-    tool: Tool = NO_TOOL,
-    speed_fraction: float = DEFAULT_SPEED_FRACTION,
-    *,
-    gripper_output: int | None = None,
-    link: RtdeLink | None = None,
-) -> RtdeRobot | SupervisedRtdeRobot:
-    """The robot at ``host`` (the arguments are :class:`RtdeRobot`'s): ur_rtde in a
-    supervised child process (:class:`SupervisedRtdeRobot`: a crash in the library is a
-    ``disconnect`` fault, the controller's watchdog is set), unless ``link.interfaces`` is
-    given, :data:`INTERFACE_FACTORY` is set (a stand-in: in this process) or the environment
-    sets ``URCTL_RTDE_IN_PROCESS=1`` (ur_rtde in this process, no watchdog)."""
-    link = RtdeLink() if link is None else link
+def connect(model: Any, host: str, **kwargs: Unpack[RtdeArgs]) -> RtdeRobot | SupervisedRtdeRobot:
+    """The robot at ``host`` (``kwargs``: :class:`RtdeRobot`'s): ur_rtde in a supervised
+    child process (:class:`SupervisedRtdeRobot`: a crash in the library is a ``disconnect``
+    fault, the controller's watchdog is set), unless ``link.interfaces`` is given,
+    :data:`INTERFACE_FACTORY` is set (a stand-in: in this process) or the environment sets
+    ``URCTL_RTDE_IN_PROCESS=1`` (ur_rtde in this process, no watchdog)."""
+    link = kwargs.get("link") or RtdeLink()
     in_process = os.environ.get("URCTL_RTDE_IN_PROCESS", "").strip() not in ("", "0")
     if link.interfaces is not None or INTERFACE_FACTORY is not None or in_process:
-        return RtdeRobot(
-            model, host, tool, speed_fraction, gripper_output=gripper_output, link=link
-        )
+        return RtdeRobot(model, host, **kwargs)
     from urctl.backends.rtde.limits import check_range  # the cheap checks before a process
     from urctl.errors import InvalidInputError
     from urctl.models import URModel
@@ -175,7 +163,6 @@ def connect(
         raise InvalidInputError(
             "the robot host must be an IP address or name, e.g. --host 192.168.1.10"
         )
-    check_range(speed_fraction, 0.0, 1.0, "speed_fraction", open_low=True)
-    return SupervisedRtdeRobot(
-        model, host, tool, speed_fraction, gripper_output=gripper_output, link=link
-    )
+    if "speed_fraction" in kwargs:
+        check_range(kwargs["speed_fraction"], 0.0, 1.0, "speed_fraction", open_low=True)
+    return SupervisedRtdeRobot(model, host, **kwargs)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from datetime import timedelta
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,7 +54,7 @@ from urctl.models import URModel
 
 Array = NDArray[np.float64]
 
-__all__ = ["ControlMode", "RtdeLink", "RtdeRobot"]
+__all__ = ["ControlMode", "RtdeArgs", "RtdeLink", "RtdeRobot"]
 
 
 #: A joint "moved" in one period when it changed by more than this (rad).
@@ -68,6 +68,16 @@ STREAM_GAP_SPEED = 0.1
 #: the goal (rad) and slower than :data:`MOVEJ_DONE_QD` (rad/s).
 MOVEJ_DONE_TOL_RAD = 1e-3
 MOVEJ_DONE_QD = 0.01
+
+
+class RtdeArgs(TypedDict, total=False):
+    """:class:`RtdeRobot`'s keywords, as :func:`~urctl.backends.rtde.connect` and
+    :class:`~urctl.backends.rtde.SupervisedRtdeRobot` pass them on (defaults: its own)."""
+
+    tool: Tool
+    speed_fraction: float
+    gripper_output: int | None
+    link: RtdeLink | None
 
 
 # --------------------------------------------------------------------------- the backend

@@ -39,18 +39,18 @@ import sys
 import threading
 import time as _time
 from multiprocessing.connection import Connection
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
 
 from urctl import se3
-from urctl.backends.base import NO_TOOL, RobotEvent, Tool
+from urctl.backends.base import RobotEvent, Tool
 from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.interfaces import one_line
-from urctl.backends.rtde.limits import DEFAULT_SPEED_FRACTION
 from urctl.backends.rtde.link import RtdeLink
 from urctl.backends.rtde.pacing import WAIT_SPIN_S
+from urctl.backends.rtde.robot import RtdeArgs
 from urctl.backends.rtde.session import WATCHDOG_HZ
 from urctl.backends.rtde.status import fault_advice
 from urctl.backends.rtde.wire import decode_error
@@ -58,6 +58,9 @@ from urctl.errors import BackendError, FaultKind, RobotFaultError
 from urctl.models import URModel
 
 __all__ = ["DASHBOARD_BUDGET_S", "SILENCE_S", "SupervisedRtdeRobot"]
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 Array = NDArray[np.float64]
 log = logging.getLogger("urctl.rtde")
@@ -101,17 +104,8 @@ class SupervisedRtdeRobot:
     #: :meth:`_interrupt_owner`); set it to False to learn of it at the next call only
     interrupt_owner = True
 
-    def __init__(
-        self,
-        model: URModel,
-        host: str,
-        tool: Tool = NO_TOOL,
-        speed_fraction: float = DEFAULT_SPEED_FRACTION,
-        *,
-        gripper_output: int | None = None,
-        link: RtdeLink | None = None,
-    ) -> None:
-        link = RtdeLink() if link is None else link
+    def __init__(self, model: URModel, host: str, **kwargs: Unpack[RtdeArgs]) -> None:
+        link = kwargs.get("link") or RtdeLink()
         if link.watchdog_hz is None:
             link = dataclasses.replace(link, watchdog_hz=WATCHDOG_HZ)
         self.host = str(host).strip()
@@ -148,16 +142,7 @@ class SupervisedRtdeRobot:
         threading.Thread(
             target=self._drain_stderr, name="urctl-rtde-child-err", daemon=True
         ).start()
-        self._conn.send(
-            {
-                "model": model,
-                "host": host,
-                "tool": tool,
-                "speed_fraction": speed_fraction,
-                "gripper_output": gripper_output,
-                "link": link,
-            }
-        )
+        self._conn.send({"model": model, "host": host, **kwargs, "link": link})
         timeout = float(link.connect_timeout_s) + START_MARGIN_S
         with self._io:
             info = self._wait_reply("connect", timeout)
