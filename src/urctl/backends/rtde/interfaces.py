@@ -23,6 +23,7 @@ __all__ = [
     "library_said",
     "one_line",
     "open_connection",
+    "quiet",
     "rate_of",
     "series_of",
     "ur_rtde_interfaces",
@@ -147,7 +148,8 @@ def rate_of(version: tuple[int, ...]) -> float:
     return 500.0 if series_of(version) == "e" else 125.0
 
 
-def _quiet(fn: Callable[..., Any], *args: Any) -> Any:
+def quiet(fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)``, or ``None`` when it raises (a best-effort call while tearing down)."""
     try:
         return fn(*args)
     except Exception:
@@ -203,7 +205,7 @@ def open_connection(
         )
         version = info.version
     elif ifc.version is not None:
-        got = _quiet(ifc.version, host)
+        got = quiet(ifc.version, host)
         if isinstance(got, tuple) and got and all(isinstance(v, int) for v in got):
             version = got
     if version is not None:
@@ -242,15 +244,15 @@ def _open(
     try:
         ctrl = ifc.control(host, -1.0 if rate is None else rate)
     except Exception as exc:
-        _quiet(rcv.disconnect)
+        quiet(rcv.disconnect)
         raise fail("control", exc) from None
     io = None
     if with_io:
         try:
             io = ifc.io(host)
         except Exception as exc:
-            _quiet(ctrl.stopScript)
-            _quiet(ctrl.disconnect)
-            _quiet(rcv.disconnect)
+            quiet(ctrl.stopScript)
+            quiet(ctrl.disconnect)
+            quiet(rcv.disconnect)
             raise fail("IO", exc) from None
     return Connection(ctrl, rcv, io, rate, version, series, capture)

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from urctl.backends.base import RobotEvent
 from urctl.backends.rtde import dashboard
 from urctl.backends.rtde.capture import library_output
-from urctl.backends.rtde.interfaces import library_said, one_line
+from urctl.backends.rtde.interfaces import library_said, one_line, quiet
 from urctl.backends.rtde.status import (
     Fault,
     StallWatch,
@@ -302,13 +302,6 @@ class RtdeSession:
         """Dashboard queries only for ur_rtde's own connections (not a stand-in)."""
         return self._own and self.dashboard_port is not None
 
-    @staticmethod
-    def _quiet(fn: Callable[..., Any], *args: Any) -> Any:
-        try:
-            return fn(*args)
-        except Exception:
-            return None
-
     def _run_worker(
         self, fn: Callable[..., Any], args: tuple[Any, ...]
     ) -> tuple[threading.Thread, threading.Event, dict[str, Any]]:
@@ -413,7 +406,7 @@ class RtdeSession:
 
         def teardown() -> None:
             def start(o: Any) -> threading.Thread:
-                t = threading.Thread(target=self._quiet, args=(o.disconnect,), daemon=True)
+                t = threading.Thread(target=quiet, args=(o.disconnect,), daemon=True)
                 t.start()
                 if self._own:
                     PENDING.append(t)
@@ -485,7 +478,7 @@ class RtdeSession:
         fn = getattr(self._rcv, "getTimestamp", None)
         if fn is None:
             return None
-        t = self._quiet(fn)
+        t = quiet(fn)
         return float(t) if isinstance(t, (int, float)) else None
 
     def _stop_motion(self) -> None:
@@ -524,7 +517,7 @@ class RtdeSession:
             )
         rcv_speed = getattr(self._rcv, "getTargetSpeedFraction", None)
         if rcv_speed is not None and self._mode is not ControlMode.TEACH:
-            frac = self._quiet(rcv_speed)
+            frac = quiet(rcv_speed)
             if isinstance(frac, (int, float)) and frac < FULL_SPEED_FRACTION:
                 self._raise_fault(
                     FaultKind.STALL,
