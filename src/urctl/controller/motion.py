@@ -160,6 +160,14 @@ class CartesianMove:
         return q.copy(), qd
 
 
+def ramp(v: Array, target: Array, limit: float) -> Array:
+    """``v`` moved toward ``target`` by at most ``limit`` in its fastest-changing entry (the
+    others in proportion, so the velocity keeps its direction of change)."""
+    diff = target - v
+    peak = float(np.max(np.abs(diff)))
+    return target.copy() if peak <= limit else v + diff * (limit / peak)
+
+
 class SpeedJ:
     """``speedj(qd, a)``: the joint velocities ramp to ``qd_target`` at ``accel`` (rad/s^2,
     the fastest-changing joint) and hold there until replaced or stopped."""
@@ -175,10 +183,12 @@ class SpeedJ:
         self.target = np.asarray(qd_target, dtype=np.float64).copy()
         self.accel = max(accel, 1e-6)
 
+    @property
+    def reached(self) -> bool:
+        """The joint velocities are at their target."""
+        return bool(np.allclose(self.qd, self.target))
+
     def step(self, dt: float) -> tuple[Array, Array]:
-        diff = self.target - self.qd
-        peak = float(np.max(np.abs(diff)))
-        limit = self.accel * dt
-        self.qd = self.target.copy() if peak <= limit else self.qd + diff * (limit / peak)
+        self.qd = ramp(self.qd, self.target, self.accel * dt)
         self.q = self.q + self.qd * dt
         return self.q.copy(), self.qd.copy()

@@ -295,69 +295,47 @@ class ControlScript:
             self._end_motion()
             self.servo_target = None
             s = st.speed_slider
-            self.motion = JointMove(self.q_cmd, q, v * s, a * s * s)
-            self.motion_async = is_async
-            if is_async:
-                self._async_write(0)  # signal_async_operation_started()
-            else:
-                self.blocking = True
-                done = False
+            done = self._start(JointMove(self.q_cmd, q, v * s, a * s * s), is_async)
         elif cmd in (MOVEJ_IK, MOVEL, MOVEL_FK) and self.model is not None:
             target, v, a = self._args(6), st.in_double(6), st.in_double(7)
             is_async = st.in_int(1) == 1
             self._end_motion()
             self.servo_target = None
             s = st.speed_slider
+            motion: JointMove | CartesianMove
             try:
                 if cmd == MOVEJ_IK:
                     T_goal = pose_from_vector(target) @ np.linalg.inv(self.T_tool0_tcp)
                     q_goal = nearest_ik(self.model, T_goal, self.q_cmd)
-                    self.motion = JointMove(self.q_cmd, q_goal, v * s, a * s * s)
+                    motion = JointMove(self.q_cmd, q_goal, v * s, a * s * s)
                 else:
                     if cmd == MOVEL:
                         T_goal_tcp = pose_from_vector(target)
                     else:
                         T_goal_tcp = fk(self.model, target) @ self.T_tool0_tcp
-                    self.motion = CartesianMove(
+                    motion = CartesianMove(
                         self.model, self.T_tool0_tcp, self.q_cmd, T_goal_tcp, v * s, a * s * s
                     )
             except MotionError as exc:
                 self._runtime_error(str(exc), q_meas)
                 return
-            self.motion_async = is_async
-            if is_async:
-                self._async_write(0)
-            else:
-                self.blocking = True
-                done = False
+            done = self._start(motion, is_async)
         elif cmd == SPEED_STOP:
             decel = st.in_double(0) or DEFAULT_STOP_DECEL
             self._end_motion()
-            self.motion = JointStop(self.q_cmd, self.qd_cmd, decel)
-            self.motion_async = False
-            self.blocking = True
-            done = False
+            done = self._start(JointStop(self.q_cmd, self.qd_cmd, decel), False)
         elif cmd in (STOPJ, STOPL):
             decel = st.in_double(0) or DEFAULT_STOP_DECEL
             is_async = st.in_int(1) == 1
             self._end_motion()
             self.servo_target = None
-            self.motion = JointStop(self.q_cmd, self.qd_cmd, decel)
-            self.motion_async = is_async
-            if is_async:
-                self._async_write(0)
-            else:
-                self.blocking = True
-                done = False
+            done = self._start(JointStop(self.q_cmd, self.qd_cmd, decel), is_async)
         elif cmd == SERVO_STOP:
             decel = st.in_double(0) or DEFAULT_STOP_DECEL
             qd = self.qd_servo if self.servo_target is not None else self.qd_cmd
             self.servo_target = None
             self._end_motion()
-            self.motion = JointStop(self.q_cmd, qd, decel)
-            self.motion_async = False
-            self.blocking = True
-            done = False
+            done = self._start(JointStop(self.q_cmd, qd, decel), False)
         elif cmd == TEACH_MODE:
             self._end_motion()
             self.servo_target = None
@@ -396,6 +374,17 @@ class ControlScript:
         """A URScript runtime error: the program stops where the arm is."""
         log.warning("script runtime error: %s; the program stops", message)
         self.stop(q_meas, "runtime error")
+
+    def _start(self, motion: Any, is_async: bool) -> bool:
+        """Run ``motion``: asynchronous (signal_async_operation_started(); the command is
+        done now, so True) or blocking (done when the motion ends, so False)."""
+        self.motion = motion
+        self.motion_async = is_async
+        if is_async:
+            self._async_write(0)
+        else:
+            self.blocking = True
+        return is_async
 
     def _end_motion(self) -> None:
         """stop_async_move(): a running async move or stop ends here (signals finished)."""

@@ -100,11 +100,18 @@ def popup(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any],
 
 
 # ---------------------------------------------------------------------- I/O
+def _number(n: Any, count: int, what: str, line: int) -> int:
+    """``n`` when it is an I/O number 0 to ``count - 1``; else a runtime error: ``what``
+    must be 0-(count - 1)."""
+    if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < count:
+        raise ScriptRuntimeError(f"{what} must be 0-{count - 1}", line)
+    return n
+
+
 def _out(first_bit: int, count: int, name: str) -> Any:
     def f(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int) -> None:
         n, b = bind(name, (("n", REQ), ("b", REQ)), args, kw, line)
-        if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < count:
-            raise ScriptRuntimeError(f"{name}(): output number must be 0-{count - 1}", line)
+        n = _number(n, count, f"{name}(): output number", line)
         program_of(it).hooks["digital_out"](first_bit + n, bool(Interpreter.truth(b, line)))
 
     return f
@@ -113,8 +120,7 @@ def _out(first_bit: int, count: int, name: str) -> Any:
 def _get_out(first_bit: int, count: int, name: str) -> Any:
     def f(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int) -> bool:
         (n,) = bind(name, (("n", REQ),), args, kw, line)
-        if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < count:
-            raise ScriptRuntimeError(f"{name}(): number must be 0-{count - 1}", line)
+        n = _number(n, count, f"{name}(): number", line)
         return bool(program_of(it).hooks["digital_out_bits"]() >> (first_bit + n) & 1)
 
     return f
@@ -123,8 +129,7 @@ def _get_out(first_bit: int, count: int, name: str) -> Any:
 def _get_in(first: int, count: int, name: str) -> Any:
     def f(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int) -> bool:
         (n,) = bind(name, (("n", REQ),), args, kw, line)
-        if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < count:
-            raise ScriptRuntimeError(f"{name}(): input number must be 0-{count - 1}", line)
+        n = _number(n, count, f"{name}(): input number", line)
         return bool(program_of(it).digital_in[first + n])
 
     return f
@@ -135,34 +140,31 @@ def _tcp_of(prog: Any, tcp: Any, line: int) -> Array:
     return prog.T_tool0_tcp if tcp is None else to_matrix(tcp, "tcp", line)
 
 
-def get_actual_tcp_pose(
-    it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
-) -> Pose:
-    bind("get_actual_tcp_pose", (), args, kw, line)
-    prog = program_of(it)
-    return as_pose(fk(prog.model, prog.q_meas) @ prog.T_tool0_tcp)
+def _tcp_pose(name: str, target: bool) -> Any:
+    """``get_actual_tcp_pose()`` (of the measured joints) or ``get_target_tcp_pose()`` (of
+    the commanded ones): the TCP pose in base."""
+
+    def f(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int) -> Pose:
+        bind(name, (), args, kw, line)
+        prog = program_of(it)
+        q = prog.q_cmd if target else prog.q_meas
+        return as_pose(fk(prog.model, q) @ prog.T_tool0_tcp)
+
+    return f
 
 
-def get_target_tcp_pose(
-    it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
-) -> Pose:
-    bind("get_target_tcp_pose", (), args, kw, line)
-    prog = program_of(it)
-    return as_pose(fk(prog.model, prog.q_cmd) @ prog.T_tool0_tcp)
+def _joint_positions(name: str, target: bool) -> Any:
+    """``get_actual_joint_positions()`` (measured) or ``get_target_joint_positions()``
+    (commanded): the joint angles (rad)."""
 
+    def f(
+        it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
+    ) -> list[float]:
+        bind(name, (), args, kw, line)
+        prog = program_of(it)
+        return [float(x) for x in (prog.q_cmd if target else prog.q_meas)]
 
-def get_actual_joint_positions(
-    it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
-) -> list[float]:
-    bind("get_actual_joint_positions", (), args, kw, line)
-    return [float(x) for x in program_of(it).q_meas]
-
-
-def get_target_joint_positions(
-    it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
-) -> list[float]:
-    bind("get_target_joint_positions", (), args, kw, line)
-    return [float(x) for x in program_of(it).q_cmd]
+    return f
 
 
 def get_forward_kin(
@@ -421,10 +423,10 @@ BUILTINS: dict[str, Any] = {
     "get_standard_digital_in": _get_in(0, 8, "get_standard_digital_in"),
     "get_configurable_digital_in": _get_in(8, 8, "get_configurable_digital_in"),
     "get_tool_digital_in": _get_in(16, 2, "get_tool_digital_in"),
-    "get_actual_tcp_pose": get_actual_tcp_pose,
-    "get_target_tcp_pose": get_target_tcp_pose,
-    "get_actual_joint_positions": get_actual_joint_positions,
-    "get_target_joint_positions": get_target_joint_positions,
+    "get_actual_tcp_pose": _tcp_pose("get_actual_tcp_pose", target=False),
+    "get_target_tcp_pose": _tcp_pose("get_target_tcp_pose", target=True),
+    "get_actual_joint_positions": _joint_positions("get_actual_joint_positions", target=False),
+    "get_target_joint_positions": _joint_positions("get_target_joint_positions", target=True),
     "get_forward_kin": get_forward_kin,
     "get_inverse_kin": get_inverse_kin,
     "get_inverse_kin_has_solution": get_inverse_kin_has_solution,

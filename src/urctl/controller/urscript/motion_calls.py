@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from urctl.controller.motion import JointStop, MotionError, SpeedJ, nearest_ik
+from urctl.controller.motion import JointStop, MotionError, SpeedJ, nearest_ik, ramp
 from urctl.controller.urscript.args import (
     REQ,
     Gen,
@@ -136,13 +136,17 @@ def speedj(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any]
         prog.motion = SpeedJ(prog.q_cmd, prog.qd_cmd)
     s = prog.speed_scale()
     prog.motion.set(qd_v * s, max(a_v, 1e-6) * s * s)
-    if t_v > 0:
-        for _ in range(frames(prog, t_v)):
+    yield from _hold_speed(prog, t_v, SpeedJ)
+
+
+def _hold_speed(prog: Any, t: float, kind: type[SpeedJ | SpeedL]) -> Gen:
+    """A speedj/speedl call returns after ``t`` s, or with ``t`` 0 once the ``kind`` motion
+    reached its velocity (or another motion replaced it)."""
+    if t > 0:
+        for _ in range(frames(prog, t)):
             yield
     else:
-        while isinstance(prog.motion, SpeedJ) and not np.allclose(
-            prog.motion.qd, prog.motion.target
-        ):
+        while isinstance(prog.motion, kind) and not prog.motion.reached:
             yield
 
 
@@ -158,11 +162,13 @@ class SpeedL:
         self.accel = 1.0
         self.done = False
 
+    @property
+    def reached(self) -> bool:
+        """The TCP velocity is at its target."""
+        return bool(np.allclose(self.xd, self.target))
+
     def step(self, dt: float) -> tuple[Array, Array]:
-        diff = self.target - self.xd
-        peak = float(np.max(np.abs(diff)))
-        lim = self.accel * dt
-        self.xd = self.target.copy() if peak <= lim else self.xd + diff * (lim / peak)
+        self.xd = ramp(self.xd, self.target, self.accel * dt)
         prog = self.prog
         p = (fk(prog.model, self.q) @ prog.T_tool0_tcp)[:3, 3]
         w = self.xd[3:]
@@ -187,14 +193,7 @@ def speedl(it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any]
     s = prog.speed_scale()
     prog.motion.target = xd_v * s
     prog.motion.accel = max(a_v, 1e-6) * s * s
-    if t_v > 0:
-        for _ in range(frames(prog, t_v)):
-            yield
-    else:
-        while isinstance(prog.motion, SpeedL) and not np.allclose(
-            prog.motion.xd, prog.motion.target
-        ):
-            yield
+    yield from _hold_speed(prog, t_v, SpeedL)
 
 
 def _stop(it: Interpreter, th: ThreadState, decel: float, linear: bool, line: int) -> Gen:
