@@ -43,6 +43,25 @@ def _legends_outside(axes: tuple[Any, ...]) -> None:
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
 
 
+def _finish(axes: tuple[Any, Any], ylabels: tuple[str, str], title: str, grid: str) -> None:
+    """Two stacked axes over robot time: their y labels, the title on top, the legends right
+    of them and a grid (``grid``: ``"major"``, or ``"both"`` for log axes)."""
+    for ax, ylabel in zip(axes, ylabels, strict=True):
+        ax.set_ylabel(ylabel)
+    axes[1].set_xlabel("robot time (s)")
+    axes[0].set_title(title)
+    _legends_outside(axes)
+    for ax in axes:
+        ax.grid(True, which=grid, alpha=0.3)
+
+
+def _save(fig: Any, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (PNG, 110 dpi) and close it."""
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return Path(path)
+
+
 def errors_figure(
     moves: list[Any], title: str, tol_p: float, tol_r: float
 ) -> tuple[Any, tuple[Any, Any]]:
@@ -63,24 +82,14 @@ def errors_figure(
             ax.axvspan(a["t"][0], a["t"][-1], color=c, alpha=0.06)
     ax1.axhline(tol_p * 1000, color="k", ls="--", lw=1, label=f"tolerance {tol_p * 1000:g} mm")
     ax2.axhline(tol_r, color="k", ls="--", lw=1, label=f"tolerance {tol_r:g}")
-    ax1.set_ylabel("position error (mm)")
-    ax2.set_ylabel("rotation error ||R - R_goal||_F")
-    ax2.set_xlabel("robot time (s)")
-    ax1.set_title(title)
-    _legends_outside((ax1, ax2))
-    for ax in (ax1, ax2):
-        ax.grid(True, which="both", alpha=0.3)
+    _finish((ax1, ax2), ("position error (mm)", "rotation error ||R - R_goal||_F"), title, "both")
     return fig, (ax1, ax2)
 
 
 def plot_errors(moves: list[Any], path: str | Path, title: str, tol_p: float, tol_r: float) -> Path:
     """Position (mm) and rotation error vs robot time, one colour band per waypoint; the
     legends sit right of the plots."""
-    plt = _plt()
-    fig, _ = errors_figure(moves, title, tol_p, tol_r)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(errors_figure(moves, title, tol_p, tol_r)[0], path)
 
 
 def joints_figure(
@@ -118,13 +127,7 @@ def joints_figure(
         label=f"limit x speed fraction {speed_fraction:g}: {lim * speed_fraction:.2f} rad/s",
     )
     ax2.axhline(-lim * speed_fraction, color="orange", ls=":", lw=1)
-    ax1.set_ylabel("joint angle (rad)")
-    ax2.set_ylabel("joint speed (rad/s)")
-    ax2.set_xlabel("robot time (s)")
-    ax1.set_title(title)
-    _legends_outside((ax1, ax2))
-    for ax in (ax1, ax2):
-        ax.grid(True, alpha=0.3)
+    _finish((ax1, ax2), ("joint angle (rad)", "joint speed (rad/s)"), title, "major")
     return fig, (ax1, ax2)
 
 
@@ -133,8 +136,4 @@ def plot_joints(
 ) -> Path:
     """Joint angles and speeds vs robot time, with the speed limits (in rad/s, the axis's
     unit); the legends sit right of the plots."""
-    plt = _plt()
-    fig, _ = joints_figure(moves, title, qd_max, speed_fraction)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(joints_figure(moves, title, qd_max, speed_fraction)[0], path)
