@@ -3,15 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.backends.base import Robot
+from urctl.errors import RobotFaultError, UrctlError
+
 Array = NDArray[np.float64]
 
-__all__ = ["MoveLog", "MoveResult", "merge_results"]
+__all__ = ["EventCallback", "MoveLog", "MoveResult", "fault_report", "merge_results"]
+
+#: ``on_event(kind, data)``: what a task run tells its caller while it runs.
+EventCallback = Callable[[str, dict[str, Any]], None]
 
 
 @dataclass
@@ -116,3 +123,16 @@ def merge_results(a: MoveResult, b: MoveResult) -> MoveResult:
         min_clearance_m=float(np.fmin(a.min_clearance_m, b.min_clearance_m)),
         closest_pair=a.closest_pair if a.min_clearance_m < b.min_clearance_m else b.closest_pair,
     )
+
+
+def fault_report(
+    exc: UrctlError, robot: Robot, on_event: EventCallback | None
+) -> dict[str, Any] | None:
+    """The ``fault`` entry of a task run's report for the error that ended it: kind, robot
+    time (s) and message of a :class:`~urctl.errors.RobotFaultError`, also told to
+    ``on_event`` as a ``fault`` event; ``None`` for any other error."""
+    if not isinstance(exc, RobotFaultError):
+        return None
+    if on_event:
+        on_event("fault", {"t": robot.time, "fault": exc.kind, "message": str(exc)})
+    return {"kind": exc.kind, "time_s": exc.time_s, "message": str(exc)}

@@ -43,11 +43,11 @@ from urctl.collision import DEFAULT_MARGINS, HeldObject, Margins, Scene
 from urctl.control.carry import sim_grip_creep_s
 from urctl.control.loop import Controller, ControllerConfig, MoveResult, Observer
 from urctl.control.params import ControlParams
+from urctl.control.results import EventCallback, fault_report
 from urctl.control.timed import CarryLimit, Leg
 from urctl.errors import (
     CollisionError,
     ControlError,
-    RobotFaultError,
     SafetyError,
     UnreachablePoseError,
     UrctlError,
@@ -446,7 +446,7 @@ class PickPlaceOptions:
 
     observer: Observer | None = None
     on_waypoint: Callable[[int, int, str], None] | None = None
-    on_event: Callable[[str, dict[str, Any]], None] | None = None
+    on_event: EventCallback | None = None
     spawn_object: bool = True
     scene: Scene | None = None
     blend: bool = True
@@ -583,12 +583,7 @@ class _PickPlaceRun:
     def failed(self, wp: Waypoint, exc: UrctlError) -> None:
         self.success = False
         self.message = f"{wp.name}: {exc}"
-        if isinstance(exc, RobotFaultError):
-            self.fault = {"kind": exc.kind, "time_s": exc.time_s, "message": str(exc)}
-            if self.opt.on_event:
-                self.opt.on_event(
-                    "fault", {"t": self.robot.time, "fault": exc.kind, "message": str(exc)}
-                )
+        self.fault = fault_report(exc, self.robot, self.opt.on_event)
 
     def record(self, group: list[Waypoint], res_list: list[MoveResult]) -> bool:
         """Keep the group's results and rows; False when a waypoint was not reached."""

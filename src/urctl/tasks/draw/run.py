@@ -34,7 +34,8 @@ from urctl.backends.base import Robot, SupportsContacts, SupportsPaper
 from urctl.collision import DEFAULT_MARGINS, Margins, Scene
 from urctl.control.loop import Controller, ControllerConfig, MoveResult, Observer
 from urctl.control.params import ControlParams
-from urctl.errors import ControlError, InvalidInputError, RobotFaultError, UrctlError
+from urctl.control.results import EventCallback, fault_report
+from urctl.errors import ControlError, InvalidInputError, UrctlError
 from urctl.kinematics.ik import ik
 from urctl.kinematics.select import nearest_equivalent
 from urctl.tasks.draw.motion import (
@@ -245,7 +246,7 @@ class DrawRunOptions:
     first_stroke: int = 0
     observer: Observer | None = None
     on_stroke: Callable[[int, int], None] | None = None
-    on_event: Callable[[str, dict[str, Any]], None] | None = None
+    on_event: EventCallback | None = None
     plan_time_s: float = 0.0
     scene: Scene | None = None
     margins: Margins = DEFAULT_MARGINS
@@ -403,12 +404,7 @@ class _PenRun:
         except UrctlError as exc:
             self.success = False
             self.message = f"stroke {self.done}: {exc}"
-            if isinstance(exc, RobotFaultError):
-                self.fault = {"kind": exc.kind, "time_s": exc.time_s, "message": str(exc)}
-                if self.opt.on_event:
-                    self.opt.on_event(
-                        "fault", {"t": self.robot.time, "fault": exc.kind, "message": str(exc)}
-                    )
+            self.fault = fault_report(exc, self.robot, self.opt.on_event)
 
     def to_stroke(self, k: int, start: Array, prev_end: Array | None) -> None:
         """The pen from the previous stroke's end (or wherever it is) onto ``start``: one
