@@ -109,6 +109,18 @@ def add_from_q(p: argparse.ArgumentParser, what: str, note: str = "") -> None:
     )
 
 
+def add_goal(p: argparse.ArgumentParser) -> argparse._MutuallyExclusiveGroup:
+    """The required goal: ``--to`` (a TCP pose in base) or another option the caller adds
+    to the returned group."""
+    goal = p.add_mutually_exclusive_group(required=True)
+    goal.add_argument(
+        "--to",
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="goal TCP pose in base (metres, rotation vector in radians; degrees with --deg)",
+    )
+    return goal
+
+
 def from_q(args: argparse.Namespace, model: Any) -> Any:
     """The joints of ``--from-q`` (rad), checked against ``model``; None when not given."""
     if args.from_q is None:

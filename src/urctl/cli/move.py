@@ -9,6 +9,7 @@ import numpy as np
 
 from urctl.cli.common import (
     add_from_q,
+    add_goal,
     add_run_options,
     check_choice,
     finish_run,
@@ -30,12 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "move",
         help="move the tool to a goal frame (--to) or by an offset (--by) with one control scheme",
     )
-    goal = p.add_mutually_exclusive_group(required=True)
-    goal.add_argument(
-        "--to",
-        metavar="X,Y,Z,RX,RY,RZ",
-        help="goal TCP pose in base (metres, rotation vector in radians; degrees with --deg)",
-    )
+    goal = add_goal(p)
     goal.add_argument(
         "--by",
         metavar="DX,DY,DZ[,RX,RY,RZ]",

@@ -9,6 +9,7 @@ import numpy as np
 from urctl.cli.common import (
     add_deg,
     add_from_q,
+    add_goal,
     add_json,
     add_margins,
     add_model,
@@ -35,12 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "margins (default 10 mm to the table and obstacles, 5 mm between links; --margins).",
     )
     add_from_q(p, "start joint angles")
-    goal = p.add_mutually_exclusive_group(required=True)
-    goal.add_argument(
-        "--to",
-        metavar="X,Y,Z,RX,RY,RZ",
-        help="goal TCP pose in base (m, rotation vector rad; degrees with --deg)",
-    )
+    goal = add_goal(p)
     goal.add_argument(
         "--to-q", metavar="Q1,...,Q6", help="goal joint angles in radians (degrees with --deg)"
     )
