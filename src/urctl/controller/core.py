@@ -27,6 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urctl.backends.base import Robot
+from urctl.backends.ports import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT, SECONDARY_PORT
+from urctl.calibration.primary import PRIMARY_PORT
 from urctl.controller import dashboard
 from urctl.controller.faults import Injection, serve_control
 from urctl.controller.ports import script_received, serve_primary, serve_script
@@ -49,12 +51,6 @@ from urctl.se3 import pose_to_vector
 Array = NDArray[np.float64]
 log = logging.getLogger("urctl.controller")
 
-RTDE_PORT = 30004
-DASHBOARD_PORT = 29999
-SCRIPT_PORT = 30003
-#: The secondary client interface: it takes URScript programs as the script port does.
-SECONDARY_PORT = 30002
-PRIMARY_PORT = 30001
 CONTROL_PORT = 30010
 #: Re-anchor the loop clock when it is this far behind (s).
 MAX_LAG_S = 0.05

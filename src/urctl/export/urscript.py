@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from urctl.backends.ports import DASHBOARD_PORT, SECONDARY_PORT
 from urctl.errors import BackendError, InvalidInputError, UrctlError
 from urctl.kinematics.fk import fk
 from urctl.models import URModel
@@ -299,7 +300,7 @@ def export_items(
     return ExportResult(parts, items, float(run.duration_s), float(clear), blends, halvings)
 
 
-def send_program(text: str, host: str, port: int = 30002, timeout_s: float = 5.0) -> None:
+def send_program(text: str, host: str, port: int = SECONDARY_PORT, timeout_s: float = 5.0) -> None:
     """Send one program to a controller's script port (30001-30003) and read what it answers
     (at least 79 bytes are read before closing when the port sends them, as UR's manual
     asks, so the connection closes in order)."""
@@ -327,7 +328,7 @@ def send_program(text: str, host: str, port: int = 30002, timeout_s: float = 5.0
 
 def _program_state(host: str, timeout_s: float) -> str:
     """The dashboard server's ``programState`` answer (port 29999)."""
-    with socket.create_connection((host, 29999), timeout=timeout_s) as s:
+    with socket.create_connection((host, DASHBOARD_PORT), timeout=timeout_s) as s:
         f = s.makefile("rwb")
         f.readline()  # the banner
         f.write(b"programState\n")
@@ -336,7 +337,7 @@ def _program_state(host: str, timeout_s: float) -> str:
 
 
 def send_parts(
-    parts: list[str], host: str, port: int = 30002, part_timeout_s: float = 600.0
+    parts: list[str], host: str, port: int = SECONDARY_PORT, part_timeout_s: float = 600.0
 ) -> None:
     """Send the parts of a program one after another: each next part once the dashboard
     says the previous one has stopped (a program sent while one runs replaces it)."""
@@ -353,7 +354,7 @@ def send_parts(
                 state = _program_state(host, 5.0)
             except OSError as exc:
                 raise UrctlError(
-                    f"cannot read the program state from {host}:29999: {exc}"
+                    f"cannot read the program state from {host}:{DASHBOARD_PORT}: {exc}"
                 ) from None
             if state.startswith("PLAYING"):
                 started = True

@@ -12,6 +12,8 @@ from __future__ import annotations
 import socket
 import time as _time
 
+from urctl.backends.ports import DASHBOARD_PORT
+
 __all__ = ["dashboard_command", "program_running", "remote_control", "stop_program"]
 
 #: How long (s) one dashboard query may take in :func:`stop_program`.
@@ -21,7 +23,7 @@ RETRY_S = 0.05
 
 
 def dashboard_command(
-    host: str, command: str, port: int = 29999, timeout_s: float = 0.3
+    host: str, command: str, port: int = DASHBOARD_PORT, timeout_s: float = 0.3
 ) -> str | None:
     """Send ``command`` to the dashboard server at ``host:port`` and return its one-line
     reply (stripped), or ``None`` when the server did not answer within ``timeout_s``."""
@@ -45,7 +47,7 @@ def dashboard_command(
     return line.decode("utf-8", errors="replace").strip()
 
 
-def program_running(host: str, port: int = 29999, timeout_s: float = 0.3) -> bool | None:
+def program_running(host: str, port: int = DASHBOARD_PORT, timeout_s: float = 0.3) -> bool | None:
     """Whether the controller runs a program (``programState`` says ``PLAYING`` or
     ``PAUSED``); ``None`` when the dashboard did not answer."""
     reply = dashboard_command(host, "programState", port, timeout_s)
@@ -59,7 +61,7 @@ def program_running(host: str, port: int = 29999, timeout_s: float = 0.3) -> boo
     return None
 
 
-def remote_control(host: str, port: int = 29999, timeout_s: float = 0.3) -> bool | None:
+def remote_control(host: str, port: int = DASHBOARD_PORT, timeout_s: float = 0.3) -> bool | None:
     """The answer to ``is in remote control`` (``None``: no clear answer)."""
     reply = dashboard_command(host, "is in remote control", port, timeout_s)
     if reply is None:

@@ -15,6 +15,7 @@ import struct
 import time as _time
 from dataclasses import dataclass
 
+from urctl.backends.ports import DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORT
 from urctl.errors import BackendError
 
 __all__ = [
@@ -25,13 +26,6 @@ __all__ = [
     "ControllerInfo",
     "probe_controller",
 ]
-
-#: RTDE port of every UR controller (fixed; ur_rtde connects to it).
-RTDE_PORT = 30004
-#: Dashboard server port (ur_rtde's control interface connects to it).
-DASHBOARD_PORT = 29999
-#: Real-time script port ur_rtde 1.5+ uploads its control script to.
-SCRIPT_PORT = 30003
 
 
 @dataclass(frozen=True)
