@@ -228,16 +228,21 @@ def pose_inv(
     return as_pose(np.asarray(np.linalg.inv(to_matrix(a, "p_from", line)), dtype=np.float64))
 
 
+def _pose(R: Array, p: Array) -> Pose:
+    """The pose of rotation ``R`` and position ``p`` (m)."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return as_pose(T)
+
+
 def pose_add(
     it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
 ) -> Pose:
     """Position added, rotations composed (p_3.R = p_1.R * p_2.R)."""
     a, b = bind("pose_add", (("p_1", REQ), ("p_2", REQ)), args, kw, line)
     A1, B1 = to_matrix(a, "p_1", line), to_matrix(b, "p_2", line)
-    T = np.eye(4)
-    T[:3, :3] = A1[:3, :3] @ B1[:3, :3]
-    T[:3, 3] = A1[:3, 3] + B1[:3, 3]
-    return as_pose(T)
+    return _pose(A1[:3, :3] @ B1[:3, :3], A1[:3, 3] + B1[:3, 3])
 
 
 def pose_sub(
@@ -246,10 +251,7 @@ def pose_sub(
     """Position subtracted, p_3.R = p_1.R * inv(p_2.R)."""
     a, b = bind("pose_sub", (("p_to", REQ), ("p_from", REQ)), args, kw, line)
     A1, B1 = to_matrix(a, "p_to", line), to_matrix(b, "p_from", line)
-    T = np.eye(4)
-    T[:3, :3] = A1[:3, :3] @ B1[:3, :3].T
-    T[:3, 3] = A1[:3, 3] - B1[:3, 3]
-    return as_pose(T)
+    return _pose(A1[:3, :3] @ B1[:3, :3].T, A1[:3, 3] - B1[:3, 3])
 
 
 def interpolate_pose(
@@ -261,10 +263,8 @@ def interpolate_pose(
         "interpolate_pose", (("p_from", REQ), ("p_to", REQ), ("alpha", REQ)), args, kw, line
     )
     A1, B1, f = to_matrix(a, "p_from", line), to_matrix(b, "p_to", line), num(alpha, "alpha", line)
-    T = np.eye(4)
-    T[:3, :3] = A1[:3, :3] @ so3_exp(f * so3_log(A1[:3, :3].T @ B1[:3, :3]))
-    T[:3, 3] = A1[:3, 3] + f * (B1[:3, 3] - A1[:3, 3])
-    return as_pose(T)
+    R = A1[:3, :3] @ so3_exp(f * so3_log(A1[:3, :3].T @ B1[:3, :3]))
+    return _pose(R, A1[:3, 3] + f * (B1[:3, 3] - A1[:3, 3]))
 
 
 def point_dist(
@@ -348,13 +348,18 @@ def _norm(
     return abs(num(a, "norm()'s argument", line))
 
 
+def _list(v: Any, name: str, line: int) -> list[Any]:
+    """``v`` when it is a list; else a runtime error of ``name()``."""
+    if not isinstance(v, list):
+        raise ScriptRuntimeError(f"{name}(): the argument must be a list", line)
+    return v
+
+
 def _length(
     it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
 ) -> int:
     (v,) = bind("get_list_length", (("v", REQ),), args, kw, line)
-    if not isinstance(v, list):
-        raise ScriptRuntimeError("get_list_length(): the argument must be a list", line)
-    return len(v)
+    return len(_list(v, "get_list_length", line))
 
 
 def _str_cat(
@@ -385,9 +390,8 @@ def _bits_to_int(
     it: Interpreter, th: ThreadState, args: list[Any], kw: dict[str, Any], line: int
 ) -> int:
     (lst,) = bind("binary_list_to_integer", (("l", REQ),), args, kw, line)
-    if not isinstance(lst, list):
-        raise ScriptRuntimeError("binary_list_to_integer(): the argument must be a list", line)
-    return sum(1 << i for i, b in enumerate(lst) if Interpreter.truth(b, line))
+    bits = _list(lst, "binary_list_to_integer", line)
+    return sum(1 << i for i, b in enumerate(bits) if Interpreter.truth(b, line))
 
 
 def _int_to_bits(
