@@ -63,36 +63,34 @@ class LinkMesh:
     color: tuple[int, int, int]
 
 
+@dataclass(frozen=True, eq=False)
 class RobotGeometry:
     """Meshes of an arm and a function from joint angles to each mesh's pose in ``base``.
 
-    ``source`` is ``"meshes"`` (URDF + STL from example-robot-data) or ``"capsules"``
-    (built from the DH table).
+    Attributes:
+        model: the arm.
+        links: one mesh a part.
+        source: ``"meshes"`` (URDF + STL from example-robot-data) or ``"capsules"`` (built
+            from the DH table).
+        poses_fn: joint angles ``(..., 6)`` (rad) to ``T_base_<part>`` ``(..., n_links, 4, 4)``.
+        urdf_poses_fn: joint angles to ``{urdf link: T_base_<link>}`` (meshes only).
     """
 
-    def __init__(
-        self,
-        model: URModel,
-        links: list[LinkMesh],
-        source: str,
-        poses_fn: Callable[[Array], Array],
-        urdf_poses_fn: Callable[[Array], dict[str, Array]] | None = None,
-    ) -> None:
-        self.model = model
-        self.links = links
-        self.source = source
-        self._poses_fn = poses_fn
-        self._urdf_poses_fn = urdf_poses_fn
+    model: URModel
+    links: list[LinkMesh]
+    source: str
+    poses_fn: Callable[[Array], Array]
+    urdf_poses_fn: Callable[[Array], dict[str, Array]] | None = None
 
     def urdf_link_poses(self, q: ArrayLike) -> dict[str, Array]:
         """``T_base_<link>`` of every URDF link (meshes only), ``{name: (..., 4, 4)}``."""
-        if self._urdf_poses_fn is None:
+        if self.urdf_poses_fn is None:
             raise InvalidInputError("capsule geometry has no URDF links")
-        return self._urdf_poses_fn(as_joints(q))
+        return self.urdf_poses_fn(as_joints(q))
 
     def link_poses(self, q: ArrayLike) -> Array:
         """``T_base_<link>`` of every part at joint angles ``q`` (rad): ``(..., n_links, 4, 4)``."""
-        return self._poses_fn(as_joints(q))
+        return self.poses_fn(as_joints(q))
 
 
 # ----------------------------------------------------------------------------- STL
