@@ -117,7 +117,6 @@ __all__ = [
     "WATCHDOG_HZ",
     "ControlMode",
     "ControllerInfo",
-    "RtdeArgs",
     "RtdeInterfaces",
     "RtdeLink",
     "RtdeRobot",

@@ -54,7 +54,7 @@ from urctl.models import URModel
 
 Array = NDArray[np.float64]
 
-__all__ = ["ControlMode", "RtdeArgs", "RtdeLink", "RtdeRobot"]
+__all__ = ["ControlMode", "RtdeLink", "RtdeRobot"]
 
 
 #: A joint "moved" in one period when it changed by more than this (rad).
