@@ -225,7 +225,6 @@ MAX_PARAMS = 8
 _OWNER = "not split yet (issue 23): a sequence of steps written inline"
 #: Why a function still takes more than MAX_PARAMS: a public constructor or function whose
 #: keywords are its documented options; folding them into an options object changes the API.
-_API = "public API: its keywords are documented options (no options object yet, issue 23)"
 #: Why one of the run, task, control, trajectory, kinematics or viewer functions still is.
 _TODO = "not split yet (issue 23): a sequence of steps written inline"
 
@@ -242,10 +241,9 @@ LONG_ALLOWED: dict[str, str] = {
     "tasks/draw/tour.py:neighbour_search": "the ordering search's hot loop (time-limited)",
 }
 
-#: The functions still taking more than MAX_PARAMS parameters, each with the reason.
-PARAMS_ALLOWED: dict[str, str] = {
-    "backends/rtde/robot.py:RtdeRobot.__init__": _API,
-}
+#: The functions still taking more than MAX_PARAMS parameters, each with the reason (none
+#: today: ``plan`` takes a PlanOptions, ``RtdeRobot`` an RtdeLink).
+PARAMS_ALLOWED: dict[str, str] = {}
 
 
 def _kernels(tree: ast.Module) -> set[str]:

@@ -73,10 +73,12 @@ Modules:
   emergency and safeguard stops, lost connection, stalled stream, stopped script).
 - :mod:`~urctl.backends.rtde.capture`: ur_rtde's console output, captured.
 - :mod:`~urctl.backends.rtde.dashboard`: dashboard queries from Python with timeouts.
+- :mod:`~urctl.backends.rtde.link`: :class:`RtdeLink`, the connection settings (servoJ
+  tracking, ports, interfaces, detection windows, watchdog), checked once.
 - :mod:`~urctl.backends.rtde.robot`: :class:`RtdeRobot`, the backend.
 
 Testing hook: :func:`set_interface_factory` (or this package's attribute
-``INTERFACE_FACTORY``) makes every ``RtdeRobot`` built without ``interfaces=`` use the given
+``INTERFACE_FACTORY``) makes every ``RtdeRobot`` built without ``RtdeLink.interfaces`` use the given
 factory, which is how the CLI tests drive ``urctl move/pick-place/draw/teach --backend rtde``
 in-process against the stand-in.
 
@@ -88,10 +90,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from urctl.backends.rtde.interfaces import RtdeInterfaces
 from urctl.backends.rtde.limits import SPEED_CHECK_SLACK, STEP_CHECK_SLACK_RAD
+from urctl.backends.rtde.link import MAX_STREAM_GAP_S, RtdeLink
 from urctl.backends.rtde.probe import (
     DASHBOARD_PORT,
     RTDE_PORT,
@@ -99,7 +102,7 @@ from urctl.backends.rtde.probe import (
     ControllerInfo,
     probe_controller,
 )
-from urctl.backends.rtde.robot import MAX_STREAM_GAP_S, ControlMode, RtdeRobot
+from urctl.backends.rtde.robot import ControlMode, RtdeArgs, RtdeRobot
 from urctl.backends.rtde.session import WATCHDOG_HZ
 from urctl.backends.rtde.supervised import SupervisedRtdeRobot
 
@@ -115,6 +118,7 @@ __all__ = [
     "ControlMode",
     "ControllerInfo",
     "RtdeInterfaces",
+    "RtdeLink",
     "RtdeRobot",
     "SupervisedRtdeRobot",
     "connect",
@@ -122,27 +126,31 @@ __all__ = [
     "set_interface_factory",
 ]
 
-#: When set, :class:`RtdeRobot` objects built without ``interfaces=`` call this to get
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+#: When set, :class:`RtdeRobot` objects built without ``RtdeLink.interfaces`` call this to get
 #: their interface factories (tests point it at the stand-in). See :func:`set_interface_factory`.
 INTERFACE_FACTORY: Callable[[], RtdeInterfaces] | None = None
 
 
 def set_interface_factory(factory: Callable[[], RtdeInterfaces] | None) -> None:
-    """Make every later ``RtdeRobot(...)`` without ``interfaces=`` use ``factory()`` instead
+    """Make every later ``RtdeRobot(...)`` without ``RtdeLink.interfaces`` use ``factory()`` instead
     of ur_rtde (``None`` restores ur_rtde). For tests and dry runs; the ports are not
     probed then."""
     global INTERFACE_FACTORY
     INTERFACE_FACTORY = factory
 
 
-def connect(model: Any, host: str, **kwargs: Any) -> RtdeRobot | SupervisedRtdeRobot:
+def connect(model: Any, host: str, **kwargs: Unpack[RtdeArgs]) -> RtdeRobot | SupervisedRtdeRobot:
     """The robot at ``host`` (``kwargs``: :class:`RtdeRobot`'s): ur_rtde in a supervised
     child process (:class:`SupervisedRtdeRobot`: a crash in the library is a ``disconnect``
-    fault, the controller's watchdog is set), unless ``interfaces=`` is given,
+    fault, the controller's watchdog is set), unless ``link.interfaces`` is given,
     :data:`INTERFACE_FACTORY` is set (a stand-in: in this process) or the environment sets
     ``URCTL_RTDE_IN_PROCESS=1`` (ur_rtde in this process, no watchdog)."""
+    link = kwargs.get("link") or RtdeLink()
     in_process = os.environ.get("URCTL_RTDE_IN_PROCESS", "").strip() not in ("", "0")
-    if kwargs.get("interfaces") is not None or INTERFACE_FACTORY is not None or in_process:
+    if link.interfaces is not None or INTERFACE_FACTORY is not None or in_process:
         return RtdeRobot(model, host, **kwargs)
     from urctl.backends.rtde.limits import check_range  # the cheap checks before a process
     from urctl.errors import InvalidInputError
@@ -154,12 +162,6 @@ def connect(model: Any, host: str, **kwargs: Any) -> RtdeRobot | SupervisedRtdeR
         raise InvalidInputError(
             "the robot host must be an IP address or name, e.g. --host 192.168.1.10"
         )
-    for key, lo, hi, what in (
-        ("speed_fraction", 0.0, 1.0, "speed_fraction"),
-        ("lookahead_time", 0.03, 0.2, "lookahead_time (s)"),
-        ("gain", 100.0, 2000.0, "gain"),
-    ):
-        if key in kwargs:
-            check_range(kwargs[key], lo, hi, what, open_low=key == "speed_fraction")
-    kwargs.pop("interfaces", None)
+    if "speed_fraction" in kwargs:
+        check_range(kwargs["speed_fraction"], 0.0, 1.0, "speed_fraction", open_low=True)
     return SupervisedRtdeRobot(model, host, **kwargs)
