@@ -242,12 +242,12 @@ def test_trajectory_of_a_path_visits_the_waypoints() -> None:
 
 
 def test_bisection_edge_proof_holds_on_dense_samples() -> None:
-    """The search's edge check (conservative advancement in bisection order): on 300 random
+    """The edge check the search and the checker share (conservative advancement in bisection
+    order, ``collision._advance``): on 300 random
     edges among a shelf's boards, an edge called free keeps the margins at 2000 samples, and
     the prefix reported proven from the first end keeps them too; an edge called blocked has
     a sample (or an evaluated configuration) below the margins within it."""
     from urctl.collision import checker
-    from urctl.planning import _rrt
 
     boards = Scene(
         obstacles=(
@@ -257,7 +257,6 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
         )
     )
     chk = checker(UR5, boards)
-    args = chk.kernel_args()
     rng = np.random.default_rng(21)
     t = np.linspace(0.0, 1.0, 2000)[:, None]
     seen = {0: 0, 1: 0, -1: 0}
@@ -267,8 +266,8 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
         if chk.clearance1(a) < 0:
             continue
         b = a + rng.uniform(-1.5, 1.5, 6)
-        res = np.zeros(3)
-        st = int(_rrt.edge(a, b, *args, 1e-3, 600, res))
+        st, c_seen, proven, _ = chk.edge(a, b)
+        res = (c_seen, proven)
         seen[st] += 1
         cl = chk.clearance(a + t * (b - a))
         if st == 1:

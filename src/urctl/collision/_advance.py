@@ -1,62 +1,46 @@
 """Conservative advancement along a straight joint segment (Schwarzer, Saha and Latombe,
 IEEE T-RO 2005): the clearance at a configuration, with the motion bound of
-:func:`urctl.collision._kernels._evaluate`, proves a whole stretch of the segment free; advancing
-from both ends proves the segment free or finds a configuration below the margin.
+:func:`urctl.collision._kernels._evaluate_t`, proves a whole stretch of the segment free; the
+stretches left open are bisected until the segment is proven free or a configuration on it is
+found below the margin. The checker's :meth:`~urctl.collision.CollisionChecker.edge` and the
+planner's tree extensions both prove their edges here.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from urctl.collision._kernels import HAVE_NUMBA, _evaluate
+from urctl.collision._kernels import HAVE_NUMBA
+from urctl.collision._packed import evaluate_tp
 
 if HAVE_NUMBA:  # pragma: no cover
     import numba
 
-
-def _at(qa, dq, t, q, dqa, arrays, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """``_evaluate`` at ``q = qa + t dq`` (written into ``q``)."""
-    for i in range(6):
-        q[i] = qa[i] + t * dq[i]
-    return _evaluate(q, dqa, *arrays, info)  # type: ignore[call-arg]
+#: Intervals the bisection edge check keeps open at once (a FIFO ring; an edge with more
+#: open gaps than this is reported unproven rather than overflowing).
+QUEUE = 1024
 
 
-def _edge(
-    qa,
-    qb,
-    dh,
-    cb,
-    cp,
-    cr,
-    ctab,
-    cmarg,
-    plane,
-    pairs,
-    smarg,
-    ok,
-    oc,
-    oR,
-    odim,
-    obnd,
-    emarg,
-    rad,
-    hv,
-    hoff,
-    hbody,
-    hsph,
-    lpo,
-    clink,
-    refine,
-    fold,
-    min_step,
-    max_evals,
-    res,
-):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Prove the straight joint segment qa -> qb free by conservative advancement from both
-    ends. Returns 1 (proven free), 0 (a configuration on it is below the margin) or -1
-    (not proven: clearance too small to advance by ``min_step`` or ``max_evals`` spent).
-    ``res`` receives ``[smallest clearance evaluated (m), fraction of the edge proven from qa,
-    evaluations]``."""
+def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Prove the straight joint segment ``qa -> qb`` free by conservative advancement in
+    bisection order: every evaluation at ``t`` (fraction of the segment) with clearance
+    ``c >= 0`` proves ``[t - s, t + s]`` free, ``s`` the fraction the motion bound allows
+    (the bound of :func:`urctl.collision._kernels._evaluate` is symmetric in the step's
+    direction); the gaps left are bisected breadth first, so a collision anywhere on the
+    segment shows in a few evaluations (VAMP's ordering idea, here with a proof for what is
+    kept) instead of after the advancement has crept up to it from both ends.
+
+    Each evaluation asks only what the proof needs (the kernel's target query): the ends
+    whether they cover the segment, a midpoint whether it covers its gap (``target`` = half
+    the gap), so pairs that cannot limit that much, and their exact stage, are skipped.
+
+    Returns 1 (proven free), 0 (an evaluated configuration is below the margin) or -1 (a
+    step would be shorter than ``min_step``: grazing the margin; or ``max_evals`` spent).
+    ``res`` receives ``[a clearance (m): negative when an evaluated configuration is below
+    the margin, else >= 0 (not the smallest: target queries keep only the sign), fraction
+    proven free from qa (the union of the proven intervals that starts at 0), evaluations]``."""
     dq = np.empty(6)
     dqa = np.empty(6)
     q = np.empty(6)
@@ -64,88 +48,104 @@ def _edge(
         dq[i] = qb[i] - qa[i]
         dqa[i] = abs(dq[i])
     info = np.empty(3, dtype=np.int64)
-    arrays = (
-        dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
-        hv, hoff, hbody, hsph, lpo, clink, refine, fold,
-    )  # fmt: skip
-    # both ends first; then a few coarse samples (midpoint, quarters, eighths) so a segment
-    # through an obstacle fails in a few evaluations instead of creeping up to it
-    c0, s0 = _evaluate(qa, dqa, *arrays, info)
-    c1, s1 = _evaluate(qb, dqa, *arrays, info)
+    cov_lo = np.empty(max_evals + 2)
+    cov_hi = np.empty(max_evals + 2)
+    qlo = np.empty(QUEUE)
+    qhi = np.empty(QUEUE)
+    c0, s0 = evaluate_tp(qa, dqa, 1.0, fb, ib, ft, info)
+    c1, s1 = evaluate_tp(qb, dqa, 1.0, fb, ib, ft, info)
     n = 2
     cmin = min(c0, c1)
+    res[0] = cmin
+    res[1] = 0.0
+    res[2] = n
     if c0 < 0.0:
-        res[0] = cmin
-        res[1] = 0.0
-        res[2] = n
         return 0
     if c1 < 0.0:
-        # the far end collides: advance from qa alone to report how much is proven free
-        # (a tree grows that far toward a target in collision)
+        # the far end collides: advance from qa alone for how much is proven free (a tree
+        # grows that far toward a target in collision)
         lo = s0
         while lo < 1.0 and n < max_evals:
-            c, s = _at(qa, dq, lo, q, dqa, arrays, info)
+            for i in range(6):
+                q[i] = qa[i] + lo * dq[i]
+            c, s = evaluate_tp(q, dqa, 1.0 - lo, fb, ib, ft, info)
             n += 1
             cmin = min(cmin, c)
-            if c < 0.0 or s < min_step:
+            if c < 0.0 or (s < min_step and s < 1.0 - lo):
                 break
             lo += s
         res[0] = cmin
         res[1] = min(lo, 1.0)
         res[2] = n
         return 0
-    lo = s0
-    hi = 1.0 - s1
+    cov_lo[0] = 0.0
+    cov_hi[0] = s0
+    cov_lo[1] = 1.0 - s1
+    cov_hi[1] = 1.0
+    m = 2
+    head = 0
+    tail = 0
+    if s0 < 1.0 - s1:
+        qlo[0] = s0
+        qhi[0] = 1.0 - s1
+        tail = 1
     status = 1
-    if lo < hi:
-        for level in range(1, 4):
-            den = 1 << level
-            for k in range(1, den, 2):
-                t = k / den
-                if t <= lo or t >= hi:
-                    continue
-                c, _ = _at(qa, dq, t, q, dqa, arrays, info)
-                n += 1
-                cmin = min(cmin, c)
-                if c < 0.0:
-                    res[0] = cmin
-                    res[1] = lo
-                    res[2] = n
-                    return 0
-    while lo < hi:
-        c, s = _at(qa, dq, lo, q, dqa, arrays, info)
-        n += 1
-        cmin = min(cmin, c)
-        if c < 0.0:
-            status = 0
-            break
-        if s < min_step:
-            status = -1
-            break
-        lo += s
-        if lo >= hi:
-            break
-        c, s = _at(qa, dq, hi, q, dqa, arrays, info)
-        n += 1
-        cmin = min(cmin, c)
-        if c < 0.0:
-            status = 0
-            break
-        if s < min_step:
-            status = -1
-            break
-        hi -= s
+    while head < tail:
         if n >= max_evals:
             status = -1
             break
+        a = qlo[head % QUEUE]
+        b = qhi[head % QUEUE]
+        head += 1
+        t = 0.5 * (a + b)
+        half = 0.5 * (b - a)
+        for i in range(6):
+            q[i] = qa[i] + t * dq[i]
+        c, s = evaluate_tp(q, dqa, half, fb, ib, ft, info)
+        n += 1
+        cmin = min(cmin, c)
+        if c < 0.0:
+            status = 0
+            break
+        if s >= half:  # the gap is closed (s is at most half: the target)
+            cov_lo[m] = a
+            cov_hi[m] = b
+            m += 1
+            continue
+        if s < min_step:
+            status = -1
+            break
+        cov_lo[m] = t - s
+        cov_hi[m] = t + s
+        m += 1
+        if tail - head + 2 > QUEUE:
+            status = -1
+            break
+        if t - s > a:
+            qlo[tail % QUEUE] = a
+            qhi[tail % QUEUE] = t - s
+            tail += 1
+        if t + s < b:
+            qlo[tail % QUEUE] = t + s
+            qhi[tail % QUEUE] = b
+            tail += 1
     res[0] = cmin
-    res[1] = min(lo, 1.0)
     res[2] = n
+    if status == 1:
+        res[1] = 1.0
+        return 1
+    # the proven prefix: sweep the proven intervals in order of their lower ends
+    order = np.argsort(cov_lo[:m])
+    reach = 0.0
+    for k in range(m):
+        if cov_lo[order[k]] > reach:
+            break
+        reach = max(reach, cov_hi[order[k]])
+    res[1] = min(reach, 1.0)
     return status
 
 
 if HAVE_NUMBA:  # pragma: no cover
-    _at = numba.njit(cache=True, nogil=True)(_at)
     _edge = numba.njit(cache=True, nogil=True)(_edge)
 
-edge = _edge
+edge: Any = _edge

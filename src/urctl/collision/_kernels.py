@@ -52,7 +52,6 @@ __all__ = [
     "clearance_batch_p",
     "clearance_batch_par",
     "clearance_batch_par_p",
-    "edge",
     "edge_p",
     "evaluate",
     "evaluate_p",
@@ -812,12 +811,11 @@ seg_seg = _seg_seg
 pt_seg = _pt_seg
 seg_solid = _seg_solid
 
-# conservative advancement and the packed entry points, importable from here too
-from urctl.collision._advance import edge  # noqa: E402
+# the packed entry points and conservative advancement on them, importable from here too
+from urctl.collision._advance import edge as edge_p  # noqa: E402
 from urctl.collision._packed import (  # noqa: E402
     clearance_batch_p,
     clearance_batch_par_p,
-    edge_p,
     evaluate_p,
     evaluate_tp,
     pack,

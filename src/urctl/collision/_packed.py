@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from urctl.collision._advance import _edge
 from urctl.collision._kernels import (
     HAVE_NUMBA,
     _clearance_batch,
@@ -123,10 +122,6 @@ def _evaluate_tp(q, dqa, target, fb, ib, ft, info):  # type: ignore[no-untyped-d
     return _evaluate_t(q, dqa, target, *_unpack(fb, ib), ft, info)  # type: ignore[call-arg]
 
 
-def _edge_p(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
-    return _edge(qa, qb, *_unpack(fb, ib), ft, min_step, max_evals, res)  # type: ignore[call-arg]
-
-
 def _clearance_batch_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
     _clearance_batch(Q, *_unpack(fb, ib), ft, out, info)  # type: ignore[call-arg]
 
@@ -137,7 +132,6 @@ def _clearance_batch_par_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped
 
 evaluate_p: Any
 evaluate_tp: Any
-edge_p: Any
 clearance_batch_p: Any
 clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
@@ -145,12 +139,10 @@ if HAVE_NUMBA:  # pragma: no cover
     _unpack = _jit(_unpack)
     evaluate_p = _jit(_evaluate_p)
     evaluate_tp = _jit(_evaluate_tp)
-    edge_p = _jit(_edge_p)
     clearance_batch_p = _jit(_clearance_batch_p)
     clearance_batch_par_p = _jit(_clearance_batch_par_p)
 else:  # pragma: no cover
     evaluate_p = _evaluate_p
     evaluate_tp = _evaluate_tp
-    edge_p = _edge_p
     clearance_batch_p = _clearance_batch_p
     clearance_batch_par_p = _clearance_batch_par_p

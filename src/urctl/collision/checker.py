@@ -536,8 +536,10 @@ class CollisionChecker:
     def edge(
         self, q_a: ArrayLike, q_b: ArrayLike, max_evals: int = MAX_EVALS
     ) -> tuple[int, float, float, int]:
-        """``(status, smallest clearance evaluated (m), fraction proven from q_a, evaluations)``;
-        status 1 free, 0 blocked, -1 not proven (grazing the margin, or ``max_evals`` spent)."""
+        """``(status, a clearance (m), fraction proven from q_a, evaluations)``; status 1 free,
+        0 blocked, -1 not proven (grazing the margin, or ``max_evals`` spent). The clearance
+        is negative when an evaluated configuration is below the margin, else >= 0 (the
+        proof's queries keep only its sign: :func:`urctl.collision._advance._edge`)."""
         qa = np.ascontiguousarray(np.asarray(q_a, dtype=float).reshape(6))
         qb = np.ascontiguousarray(np.asarray(q_b, dtype=float).reshape(6))
         res = np.zeros(3)

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from urctl.collision import _kernels as ck
+from urctl.collision._advance import edge as _edge
+from urctl.collision.checker import MAX_EVALS, MIN_STEP
 
 HAVE_NUMBA = ck.HAVE_NUMBA
 
@@ -29,133 +31,6 @@ MIN_EXTENSION_RAD = 1e-3
 
 def _seed(s):  # type: ignore[no-untyped-def]  # pragma: no cover
     np.random.seed(s)  # noqa: NPY002 - numba supports only the legacy generator
-
-
-#: Intervals the bisection edge check keeps open at once (a FIFO ring; an edge with more
-#: open gaps than this is reported unproven rather than overflowing).
-QUEUE = 1024
-
-
-def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Prove the straight joint segment ``qa -> qb`` free by conservative advancement in
-    bisection order: every evaluation at ``t`` (fraction of the segment) with clearance
-    ``c >= 0`` proves ``[t - s, t + s]`` free, ``s`` the fraction the motion bound allows
-    (the bound of :func:`urctl.collision._kernels._evaluate` is symmetric in the step's
-    direction); the gaps left are bisected breadth first, so a collision anywhere on the
-    segment shows in a few evaluations (VAMP's ordering idea, here with a proof for what is
-    kept) instead of after the advancement has crept up to it from both ends.
-
-    Each evaluation asks only what the proof needs (the kernel's target query): the ends
-    whether they cover the segment, a midpoint whether it covers its gap (``target`` = half
-    the gap), so pairs that cannot limit that much, and their exact stage, are skipped.
-
-    Returns 1 (proven free), 0 (an evaluated configuration is below the margin) or -1 (a
-    step would be shorter than ``min_step``: grazing the margin; or ``max_evals`` spent).
-    ``res`` receives ``[a clearance (m): negative when an evaluated configuration is below
-    the margin, else >= 0 (not the smallest: target queries keep only the sign), fraction
-    proven free from qa (the union of the proven intervals that starts at 0), evaluations]``."""
-    dq = np.empty(6)
-    dqa = np.empty(6)
-    q = np.empty(6)
-    for i in range(6):
-        dq[i] = qb[i] - qa[i]
-        dqa[i] = abs(dq[i])
-    info = np.empty(3, dtype=np.int64)
-    cov_lo = np.empty(max_evals + 2)
-    cov_hi = np.empty(max_evals + 2)
-    qlo = np.empty(QUEUE)
-    qhi = np.empty(QUEUE)
-    c0, s0 = ck.evaluate_tp(qa, dqa, 1.0, fb, ib, ft, info)
-    c1, s1 = ck.evaluate_tp(qb, dqa, 1.0, fb, ib, ft, info)
-    n = 2
-    cmin = min(c0, c1)
-    res[0] = cmin
-    res[1] = 0.0
-    res[2] = n
-    if c0 < 0.0:
-        return 0
-    if c1 < 0.0:
-        # the far end collides: advance from qa alone for how much is proven free (a tree
-        # grows that far toward a target in collision)
-        lo = s0
-        while lo < 1.0 and n < max_evals:
-            for i in range(6):
-                q[i] = qa[i] + lo * dq[i]
-            c, s = ck.evaluate_tp(q, dqa, 1.0 - lo, fb, ib, ft, info)
-            n += 1
-            cmin = min(cmin, c)
-            if c < 0.0 or (s < min_step and s < 1.0 - lo):
-                break
-            lo += s
-        res[0] = cmin
-        res[1] = min(lo, 1.0)
-        res[2] = n
-        return 0
-    cov_lo[0] = 0.0
-    cov_hi[0] = s0
-    cov_lo[1] = 1.0 - s1
-    cov_hi[1] = 1.0
-    m = 2
-    head = 0
-    tail = 0
-    if s0 < 1.0 - s1:
-        qlo[0] = s0
-        qhi[0] = 1.0 - s1
-        tail = 1
-    status = 1
-    while head < tail:
-        if n >= max_evals:
-            status = -1
-            break
-        a = qlo[head % QUEUE]
-        b = qhi[head % QUEUE]
-        head += 1
-        t = 0.5 * (a + b)
-        half = 0.5 * (b - a)
-        for i in range(6):
-            q[i] = qa[i] + t * dq[i]
-        c, s = ck.evaluate_tp(q, dqa, half, fb, ib, ft, info)
-        n += 1
-        cmin = min(cmin, c)
-        if c < 0.0:
-            status = 0
-            break
-        if s >= half:  # the gap is closed (s is at most half: the target)
-            cov_lo[m] = a
-            cov_hi[m] = b
-            m += 1
-            continue
-        if s < min_step:
-            status = -1
-            break
-        cov_lo[m] = t - s
-        cov_hi[m] = t + s
-        m += 1
-        if tail - head + 2 > QUEUE:
-            status = -1
-            break
-        if t - s > a:
-            qlo[tail % QUEUE] = a
-            qhi[tail % QUEUE] = t - s
-            tail += 1
-        if t + s < b:
-            qlo[tail % QUEUE] = t + s
-            qhi[tail % QUEUE] = b
-            tail += 1
-    res[0] = cmin
-    res[2] = n
-    if status == 1:
-        res[1] = 1.0
-        return 1
-    # the proven prefix: sweep the proven intervals in order of their lower ends
-    order = np.argsort(cov_lo[:m])
-    reach = 0.0
-    for k in range(m):
-        if cov_lo[order[k]] > reach:
-            break
-        reach = max(reach, cov_hi[order[k]])
-    res[1] = min(reach, 1.0)
-    return status
 
 
 def _nearest(T, n, q):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -190,7 +65,7 @@ def _grow(T, P, cnt, t, target, max_len, args, res):  # type: ignore[no-untyped-
     for j in range(6):
         qb[j] = qn[j] + f * (target[j] - qn[j])
     fb, ib, ft = args
-    st = _edge(qn.copy(), qb, fb, ib, ft, 1e-3, 600, res)
+    st = _edge(qn.copy(), qb, fb, ib, ft, MIN_STEP, MAX_EVALS, res)
     if st == 1:
         frac = 1.0
     else:
@@ -242,7 +117,7 @@ def _iterate(T, P, cnt, lo, hi, step, n_iter, args, link):  # type: ignore[no-un
 
 def _edge_free(a, b, args, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
     fb, ib, ft = args
-    return _edge(a, b, fb, ib, ft, 1e-3, max_evals, res) == 1
+    return _edge(a, b, fb, ib, ft, MIN_STEP, max_evals, res) == 1
 
 
 def _seglen(P, a, b):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -351,7 +226,6 @@ if HAVE_NUMBA:  # pragma: no cover
 
     _jit = numba.njit(cache=True, nogil=True)
     seed = _jit(_seed)
-    _edge = _jit(_edge)
     _nearest = _jit(_nearest)
     _grow = _jit(_grow)
     iterate = _jit(_iterate)
@@ -365,5 +239,3 @@ else:  # pragma: no cover
         np.random.seed(s)  # noqa: NPY002 - numba supports only the legacy generator
 
     iterate = _iterate
-
-edge = _edge
