@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from urctl.collision._kernels import HAVE_NUMBA
-from urctl.collision._packed import evaluate_tp
+from urctl.collision._kernels import HAVE_NUMBA, _evaluate_t
+from urctl.collision._packed import _unpack
 
 if HAVE_NUMBA:  # pragma: no cover
     import numba
@@ -48,12 +48,14 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         dq[i] = qb[i] - qa[i]
         dqa[i] = abs(dq[i])
     info = np.empty(3, dtype=np.int64)
+    # the buffers' views, once per edge (making them costs ~0.5 us, an eighth of an evaluation)
+    arrays = _unpack(fb, ib)
     cov_lo = np.empty(max_evals + 2)
     cov_hi = np.empty(max_evals + 2)
     qlo = np.empty(QUEUE)
     qhi = np.empty(QUEUE)
-    c0, s0 = evaluate_tp(qa, dqa, 1.0, fb, ib, ft, info)
-    c1, s1 = evaluate_tp(qb, dqa, 1.0, fb, ib, ft, info)
+    c0, s0 = _evaluate_t(qa, dqa, 1.0, *arrays, ft, info)  # type: ignore[call-arg]
+    c1, s1 = _evaluate_t(qb, dqa, 1.0, *arrays, ft, info)  # type: ignore[call-arg]
     n = 2
     cmin = min(c0, c1)
     res[0] = cmin
@@ -68,7 +70,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         while lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
-            c, s = evaluate_tp(q, dqa, 1.0 - lo, fb, ib, ft, info)
+            c, s = _evaluate_t(q, dqa, 1.0 - lo, *arrays, ft, info)  # type: ignore[call-arg]
             n += 1
             cmin = min(cmin, c)
             if c < 0.0 or (s < min_step and s < 1.0 - lo):
@@ -101,7 +103,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         half = 0.5 * (b - a)
         for i in range(6):
             q[i] = qa[i] + t * dq[i]
-        c, s = evaluate_tp(q, dqa, half, fb, ib, ft, info)
+        c, s = _evaluate_t(q, dqa, half, *arrays, ft, info)  # type: ignore[call-arg]
         n += 1
         cmin = min(cmin, c)
         if c < 0.0:
