@@ -49,13 +49,71 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         dqa[i] = abs(dq[i])
     info = np.empty(3, dtype=np.int64)
     # the buffers' views, once per edge (making them costs ~0.5 us, an eighth of an evaluation)
-    arrays = _unpack(fb, ib)
+    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine) = _unpack(fb, ib)  # fmt: skip
     cov_lo = np.empty(max_evals + 2)
     cov_hi = np.empty(max_evals + 2)
     qlo = np.empty(QUEUE)
     qhi = np.empty(QUEUE)
-    c0, s0 = _evaluate_t(qa, dqa, 1.0, *arrays, ft, info)  # type: ignore[call-arg]
-    c1, s1 = _evaluate_t(qb, dqa, 1.0, *arrays, ft, info)  # type: ignore[call-arg]
+    c0, s0 = _evaluate_t(
+        qa,
+        dqa,
+        1.0,
+        dh,
+        cb,
+        cp,
+        cr,
+        ctab,
+        cmarg,
+        plane,
+        pairs,
+        smarg,
+        ok,
+        oc,
+        oR,
+        odim,
+        obnd,
+        emarg,
+        rad,
+        hv,
+        hoff,
+        hbody,
+        hsph,
+        lpo,
+        clink,
+        refine,
+        ft,
+        info,
+    )  # type: ignore[call-arg]
+    c1, s1 = _evaluate_t(
+        qb,
+        dqa,
+        1.0,
+        dh,
+        cb,
+        cp,
+        cr,
+        ctab,
+        cmarg,
+        plane,
+        pairs,
+        smarg,
+        ok,
+        oc,
+        oR,
+        odim,
+        obnd,
+        emarg,
+        rad,
+        hv,
+        hoff,
+        hbody,
+        hsph,
+        lpo,
+        clink,
+        refine,
+        ft,
+        info,
+    )  # type: ignore[call-arg]
     n = 2
     cmin = min(c0, c1)
     res[0] = cmin
@@ -70,7 +128,36 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         while lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
-            c, s = _evaluate_t(q, dqa, 1.0 - lo, *arrays, ft, info)  # type: ignore[call-arg]
+            c, s = _evaluate_t(
+                q,
+                dqa,
+                1.0 - lo,
+                dh,
+                cb,
+                cp,
+                cr,
+                ctab,
+                cmarg,
+                plane,
+                pairs,
+                smarg,
+                ok,
+                oc,
+                oR,
+                odim,
+                obnd,
+                emarg,
+                rad,
+                hv,
+                hoff,
+                hbody,
+                hsph,
+                lpo,
+                clink,
+                refine,
+                ft,
+                info,
+            )  # type: ignore[call-arg]
             n += 1
             cmin = min(cmin, c)
             if c < 0.0 or (s < min_step and s < 1.0 - lo):
@@ -103,7 +190,36 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         half = 0.5 * (b - a)
         for i in range(6):
             q[i] = qa[i] + t * dq[i]
-        c, s = _evaluate_t(q, dqa, half, *arrays, ft, info)  # type: ignore[call-arg]
+        c, s = _evaluate_t(
+            q,
+            dqa,
+            half,
+            dh,
+            cb,
+            cp,
+            cr,
+            ctab,
+            cmarg,
+            plane,
+            pairs,
+            smarg,
+            ok,
+            oc,
+            oR,
+            odim,
+            obnd,
+            emarg,
+            rad,
+            hv,
+            hoff,
+            hbody,
+            hsph,
+            lpo,
+            clink,
+            refine,
+            ft,
+            info,
+        )  # type: ignore[call-arg]
         n += 1
         cmin = min(cmin, c)
         if c < 0.0:

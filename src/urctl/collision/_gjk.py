@@ -281,11 +281,14 @@ def _hull_height(hv, hg, g0, v0, v1, F, plane):  # type: ignore[no-untyped-def] 
 
 if HAVE_NUMBA:  # pragma: no cover
     _jit = numba.njit(cache=True, nogil=True)
-    _hull_support = _jit(_hull_support)
-    _solid_support = _jit(_solid_support)
-    _closest_triangle = _jit(_closest_triangle)
-    _outside = _jit(_outside)
-    _reduce = _jit(_reduce)
+    # inlined into GJK's loop: a call that passes arrays costs two atomic reference counts per
+    # array, more than these functions' arithmetic
+    _inline = numba.njit(cache=True, nogil=True, inline="always")
+    _hull_support = _inline(_hull_support)
+    _solid_support = _inline(_solid_support)
+    _closest_triangle = _inline(_closest_triangle)
+    _outside = _inline(_outside)
+    _reduce = _inline(_reduce)
     _gjk_to = _jit(_gjk_to)
     _gjk = _jit(_gjk)
     _hull_height = _jit(_hull_height)

@@ -402,8 +402,6 @@ def _evaluate_t(
     selfl[:] = _INF
     obsl[:] = _INF
     _fold_fill(q, fold, selfc, NL)
-    hull = (hv, hoff, hbody, hsph, lpo, clink)
-    cache = (tabc, selfc, obsc, selfl, obsl)
     # pairs left for the exact stage: capsule bound, its motion bound (0 for a clearance
     # query), kind, a, b
     M = pairs.shape[0] + C + C * K if refine > -_INF else 0
@@ -611,7 +609,12 @@ def _evaluate_t(
             cx[j],
             cd[j],
             need,
-            *hull,
+            hv,
+            hoff,
+            hbody,
+            hsph,
+            lpo,
+            clink,
             F,
             plane,
             cmarg,
@@ -621,7 +624,11 @@ def _evaluate_t(
             oc,
             oR,
             odim,
-            *cache,
+            tabc,
+            selfc,
+            obsc,
+            selfl,
+            obsl,
         )
         cd[j] = _INF
         if v < best:
@@ -794,7 +801,7 @@ if HAVE_NUMBA:  # pragma: no cover
     _link_link = _jit(_link_link)
     _fold_fill = _jit(_fold_fill)
     _fold_rate = _jit(_fold_rate)
-    _refined = _jit(_refined)
+    _refined = numba.njit(cache=True, nogil=True, inline="always")(_refined)
     _evaluate_t = _jit(_evaluate_t)
     _evaluate = _jit(_evaluate)
     _prange = numba.prange
