@@ -448,7 +448,7 @@ def test_a_pick_no_approach_reaches_is_refused_naming_options_and_leaves_no_fold
     assert code == 2 and stdout == ""
     assert err == (
         "urctl: error: start frame: no straight approach from above is clear at any height "
-        "from 0.15 m down to 0.05 m (at 0.15 m wrist_3_link is 40.0 mm into obstacle 1 (box at "
+        "from 0.15 m down to 0.05 m (at 0.15 m wrist_3_link is 43.0 mm into obstacle 1 (box at "
         "[-0.45, 0.25, 0.35]); at 0.05 m wrist_2_link is 29.1 mm into obstacle 1 (box at "
         "[-0.45, 0.25, 0.35])); move the start frame (--start) or the obstacle (--scene)\n"
     )

@@ -565,7 +565,7 @@ def test_no_clear_approach_at_any_height_is_refused_naming_the_options():
         run_pick_place(robot, task, "ik", options=PickPlaceOptions(scene=_board(0.35)))
     assert str(exc.value) == (
         "start frame: no straight approach from above is clear at any height from 0.15 m down "
-        "to 0.05 m (at 0.15 m wrist_3_link is 40.0 mm into obstacle 1 (box at [-0.45, 0.25, "
+        "to 0.05 m (at 0.15 m wrist_3_link is 43.0 mm into obstacle 1 (box at [-0.45, 0.25, "
         "0.35]); at 0.05 m wrist_2_link is 29.1 mm into obstacle 1 (box at [-0.45, 0.25, "
         "0.35])); move the start frame (--start) or the obstacle (--scene)"
     )

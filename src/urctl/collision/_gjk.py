@@ -283,12 +283,12 @@ if HAVE_NUMBA:  # pragma: no cover
     _jit = numba.njit(cache=True, nogil=True)
     # inlined into GJK's loop: a call that passes arrays costs two atomic reference counts per
     # array, more than these functions' arithmetic
-    _inline = numba.njit(cache=True, nogil=True, inline="always")
-    _hull_support = _inline(_hull_support)
-    _solid_support = _inline(_solid_support)
-    _closest_triangle = _inline(_closest_triangle)
-    _outside = _inline(_outside)
-    _reduce = _inline(_reduce)
+    _jit_inline = numba.njit(cache=True, nogil=True, inline="always")
+    _hull_support = _jit_inline(_hull_support)
+    _solid_support = _jit_inline(_solid_support)
+    _closest_triangle = _jit_inline(_closest_triangle)
+    _outside = _jit_inline(_outside)
+    _reduce = _jit_inline(_reduce)
     _gjk_to = _jit(_gjk_to)
     _gjk = _jit(_gjk)
     _hull_height = _jit(_hull_height)
