@@ -191,30 +191,66 @@ def test_a_controller_fault_stops_the_stream_within_one_period(fault, kind):
         assert ctl.dashboard("programState").startswith("STOPPED")
 
 
+#: The child of test_close_after_a_lost_link_that_stays_down_is_quick: the in-process
+#: RtdeRobot through the drop, printing what the parent checks.
+_CLOSE_CHILD = r"""
+import json, sys, threading, time
+sys.path.insert(0, {tests!r})
+from controller_proc import running_controller
+import urctl
+from urctl.backends.rtde import RtdeRobot
+from urctl.errors import RobotFaultError
+out = {{}}
+with running_controller(backend="kinematic") as ctl:
+    r = RtdeRobot(urctl.model("ur5e"), ctl.host, speed_fraction=0.5)
+    threading.Timer(0.2, lambda: ctl.command("fault connection_drop 2")).start()
+    q = r.q()
+    try:
+        for _ in range(3000):
+            q = q + 5e-4
+            r.servo(q)
+    except RobotFaultError as e:
+        out["kind"] = e.kind.value
+    t0 = time.monotonic()
+    r.close()
+    out["close_s"] = time.monotonic() - t0
+    deadline = time.monotonic() + 5.0
+    out["state"] = None
+    while time.monotonic() < deadline:
+        try:
+            out["state"] = ctl.dashboard("programState", timeout=0.5)
+            break
+        except OSError:
+            time.sleep(0.2)
+    out["uploads"] = ctl.state()["scripts_uploaded"]
+print("RESULT " + json.dumps(out))
+"""
+
+
 def test_close_after_a_lost_link_that_stays_down_is_quick():
     """The controller refuses new connections for 2 s after the drop: ur_rtde's reconnect
-    fails; close() still returns within 1 s and the script is stopped once it is back."""
-    with running_controller(backend="kinematic") as ctl:
-        r = RtdeRobot(UR5E, ctl.host, speed_fraction=0.5)
-        threading.Timer(0.2, lambda: ctl.command("fault connection_drop 2")).start()
-        with pytest.raises(RobotFaultError) as err:
-            stream(r, 3000)
-        assert err.value.kind == FaultKind.DISCONNECT
-        t0 = time.monotonic()
-        r.close()
-        assert time.monotonic() - t0 < 5.0  # bounded, not the 2 s drop (budget 0.9 s)
-        deadline = time.monotonic() + 5.0
-        state = None
-        while time.monotonic() < deadline:
-            try:
-                state = ctl.dashboard("programState", timeout=0.5)
-                break
-            except OSError:
-                time.sleep(0.2)
-        # the program kept running with its last inputs while the link was down (as the
-        # real script does); nothing restarted it, and a dashboard stop ends it
-        assert state is not None
-        assert ctl.state()["scripts_uploaded"] == 1
+    fails; close() still returns within 1 s and the script is stopped once it is back.
+
+    Run in a child process: ur_rtde itself sometimes dies of SIGSEGV on a lost link (its
+    in-process failure that :class:`~urctl.backends.rtde.SupervisedRtdeRobot` contains,
+    issue 22; seen once in a loaded suite run, 0 of 42 runs alone or beside two ``yes``).
+    A child killed that way is run once more; a second crash fails the test."""
+    env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
+    code = _CLOSE_CHILD.format(tests=str(Path(__file__).parent))
+    for _attempt in range(2):
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env, timeout=120)  # fmt: skip
+        if p.returncode != -11:  # not ur_rtde's SIGSEGV
+            break
+    assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
+    line = next(x for x in p.stdout.splitlines() if x.startswith("RESULT "))
+    out = json.loads(line[len("RESULT ") :])
+    assert out["kind"] == FaultKind.DISCONNECT.value
+    assert out["close_s"] < 5.0  # bounded, not the 2 s drop (budget 0.9 s)
+    # the program kept running with its last inputs while the link was down (as the
+    # real script does); nothing restarted it, and a dashboard stop ends it
+    assert out["state"] is not None
+    assert out["uploads"] == 1
 
 
 def test_library_output_goes_into_the_error_not_the_console():
