@@ -18,6 +18,7 @@ import math
 import os
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -191,40 +192,38 @@ def test_a_controller_fault_stops_the_stream_within_one_period(fault, kind):
         assert ctl.dashboard("programState").startswith("STOPPED")
 
 
-#: The child of test_close_after_a_lost_link_that_stays_down_is_quick: the in-process
-#: RtdeRobot through the drop, printing what the parent checks.
-_CLOSE_CHILD = r"""
+def _drop_child(drop_s: float, robot_args: str, on_fault: str, after: str) -> str:
+    """A child process's script: an in-process RtdeRobot (``robot_args`` after the host)
+    streams until an injected ``drop_s`` connection drop raises, ``on_fault`` runs with the
+    fault as ``e``, then ``after`` (both inside the controller's block; ``out`` is a dict
+    for results)."""
+    body = textwrap.indent(textwrap.dedent(after), "    ")
+    return f"""
 import json, sys, threading, time
-sys.path.insert(0, {tests!r})
+sys.path.insert(0, {str(Path(__file__).parent)!r})
 from controller_proc import running_controller
 import urctl
 from urctl.backends.rtde import RtdeRobot
 from urctl.errors import RobotFaultError
 out = {{}}
 with running_controller(backend="kinematic") as ctl:
-    r = RtdeRobot(urctl.model("ur5e"), ctl.host, speed_fraction=0.5)
-    threading.Timer(0.2, lambda: ctl.command("fault connection_drop 2")).start()
+    r = RtdeRobot(urctl.model("ur5e"), ctl.host{robot_args})
+    threading.Timer(0.2, lambda: ctl.command("fault connection_drop {drop_s:g}")).start()
     q = r.q()
     try:
         for _ in range(3000):
             q = q + 5e-4
             r.servo(q)
     except RobotFaultError as e:
-        out["kind"] = e.kind.value
-    t0 = time.monotonic()
-    r.close()
-    out["close_s"] = time.monotonic() - t0
-    deadline = time.monotonic() + 5.0
-    out["state"] = None
-    while time.monotonic() < deadline:
-        try:
-            out["state"] = ctl.dashboard("programState", timeout=0.5)
-            break
-        except OSError:
-            time.sleep(0.2)
-    out["uploads"] = ctl.state()["scripts_uploaded"]
-print("RESULT " + json.dumps(out))
-"""
+        {on_fault}
+{body}"""
+
+
+def _run_child(code: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
 
 
 def test_close_after_a_lost_link_that_stays_down_is_quick():
@@ -235,11 +234,28 @@ def test_close_after_a_lost_link_that_stays_down_is_quick():
     in-process failure that :class:`~urctl.backends.rtde.SupervisedRtdeRobot` contains,
     issue 22; seen once in a loaded suite run, 0 of 42 runs alone or beside two ``yes``).
     A child killed that way is run once more; a second crash fails the test."""
-    env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
-    code = _CLOSE_CHILD.format(tests=str(Path(__file__).parent))
+    code = _drop_child(
+        2.0,
+        ", speed_fraction=0.5",
+        'out["kind"] = e.kind.value',
+        """
+        t0 = time.monotonic()
+        r.close()
+        out["close_s"] = time.monotonic() - t0
+        deadline = time.monotonic() + 5.0
+        out["state"] = None
+        while time.monotonic() < deadline:
+            try:
+                out["state"] = ctl.dashboard("programState", timeout=0.5)
+                break
+            except OSError:
+                time.sleep(0.2)
+        out["uploads"] = ctl.state()["scripts_uploaded"]
+        print("RESULT " + json.dumps(out))
+        """,
+    )
     for _attempt in range(2):
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           env=env, timeout=120)  # fmt: skip
+        p = _run_child(code)
         if p.returncode != -11:  # not ur_rtde's SIGSEGV
             break
     assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
@@ -256,30 +272,16 @@ def test_close_after_a_lost_link_that_stays_down_is_quick():
 def test_library_output_goes_into_the_error_not_the_console():
     """What ur_rtde prints from C++ after a lost link is in the fault message and the
     events, and nothing reaches fd 2 (run in a subprocess to see the real descriptors)."""
-    code = rf"""
-import sys, threading, time
-sys.path.insert(0, {str(Path(__file__).parent)!r})
-from controller_proc import running_controller
-import urctl
-from urctl.backends.rtde import RtdeRobot
-from urctl.errors import RobotFaultError
-with running_controller(backend="kinematic") as ctl:
-    r = RtdeRobot(urctl.model("ur5e"), ctl.host)
-    threading.Timer(0.2, lambda: ctl.command("fault connection_drop 0.5")).start()
-    q = r.q()
-    try:
-        for _ in range(3000):
-            q = q + 5e-4
-            r.servo(q)
-    except RobotFaultError as e:
-        print("FAULT", e)
-    r.close()
-    print("EVENTS", [e.kind for e in r.events()])
-"""
-    env = {**os.environ, **STALL_ENV, "PYTHONPATH": str(SRC)}
-    p = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    code = _drop_child(
+        0.5,
+        "",
+        'print("FAULT", e)',
+        """
+        r.close()
+        print("EVENTS", [e.kind for e in r.events()])
+        """,
     )
+    p = _run_child(code)
     assert p.returncode == 0, p.stderr
     assert p.stderr == "", p.stderr
     fault = [x for x in p.stdout.splitlines() if x.startswith("FAULT")]
