@@ -23,6 +23,19 @@ if HAVE_NUMBA:  # pragma: no cover
 QUEUE = 1024
 
 
+def _at(q, dqa, target, arrays, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`~urctl.collision._kernels._evaluate_t` on the unpacked buffers ``arrays``.
+    Inlined where it is called: a compiled call that hands over the 23 arrays, or splats
+    them from the tuple there, counts each one's reference up and down (measured with perf:
+    ~5 % of a plan)."""
+    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
+     hv, hoff, hbody, hsph, lpo, clink, refine) = arrays  # fmt: skip
+    return _evaluate_t(
+        q, dqa, target, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
+        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info,
+    )  # fmt: skip
+
+
 def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Prove the straight joint segment ``qa -> qb`` free by conservative advancement in
     bisection order: every evaluation at ``t`` (fraction of the segment) with clearance
@@ -49,71 +62,13 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         dqa[i] = abs(dq[i])
     info = np.empty(3, dtype=np.int64)
     # the buffers' views, once per edge (making them costs ~0.5 us, an eighth of an evaluation)
-    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine) = _unpack(fb, ib)  # fmt: skip
+    arrays = _unpack(fb, ib)
     cov_lo = np.empty(max_evals + 2)
     cov_hi = np.empty(max_evals + 2)
     qlo = np.empty(QUEUE)
     qhi = np.empty(QUEUE)
-    c0, s0 = _evaluate_t(
-        qa,
-        dqa,
-        1.0,
-        dh,
-        cb,
-        cp,
-        cr,
-        ctab,
-        cmarg,
-        plane,
-        pairs,
-        smarg,
-        ok,
-        oc,
-        oR,
-        odim,
-        obnd,
-        emarg,
-        rad,
-        hv,
-        hoff,
-        hbody,
-        hsph,
-        lpo,
-        clink,
-        refine,
-        ft,
-        info,
-    )  # type: ignore[call-arg]
-    c1, s1 = _evaluate_t(
-        qb,
-        dqa,
-        1.0,
-        dh,
-        cb,
-        cp,
-        cr,
-        ctab,
-        cmarg,
-        plane,
-        pairs,
-        smarg,
-        ok,
-        oc,
-        oR,
-        odim,
-        obnd,
-        emarg,
-        rad,
-        hv,
-        hoff,
-        hbody,
-        hsph,
-        lpo,
-        clink,
-        refine,
-        ft,
-        info,
-    )  # type: ignore[call-arg]
+    c0, s0 = _at(qa, dqa, 1.0, arrays, ft, info)
+    c1, s1 = _at(qb, dqa, 1.0, arrays, ft, info)
     n = 2
     cmin = min(c0, c1)
     res[0] = cmin
@@ -128,36 +83,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         while lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
-            c, s = _evaluate_t(
-                q,
-                dqa,
-                1.0 - lo,
-                dh,
-                cb,
-                cp,
-                cr,
-                ctab,
-                cmarg,
-                plane,
-                pairs,
-                smarg,
-                ok,
-                oc,
-                oR,
-                odim,
-                obnd,
-                emarg,
-                rad,
-                hv,
-                hoff,
-                hbody,
-                hsph,
-                lpo,
-                clink,
-                refine,
-                ft,
-                info,
-            )  # type: ignore[call-arg]
+            c, s = _at(q, dqa, 1.0 - lo, arrays, ft, info)
             n += 1
             cmin = min(cmin, c)
             if c < 0.0 or (s < min_step and s < 1.0 - lo):
@@ -190,36 +116,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         half = 0.5 * (b - a)
         for i in range(6):
             q[i] = qa[i] + t * dq[i]
-        c, s = _evaluate_t(
-            q,
-            dqa,
-            half,
-            dh,
-            cb,
-            cp,
-            cr,
-            ctab,
-            cmarg,
-            plane,
-            pairs,
-            smarg,
-            ok,
-            oc,
-            oR,
-            odim,
-            obnd,
-            emarg,
-            rad,
-            hv,
-            hoff,
-            hbody,
-            hsph,
-            lpo,
-            clink,
-            refine,
-            ft,
-            info,
-        )  # type: ignore[call-arg]
+        c, s = _at(q, dqa, half, arrays, ft, info)
         n += 1
         cmin = min(cmin, c)
         if c < 0.0:
@@ -264,6 +161,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
 
 
 if HAVE_NUMBA:  # pragma: no cover
+    _at = numba.njit(cache=True, nogil=True, inline="always")(_at)
     _edge = numba.njit(cache=True, nogil=True)(_edge)
 
 edge: Any = _edge
