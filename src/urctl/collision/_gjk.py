@@ -230,13 +230,12 @@ def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy,
     bounding spheres' centres): the first separation is then already close to the distance.
     ``hg``, ``g0``: the pieces' edge graph for the support function (:func:`_hull_support`;
     ``g0 = -1``: none, every vertex is read)."""
-    ws = np.empty(33)  # one allocation (each costs more than a GJK step's arithmetic)
-    S = ws[:12].reshape((4, 3))
-    T = ws[12:21].reshape((3, 3))
-    v = ws[21:24]
-    tmp = ws[24:27]
-    pa = ws[27:30]
-    pb = ws[30:33]
+    S = np.empty((4, 3))
+    T = np.empty((3, 3))
+    v = np.empty(3)
+    tmp = np.empty(3)
+    pa = np.empty(3)
+    pb = np.empty(3)
     # first point: the two shapes' points farthest toward each other along d
     ka = _hull_support(hv, hg, g0, a0, a1, a0, FA, dx, dy, dz, pa)
     kb = b0
