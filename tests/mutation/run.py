@@ -177,7 +177,7 @@ TARGETS = [
         "collision-advance",
         "src/urctl/collision/_advance.py",
         ["tests/test_collision_checker.py"],
-        scope=["_edge"],
+        scope=["_edge", "_edge_in"],
     ),
 ]
 

@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from urctl.collision._borrow import borrow
 from urctl.collision._kernels import HAVE_NUMBA, _evaluate_t
-from urctl.collision._packed import _unpack
+from urctl.collision._packed import _unpack, _workspace_of
 
 if HAVE_NUMBA:  # pragma: no cover
     import numba
@@ -23,7 +24,7 @@ if HAVE_NUMBA:  # pragma: no cover
 QUEUE = 1024
 
 
-def _at(q, dqa, target, arrays, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _at(q, dqa, target, arrays, ft, info, ws, iw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`~urctl.collision._kernels._evaluate_t` on the unpacked buffers ``arrays``.
     Inlined where it is called: a compiled call that hands over the 23 arrays, or splats
     them from the tuple there, counts each one's reference up and down (measured with perf:
@@ -32,7 +33,7 @@ def _at(q, dqa, target, arrays, ft, info):  # type: ignore[no-untyped-def]  # pr
      hv, hoff, hbody, hsph, lpo, clink, refine) = arrays  # fmt: skip
     return _evaluate_t(
         q, dqa, target, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
-        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info,
+        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info, ws, iw,
     )  # fmt: skip
 
 
@@ -53,22 +54,42 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
     step would be shorter than ``min_step``: grazing the margin; or ``max_evals`` spent).
     ``res`` receives ``[a clearance (m): negative when an evaluated configuration is below
     the margin, else >= 0 (not the smallest: target queries keep only the sign), fraction
-    proven free from qa (the union of the proven intervals that starts at 0), evaluations]``."""
-    dq = np.empty(6)
-    dqa = np.empty(6)
-    q = np.empty(6)
+    proven free from qa (the union of the proven intervals that starts at 0), evaluations]``.
+
+    This allocates the work arrays, once per edge, and hands them to :func:`_edge_in`."""
+    ws, iw = _workspace_of(_unpack(fb, ib))
+    work = np.empty(18 + 2 * (max_evals + 2) + 2 * QUEUE)
+    info = np.empty(3, dtype=np.int64)
+    return _edge_in(qa, qb, fb, ib, ft, min_step, max_evals, res, ws, iw, work, info)
+
+
+def _edge_in(qa, qb, fb, ib, ft, min_step, max_evals, res, ws, iw, work, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_edge` in the caller's work arrays, every one borrowed (the caller holds them
+    for the call): the evaluations then count no references (:mod:`urctl.collision._borrow`;
+    the buffers' views are made once per edge: they cost ~0.5 us, an eighth of an evaluation)."""
+    qa = borrow(qa)
+    qb = borrow(qb)
+    res = borrow(res)
+    ws = borrow(ws)
+    iw = borrow(iw)
+    work = borrow(work)
+    info = borrow(info)
+    ft = borrow(ft)
+    arrays = _unpack(borrow(fb), borrow(ib))
+    dq = work[0:6]
+    dqa = work[6:12]
+    q = work[12:18]
+    o = 18
+    cov_lo = work[o : o + max_evals + 2]
+    cov_hi = work[o + max_evals + 2 : o + 2 * (max_evals + 2)]
+    o += 2 * (max_evals + 2)
+    qlo = work[o : o + QUEUE]
+    qhi = work[o + QUEUE : o + 2 * QUEUE]
     for i in range(6):
         dq[i] = qb[i] - qa[i]
         dqa[i] = abs(dq[i])
-    info = np.empty(3, dtype=np.int64)
-    # the buffers' views, once per edge (making them costs ~0.5 us, an eighth of an evaluation)
-    arrays = _unpack(fb, ib)
-    cov_lo = np.empty(max_evals + 2)
-    cov_hi = np.empty(max_evals + 2)
-    qlo = np.empty(QUEUE)
-    qhi = np.empty(QUEUE)
-    c0, s0 = _at(qa, dqa, 1.0, arrays, ft, info)
-    c1, s1 = _at(qb, dqa, 1.0, arrays, ft, info)
+    c0, s0 = _at(qa, dqa, 1.0, arrays, ft, info, ws, iw)
+    c1, s1 = _at(qb, dqa, 1.0, arrays, ft, info, ws, iw)
     n = 2
     cmin = min(c0, c1)
     res[0] = cmin
@@ -83,7 +104,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         while lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
-            c, s = _at(q, dqa, 1.0 - lo, arrays, ft, info)
+            c, s = _at(q, dqa, 1.0 - lo, arrays, ft, info, ws, iw)
             n += 1
             cmin = min(cmin, c)
             if c < 0.0 or (s < min_step and s < 1.0 - lo):
@@ -116,7 +137,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
         half = 0.5 * (b - a)
         for i in range(6):
             q[i] = qa[i] + t * dq[i]
-        c, s = _at(q, dqa, half, arrays, ft, info)
+        c, s = _at(q, dqa, half, arrays, ft, info, ws, iw)
         n += 1
         cmin = min(cmin, c)
         if c < 0.0:
@@ -162,6 +183,7 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
 
 if HAVE_NUMBA:  # pragma: no cover
     _at = numba.njit(cache=True, nogil=True, inline="always")(_at)
+    _edge_in = numba.njit(cache=True, nogil=True)(_edge_in)
     _edge = numba.njit(cache=True, nogil=True)(_edge)
 
 edge: Any = _edge

@@ -29,6 +29,8 @@ GJK_TOL_M = 1e-6
 GJK_MAX_ITER = 48
 _INF = 1e300
 _NO_GRAPH = np.zeros(1, dtype=np.int64)
+#: Floats of GJK's work array ``gw`` (the simplex, its scratch, the iterate, two supports).
+GJK_WORK = 33
 
 
 def _hull_support(hv, hg, g0, v0, v1, k0, F, dx, dy, dz, out):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -219,23 +221,28 @@ def _gjk(hv, a0, a1, FA, b0, b1, FB, kind, c, R, dim):  # type: ignore[no-untype
     ``FA`` and either the piece ``hv[b0:b1]`` in ``FB`` (``kind`` -1) or an obstacle
     (``kind`` 0 a sphere's centre point, 1 a box, 2 a cylinder; see :func:`_solid_support`),
     to convergence."""
-    return _gjk_to(hv, _NO_GRAPH, -1, a0, a1, FA, b0, b1, FB, kind, c, R, dim, _INF, 1.0, 0.0, 0.0)
+    gw = np.empty(GJK_WORK)
+    return _gjk_to(
+        hv, _NO_GRAPH, -1, a0, a1, FA, b0, b1, FB, kind, c, R, dim, _INF, 1.0, 0.0, 0.0, gw
+    )  # fmt: skip
 
 
-def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy, dz):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy, dz, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_gjk` that stops as soon as its lower bound reaches ``enough`` (m): a caller that
     only asks whether the distance is at least that gets its answer in the first steps (the
     value returned is then a sound lower bound >= ``enough``, not the distance). The search
     starts along ``(dx, dy, dz)``, best from the first shape toward the second (their
     bounding spheres' centres): the first separation is then already close to the distance.
     ``hg``, ``g0``: the pieces' edge graph for the support function (:func:`_hull_support`;
-    ``g0 = -1``: none, every vertex is read)."""
-    S = np.empty((4, 3))
-    T = np.empty((3, 3))
-    v = np.empty(3)
-    tmp = np.empty(3)
-    pa = np.empty(3)
-    pb = np.empty(3)
+    ``g0 = -1``: none, every vertex is read). ``gw``: ``GJK_WORK`` floats to work in (a
+    caller's workspace: GJK runs once per piece pair, and six allocations cost more than its
+    first steps)."""
+    S = gw[0:12].reshape((4, 3))
+    T = gw[12:21].reshape((3, 3))
+    v = gw[21:24]
+    tmp = gw[24:27]
+    pa = gw[27:30]
+    pb = gw[30:33]
     # first point: the two shapes' points farthest toward each other along d
     ka = _hull_support(hv, hg, g0, a0, a1, a0, FA, dx, dy, dz, pa)
     kb = b0
@@ -270,10 +277,11 @@ def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy,
     return lb
 
 
-def _hull_height(hv, hg, g0, v0, v1, F, plane):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _hull_height(hv, hg, g0, v0, v1, F, plane, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lowest height above the plane (``plane[:3] . p + plane[3]``) of the piece ``hv[v0:v1]``:
-    its point farthest along the plane's downward normal (:func:`_hull_support`)."""
-    p = np.empty(3)
+    its point farthest along the plane's downward normal (:func:`_hull_support`); ``gw``: at
+    least 3 floats to work in."""
+    p = gw[0:3]
     _hull_support(hv, hg, g0, v0, v1, v0, F, -plane[0], -plane[1], -plane[2], p)
     return plane[0] * p[0] + plane[1] * p[1] + plane[2] * p[2] + plane[3]
 

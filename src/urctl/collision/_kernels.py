@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from urctl.collision._borrow import borrow
+from urctl.collision._gjk import GJK_WORK
 from urctl.collision._gjk import gjk_to as _gjk_to
 from urctl.collision._gjk import hull_height as _hull_height
 from urctl.collision._primitives import _INF, GOLDEN_ITERATIONS
@@ -96,9 +98,10 @@ def _graph(hoff, hbody):  # type: ignore[no-untyped-def]  # pragma: no cover
     return H + 1 if hoff.shape[0] > H + 1 else -1
 
 
-def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lowest height above the table of link ``lk``'s convex pieces (m); a piece whose bounding
-    sphere is higher than the lowest so far is skipped (it cannot be lower)."""
+    sphere is higher than the lowest so far is skipped (it cannot be lower). ``gw``: the
+    work array of :func:`_workspace`'s GJK part."""
     lo = _INF
     for h in range(lpo[lk], lpo[lk + 1]):
         Fh = F[hbody[h]]
@@ -106,7 +109,8 @@ def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane):  # type: ignore[no-u
         s = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
         if s - hsph[h, 3] >= lo:
             continue
-        lo = min(lo, _hull_height(hv, hoff, _graph(hoff, hbody), hoff[h], hoff[h + 1], Fh, plane))
+        g0 = _graph(hoff, hbody)
+        lo = min(lo, _hull_height(hv, hoff, g0, hoff[h], hoff[h + 1], Fh, plane, gw))
     return lo
 
 
@@ -125,10 +129,11 @@ def _sphere_solid(x, y, z, kind, c, R, dim):  # type: ignore[no-untyped-def]  # 
     return math.sqrt(ex * ex + ey * ey + ez * ez) - r
 
 
-def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lower bound (m) on the distance of link ``lk``'s convex pieces to an obstacle; a piece
     whose bounding sphere is farther than the best so far is skipped. Each piece's GJK stops
-    once its bound reaches ``enough`` (m; ``inf`` for the distance itself)."""
+    once its bound reaches ``enough`` (m; ``inf`` for the distance itself). ``gw``: GJK's
+    work array."""
     best = _INF
     for h in range(lpo[lk], lpo[lk + 1]):
         Fh = F[hbody[h]]
@@ -143,7 +148,7 @@ def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough):  # 
         if kind == 0:
             e += dim[0]
         d = _gjk_to(hv, hoff, _graph(hoff, hbody), hoff[h], hoff[h + 1], Fh, 0, 0, F[0], kind,
-                    c, R, dim, e, c[0] - x, c[1] - y, c[2] - z)  # fmt: skip
+                    c, R, dim, e, c[0] - x, c[1] - y, c[2] - z, gw)  # fmt: skip
         if kind == 0:
             d -= dim[0]
         best = min(best, d)
@@ -155,15 +160,20 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     the smallest over piece pairs, taken in the order of their bounding spheres' distances,
     stopping at the first pair whose spheres are farther apart than the best so far. A piece
     whose ``hsph[h, 4]`` names the other link is left out (a joint's own piece)."""
-    return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF)
+    n = 0
+    for lk in range(lpo.shape[0] - 1):
+        n = max(n, lpo[lk + 1] - lpo[lk])
+    gw = np.empty(GJK_WORK + n * n)
+    return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF, gw)
 
 
-def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_link_link` whose GJK calls stop once their bound reaches ``enough`` (m): the
-    value is then a sound lower bound that is >= ``enough`` or the distance."""
+    value is then a sound lower bound that is >= ``enough`` or the distance. ``gw``: GJK's
+    work array followed by room for the piece pairs' bounds (:func:`_workspace`)."""
     na = lpo[la + 1] - lpo[la]
     nb = lpo[lb + 1] - lpo[lb]
-    bound = np.empty(na * nb)
+    bound = gw[GJK_WORK : GJK_WORK + na * nb]
     for i in range(na):
         hi = lpo[la] + i
         xa, ya, za = _centre(F[hbody[hi]], hsph, hi)
@@ -174,14 +184,20 @@ def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough):  # type: ignor
             bound[i * nb + j] = math.sqrt(ex * ex + ey * ey + ez * ez) - hsph[hi, 3] - hsph[hj, 3]
             if hsph[hi, 4] == lb or hsph[hj, 4] == la:
                 bound[i * nb + j] = _INF  # a joint's own piece, not checked against that link
-    order = np.argsort(bound)
     best = _INF
-    for o in order:
+    # the pairs closest first, picked one at a time (most pairs never come up: sorting them
+    # all costs more than the few picks)
+    for _ in range(na * nb):
+        o = 0
+        for t in range(1, na * nb):
+            if bound[t] < bound[o]:
+                o = t
         if bound[o] >= best:
             break
         if bound[o] >= enough:  # enough: the spheres' bound stands for every pair left
             best = bound[o]
             break
+        bound[o] = _INF  # taken
         hi = lpo[la] + o // nb
         hj = lpo[lb] + o % nb
         Fa = F[hbody[hi]]
@@ -194,7 +210,7 @@ def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough):  # type: ignor
             dx = 1.0
         d = _gjk_to(
             hv, hoff, _graph(hoff, hbody), hoff[hi], hoff[hi + 1], Fa, hoff[hj], hoff[hj + 1], Fb,
-            -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3], min(enough, best), dx, dy, dz,
+            -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3], min(enough, best), dx, dy, dz, gw,
         )  # fmt: skip
         best = min(best, d)
     return best
@@ -255,7 +271,7 @@ def _fold_rate(fold, la, lb, dqa):  # type: ignore[no-untyped-def]  # pragma: no
 
 
 def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, smarg,
-             emarg, ok, oc, oR, odim, tabc, selfc, obsc, selfl, obsl):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
+             emarg, ok, oc, oR, odim, tabc, selfc, obsc, selfl, obsl, gw):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
     """The pair's capsule bound ``d`` (margin off) raised to its links' convex pieces' bound
     (both are sound lower bounds; the pieces' is computed once per link pair per call and kept
     in ``tabc`` / ``selfc`` / ``obsc``). ``kind`` 0 self (capsules a, b), 1 table (capsule a),
@@ -272,7 +288,7 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
     if kind == 1:
         h = tabc[la]
         if h != h:
-            h = _link_height(hv, hoff, hbody, hsph, lpo, la, F, plane)
+            h = _link_height(hv, hoff, hbody, hsph, lpo, la, F, plane, gw)
             tabc[la] = h
         return max(d, h - cmarg[a])
     if kind == 2:
@@ -281,7 +297,7 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
         h = obsc[i]
         e = need + emarg
         if h != h or (h >= obsl[i] and h < e):
-            h = _link_solid(hv, hoff, hbody, hsph, lpo, la, F, ok[b], oc[b], oR[b], odim[b], e)
+            h = _link_solid(hv, hoff, hbody, hsph, lpo, la, F, ok[b], oc[b], oR[b], odim[b], e, gw)
             obsc[i] = h
             obsl[i] = e
         return max(d, h - emarg)
@@ -292,7 +308,7 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
     h = selfc[i]
     e = need + smarg
     if h != h or (h >= selfl[i] and h < e):
-        h = _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, e)
+        h = _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, e, gw)
         selfc[i] = h
         selfl[i] = e
     return max(d, h - smarg)
@@ -327,6 +343,8 @@ def _evaluate_t(
     refine,
     fold,
     info,
+    ws,
+    iw,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
     """(clearance, step) at q: the smallest pair distance minus its margin (m), and the
     largest fraction of the joint step ``dqa = |dq|`` proven to keep every pair at or above
@@ -337,7 +355,12 @@ def _evaluate_t(
     clearance only keeps its sign (negative, and then returned at once, when a pair is below
     its margin; otherwise some value >= 0 that may exceed the smallest). Pairs whose bound
     already shows them non-negative and not limiting below ``target`` are skipped, and their
-    exact stage too. ``target = inf`` is the full query."""
+    exact stage too. ``target = inf`` is the full query.
+
+    ``ws`` / ``iw``: the float and int workspaces of :func:`_workspace`, the caller's (so that
+    one allocation serves a whole edge or batch). Every array here is taken as a borrowed view
+    (:mod:`urctl.collision._borrow`): the caller holds them for the call, and handing them on
+    to the exact stage then counts no references."""
     info[0] = -1
     info[1] = -1
     info[2] = -1
@@ -346,10 +369,12 @@ def _evaluate_t(
             # a NaN configuration or step is never clear (NaN < best would read as clear)
             return -_INF, 0.0
     C = cb.shape[0]
-    # one workspace for every per-call array (allocations cost more than the arithmetic)
     K = ok.shape[0]
     NL = lpo.shape[0] - 1
-    ws = np.empty(6 * C + 112 + 7 * C + 4 * C + NL * (1 + 2 * NL + 2 * K))
+    ws = borrow(ws)
+    iw = borrow(iw)
+    q = borrow(q)
+    fold = borrow(fold)
     W = ws[: 6 * C].reshape((C, 2, 3))
     F = ws[6 * C : 6 * C + 112].reshape((7, 4, 4))
     o = 6 * C + 112
@@ -405,9 +430,11 @@ def _evaluate_t(
     # pairs left for the exact stage: capsule bound, its motion bound (0 for a clearance
     # query), kind, a, b
     M = pairs.shape[0] + C + C * K if refine > -_INF else 0
-    cd = np.empty(M)
-    cm = np.empty(M)
-    ci = np.empty((3, M), dtype=np.int64)
+    o4 = o3 + NL * (NL + K)
+    cd = ws[o4 : o4 + M]
+    cm = ws[o4 + M : o4 + 2 * M]
+    gw = ws[o4 + 2 * M :]
+    ci = iw[: 3 * M].reshape((3, M))
     ck = ci[0]
     ca = ci[1]
     cx = ci[2]
@@ -629,6 +656,7 @@ def _evaluate_t(
             obsc,
             selfl,
             obsl,
+            gw,
         )
         cd[j] = _INF
         if v < best:
@@ -644,14 +672,31 @@ def _evaluate_t(
     return best, step
 
 
+def _workspace(cb, ok, lpo, pairs):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The float and int workspaces that :func:`_evaluate_t` works in, for a model with these
+    capsules, obstacles, links' pieces and pairs: the capsules' world points, the DH frames,
+    the motion bounds, the bounding spheres, the pieces' distance caches and their levels,
+    the pairs left for the exact stage, GJK's work array and its piece pairs' bounds."""
+    C = cb.shape[0]
+    K = ok.shape[0]
+    NL = lpo.shape[0] - 1
+    M = pairs.shape[0] + C + C * K
+    most = 0
+    for lk in range(NL):
+        most = max(most, lpo[lk + 1] - lpo[lk])
+    n = 6 * C + 112 + 7 * C + 4 * C + NL * (1 + 2 * NL + 2 * K) + 2 * M + GJK_WORK + most * most
+    return np.empty(n), np.empty(3 * M, dtype=np.int64)
+
+
 def _evaluate(
     q, dqa, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg,
     rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, info,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
-    """The full query of :func:`_evaluate_t` (``target = inf``)."""
+    """The full query of :func:`_evaluate_t` (``target = inf``), in a workspace of its own."""
+    ws, iw = _workspace(cb, ok, lpo, pairs)
     return _evaluate_t(
         q, dqa, _INF, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
-        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, info,
+        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, info, ws, iw,
     )  # fmt: skip
 
 
@@ -686,10 +731,12 @@ def _clearance_batch(
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
     dqa = np.zeros(6)
     inf = np.empty(3, dtype=np.int64)
+    ws, iw = _workspace(cb, ok, lpo, pairs)
     for n in range(Q.shape[0]):
-        out[n], _ = _evaluate(
+        out[n], _ = _evaluate_t(
             Q[n],
             dqa,
+            _INF,
             dh,
             cb,
             cp,
@@ -715,6 +762,8 @@ def _clearance_batch(
             refine,
             fold,
             inf,
+            ws,
+            iw,
         )
         info[n, 0] = inf[0]
         info[n, 1] = inf[1]
@@ -753,9 +802,11 @@ def _clearance_batch_par(
     for n in _prange(Q.shape[0]):
         dqa = np.zeros(6)
         inf = np.empty(3, dtype=np.int64)
-        out[n], _ = _evaluate(
+        ws, iw = _workspace(cb, ok, lpo, pairs)
+        out[n], _ = _evaluate_t(
             Q[n],
             dqa,
+            _INF,
             dh,
             cb,
             cp,
@@ -781,6 +832,8 @@ def _clearance_batch_par(
             refine,
             fold,
             inf,
+            ws,
+            iw,
         )
         info[n, 0] = inf[0]
         info[n, 1] = inf[1]
@@ -802,6 +855,7 @@ if HAVE_NUMBA:  # pragma: no cover
     _fold_fill = _jit(_fold_fill)
     _fold_rate = _jit(_fold_rate)
     _refined = numba.njit(cache=True, nogil=True, inline="always")(_refined)
+    _workspace = _jit(_workspace)
     _evaluate_t = _jit(_evaluate_t)
     _evaluate = _jit(_evaluate)
     _prange = numba.prange

@@ -13,12 +13,14 @@ from typing import Any
 
 import numpy as np
 
+from urctl.collision._borrow import borrow
 from urctl.collision._kernels import (
     HAVE_NUMBA,
     _clearance_batch,
     _clearance_batch_par,
     _evaluate,
     _evaluate_t,
+    _workspace,
 )
 
 if HAVE_NUMBA:  # pragma: no cover
@@ -114,20 +116,32 @@ def _unpack(fb, ib):  # type: ignore[no-untyped-def]  # pragma: no cover
     )  # fmt: skip
 
 
+# The entry points borrow the buffers (:mod:`urctl.collision._borrow`; their Python caller holds
+# them): the views unpacked from them then count no references wherever they are handed on.
+
+
+def _workspace_of(arrays):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`~urctl.collision._kernels._workspace` for the unpacked buffers."""
+    return _workspace(arrays[1], arrays[9], arrays[20], arrays[7])  # cb, ok, lpo, pairs
+
+
 def _evaluate_p(q, dqa, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    return _evaluate(q, dqa, *_unpack(fb, ib), ft, info)  # type: ignore[call-arg]
+    return _evaluate(q, dqa, *_unpack(borrow(fb), borrow(ib)), borrow(ft), info)  # type: ignore[call-arg]
 
 
 def _evaluate_tp(q, dqa, target, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    return _evaluate_t(q, dqa, target, *_unpack(fb, ib), ft, info)  # type: ignore[call-arg]
+    arrays = _unpack(borrow(fb), borrow(ib))
+    ws, iw = _workspace_of(arrays)
+    return _evaluate_t(q, dqa, target, *arrays, borrow(ft), info, ws, iw)  # type: ignore[call-arg]
 
 
 def _clearance_batch_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    _clearance_batch(Q, *_unpack(fb, ib), ft, out, info)  # type: ignore[call-arg]
+    arrays = _unpack(borrow(fb), borrow(ib))
+    _clearance_batch(borrow(Q), *arrays, borrow(ft), borrow(out), borrow(info))  # type: ignore[call-arg]
 
 
 def _clearance_batch_par_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    _clearance_batch_par(Q, *_unpack(fb, ib), ft, out, info)  # type: ignore[call-arg]
+    _clearance_batch_par(Q, *_unpack(borrow(fb), borrow(ib)), borrow(ft), out, info)  # type: ignore[call-arg]
 
 
 evaluate_p: Any
@@ -137,6 +151,7 @@ clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
     _jit = numba.njit(cache=True, nogil=True)
     _unpack = _jit(_unpack)
+    _workspace_of = _jit(_workspace_of)
     evaluate_p = _jit(_evaluate_p)
     evaluate_tp = _jit(_evaluate_tp)
     clearance_batch_p = _jit(_clearance_batch_p)
