@@ -40,6 +40,7 @@ from urctl.collision._primitives import _INF, GOLDEN_ITERATIONS
 from urctl.collision._primitives import pt_seg as _pt_seg
 from urctl.collision._primitives import seg_seg as _seg_seg
 from urctl.collision._primitives import seg_solid as _seg_solid
+from urctl.collision._primitives import seg_solid_to as _seg_solid_to
 from urctl.collision._primitives import slab_gap as _slab_gap
 from urctl.kinematics._frames import frames as _frames
 from urctl.kinematics._jit import HAVE_NUMBA
@@ -532,7 +533,10 @@ def _evaluate_t(
                     - odim[k, 0]
                 )
             else:
-                d = _seg_solid(
+                # asked only as far as it can matter: below ``cut`` or setting the step (a
+                # bound at or above that level is skipped below, as the exact value would be)
+                need = cut if r <= 0.0 else max(cut, step * r)
+                d = _seg_solid_to(
                     W[c, 0, 0],
                     W[c, 0, 1],
                     W[c, 0, 2],
@@ -543,6 +547,7 @@ def _evaluate_t(
                     oc[k],
                     oR[k],
                     odim[k],
+                    need + cr[c] + emarg,
                 )
             d = d - cr[c] - emarg
             if d < refine and lpo[clink[c] + 1] > lpo[clink[c]]:

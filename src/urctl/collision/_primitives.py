@@ -98,7 +98,17 @@ def _sdf(px, py, pz, kind, c, R, dim):  # type: ignore[no-untyped-def]  # pragma
 
 def _seg_solid(ax, ay, az, bx, by, bz, kind, c, R, dim):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Smallest signed distance of segment a-b to a box or cylinder (golden section)."""
+    return _seg_solid_to(ax, ay, az, bx, by, bz, kind, c, R, dim, _INF)
+
+
+def _seg_solid_to(ax, ay, az, bx, by, bz, kind, c, R, dim, enough):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_seg_solid` that stops once a lower bound reaches ``enough`` (m) and returns
+    that bound: the signed distance is convex along the segment, so its minimum stays in the
+    golden bracket ``[lo, hi]``, and it is 1-Lipschitz in space, so no point of the bracket is
+    below ``min(f1, f2) - |ab| (hi - lo)``. A caller that only asks whether the segment keeps
+    ``enough`` away gets its answer in the first steps."""
     dx, dy, dz = bx - ax, by - ay, bz - az
+    L = math.sqrt(dx * dx + dy * dy + dz * dz)
     lo = 0.0
     hi = 1.0
     x1 = hi - _GR * (hi - lo)
@@ -106,6 +116,9 @@ def _seg_solid(ax, ay, az, bx, by, bz, kind, c, R, dim):  # type: ignore[no-unty
     f1 = _sdf(ax + x1 * dx, ay + x1 * dy, az + x1 * dz, kind, c, R, dim)
     f2 = _sdf(ax + x2 * dx, ay + x2 * dy, az + x2 * dz, kind, c, R, dim)
     for _ in range(GOLDEN_ITERATIONS):
+        lb = min(f1, f2) - L * (hi - lo)
+        if lb >= enough:
+            return lb
         if f1 < f2:
             hi = x2
             x2 = x1
@@ -150,6 +163,7 @@ if HAVE_NUMBA:  # pragma: no cover
     _seg_seg = _jit(_seg_seg)
     _pt_seg = _jit(_pt_seg)
     _sdf = _jit(_sdf)
+    _seg_solid_to = _jit(_seg_solid_to)
     _seg_solid = _jit(_seg_solid)
     _slab_gap = _jit(_slab_gap)
 
@@ -157,4 +171,5 @@ seg_seg = _seg_seg
 pt_seg = _pt_seg
 sdf = _sdf
 seg_solid = _seg_solid
+seg_solid_to = _seg_solid_to
 slab_gap = _slab_gap
