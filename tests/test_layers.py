@@ -3,12 +3,15 @@
 The layer order (lowest first) is docs/design.md's "Layers" table:
 
     errors < se3 < models (with tools) < kinematics < collision < backends < trajectory
-    < planning < control < tasks < reports < viewer < runs (with runs.preview) < controller
-    < export < cli
+    < planning < control < tasks < reports < viewer < controller < export
+    < runs (with runs.preview) < cli
 
 The design puts viewer and reports on one line; reports sits just below the viewer because
 the run-log schema lives in reports and the viewer replays run logs. ``runs`` is the run
-session between the tasks and the CLI; the simulator ``preview`` belongs to it.
+session between the tasks and the CLI; the simulator ``preview`` belongs to it. It sits above
+``export`` (and so above the controller emulator, whose URScript interpreter referees an
+exported program): a run either drives the robot or writes its plan as a program, and the
+command line makes one call into it either way.
 
 Every ``import`` counts, including the ones inside functions (the optional heavy dependencies
 and some of urctl's own modules are imported lazily there) and ``importlib.import_module("...")``
@@ -39,9 +42,9 @@ LAYERS: dict[str, int] = {
     "tasks": 9,
     "reports": 10,
     "viewer": 11,
-    "runs": 12,
-    "controller": 13,
-    "export": 14,
+    "controller": 12,
+    "export": 13,
+    "runs": 14,
     "cli": 15,
     "__main__": 16,
 }

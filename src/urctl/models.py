@@ -25,10 +25,12 @@ from urctl.errors import InvalidInputError, UnknownModelError
 
 __all__ = [
     "DEFAULT_HOME",
+    "DEGREE_LIKE",
     "JOINT_NAMES",
     "LINK_NAMES",
     "MODEL_NAMES",
     "URModel",
+    "check_joint_values",
     "from_dh",
     "model",
     "using_model",
@@ -56,6 +58,9 @@ LINK_NAMES = (
 _TWO_PI = 2.0 * math.pi
 _ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
 _DEG = math.pi / 180.0
+#: Angles this large (rad, in absolute value) that break the radian limits are taken for
+#: degrees given as radians.
+DEGREE_LIKE = 360.0 + 1e-9
 
 
 #: The home configuration of every UR model (rad): upper arm up, forearm forward, flange
@@ -332,4 +337,30 @@ def from_dh(
         home=src.home,
         payload_kg=src.payload_kg,
         rated_reach_m=src.rated_reach_m,
+    )
+
+
+def _looks_like_degrees(values: NDArray[np.float64]) -> bool:
+    """Values outside +-2 pi but within +-360: most likely degrees given as radians."""
+    a = np.abs(values)
+    return bool(np.any(a > _TWO_PI) and np.all(a <= DEGREE_LIKE))
+
+
+def check_joint_values(q: NDArray[np.float64], model: URModel, what: str = "joints") -> None:
+    """Refuse joint angles outside ``model``'s limits (rad), naming the joint; hint at
+    degrees when the values look like them."""
+    q_min = np.asarray(model.q_min, dtype=np.float64)
+    q_max = np.asarray(model.q_max, dtype=np.float64)
+    bad = [j for j in range(6) if not (q_min[j] <= q[j] <= q_max[j])]
+    if not bad:
+        return
+    j = bad[0]
+    hint = (
+        "; they look like degrees: give radians or pass --deg"
+        if _looks_like_degrees(q)
+        else "; choose values inside them"
+    )
+    raise InvalidInputError(
+        f"{what}: joint {j + 1} = {q[j]:.6g} rad is outside the {model.name}'s "
+        f"limits [{q_min[j]:.4g}, {q_max[j]:.4g}] rad{hint}"
     )

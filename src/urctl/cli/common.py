@@ -49,7 +49,7 @@ def run_options(
         gripper_output=getattr(args, "gripper_output", None),
         video=getattr(args, "video", None),
         camera=getattr(args, "camera", None) or "auto",
-        scene_cameras=_scene_cameras(args),
+        scene_file=getattr(args, "scene", None),
         inject=getattr(args, "inject", None),
         viewer=bool(getattr(args, "viewer", False) or keep),
         viewer_port=int(getattr(args, "viewer_port", DEFAULT_VIEWER_PORT)),
@@ -60,14 +60,6 @@ def run_options(
         dry_run=bool(getattr(args, "dry_run", False)),
         plots=getattr(args, "plots", None),
     )
-
-
-def _scene_cameras(args: argparse.Namespace) -> tuple[str, ...]:
-    """The names of the ``--scene`` file's cameras (none without one)."""
-    if not getattr(args, "scene", None):
-        return ()
-    scene = load_scene(args)
-    return tuple(c.name for c in scene.cameras) if scene is not None else ()
 
 
 def add_model(p: argparse.ArgumentParser) -> None:
@@ -276,39 +268,30 @@ def add_margins(p: argparse.ArgumentParser) -> None:
 def load_margins(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
     """The margins of ``--margins``, else a task file's ``margins``, else the ``--scene``
     file's, else the defaults."""
-    from urctl.collision import DEFAULT_MARGINS
+    from urctl.tasks.scenefile import margins_of
 
-    if getattr(args, "margins", None) is not None:
-        from urctl.cli.parse import parse_margins
+    return margins_of(
+        margins_mm(getattr(args, "margins", None)),
+        getattr(args, "scene", None),
+        (cfg or {}).get("margins"),
+    )
 
-        return parse_margins(args.margins)
-    if cfg and cfg.get("margins") is not None:
-        return cfg["margins"]
-    if getattr(args, "scene", None):
-        from urctl.tasks.scenefile import load_scene_margins
 
-        return load_scene_margins(args.scene) or DEFAULT_MARGINS
-    return DEFAULT_MARGINS
+def margins_mm(text: str | None) -> list[float] | None:
+    """The numbers of ``--margins MM[,MM,MM]`` (mm, not yet checked), None when not given."""
+    if text is None:
+        return None
+    from urctl.cli.parse import parse_floats
+
+    return parse_floats(text, None, "--margins", " in mm: MM or TABLE,OBSTACLE,SELF").tolist()
 
 
 def load_scene(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
     """The obstacles of ``--scene`` and of a task file's ``[[obstacles]]`` (None if neither),
     and the scene file's cameras."""
-    from urctl.collision import Scene
+    from urctl.tasks.scenefile import scene_of
 
-    parts = []
-    if cfg and cfg.get("obstacles") is not None:
-        parts.append(cfg["obstacles"])
-    if getattr(args, "scene", None):
-        from urctl.tasks.scenefile import load_scene_file
-
-        parts.append(load_scene_file(args.scene))
-    if not parts:
-        return None
-    obstacles = tuple(o for sc in parts for o in sc.obstacles)
-    names = tuple(n for sc in parts for n in (sc.names or ("",) * len(sc.obstacles)))
-    cameras = tuple(c for sc in parts for c in sc.cameras)
-    return Scene(obstacles=obstacles, names=names if any(names) else (), cameras=cameras)
+    return scene_of(getattr(args, "scene", None), (cfg or {}).get("obstacles"))
 
 
 def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:

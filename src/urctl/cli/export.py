@@ -177,77 +177,42 @@ def export_drawing_plan(
     return _deliver(result, args, rep.drawing_time_s, [], parts=True)
 
 
-def export_move_cmd(job: Any, args: argparse.Namespace) -> int:
-    """``urctl move ... --urscript FILE``: the move of ``job``
-    (:class:`~urctl.runs.move.MoveJob`) from its start joints as a program."""
-    from urctl.control import ControlParams
-    from urctl.export.move import export_move
-    from urctl.kinematics.fk import fk
-    from urctl.runs.options import speed_fraction_for
+def program_target(args: argparse.Namespace) -> Any:
+    """The :class:`~urctl.export.deliver.ProgramTarget` of ``--urscript``, ``--send``,
+    ``--host``, ``--port`` and ``--speed``."""
+    from urctl.export.deliver import ProgramTarget
 
-    _check_send(args)
-    m = job.model
-    q0 = m.home if job.q0 is None else job.q0
-    T_goal = job.goal_from(fk(m, q0))
-    fraction = speed_fraction_for("sim", getattr(args, "speed", None))
-    result, planned = export_move(
-        T_goal,
-        m,
-        q0,
-        straight=job.straight,
-        tool_speed=job.tool_speed,
-        params=ControlParams(speed_fraction=fraction),
-        scene=job.scene,
+    return ProgramTarget(
+        path=args.urscript,
+        send=bool(args.send),
+        host=getattr(args, "host", None),
+        port=args.port,
+        speed=getattr(args, "speed", None),
     )
-    return _deliver(result, args, planned, [])
 
 
 def _check_send(args: argparse.Namespace) -> None:
-    if args.send and not getattr(args, "host", None):
-        raise InvalidInputError("--send needs --host IP (the controller's address)")
+    program_target(args).check()
 
 
 def _deliver(
     result: Any, args: argparse.Namespace, streamed_s: float, blends: list[Any], parts: bool = False
 ) -> int:
-    """Write the exported program ``result`` to ``args.urscript`` (one file a part), send it
-    with ``--send`` (one part at a time: a program sent while one runs replaces it, so each
-    next part goes once the dashboard says the previous one has stopped) and print the
-    summary (``--json``: as JSON); ``streamed_s``: the streamed plan's duration (s)."""
-    from urctl.export.urscript import send_parts
+    """Write (and with ``--send`` send) the exported program ``result`` (see
+    :func:`~urctl.export.deliver.deliver`) and print the summary."""
+    from urctl.export.deliver import deliver
 
-    paths = _write(result.parts, Path(args.urscript))
-    if args.send:
-        send_parts(result.parts, args.host, args.port)
-    summary = {
-        "program": [str(p) for p in paths],
-        "sent_to": f"{args.host}:{args.port}" if args.send else None,
-        "moves": sum(1 for it in result.items if it.kind.startswith("move")),
-        **({"parts": len(result.parts)} if parts else {}),
-        "program_duration_s": result.duration_s,
-        "streamed_plan_s": streamed_s,
-        "min_clearance_m": result.min_clearance_m,
-        "radius_halvings": result.halvings,
-        "blends": blends,
-    }
-    if getattr(args, "json", False):
-        print_json(summary)
-    else:
-        _print(summary)
+    summary = deliver(result, program_target(args), streamed_s, blends, parts)
+    print_program(summary, bool(getattr(args, "json", False)))
     return 0
 
 
-def _write(parts: list[str], path: Path) -> list[Path]:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if len(parts) == 1:
-        path.write_text(parts[0])
-        return [path]
-    out = []
-    for i, text in enumerate(parts):
-        p = path.with_name(f"{path.stem}_part{i + 1}{path.suffix}")
-        p.write_text(text)
-        out.append(p)
-    return out
+def print_program(summary: dict[str, Any], json: bool) -> None:
+    """The summary of a delivered program (``json``: as JSON)."""
+    if json:
+        print_json(summary)
+    else:
+        _print(summary)
 
 
 def _print(s: dict[str, Any]) -> None:
@@ -294,6 +259,7 @@ __all__ = [
     "cmd_export",
     "export_drawing_cmd",
     "export_drawing_plan",
-    "export_move_cmd",
     "export_pick_place_cmd",
+    "print_program",
+    "program_target",
 ]

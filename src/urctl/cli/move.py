@@ -11,17 +11,19 @@ from urctl.cli.common import (
     add_from_q,
     add_goal,
     add_run_options,
-    check_choice,
     finish_run,
-    from_q,
-    load_margins,
-    load_scene,
+    margins_mm,
     run_options,
 )
+from urctl.cli.export import add_urscript_options, print_program, program_target
 from urctl.cli.output import console
-from urctl.cli.parse import check_rotation_vector, parse_floats, parse_pose
+from urctl.cli.parse import (
+    check_rotation_vector,
+    parse_floats,
+    parse_joint_angles,
+    parse_pose_vector,
+)
 from urctl.errors import InvalidInputError
-from urctl.models import model as get_model
 
 FRAMES = ("base", "tool")  # the axes of --by (urctl.runs.move.FRAMES)
 
@@ -80,8 +82,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="run folder for log.jsonl and report.json (default runs/move-<time>)",
     )
     add_run_options(p)
-    from urctl.cli.export import add_urscript_options
-
     add_urscript_options(p)
     p.set_defaults(func=cmd_move)
 
@@ -100,45 +100,44 @@ def _parse_by(text: str, deg: bool) -> np.ndarray:
     return vec
 
 
-def move_job(args: argparse.Namespace) -> Any:
-    """The :class:`~urctl.runs.move.MoveJob` of ``urctl move``'s arguments (checked)."""
-    from urctl.control.params import check_method
-    from urctl.runs.move import MoveJob
+def move_request(args: argparse.Namespace) -> Any:
+    """The :class:`~urctl.runs.move.MoveRequest` of ``urctl move``'s arguments: the text
+    parsed into numbers (m, rad), names and paths; the run layer checks the rest."""
+    from urctl.runs.move import MoveRequest
 
-    m = get_model(args.model)
     deg = bool(getattr(args, "deg", False))
-    frame = check_choice(args.frame, FRAMES, "--frame")
-    by = _parse_by(args.by, deg) if args.by is not None else None
-    if by is None and frame != "base":
-        raise InvalidInputError("--frame applies to --by only; --to is always in base")
-    return MoveJob(
-        model=m,
-        method=check_method(args.method),
-        goal=parse_pose(args.to, "--to", deg=deg) if args.to is not None else None,
-        by=by,
-        frame=frame,
-        q0=from_q(args, m),
+    return MoveRequest(
+        model=args.model,
+        method=args.method,
+        how=program_target(args) if getattr(args, "urscript", None) else run_options(args),
+        to=parse_pose_vector(args.to, "--to", deg=deg) if args.to is not None else None,
+        by=_parse_by(args.by, deg) if args.by is not None else None,
+        frame=args.frame,
+        from_q=(
+            parse_joint_angles(args.from_q, "--from-q", deg=deg)
+            if args.from_q is not None
+            else None
+        ),
         straight=bool(args.straight),
         tool_speed=args.tool_speed,
         tol_p=args.tol_p,
         tol_r=args.tol_r,
-        scene=load_scene(args),
+        scene=getattr(args, "scene", None),
+        margins=margins_mm(getattr(args, "margins", None)),
         goal_text=args.to.strip() if args.to is not None else None,
-        margins=load_margins(args),
     )
 
 
 def cmd_move(args: argparse.Namespace) -> int:
-    from urctl.runs.move import run_move
+    """Parse, run (or write the program) in one call to the run layer, print the result."""
+    from urctl.runs.move import run
 
-    job = move_job(args)
-    if getattr(args, "urscript", None):  # write (and send) the plan as a program instead
-        from urctl.cli.export import export_move_cmd
-
-        return export_move_cmd(job, args)
-    opts = run_options(args)
-    report, failure = run_move(job, opts)
-    return finish_run(report, failure, opts, _print)
+    request = move_request(args)
+    report, failure = run(request)
+    if getattr(args, "urscript", None):  # the move was written as a program
+        print_program(report, bool(getattr(args, "json", False)))
+        return 0
+    return finish_run(report, failure, request.how, _print)
 
 
 def _print(r: dict[str, Any]) -> None:

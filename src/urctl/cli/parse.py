@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from urctl.errors import InvalidInputError
+from urctl.models import DEGREE_LIKE, check_joint_values
 
 if TYPE_CHECKING:
     from urctl.models import URModel
@@ -19,6 +20,7 @@ __all__ = [
     "check_joint_values",
     "check_rotation_vector",
     "parse_floats",
+    "parse_joint_angles",
     "parse_joints",
     "parse_pose",
     "parse_pose_vector",
@@ -26,8 +28,6 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * math.pi
-#: Joint values this large (in absolute value) that break the radian limits are taken for degrees.
-_DEGREE_LIKE = 360.0 + 1e-9
 
 #: A token made only of comma-separated numbers, e.g. ``-0.2,0.4,0.3,3.14,0,0``.
 NUMBER_LIST = re.compile(
@@ -78,45 +78,19 @@ def parse_floats(
     return np.array(values, dtype=np.float64)
 
 
-def _looks_like_degrees(values: NDArray[np.float64]) -> bool:
-    """Values outside +-2 pi but within +-360: most likely degrees given as radians."""
-    a = np.abs(values)
-    return bool(np.any(a > _TWO_PI) and np.all(a <= _DEGREE_LIKE))
-
-
 def check_rotation_vector(rv: NDArray[np.float64], what: str = "pose") -> None:
     """Refuse a rotation vector longer than 2 pi (rad), with a hint when it looks like degrees."""
     angle = float(np.linalg.norm(rv))
     if angle > _TWO_PI + 1e-9:
         hint = (
             "; it looks like degrees: give radians or pass --deg"
-            if angle <= _DEGREE_LIKE * math.sqrt(3)
+            if angle <= DEGREE_LIKE * math.sqrt(3)
             else ""
         )
         raise InvalidInputError(
             f"{what}: rotation vector {','.join(f'{v:g}' for v in rv)} is {angle:.4g} rad long, "
             f"more than one turn (2 pi){hint}"
         )
-
-
-def check_joint_values(q: NDArray[np.float64], model: URModel, what: str = "joints") -> None:
-    """Refuse joint angles outside ``model``'s limits (rad), naming the joint; hint at
-    degrees when the values look like them."""
-    q_min = np.asarray(model.q_min, dtype=np.float64)
-    q_max = np.asarray(model.q_max, dtype=np.float64)
-    bad = [j for j in range(6) if not (q_min[j] <= q[j] <= q_max[j])]
-    if not bad:
-        return
-    j = bad[0]
-    hint = (
-        "; they look like degrees: give radians or pass --deg"
-        if _looks_like_degrees(q)
-        else "; choose values inside them"
-    )
-    raise InvalidInputError(
-        f"{what}: joint {j + 1} = {q[j]:.6g} rad is outside the {model.name}'s "
-        f"limits [{q_min[j]:.4g}, {q_max[j]:.4g}] rad{hint}"
-    )
 
 
 def parse_pose_vector(text: str, what: str = "pose", *, deg: bool = False) -> NDArray[np.float64]:
@@ -144,21 +118,19 @@ def parse_joints(
 ) -> NDArray[np.float64]:
     """Six joint angles ``q1,...,q6`` in radians (degrees with ``deg``), returned in radians;
     checked against ``model``'s joint limits when a model is given."""
-    q = parse_floats(text, 6, what, f" q1,...,q6 ({'degrees' if deg else 'radians'})")
-    if deg:
-        q = np.radians(q)
+    q = parse_joint_angles(text, what, deg=deg)
     if model is not None:
         check_joint_values(q, model, what)
     return q
 
 
-def parse_margins(text: str, what: str = "--margins") -> Any:
-    """Safety margins from ``"MM"`` (table, obstacles and between links alike) or
-    ``"TABLE,OBSTACLE,SELF"`` in millimetres; the touch margin keeps its default."""
-    from urctl.tasks.scenefile import margins_from_mm
-
-    v = parse_floats(text, None, what, " in mm: MM or TABLE,OBSTACLE,SELF")
-    return margins_from_mm(v.tolist(), what)
+def parse_joint_angles(
+    text: str | list[str], what: str = "joints", *, deg: bool = False
+) -> NDArray[np.float64]:
+    """Six joint angles ``q1,...,q6`` in radians (degrees with ``deg``), returned in radians,
+    not yet checked against a model's limits (:func:`~urctl.models.check_joint_values`)."""
+    q = parse_floats(text, 6, what, f" q1,...,q6 ({'degrees' if deg else 'radians'})")
+    return np.radians(q) if deg else q
 
 
 def margins_text(m: Any) -> str:

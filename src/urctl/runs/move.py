@@ -12,21 +12,24 @@ from numpy.typing import NDArray
 from urctl.backends.base import SupportsContacts
 from urctl.collision import DEFAULT_MARGINS, Margins
 from urctl.control import Controller, ControllerConfig, ControlParams
+from urctl.control.params import check_method
 from urctl.errors import InvalidInputError, MoveFailedError, UrctlError
+from urctl.export.deliver import ProgramTarget
 from urctl.kinematics.fk import fk
-from urctl.models import URModel
+from urctl.models import URModel, check_joint_values
+from urctl.models import model as get_model
 from urctl.runs.folder import run_folder
-from urctl.runs.options import RunOptions
+from urctl.runs.options import RunOptions, check_choice, speed_fraction_for
 from urctl.runs.robot import read_robot_joints
 from urctl.runs.session import RunSession
-from urctl.se3 import pose_to_vector, so3_exp
-from urctl.tasks.scenefile import margins_mm
+from urctl.se3 import pose_from_vector, pose_to_vector, so3_exp
+from urctl.tasks.scenefile import margins_mm, margins_of, scene_of
 
 if TYPE_CHECKING:
     from urctl.collision import Scene
     from urctl.control.loop import MoveResult
 
-__all__ = ["FRAMES", "MoveJob", "relative_goal", "run_move"]
+__all__ = ["FRAMES", "MoveJob", "MoveRequest", "relative_goal", "run", "run_move"]
 
 Array = NDArray[np.float64]
 
@@ -89,6 +92,102 @@ class MoveJob:
         return relative_goal(T_now, self.by, self.frame)
 
 
+@dataclass(frozen=True)
+class MoveRequest:
+    """``urctl move`` as the command line gives it: plain values (numbers in m and rad, names,
+    file paths), checked and converted once by :func:`run`.
+
+    Attributes:
+        model: the robot model's name.
+        method: the control scheme's name.
+        how: run the move (:class:`~urctl.runs.options.RunOptions`) or write it as a
+            URScript program (:class:`~urctl.export.deliver.ProgramTarget`).
+        to: the goal TCP pose vector ``x,y,z,rx,ry,rz`` in base (m, rad), or None with ``by``.
+        by: a relative move ``dx,dy,dz[,rx,ry,rz]`` (m, rad) in the axes of ``frame``.
+        frame: ``base`` or ``tool``.
+        from_q: start joints (rad), not yet checked against the model's limits, or None.
+        straight / tool_speed / tol_p / tol_r: as in :class:`MoveJob`.
+        scene: the scene file (obstacles, cameras, margins), or None.
+        margins: the safety margins asked for (1 or 3 numbers, mm), or None.
+        goal_text: the goal as the user typed it (None: written from the pose).
+    """
+
+    model: str
+    method: str
+    how: RunOptions | ProgramTarget
+    to: Array | None = None
+    by: Array | None = None
+    frame: str = "base"
+    from_q: Array | None = None
+    straight: bool = False
+    tool_speed: float = 0.25
+    tol_p: float = 1e-4
+    tol_r: float = 1e-3
+    scene: str | None = None
+    margins: list[float] | None = None
+    goal_text: str | None = None
+
+
+def run(request: MoveRequest) -> tuple[dict[str, Any], UrctlError | None]:
+    """``urctl move``: check ``request`` once (bad input raises before anything moves or is
+    written), then run the move (:func:`run_move`: its report and the error of a move that
+    did not converge) or write it as a program (the program's summary, no error)."""
+    job = _job(request)
+    if isinstance(request.how, RunOptions):
+        return run_move(job, request.how)
+    return _write_program(job, request.how), None
+
+
+def _job(request: MoveRequest) -> MoveJob:
+    """The :class:`MoveJob` of ``request``: the world (scene, margins), the scheme, the
+    robot and its start, the goal, each checked."""
+    frame = check_choice(request.frame, FRAMES, "--frame")
+    if request.by is None and frame != "base":
+        raise InvalidInputError("--frame applies to --by only; --to is always in base")
+    scene = scene_of(request.scene)
+    margins = margins_of(request.margins, request.scene)
+    method = check_method(request.method)
+    m = get_model(request.model)
+    if request.from_q is not None:
+        check_joint_values(request.from_q, m, "--from-q")
+    return MoveJob(
+        model=m,
+        method=method,
+        goal=pose_from_vector(request.to) if request.to is not None else None,
+        by=request.by,
+        frame=frame,
+        q0=request.from_q,
+        straight=request.straight,
+        tool_speed=request.tool_speed,
+        tol_p=request.tol_p,
+        tol_r=request.tol_r,
+        scene=scene,
+        goal_text=request.goal_text,
+        margins=margins,
+    )
+
+
+def _write_program(job: MoveJob, target: ProgramTarget) -> dict[str, Any]:
+    """The move of ``job`` from its start joints as a URScript program, written (and sent)
+    to ``target``; returns the program's summary."""
+    from urctl.export.deliver import deliver
+    from urctl.export.move import export_move
+
+    target.check()
+    q0 = job.model.home if job.q0 is None else job.q0
+    fraction = speed_fraction_for("sim", target.speed)
+    result, planned = export_move(
+        job.goal_from(fk(job.model, q0)),
+        job.model,
+        q0,
+        straight=job.straight,
+        tool_speed=job.tool_speed,
+        params=ControlParams(speed_fraction=fraction),
+        scene=job.scene,
+    )
+    return deliver(result, target, planned, [])
+
+
 def relative_goal(T_now: Array, by: Array, frame: str) -> Array:
     """The goal ``by`` (``dx,dy,dz[,rx,ry,rz]``, m and rad) away from the TCP pose ``T_now``:
     in ``base`` axes (translation added, rotation applied about the TCP) or in the ``tool``'s
@@ -107,7 +206,9 @@ def relative_goal(T_now: Array, by: Array, frame: str) -> Array:
     return out
 
 
-def _check_before_the_folder(job: MoveJob, opts: RunOptions, q0: Array) -> Array | None:
+def _check_before_the_folder(
+    job: MoveJob, opts: RunOptions, params: ControlParams, q0: Array
+) -> Array | None:
     """Every check the run makes before it moves, on the kinematic model; returns the goal
     (None on the real robot: its joints are known only once it is connected)."""
     if opts.backend == "rtde":
@@ -119,7 +220,7 @@ def _check_before_the_folder(job: MoveJob, opts: RunOptions, q0: Array) -> Array
     Controller(
         robot,
         job.method,
-        job.params(opts),
+        params,
         config=ControllerConfig(scene=job.scene, margins=job.margins),
     ).check_goal(goal, job.what)
     return goal
@@ -165,13 +266,14 @@ def run_move(job: MoveJob, opts: RunOptions) -> tuple[dict[str, Any], UrctlError
 
     Bad input raises before any folder exists. Returns the report and the error of a move
     that did not converge (None when it did); a fault raises."""
+    dry = opts.for_dry_run()
+    params = job.params(dry)  # bad tolerances or speeds: no folder, no connection
     q0 = job.q0
     if q0 is None and opts.dry_run and opts.backend == "rtde":
         q0 = read_robot_joints(opts, job.model)  # the real run starts where the robot is
     q0 = job.model.home if q0 is None else q0
-    opts = opts.for_dry_run()
-    params = job.params(opts)  # bad tolerances or speeds: no folder
-    checked = _check_before_the_folder(job, opts, q0)
+    opts = dry
+    checked = _check_before_the_folder(job, opts, params, q0)
     out = run_folder(opts.out, "move", dry_run=opts.dry_run)
     with RunSession.open(opts, out, job.model, q0, scene=job.scene) as run:
         robot = run.robot

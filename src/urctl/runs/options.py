@@ -73,8 +73,9 @@ class RunOptions:
         video: MP4 path ("" for ``video.mp4`` in the run folder; ``sim`` only), or None.
         camera: the video's camera (:data:`~urctl.backends.base.VIEWS`; ``auto`` frames the
             work, :mod:`urctl.backends.framing`), ``overview`` (the simulation's fixed
-            camera) or the name of one of ``scene_cameras``.
-        scene_cameras: the names of the scene file's cameras (``[[cameras]]``).
+            camera) or the name of one of the ``scene_file``'s cameras.
+        scene_file: the ``--scene`` file, whose ``[[cameras]]`` the camera may name (read
+            only for a named camera), or None.
         inject: a fault to inject (``KIND@T``, simulated backends only), or None.
         viewer / viewer_port / no_browser / keep_viewer: the live browser viewer.
         json: the caller prints JSON only (no progress bars).
@@ -95,7 +96,7 @@ class RunOptions:
     gripper_output: int | None = None
     video: str | None = None
     camera: str = "auto"
-    scene_cameras: tuple[str, ...] = ()
+    scene_file: str | None = None
     inject: str | None = None
     viewer: bool = False
     viewer_port: int = DEFAULT_VIEWER_PORT
@@ -119,7 +120,7 @@ class RunOptions:
             parse_inject(self.inject)
         if name == "rtde" and not self.host:
             raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
-        if self.camera not in (*VIEWS, "overview", *self.scene_cameras):
+        if self.camera not in (*VIEWS, "overview") and self.camera not in self.scene_cameras:
             named = ", ".join(self.scene_cameras) or "none in the scene file"
             raise InvalidInputError(
                 f"unknown camera {self.camera!r}; choose {', '.join(VIEWS)}, overview (the "
@@ -132,6 +133,15 @@ class RunOptions:
         speed_fraction_for(name, self.speed)
         if self.wants_viewer and not (0 < int(self.viewer_port) < 65536):
             raise InvalidInputError(f"--viewer-port must be in 1-65535, got {self.viewer_port}")
+
+    @property
+    def scene_cameras(self) -> tuple[str, ...]:
+        """The names of the ``scene_file``'s cameras (``[[cameras]]``; none without one)."""
+        if not self.scene_file:
+            return ()
+        from urctl.tasks.scenefile import load_scene_file
+
+        return tuple(c.name for c in load_scene_file(self.scene_file).cameras)
 
     @property
     def speed_fraction(self) -> float:

@@ -54,7 +54,9 @@ __all__ = [
     "load_scene_margins",
     "margins_from_mm",
     "margins_mm",
+    "margins_of",
     "scene_from_toml",
+    "scene_of",
 ]
 
 #: Refuse scene files bigger than this (a scene is a few dozen lines).
@@ -230,3 +232,33 @@ def cameras_from_toml(text: str, data: dict[str, Any], source: str) -> tuple[Cam
         except (InvalidInputError, TypeError, ValueError) as exc:
             raise SceneFileError(f"{where}: {exc}") from None
     return tuple(out)
+
+
+def scene_of(path: str | Path | None, task: Scene | None = None) -> Scene | None:
+    """The obstacles of a task file's scene ``task`` and of the scene file at ``path`` (in
+    base, m; None if neither is given), with the scene file's cameras."""
+    parts = [sc for sc in (task, load_scene_file(path) if path else None) if sc is not None]
+    if not parts:
+        return None
+    obstacles = tuple(o for sc in parts for o in sc.obstacles)
+    names = tuple(n for sc in parts for n in (sc.names or ("",) * len(sc.obstacles)))
+    cameras = tuple(c for sc in parts for c in sc.cameras)
+    return Scene(obstacles=obstacles, names=names if any(names) else (), cameras=cameras)
+
+
+def margins_of(
+    mm: list[float] | None,
+    path: str | Path | None = None,
+    task: Margins | None = None,
+    what: str = "--margins",
+) -> Margins:
+    """The margins ``mm`` (the command line's, one or three numbers in mm, checked and named
+    ``what``), else a task file's ``task``, else the scene file's at ``path``, else the
+    defaults."""
+    if mm is not None:
+        return margins_from_mm(mm, what)
+    if task is not None:
+        return task
+    if path:
+        return load_scene_margins(path) or DEFAULT_MARGINS
+    return DEFAULT_MARGINS
