@@ -95,7 +95,8 @@ class MoveJob:
 @dataclass(frozen=True)
 class MoveRequest:
     """``urctl move`` as the command line gives it: plain values (numbers in m and rad, names,
-    file paths), checked and converted once by :func:`run`.
+    file paths), checked and converted once by :func:`run`. Every field is given (the
+    defaults are the command line's and :class:`MoveJob`'s).
 
     Attributes:
         model: the robot model's name.
@@ -115,17 +116,17 @@ class MoveRequest:
     model: str
     method: str
     how: RunOptions | ProgramTarget
-    to: Array | None = None
-    by: Array | None = None
-    frame: str = "base"
-    from_q: Array | None = None
-    straight: bool = False
-    tool_speed: float = 0.25
-    tol_p: float = 1e-4
-    tol_r: float = 1e-3
-    scene: str | None = None
-    margins: list[float] | None = None
-    goal_text: str | None = None
+    to: Array | None
+    by: Array | None
+    frame: str
+    from_q: Array | None
+    straight: bool
+    tool_speed: float
+    tol_p: float
+    tol_r: float
+    scene: str | None
+    margins: list[float] | None
+    goal_text: str | None
 
 
 def run(request: MoveRequest) -> tuple[dict[str, Any], UrctlError | None]:
