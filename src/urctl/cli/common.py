@@ -27,6 +27,7 @@ __all__ = [
     "finish_run",
     "load_margins",
     "load_scene",
+    "margins_mm",
     "print_outputs",
     "run_options",
 ]
