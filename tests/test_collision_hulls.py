@@ -438,3 +438,41 @@ def test_the_climbing_support_finds_every_pieces_farthest_vertex(held):
             assert v0 <= k < v1
             # equal up to rounding in the dot products (1e-12 m on vertices within 1 m)
             assert hv[k] @ d >= np.max(hv[v0:v1] @ d) - 1e-12, (h, k0, d)
+
+
+def test_gjk_answers_the_same_from_a_remembered_start_or_a_stale_one():
+    """GJK's support climbs start where the piece's last climb ended (``_gjk._start``, kept in
+    the work array between evaluations). Whatever that entry holds (nothing, a vertex of the
+    piece, a vertex of another piece, any number), the answer is the cold start's up to GJK's
+    tolerance (for overlapping pieces: never separated); a start outside the piece is never
+    used."""
+    from urctl.collision._gjk import GJK_WORK, gjk_to
+
+    chk = CollisionChecker(UR5, Scene())
+    hv, hoff, hbody = chk._hull[0], chk._hull[1], chk._hull[2]
+    H = len(hbody)
+    rng = np.random.default_rng(11)
+    Fa = np.eye(4)
+    z = np.zeros(3)
+    for _ in range(300):
+        ha, hb = (int(x) for x in rng.choice(H, 2, replace=False))
+        Fb = np.eye(4)
+        Fb[:3, :3] = urctl.se3.so3_exp(rng.normal(size=3))
+        Fb[:3, 3] = rng.normal(size=3) * 0.2
+        a0, a1, b0, b1 = int(hoff[ha]), int(hoff[ha + 1]), int(hoff[hb]), int(hoff[hb + 1])
+        gw = np.full(GJK_WORK + H, -1.0)
+        args = (hv, hoff, H + 1, a0, a1, Fa, b0, b1, Fb, -1, z, np.eye(3), z, 1e300, 1.0, 0.0, 0.0)
+        cold = gjk_to(*args, gw, -1, -1)
+        for junk in (-1.0, float(rng.integers(0, len(hv))), 1e9, float(rng.integers(a0, a1))):
+            gw[GJK_WORK:] = junk
+            warm = gjk_to(*args, gw, ha, hb)
+            if cold > GJK_TOL_M:
+                # separated: both converge to the distance within GJK_TOL_M
+                assert abs(warm - cold) <= 2 * GJK_TOL_M, (ha, hb, junk, warm, cold)
+            else:
+                # overlapping: the value is the best separation seen, which depends on the
+                # path; it is never called separated
+                assert warm <= GJK_TOL_M, (ha, hb, junk, warm, cold)
+            # what it leaves behind is a vertex of each piece
+            assert a0 <= gw[GJK_WORK + ha] < a1
+            assert b0 <= gw[GJK_WORK + hb] < b1

@@ -223,11 +223,24 @@ def _gjk(hv, a0, a1, FA, b0, b1, FB, kind, c, R, dim):  # type: ignore[no-untype
     to convergence."""
     gw = np.empty(GJK_WORK)
     return _gjk_to(
-        hv, _NO_GRAPH, -1, a0, a1, FA, b0, b1, FB, kind, c, R, dim, _INF, 1.0, 0.0, 0.0, gw
+        hv, _NO_GRAPH, -1, a0, a1, FA, b0, b1, FB, kind, c, R, dim, _INF, 1.0, 0.0, 0.0, gw,
+        -1, -1,
     )  # fmt: skip
 
 
-def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy, dz, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _start(gw, h, v0, v1):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Where piece ``h``'s support climb starts: the vertex its last climb in this workspace
+    ended at (``gw[GJK_WORK + h]``, -1 for none), else its first vertex ``v0``. Any vertex is
+    a correct start on a convex hull; the last answer is a short climb away."""
+    if h < 0:
+        return v0
+    k = gw[GJK_WORK + h]
+    if k >= v0 and k < v1:
+        return int(k)
+    return v0
+
+
+def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy, dz, gw, ha, hb):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_gjk` that stops as soon as its lower bound reaches ``enough`` (m): a caller that
     only asks whether the distance is at least that gets its answer in the first steps (the
     value returned is then a sound lower bound >= ``enough``, not the distance). The search
@@ -236,7 +249,8 @@ def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy,
     ``hg``, ``g0``: the pieces' edge graph for the support function (:func:`_hull_support`;
     ``g0 = -1``: none, every vertex is read). ``gw``: ``GJK_WORK`` floats to work in (a
     caller's workspace: GJK runs once per piece pair, and six allocations cost more than its
-    first steps)."""
+    first steps), then, when ``ha`` / ``hb`` name the pieces (-1: not kept), one float per
+    piece: the vertex its last support climb ended at (:func:`_start`)."""
     S = gw[0:12].reshape((4, 3))
     T = gw[12:21].reshape((3, 3))
     v = gw[21:24]
@@ -244,10 +258,10 @@ def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy,
     pa = gw[27:30]
     pb = gw[30:33]
     # first point: the two shapes' points farthest toward each other along d
-    ka = _hull_support(hv, hg, g0, a0, a1, a0, FA, dx, dy, dz, pa)
+    ka = _hull_support(hv, hg, g0, a0, a1, _start(gw, ha, a0, a1), FA, dx, dy, dz, pa)
     kb = b0
     if kind < 0:
-        kb = _hull_support(hv, hg, g0, b0, b1, b0, FB, -dx, -dy, -dz, pb)
+        kb = _hull_support(hv, hg, g0, b0, b1, _start(gw, hb, b0, b1), FB, -dx, -dy, -dz, pb)
     else:
         _solid_support(kind, c, R, dim, -dx, -dy, -dz, pb)
     S[0, 0], S[0, 1], S[0, 2] = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
@@ -259,8 +273,12 @@ def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy,
         if vv < 1e-24:
             return max(lb, 0.0) if lb > 0.0 else lb  # touching / overlapping
         ka = _hull_support(hv, hg, g0, a0, a1, ka, FA, -v[0], -v[1], -v[2], pa)
+        if ha >= 0:
+            gw[GJK_WORK + ha] = ka
         if kind < 0:
             kb = _hull_support(hv, hg, g0, b0, b1, kb, FB, v[0], v[1], v[2], pb)
+            if hb >= 0:
+                gw[GJK_WORK + hb] = kb
         else:
             _solid_support(kind, c, R, dim, v[0], v[1], v[2], pb)
         wx, wy, wz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
@@ -277,12 +295,17 @@ def _gjk_to(hv, hg, g0, a0, a1, FA, b0, b1, FB, kind, c, R, dim, enough, dx, dy,
     return lb
 
 
-def _hull_height(hv, hg, g0, v0, v1, F, plane, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _hull_height(hv, hg, g0, v0, v1, F, plane, gw, h):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lowest height above the plane (``plane[:3] . p + plane[3]``) of the piece ``hv[v0:v1]``:
-    its point farthest along the plane's downward normal (:func:`_hull_support`); ``gw``: at
-    least 3 floats to work in."""
+    its point farthest along the plane's downward normal (:func:`_hull_support`); ``gw``:
+    GJK's work array (:func:`_gjk_to`), ``h`` the piece (its climb starts where its last
+    ended; -1: from ``v0``)."""
     p = gw[0:3]
-    _hull_support(hv, hg, g0, v0, v1, v0, F, -plane[0], -plane[1], -plane[2], p)
+    k = _hull_support(
+        hv, hg, g0, v0, v1, _start(gw, h, v0, v1), F, -plane[0], -plane[1], -plane[2], p
+    )
+    if h >= 0:
+        gw[GJK_WORK + h] = k
     return plane[0] * p[0] + plane[1] * p[1] + plane[2] * p[2] + plane[3]
 
 
@@ -292,6 +315,7 @@ if HAVE_NUMBA:  # pragma: no cover
     # array, more than these functions' arithmetic
     _jit_inline = numba.njit(cache=True, nogil=True, inline="always")
     _hull_support = _jit_inline(_hull_support)
+    _start = _jit_inline(_start)
     _solid_support = _jit_inline(_solid_support)
     _closest_triangle = _jit_inline(_closest_triangle)
     _outside = _jit_inline(_outside)

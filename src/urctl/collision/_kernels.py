@@ -111,7 +111,7 @@ def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane, gw):  # type: ignore[
         if s - hsph[h, 3] >= lo:
             continue
         g0 = _graph(hoff, hbody)
-        lo = min(lo, _hull_height(hv, hoff, g0, hoff[h], hoff[h + 1], Fh, plane, gw))
+        lo = min(lo, _hull_height(hv, hoff, g0, hoff[h], hoff[h + 1], Fh, plane, gw, h))
     return lo
 
 
@@ -149,7 +149,7 @@ def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough, gw):
         if kind == 0:
             e += dim[0]
         d = _gjk_to(hv, hoff, _graph(hoff, hbody), hoff[h], hoff[h + 1], Fh, 0, 0, F[0], kind,
-                    c, R, dim, e, c[0] - x, c[1] - y, c[2] - z, gw)  # fmt: skip
+                    c, R, dim, e, c[0] - x, c[1] - y, c[2] - z, gw, h, -1)  # fmt: skip
         if kind == 0:
             d -= dim[0]
         best = min(best, d)
@@ -164,17 +164,19 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     n = 0
     for lk in range(lpo.shape[0] - 1):
         n = max(n, lpo[lk + 1] - lpo[lk])
-    gw = np.empty(GJK_WORK + n * n)
+    gw = np.full(GJK_WORK + lpo[lpo.shape[0] - 1] + n * n, -1.0)
     return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF, gw)
 
 
 def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_link_link` whose GJK calls stop once their bound reaches ``enough`` (m): the
     value is then a sound lower bound that is >= ``enough`` or the distance. ``gw``: GJK's
-    work array followed by room for the piece pairs' bounds (:func:`_workspace`)."""
+    work array and its pieces' last support vertices, then room for the piece pairs' bounds
+    (:func:`_workspace`)."""
     na = lpo[la + 1] - lpo[la]
     nb = lpo[lb + 1] - lpo[lb]
-    bound = gw[GJK_WORK : GJK_WORK + na * nb]
+    H = lpo[lpo.shape[0] - 1]  # the pieces (as _workspace counts them)
+    bound = gw[GJK_WORK + H : GJK_WORK + H + na * nb]
     for i in range(na):
         hi = lpo[la] + i
         xa, ya, za = _centre(F[hbody[hi]], hsph, hi)
@@ -211,7 +213,7 @@ def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, gw):  # type: i
             dx = 1.0
         d = _gjk_to(
             hv, hoff, _graph(hoff, hbody), hoff[hi], hoff[hi + 1], Fa, hoff[hj], hoff[hj + 1], Fb,
-            -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3], min(enough, best), dx, dy, dz, gw,
+            -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3], min(enough, best), dx, dy, dz, gw, hi, hj,
         )  # fmt: skip
         best = min(best, d)
     return best
@@ -432,9 +434,10 @@ def _evaluate_t(
     # query), kind, a, b
     M = pairs.shape[0] + C + C * K if refine > -_INF else 0
     o4 = o3 + NL * (NL + K)
+    Mf = pairs.shape[0] + C + C * K  # the workspace's room (_workspace), M or more
     cd = ws[o4 : o4 + M]
-    cm = ws[o4 + M : o4 + 2 * M]
-    gw = ws[o4 + 2 * M :]
+    cm = ws[o4 + Mf : o4 + Mf + M]
+    gw = ws[o4 + 2 * Mf :]
     ci = iw[: 3 * M].reshape((3, M))
     ck = ci[0]
     ca = ci[1]
@@ -681,7 +684,9 @@ def _workspace(cb, ok, lpo, pairs):  # type: ignore[no-untyped-def]  # pragma: n
     """The float and int workspaces that :func:`_evaluate_t` works in, for a model with these
     capsules, obstacles, links' pieces and pairs: the capsules' world points, the DH frames,
     the motion bounds, the bounding spheres, the pieces' distance caches and their levels,
-    the pairs left for the exact stage, GJK's work array and its piece pairs' bounds."""
+    the pairs left for the exact stage, GJK's work array, the vertex each piece's last support
+    climb ended at (kept from one evaluation to the next: an edge's or a batch's
+    configurations are near each other) and the piece pairs' bounds."""
     C = cb.shape[0]
     K = ok.shape[0]
     NL = lpo.shape[0] - 1
@@ -689,8 +694,11 @@ def _workspace(cb, ok, lpo, pairs):  # type: ignore[no-untyped-def]  # pragma: n
     most = 0
     for lk in range(NL):
         most = max(most, lpo[lk + 1] - lpo[lk])
-    n = 6 * C + 112 + 7 * C + 4 * C + NL * (1 + 2 * NL + 2 * K) + 2 * M + GJK_WORK + most * most
-    return np.empty(n), np.empty(3 * M, dtype=np.int64)
+    H = lpo[NL]  # the pieces
+    o = 6 * C + 112 + 7 * C + 4 * C + NL * (1 + 2 * NL + 2 * K) + 2 * M
+    ws = np.empty(o + GJK_WORK + H + most * most)
+    ws[o + GJK_WORK : o + GJK_WORK + H] = -1.0  # no piece's support climb has ended yet
+    return ws, np.empty(3 * M, dtype=np.int64)
 
 
 def _evaluate(
