@@ -56,26 +56,27 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
     the margin, else >= 0 (not the smallest: target queries keep only the sign), fraction
     proven free from qa (the union of the proven intervals that starts at 0), evaluations]``.
 
-    This allocates the work arrays, once per edge, and hands them to :func:`_edge_in`."""
-    ws, iw = _workspace_of(_unpack(fb, ib))
+    This unpacks the buffers' views (borrowed: they count no references; once per edge, as
+    they cost ~0.5 us, an eighth of an evaluation), allocates the work arrays, once per edge,
+    and hands them to :func:`_edge_in`."""
+    arrays = _unpack(borrow(fb), borrow(ib))
+    ws, iw = _workspace_of(arrays)
     work = np.empty(18 + 2 * (max_evals + 2) + 2 * QUEUE)
     info = np.empty(3, dtype=np.int64)
-    return _edge_in(qa, qb, fb, ib, ft, min_step, max_evals, res, ws, iw, work, info)
+    return _edge_in(
+        borrow(qa), borrow(qb), arrays, borrow(ft), min_step, max_evals, borrow(res), ws, iw,
+        work, info,
+    )  # fmt: skip
 
 
-def _edge_in(qa, qb, fb, ib, ft, min_step, max_evals, res, ws, iw, work, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`_edge` in the caller's work arrays, every one borrowed (the caller holds them
-    for the call): the evaluations then count no references (:mod:`urctl.collision._borrow`;
-    the buffers' views are made once per edge: they cost ~0.5 us, an eighth of an evaluation)."""
-    qa = borrow(qa)
-    qb = borrow(qb)
-    res = borrow(res)
+def _edge_in(qa, qb, arrays, ft, min_step, max_evals, res, ws, iw, work, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_edge` on the unpacked buffers ``arrays``, in the caller's work arrays, each of
+    them borrowed (the caller holds them for the call): the evaluations then count no
+    references (:mod:`urctl.collision._borrow`)."""
     ws = borrow(ws)
     iw = borrow(iw)
     work = borrow(work)
     info = borrow(info)
-    ft = borrow(ft)
-    arrays = _unpack(borrow(fb), borrow(ib))
     dq = work[0:6]
     dqa = work[6:12]
     q = work[12:18]

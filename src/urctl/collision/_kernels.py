@@ -58,7 +58,6 @@ __all__ = [
     "edge_p",
     "evaluate",
     "evaluate_p",
-    "evaluate_tp",
     "pack",
     "pt_seg",
     "seg_seg",
@@ -104,13 +103,13 @@ def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane, gw):  # type: ignore[
     sphere is higher than the lowest so far is skipped (it cannot be lower). ``gw``: the
     work array of :func:`_workspace`'s GJK part."""
     lo = _INF
+    g0 = _graph(hoff, hbody)
     for h in range(lpo[lk], lpo[lk + 1]):
         Fh = F[hbody[h]]
         x, y, z = _centre(Fh, hsph, h)
         s = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
         if s - hsph[h, 3] >= lo:
             continue
-        g0 = _graph(hoff, hbody)
         lo = min(lo, _hull_height(hv, hoff, g0, hoff[h], hoff[h + 1], Fh, plane, gw, h))
     return lo
 
@@ -161,11 +160,18 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     the smallest over piece pairs, taken in the order of their bounding spheres' distances,
     stopping at the first pair whose spheres are farther apart than the best so far. A piece
     whose ``hsph[h, 4]`` names the other link is left out (a joint's own piece)."""
-    n = 0
-    for lk in range(lpo.shape[0] - 1):
-        n = max(n, lpo[lk + 1] - lpo[lk])
-    gw = np.full(GJK_WORK + lpo[lpo.shape[0] - 1] + n * n, -1.0)
+    gw = np.full(_gjk_work_len(lpo), -1.0)  # -1: no piece's support climb has ended yet
     return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF, gw)
+
+
+def _gjk_work_len(lpo):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Floats of the exact stage's work array ``gw`` for links' pieces ``lpo``: GJK's own
+    (``GJK_WORK``), the vertex each piece's last support climb ended at (one per piece), and
+    room for one link pair's piece pairs' bounds (:func:`_link_link_to`)."""
+    most = 0
+    for lk in range(lpo.shape[0] - 1):
+        most = max(most, lpo[lk + 1] - lpo[lk])
+    return GJK_WORK + lpo[lpo.shape[0] - 1] + most * most
 
 
 def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -684,19 +690,16 @@ def _workspace(cb, ok, lpo, pairs):  # type: ignore[no-untyped-def]  # pragma: n
     """The float and int workspaces that :func:`_evaluate_t` works in, for a model with these
     capsules, obstacles, links' pieces and pairs: the capsules' world points, the DH frames,
     the motion bounds, the bounding spheres, the pieces' distance caches and their levels,
-    the pairs left for the exact stage, GJK's work array, the vertex each piece's last support
-    climb ended at (kept from one evaluation to the next: an edge's or a batch's
-    configurations are near each other) and the piece pairs' bounds."""
+    the pairs left for the exact stage, and the exact stage's work array (:func:`_gjk_work_len`;
+    the vertices where the pieces' support climbs ended are kept from one evaluation to the
+    next, so that an edge's near configurations climb from near vertices)."""
     C = cb.shape[0]
     K = ok.shape[0]
     NL = lpo.shape[0] - 1
     M = pairs.shape[0] + C + C * K
-    most = 0
-    for lk in range(NL):
-        most = max(most, lpo[lk + 1] - lpo[lk])
     H = lpo[NL]  # the pieces
     o = 6 * C + 112 + 7 * C + 4 * C + NL * (1 + 2 * NL + 2 * K) + 2 * M
-    ws = np.empty(o + GJK_WORK + H + most * most)
+    ws = np.empty(o + _gjk_work_len(lpo))
     ws[o + GJK_WORK : o + GJK_WORK + H] = -1.0  # no piece's support climb has ended yet
     return ws, np.empty(3 * M, dtype=np.int64)
 
@@ -868,6 +871,7 @@ if HAVE_NUMBA:  # pragma: no cover
     _fold_fill = _jit(_fold_fill)
     _fold_rate = _jit(_fold_rate)
     _refined = numba.njit(cache=True, nogil=True, inline="always")(_refined)
+    _gjk_work_len = _jit(_gjk_work_len)
     _workspace = _jit(_workspace)
     _evaluate_t = _jit(_evaluate_t)
     _evaluate = _jit(_evaluate)
@@ -891,6 +895,5 @@ from urctl.collision._packed import (  # noqa: E402
     clearance_batch_p,
     clearance_batch_par_p,
     evaluate_p,
-    evaluate_tp,
     pack,
 )

@@ -19,7 +19,6 @@ from urctl.collision._kernels import (
     _clearance_batch,
     _clearance_batch_par,
     _evaluate,
-    _evaluate_t,
     _workspace,
 )
 
@@ -129,12 +128,6 @@ def _evaluate_p(q, dqa, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pr
     return _evaluate(q, dqa, *_unpack(borrow(fb), borrow(ib)), borrow(ft), info)  # type: ignore[call-arg]
 
 
-def _evaluate_tp(q, dqa, target, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    arrays = _unpack(borrow(fb), borrow(ib))
-    ws, iw = _workspace_of(arrays)
-    return _evaluate_t(q, dqa, target, *arrays, borrow(ft), info, ws, iw)  # type: ignore[call-arg]
-
-
 def _clearance_batch_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
     arrays = _unpack(borrow(fb), borrow(ib))
     _clearance_batch(borrow(Q), *arrays, borrow(ft), borrow(out), borrow(info))  # type: ignore[call-arg]
@@ -145,7 +138,6 @@ def _clearance_batch_par_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped
 
 
 evaluate_p: Any
-evaluate_tp: Any
 clearance_batch_p: Any
 clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
@@ -153,11 +145,9 @@ if HAVE_NUMBA:  # pragma: no cover
     _unpack = _jit(_unpack)
     _workspace_of = _jit(_workspace_of)
     evaluate_p = _jit(_evaluate_p)
-    evaluate_tp = _jit(_evaluate_tp)
     clearance_batch_p = _jit(_clearance_batch_p)
     clearance_batch_par_p = _jit(_clearance_batch_par_p)
 else:  # pragma: no cover
     evaluate_p = _evaluate_p
-    evaluate_tp = _evaluate_tp
     clearance_batch_p = _clearance_batch_p
     clearance_batch_par_p = _clearance_batch_par_p
