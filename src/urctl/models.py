@@ -32,6 +32,7 @@ __all__ = [
     "URModel",
     "check_joint_values",
     "from_dh",
+    "looks_like_degrees",
     "model",
     "using_model",
 ]
@@ -340,9 +341,9 @@ def from_dh(
     )
 
 
-def _looks_like_degrees(values: NDArray[np.float64]) -> bool:
+def looks_like_degrees(values: ArrayLike) -> bool:
     """Values outside +-2 pi but within +-360: most likely degrees given as radians."""
-    a = np.abs(values)
+    a = np.abs(np.asarray(values, dtype=np.float64))
     return bool(np.any(a > _TWO_PI) and np.all(a <= DEGREE_LIKE))
 
 
@@ -357,7 +358,7 @@ def check_joint_values(q: NDArray[np.float64], model: URModel, what: str = "join
     j = bad[0]
     hint = (
         "; they look like degrees: give radians or pass --deg"
-        if _looks_like_degrees(q)
+        if looks_like_degrees(q)
         else "; choose values inside them"
     )
     raise InvalidInputError(

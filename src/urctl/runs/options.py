@@ -120,8 +120,9 @@ class RunOptions:
             parse_inject(self.inject)
         if name == "rtde" and not self.host:
             raise InvalidInputError("--backend rtde needs --host IP (the robot's address)")
-        if self.camera not in (*VIEWS, "overview") and self.camera not in self.scene_cameras:
-            named = ", ".join(self.scene_cameras) or "none in the scene file"
+        named_cameras = () if self.camera in (*VIEWS, "overview") else self.scene_cameras
+        if self.camera not in (*VIEWS, "overview", *named_cameras):
+            named = ", ".join(named_cameras) or "none in the scene file"
             raise InvalidInputError(
                 f"unknown camera {self.camera!r}; choose {', '.join(VIEWS)}, overview (the "
                 f"simulation's fixed camera) or a [[cameras]] name of the --scene file ({named})"

@@ -114,11 +114,6 @@ def _numbers(value: Any) -> list[float] | None:
     return None
 
 
-def _looks_like_degrees(values: list[float]) -> bool:
-    a = [abs(v) for v in values]
-    return any(v > _TWO_PI for v in a) and all(v <= 360.0 for v in a)
-
-
 _DEG_HINT = "; it looks like degrees: task files take radians (e.g. -1.5708 for -90 degrees)"
 
 
@@ -209,12 +204,12 @@ def _choices(key: str) -> tuple[str, ...]:
 
 
 def _check_home(key: str, q: list[float], where: str, model_name: str) -> None:
-    from urctl.models import MODEL_NAMES, model
+    from urctl.models import MODEL_NAMES, looks_like_degrees, model
 
     m = model(model_name if model_name in MODEL_NAMES else "ur5")
     for j in range(6):
         if not (m.q_min[j] <= q[j] <= m.q_max[j]):
-            hint = _DEG_HINT if _looks_like_degrees(q) else ""
+            hint = _DEG_HINT if looks_like_degrees(q) else ""
             raise TaskFileError(
                 f"{where}: {key} must be inside the {m.name}'s joint limits: joint {j + 1} = "
                 f"{q[j]:g} rad is outside [{m.q_min[j]:.4g}, {m.q_max[j]:.4g}]{hint}"
