@@ -51,7 +51,9 @@ def deliver(
     """Write ``result`` to ``target.path`` (one file a part), send it with ``target.send``
     (one part at a time: a program sent while one runs replaces it, so each next part goes
     once the dashboard says the previous one has stopped) and return the summary;
-    ``streamed_s``: the streamed plan's duration (s); ``parts``: the summary counts them."""
+    ``streamed_s``: the streamed plan's duration (s); ``parts``: the summary counts them.
+    A target that cannot be sent to is refused before anything is written."""
+    target.check()
     paths = _write(result.parts, Path(target.path))
     sent_to = None
     if target.send and target.host:
