@@ -207,3 +207,40 @@ def test_the_servo_request_is_watched_for_progress(monkeypatch):
     assert r._stuck(method, 7)  # the same progress count for twice the silence: stuck
     assert not r._stuck(method, 8)  # progress: not stuck
     assert supervised.SHOWN.get(method, method) == "servo"
+
+
+class _Finalizer:
+    """Raises the interrupt on its own thread from inside ``__del__`` and runs on, so the
+    asynchronous fault lands in the finalizer (as it did under load in llvmlite's)."""
+
+    def __init__(self, robot: SupervisedRtdeRobot, fault: RobotFaultError) -> None:
+        self.robot, self.fault = robot, fault
+
+    def __del__(self) -> None:
+        self.robot._interrupt_owner(self.fault)
+        for _ in range(100_000):  # bytecode to run: the pending exception is raised here
+            pass
+
+
+class _Other:
+    def __del__(self) -> None:
+        raise ValueError("not a robot fault")
+
+
+def test_a_fault_that_lands_in_a_finalizer_prints_nothing(monkeypatch):
+    """No child or controller is needed: the interrupt is the real ``_interrupt_owner`` on a
+    robot object that owns this thread. Python reports an exception raised in ``__del__``
+    to ``sys.unraisablehook`` (which prints "Exception ignored in ..."); the fault must not
+    get there, while other unraisable exceptions still must."""
+    seen: list[type] = []
+    monkeypatch.setattr("sys.unraisablehook", lambda u: seen.append(u.exc_type))
+    robot = object.__new__(SupervisedRtdeRobot)
+    robot._closed = False
+    robot._owner = __import__("threading").get_ident()
+    fault = RobotFaultError(FaultKind.DISCONNECT, "the link was lost", 1.0)
+    f = _Finalizer(robot, fault)
+    del f
+    assert seen == []
+    o = _Other()
+    del o
+    assert seen == [ValueError]

@@ -90,6 +90,36 @@ def _raise_as(fault: RobotFaultError) -> Any:
     return init
 
 
+#: Marks the classes :meth:`SupervisedRtdeRobot._interrupt_owner` raises asynchronously.
+_INTERRUPT_MARK = "_urctl_interrupt"
+
+
+def _drop_interrupts(previous: Any) -> Any:
+    """An unraisable hook that drops a fault raised by :meth:`_interrupt_owner` and hands
+    anything else to ``previous``.
+
+    An asynchronous exception lands wherever the owner thread happens to be; inside a
+    finalizer (``__del__``, a weakref callback, e.g. llvmlite disposing of an object while
+    numba compiles) Python cannot raise it and prints it as "Exception ignored in ...",
+    a traceback on the user's screen after a fault that should read as one line. Dropping it
+    loses nothing: the fault is kept and raised again by the owner's next robot call."""
+
+    def hook(unraisable: Any) -> None:
+        if getattr(unraisable.exc_type, _INTERRUPT_MARK, False):
+            log.debug("a robot fault landed in a finalizer; the next robot call raises it")
+            return
+        previous(unraisable)
+
+    setattr(hook, _INTERRUPT_MARK, True)
+    return hook
+
+
+def _install_drop_hook() -> None:
+    """Put :func:`_drop_interrupts` in front of the current unraisable hook (once)."""
+    if not getattr(sys.unraisablehook, _INTERRUPT_MARK, False):
+        sys.unraisablehook = _drop_interrupts(sys.unraisablehook)
+
+
 class SupervisedRtdeRobot:
     """A UR arm over RTDE with ur_rtde in a child process (see the module docstring).
 
@@ -414,14 +444,21 @@ class SupervisedRtdeRobot:
     def _interrupt_owner(self, fault: RobotFaultError) -> None:
         """Raise ``fault`` in the thread that connected, as Ctrl-C would raise
         KeyboardInterrupt: a caller busy planning between two robot calls learns of it at
-        once, not at its next call (which raises it as well)."""
+        once, not at its next call (which raises it as well). Where it cannot be raised (in a
+        finalizer) it is dropped quietly (:func:`_drop_interrupts`), and that next call
+        raises it."""
         if self._closed or not self.interrupt_owner:
             return
         cls = type(
             "RobotFaultError",
             (RobotFaultError,),
-            {"__init__": _raise_as(fault), "__module__": RobotFaultError.__module__},
+            {
+                "__init__": _raise_as(fault),
+                "__module__": RobotFaultError.__module__,
+                _INTERRUPT_MARK: True,
+            },
         )
+        _install_drop_hook()
         ctypes.pythonapi.PyThreadState_SetAsyncExc(
             ctypes.c_ulong(self._owner), ctypes.py_object(cls)
         )
