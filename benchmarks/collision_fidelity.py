@@ -222,6 +222,7 @@ class Result:
     err_max_mm: float
     unsound_distances: int  # urctl distance above the mesh distance by > 1e-6 m
     urctl_batch_us: float  # us per configuration of CollisionChecker.distance on the batch
+    urctl_check_us: float  # us per configuration of CollisionChecker.free (touching or not)
     worst_pairs: str
 
 
@@ -254,7 +255,13 @@ def _score(ref, chk, Q, coll, near, dists, n_dist, scene_name) -> Result:  # typ
     t0 = time.perf_counter()
     d_u = chk.distance(Q)
     t_batch = (time.perf_counter() - t0) / n * 1e6
+    chk.free(Q[:10], with_margins=False)
+    t0 = time.perf_counter()
+    touching = ~chk.free(Q, with_margins=False)
+    t_check = (time.perf_counter() - t0) / n * 1e6
     called = d_u < 0.0
+    if not np.array_equal(touching, called):
+        raise SystemExit(f"{chk.model.name}: CollisionChecker.free disagrees with distance < 0")
     free = ~coll
     missed = int(np.sum(coll & ~called))
     fa = int(np.sum(free & called))
@@ -297,6 +304,7 @@ def _score(ref, chk, Q, coll, near, dists, n_dist, scene_name) -> Result:  # typ
         err_max_mm=float(errs.max() * 1e3) if len(errs) else math.nan,
         unsound_distances=int(np.sum(errs < -1e-6)),
         urctl_batch_us=t_batch,
+        urctl_check_us=t_check,
         worst_pairs=worst,
     )
 
@@ -318,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     print(
         f"{'model':6} {'scene':9} {'checker':8} {'N':>6} {'mesh coll':>9} {'missed':>6} {'mesh free':>9} "
-        f"{'false alarm':>13} {'>=2mm refused':>13} {'err med/p95/max mm':>20} {'us/q':>6}  blamed"
+        f"{'false alarm':>13} {'>=2mm refused':>13} {'err med/p95/max mm':>20} {'us/q':>6} {'check':>6}  blamed"
     )
     for name in a.models.split(","):
         for scene in a.scenes.split(","):
@@ -329,7 +337,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"{r.mesh_free:9d} {r.false_alarms:6d} {100 * r.false_alarm_rate:5.2f}% "
                     f"{r.refused_2mm:6d}/{r.free_2mm:<6d} "
                     f"{r.err_median_mm:6.1f}/{r.err_p95_mm:5.1f}/{r.err_max_mm:5.1f} "
-                    f"{r.urctl_batch_us:6.2f}  {r.worst_pairs}",
+                    f"{r.urctl_batch_us:6.2f} {r.urctl_check_us:6.2f}  {r.worst_pairs}",
                     flush=True,
                 )
     ok = all(

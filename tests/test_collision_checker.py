@@ -203,6 +203,28 @@ def test_single_configuration_paths_agree() -> None:
     assert np.all(c <= d - min(m.table_m, m.self_m, m.obstacle_m, m.touch_m) + 1e-12)
 
 
+@pytest.mark.parametrize("setup", sorted(SETUPS))
+def test_free_answers_as_the_full_query(setup: str) -> None:
+    """``free`` (the target query: it skips pairs shown clear and stops at the first pair
+    below its margin, and stops a link pair's pieces at the first piece pair below) must give
+    the sign of the full query everywhere: uniform configurations (mostly in collision), ones
+    near home and ones grazing the obstacles, with the margins and without."""
+    rng = np.random.default_rng(sum(map(ord, setup)))
+    for seed in range(4):
+        chk = make(setup, seed, 8)
+        Q = np.vstack([random_q(rng, 400), near_home(rng, 400), near_home(rng, 400, 1.5)])
+        for with_margins, full in ((True, chk.clearance), (False, chk.distance)):
+            v = full(Q)
+            f = chk.free(Q, with_margins)
+            assert f.dtype == np.bool_ and f.shape == v.shape
+            assert np.array_equal(f, v >= 0.0), np.flatnonzero(f != (v >= 0.0))[:5]
+    assert chk.free(Q[0]).shape == () and chk.free(Q.reshape(-1, 2, 6)).shape == (600, 2)
+    with pytest.raises(InvalidInputError, match="shape"):
+        chk.free(np.zeros(5))
+    with pytest.raises(InvalidInputError, match="finite"):
+        chk.free(np.full(6, np.nan))
+
+
 def test_large_batch_uses_parallel_kernel_and_agrees() -> None:
     chk = make("ur5-gripper", 4)
     Q = random_q(np.random.default_rng(2), 5000)  # >= 4096: the parallel kernel

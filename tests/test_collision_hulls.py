@@ -266,12 +266,14 @@ def test_checker_is_sound_and_tight_on_the_meshes():
     rng = np.random.default_rng(11)
     Q = rng.uniform(UR5.q_min, UR5.q_max, (300, 6))
     ours = chk.distance(Q)
+    touching = ~chk.free(Q, with_margins=False)  # the quick boolean query
     near_err = []
     n_near = 0
-    for q, u in zip(Q, ours, strict=True):
+    for q, u, t in zip(Q, ours, touching, strict=True):
         ref = _mesh_distance(coal, m, d, meshes, q)
         if ref <= 0.0:
             assert u < 0.0, "a mesh collision called free"
+            assert t, "a mesh collision called free by CollisionChecker.free"
             continue
         # distances: forearm - wrist 2 is checked for contact, but its joint's own gap is not
         # a distance urctl reports (JOINT_PIECES): the meshes' distance without that pair

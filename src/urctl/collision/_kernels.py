@@ -58,6 +58,7 @@ __all__ = [
     "edge_p",
     "evaluate",
     "evaluate_p",
+    "free_batch_p",
     "pack",
     "pt_seg",
     "seg_seg",
@@ -98,10 +99,11 @@ def _graph(hoff, hbody):  # type: ignore[no-untyped-def]  # pragma: no cover
     return H + 1 if hoff.shape[0] > H + 1 else -1
 
 
-def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane, low, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lowest height above the table of link ``lk``'s convex pieces (m); a piece whose bounding
-    sphere is higher than the lowest so far is skipped (it cannot be lower). ``gw``: the
-    work array of :func:`_workspace`'s GJK part."""
+    sphere is higher than the lowest so far is skipped (it cannot be lower). Stops once a
+    piece is below ``low`` (m; ``-inf``: never): the value is then below ``low`` but maybe not
+    the lowest. ``gw``: the work array of :func:`_workspace`'s GJK part."""
     lo = _INF
     g0 = _graph(hoff, hbody)
     for h in range(lpo[lk], lpo[lk + 1]):
@@ -111,6 +113,8 @@ def _link_height(hv, hoff, hbody, hsph, lpo, lk, F, plane, gw):  # type: ignore[
         if s - hsph[h, 3] >= lo:
             continue
         lo = min(lo, _hull_height(hv, hoff, g0, hoff[h], hoff[h + 1], Fh, plane, gw, h))
+        if lo < low:
+            break
     return lo
 
 
@@ -129,11 +133,12 @@ def _sphere_solid(x, y, z, kind, c, R, dim):  # type: ignore[no-untyped-def]  # 
     return math.sqrt(ex * ex + ey * ey + ez * ez) - r
 
 
-def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough, low, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Lower bound (m) on the distance of link ``lk``'s convex pieces to an obstacle; a piece
     whose bounding sphere is farther than the best so far is skipped. Each piece's GJK stops
-    once its bound reaches ``enough`` (m; ``inf`` for the distance itself). ``gw``: GJK's
-    work array."""
+    once its bound reaches ``enough`` (m; ``inf`` for the distance itself). Stops once a
+    piece's bound is below ``low`` (m; ``-inf``: never): the value is then below ``low``, a
+    piece's bound, but maybe not the link's. ``gw``: GJK's work array."""
     best = _INF
     for h in range(lpo[lk], lpo[lk + 1]):
         Fh = F[hbody[h]]
@@ -152,6 +157,8 @@ def _link_solid(hv, hoff, hbody, hsph, lpo, lk, F, kind, c, R, dim, enough, gw):
         if kind == 0:
             d -= dim[0]
         best = min(best, d)
+        if best < low:
+            break
     return best
 
 
@@ -161,7 +168,7 @@ def _link_link(hv, hoff, hbody, hsph, lpo, la, lb, F):  # type: ignore[no-untype
     stopping at the first pair whose spheres are farther apart than the best so far. A piece
     whose ``hsph[h, 4]`` names the other link is left out (a joint's own piece)."""
     gw = np.full(_gjk_work_len(lpo), -1.0)  # -1: no piece's support climb has ended yet
-    return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF, gw)
+    return _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, _INF, -_INF, gw)
 
 
 def _gjk_work_len(lpo):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -174,9 +181,12 @@ def _gjk_work_len(lpo):  # type: ignore[no-untyped-def]  # pragma: no cover
     return GJK_WORK + lpo[lpo.shape[0] - 1] + most * most
 
 
-def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, low, gw):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_link_link` whose GJK calls stop once their bound reaches ``enough`` (m): the
-    value is then a sound lower bound that is >= ``enough`` or the distance. ``gw``: GJK's
+    value is then a sound lower bound that is >= ``enough`` or the distance. It stops once a
+    piece pair's bound is below ``low`` (m; ``-inf``: never): the value is then below ``low``,
+    a piece pair's bound, but maybe not the link pair's (a caller that needs only "below
+    ``low``" is done, and must not keep it as the pair's bound). ``gw``: GJK's
     work array and its pieces' last support vertices, then room for the piece pairs' bounds
     (:func:`_workspace`)."""
     na = lpo[la + 1] - lpo[la]
@@ -222,6 +232,8 @@ def _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, enough, gw):  # type: i
             -1, Fa[0, :3], Fa[:3, :3], Fa[0, :3], min(enough, best), dx, dy, dz, gw, hi, hj,
         )  # fmt: skip
         best = min(best, d)
+        if best < low:
+            break
     return best
 
 
@@ -279,7 +291,7 @@ def _fold_rate(fold, la, lb, dqa):  # type: ignore[no-untyped-def]  # pragma: no
     return 0.0
 
 
-def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, smarg,
+def _refined(kind, a, b, d, need, low, hv, hoff, hbody, hsph, lpo, clink, F, plane, cmarg, smarg,
              emarg, ok, oc, oR, odim, tabc, selfc, obsc, selfl, obsl, gw):  # type: ignore[no-untyped-def]  # pragma: no cover  # fmt: skip
     """The pair's capsule bound ``d`` (margin off) raised to its links' convex pieces' bound
     (both are sound lower bounds; the pieces' is computed once per link pair per call and kept
@@ -289,7 +301,12 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
     The caller needs the value only up to ``need`` (m, margin off): the pieces' GJK stops once
     its bound reaches it. ``selfl`` / ``obsl`` keep the level each cached value was computed
     to: a value at or above its level is only a bound, computed again when a later pair
-    needs more."""
+    needs more.
+
+    ``low`` (m, margin on: 0 for a target query, ``-inf`` for a full one): a caller that
+    needs a value below it only as "below" gets one as soon as a piece is that close (the
+    value is then below ``low`` but maybe not the pair's smallest; it is not cached). The
+    sign is the same as the full value's: that is below it too."""
     NL = lpo.shape[0] - 1
     la = clink[a]
     if lpo[la + 1] == lpo[la]:
@@ -297,8 +314,8 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
     if kind == 1:
         h = tabc[la]
         if h != h:
-            h = _link_height(hv, hoff, hbody, hsph, lpo, la, F, plane, gw)
-            tabc[la] = h
+            h = _link_height(hv, hoff, hbody, hsph, lpo, la, F, plane, low + cmarg[a], gw)
+            tabc[la] = h if h >= low + cmarg[a] else np.nan
         return max(d, h - cmarg[a])
     if kind == 2:
         K = ok.shape[0]
@@ -306,8 +323,10 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
         h = obsc[i]
         e = need + emarg
         if h != h or (h >= obsl[i] and h < e):
-            h = _link_solid(hv, hoff, hbody, hsph, lpo, la, F, ok[b], oc[b], oR[b], odim[b], e, gw)
-            obsc[i] = h
+            h = _link_solid(
+                hv, hoff, hbody, hsph, lpo, la, F, ok[b], oc[b], oR[b], odim[b], e, low + emarg, gw
+            )  # fmt: skip
+            obsc[i] = h if h >= low + emarg else np.nan
             obsl[i] = e
         return max(d, h - emarg)
     lb = clink[b]
@@ -317,8 +336,8 @@ def _refined(kind, a, b, d, need, hv, hoff, hbody, hsph, lpo, clink, F, plane, c
     h = selfc[i]
     e = need + smarg
     if h != h or (h >= selfl[i] and h < e):
-        h = _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, e, gw)
-        selfc[i] = h
+        h = _link_link_to(hv, hoff, hbody, hsph, lpo, la, lb, F, e, low + smarg, gw)
+        selfc[i] = h if h >= low + smarg else np.nan
         selfl[i] = e
     return max(d, h - smarg)
 
@@ -650,6 +669,7 @@ def _evaluate_t(
             cx[j],
             cd[j],
             need,
+            -_INF if floor == _INF else 0.0,
             hv,
             hoff,
             hbody,
@@ -895,5 +915,6 @@ from urctl.collision._packed import (  # noqa: E402
     clearance_batch_p,
     clearance_batch_par_p,
     evaluate_p,
+    free_batch_p,
     pack,
 )

@@ -19,6 +19,7 @@ from urctl.collision._kernels import (
     _clearance_batch,
     _clearance_batch_par,
     _evaluate,
+    _evaluate_t,
     _workspace,
 )
 
@@ -137,7 +138,28 @@ def _clearance_batch_par_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped
     _clearance_batch_par(Q, *_unpack(borrow(fb), borrow(ib)), borrow(ft), out, info)  # type: ignore[call-arg]
 
 
+def _free_batch_p(Q, fb, ib, ft, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``out[n]`` = whether configuration ``Q[n]`` is clear (every pair at or above its
+    margin): :func:`~urctl.collision._kernels._evaluate_t`'s target query with no step
+    (``target = 0``), which skips every pair whose bound shows it clear, with its exact stage,
+    and stops at the first pair below its margin. The same answers as ``clearance >= 0``."""
+    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
+     hv, hoff, hbody, hsph, lpo, clink, refine) = _unpack(borrow(fb), borrow(ib))  # fmt: skip
+    ws, iw = _workspace(cb, ok, lpo, pairs)
+    dqa = np.zeros(6)
+    info = np.empty(3, dtype=np.int64)
+    Q = borrow(Q)
+    ft = borrow(ft)
+    for n in range(Q.shape[0]):
+        c, _ = _evaluate_t(
+            Q[n], dqa, 0.0, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
+            obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info, ws, iw,
+        )  # fmt: skip
+        out[n] = c >= 0.0
+
+
 evaluate_p: Any
+free_batch_p: Any
 clearance_batch_p: Any
 clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
@@ -145,9 +167,11 @@ if HAVE_NUMBA:  # pragma: no cover
     _unpack = _jit(_unpack)
     _workspace_of = _jit(_workspace_of)
     evaluate_p = _jit(_evaluate_p)
+    free_batch_p = _jit(_free_batch_p)
     clearance_batch_p = _jit(_clearance_batch_p)
     clearance_batch_par_p = _jit(_clearance_batch_par_p)
 else:  # pragma: no cover
     evaluate_p = _evaluate_p
+    free_batch_p = _free_batch_p
     clearance_batch_p = _clearance_batch_p
     clearance_batch_par_p = _clearance_batch_par_p

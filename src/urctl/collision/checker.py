@@ -449,6 +449,25 @@ class CollisionChecker:
         """Smallest pair distance minus its margin (m), ``(...)``; ``>= 0`` is safe."""
         return self._batch(q, True)[0]
 
+    def free(self, q: ArrayLike, with_margins: bool = True) -> NDArray[np.bool_]:
+        """Whether each configuration is clear, ``(...)`` for ``q (..., 6)``: every pair at or
+        above its margin (``with_margins`` false: not touching). The same answers as
+        ``clearance(q) >= 0`` (``distance(q) >= 0``), faster: a pair whose bound already
+        shows it clear is not refined, and a configuration stops at its first pair below."""
+        qa = np.asarray(q, dtype=float)
+        if qa.shape[-1:] != (6,):
+            raise InvalidInputError(
+                f"joint configurations must have shape (..., 6), got {qa.shape}"
+            )
+        if not np.all(np.isfinite(qa)):
+            raise InvalidInputError("joint configurations must be finite (rad)")
+        if not _kernels.HAVE_NUMBA:
+            return self._batch(qa, with_margins)[0] >= 0.0
+        Q = np.ascontiguousarray(qa.reshape(-1, 6))
+        out = np.empty(Q.shape[0], dtype=np.bool_)
+        _kernels.free_batch_p(Q, *(self._pk if with_margins else self._pk0), out)
+        return out.reshape(qa.shape[:-1])
+
     def clearance1(self, q: Array) -> float:
         """:meth:`clearance` of one configuration ``(6,)`` (the control loop's fast path)."""
         info = np.empty(3, dtype=np.int64)
