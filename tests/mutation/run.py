@@ -131,13 +131,17 @@ TARGETS = [
         ["tests/test_backend_rtde.py"],
         scope=[
             "RtdeRobot._call",
-            "RtdeRobot._check_faults",
-            "RtdeRobot._raise_fault",
-            "RtdeRobot._stop_motion",
             "RtdeRobot._usable",
             "RtdeRobot.stop",
             "RtdeRobot.move_joints:try:..raise",
         ],
+    ),
+    Target(
+        # the fault handling RtdeRobot inherits (moved into the session with issue 23)
+        "rtde-session",
+        "src/urctl/backends/rtde/session.py",
+        ["tests/test_backend_rtde.py"],
+        scope=["RtdeSession._check_faults", "RtdeSession._raise_fault", "RtdeSession._stop_motion"],
     ),
     Target(
         "rtde-vec6",
@@ -167,10 +171,10 @@ TARGETS = [
         pytest_args=["-k", "compiled"],
     ),
     Target(
-        "rrt-edge",
+        "rrt-grow",
         "src/urctl/planning/_rrt.py",
         ["tests/test_planning_planner.py"],
-        scope=["_edge"],
+        scope=["_grow"],
         pytest_args=["-k", "bisection or wall or same_seed"],
     ),
     Target(
