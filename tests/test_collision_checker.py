@@ -231,6 +231,7 @@ def test_large_batch_uses_parallel_kernel_and_agrees() -> None:
     d_big = chk.distance(Q)
     d_small = np.concatenate([chk.distance(Q[i : i + 1000]) for i in range(0, 5000, 1000)])
     assert np.array_equal(d_big, d_small)  # the same per-configuration kernel
+    assert np.array_equal(chk.free(Q, with_margins=False), d_big >= 0.0)  # free's too
     assert chk.distance(Q.reshape(50, 100, 6)).shape == (50, 100)
 
 

@@ -48,6 +48,9 @@ from urctl.kinematics._jit import HAVE_NUMBA
 if HAVE_NUMBA:  # pragma: no cover
     import numba
 
+#: Configurations per block of the parallel batches (one workspace per block).
+PAR_BLOCK = 64
+
 __all__ = [
     "GOLDEN_ITERATIONS",
     "HAVE_NUMBA",
@@ -59,6 +62,7 @@ __all__ = [
     "evaluate",
     "evaluate_p",
     "free_batch_p",
+    "free_batch_par_p",
     "pack",
     "pt_seg",
     "seg_seg",
@@ -835,45 +839,22 @@ def _clearance_batch_par(
     out,
     info,
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
-    for n in _prange(Q.shape[0]):
+    """:func:`_clearance_batch` over both cores: blocks of :data:`PAR_BLOCK` configurations,
+    each in one workspace (one per configuration cost about as much as a clearance)."""
+    N = Q.shape[0]
+    for blk in _prange((N + PAR_BLOCK - 1) // PAR_BLOCK):
         dqa = np.zeros(6)
         inf = np.empty(3, dtype=np.int64)
         ws, iw = _workspace(cb, ok, lpo, pairs)
-        out[n], _ = _evaluate_t(
-            Q[n],
-            dqa,
-            _INF,
-            dh,
-            cb,
-            cp,
-            cr,
-            ctab,
-            cmarg,
-            plane,
-            pairs,
-            smarg,
-            ok,
-            oc,
-            oR,
-            odim,
-            obnd,
-            emarg,
-            rad,
-            hv,
-            hoff,
-            hbody,
-            hsph,
-            lpo,
-            clink,
-            refine,
-            fold,
-            inf,
-            ws,
-            iw,
-        )
-        info[n, 0] = inf[0]
-        info[n, 1] = inf[1]
-        info[n, 2] = inf[2]
+        for n in range(blk * PAR_BLOCK, min(N, (blk + 1) * PAR_BLOCK)):
+            out[n], _ = _evaluate_t(
+                Q[n], dqa, _INF, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR,
+                odim, obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, inf,
+                ws, iw,
+            )  # fmt: skip
+            info[n, 0] = inf[0]
+            info[n, 1] = inf[1]
+            info[n, 2] = inf[2]
 
 
 _prange: Any
@@ -916,5 +897,6 @@ from urctl.collision._packed import (  # noqa: E402
     clearance_batch_par_p,
     evaluate_p,
     free_batch_p,
+    free_batch_par_p,
     pack,
 )

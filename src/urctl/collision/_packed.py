@@ -16,6 +16,7 @@ import numpy as np
 from urctl.collision._borrow import borrow
 from urctl.collision._kernels import (
     HAVE_NUMBA,
+    PAR_BLOCK,
     _clearance_batch,
     _clearance_batch_par,
     _evaluate,
@@ -158,8 +159,18 @@ def _free_batch_p(Q, fb, ib, ft, out):  # type: ignore[no-untyped-def]  # pragma
         out[n] = c >= 0.0
 
 
+def _free_batch_par_p(Q, fb, ib, ft, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_free_batch_p` over both cores, in blocks of ``PAR_BLOCK`` configurations (one
+    workspace per block)."""
+    N = Q.shape[0]
+    for blk in _prange((N + PAR_BLOCK - 1) // PAR_BLOCK):
+        hi = min(N, (blk + 1) * PAR_BLOCK)
+        _free_batch_p(Q[blk * PAR_BLOCK : hi], fb, ib, ft, out[blk * PAR_BLOCK : hi])
+
+
 evaluate_p: Any
 free_batch_p: Any
+free_batch_par_p: Any
 clearance_batch_p: Any
 clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
@@ -168,10 +179,15 @@ if HAVE_NUMBA:  # pragma: no cover
     _workspace_of = _jit(_workspace_of)
     evaluate_p = _jit(_evaluate_p)
     free_batch_p = _jit(_free_batch_p)
+    _free_batch_p = free_batch_p
+    _prange = numba.prange
+    free_batch_par_p = numba.njit(cache=True, nogil=True, parallel=True)(_free_batch_par_p)
     clearance_batch_p = _jit(_clearance_batch_p)
     clearance_batch_par_p = _jit(_clearance_batch_par_p)
 else:  # pragma: no cover
     evaluate_p = _evaluate_p
     free_batch_p = _free_batch_p
+    _prange = range
+    free_batch_par_p = _free_batch_par_p
     clearance_batch_p = _clearance_batch_p
     clearance_batch_par_p = _clearance_batch_par_p

@@ -465,7 +465,11 @@ class CollisionChecker:
             return self._batch(qa, with_margins)[0] >= 0.0
         Q = np.ascontiguousarray(qa.reshape(-1, 6))
         out = np.empty(Q.shape[0], dtype=np.bool_)
-        _kernels.free_batch_p(Q, *(self._pk if with_margins else self._pk0), out)
+        pk = self._pk if with_margins else self._pk0
+        if Q.shape[0] >= 4096:
+            _kernels.free_batch_par_p(Q, *pk, out)
+        else:
+            _kernels.free_batch_p(Q, *pk, out)
         return out.reshape(qa.shape[:-1])
 
     def clearance1(self, q: Array) -> float:
