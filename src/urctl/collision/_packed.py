@@ -171,6 +171,7 @@ def _free_batch_par_p(Q, fb, ib, ft, out):  # type: ignore[no-untyped-def]  # pr
 evaluate_p: Any
 free_batch_p: Any
 free_batch_par_p: Any
+_prange: Any
 clearance_batch_p: Any
 clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
