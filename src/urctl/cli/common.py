@@ -315,18 +315,18 @@ def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -
 def finish_run(
     report: dict[str, Any],
     failure: Exception | None,
-    opts: RunOptions,
+    json: bool,
     print_table: Callable[[dict[str, Any]], None],
 ) -> int:
-    """Print a run's report (``--json``: the report, with the error if it failed; else the
+    """Print a run's report (``json``: the report, with the error if it failed; else the
     table and the files written), then raise the run's error; exit 0 when there is none."""
     from urctl.cli.output import print_json, with_error
 
-    if opts.json:
+    if json:
         print_json(with_error(report, failure) if failure else report)
     else:
         print_table(report)
-        print_outputs(report["out"], report["files"], dry_run=opts.dry_run)
+        print_outputs(report["out"], report["files"], dry_run=bool(report.get("dry_run")))
     if failure is not None:
         raise failure
     return 0

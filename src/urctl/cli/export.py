@@ -73,61 +73,25 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from urctl.cli.pick_place import resolve
-
+    """A drawing plan, or a pick-and-place task file planned and written in one call to the
+    run layer; prints the program's summary."""
     if args.task.endswith(".json"):
         return export_drawing_cmd(args)
+    from urctl.runs.pick_place import PickPlaceRequest, run
 
-    ns = argparse.Namespace(
-        start=None,
-        target=None,
-        task=args.task,
-        z_offset=None,
-        tool=None,
-        home=None,
-        method=args.method,
-        model=args.model,
-        deg=False,
-        backend="kinematic",
-        speed=args.speed,
-        scene=args.scene,
-    )
-    job, from_file = resolve(ns)
     if args.urscript is None:
         args.urscript = str(Path(args.task).with_suffix(".script"))
-    return export_pick_place_cmd(job, args, speed=from_file.get("speed"))
-
-
-def export_pick_place_cmd(job: Any, args: argparse.Namespace, speed: float | None = None) -> int:
-    """Plan the pick-and-place ``job`` (:func:`urctl.cli.pick_place.resolve`'s
-    :class:`~urctl.runs.pick_place.PickPlaceJob`), write the program to ``args.urscript``
-    and, with ``--send``, send it. ``speed``: the task file's speed fraction (``--speed``
-    wins)."""
-    from urctl.backends.base import GRIPPER, NO_TOOL
-    from urctl.control import ControlParams
-    from urctl.export.pick_place import export_pick_place
-    from urctl.export.urscript import ExportOptions
-    from urctl.tasks.pick_place import PickPlaceTask
-
-    _check_send(args)
-    options = ExportOptions(gripper_output=args.gripper_tool_output, name="urctl_pick_place")
-    task = PickPlaceTask(
-        start=job.start,
-        target=job.target,
-        home=job.home,
-        z_offset=job.z_offset,
-        tool=GRIPPER if job.tool == "gripper" else NO_TOOL,
+    request = PickPlaceRequest(
+        how=program_target(args),
+        task=args.task,
+        method=args.method,
+        model=args.model,
+        scene=args.scene,
+        gripper_tool_output=args.gripper_tool_output,
     )
-    if getattr(args, "speed", None) is not None:
-        speed = args.speed
-    fraction = 0.5 if speed is None else float(speed)
-    if not 0.0 < fraction <= 1.0:
-        raise InvalidInputError(f"--speed must be in (0, 1], got {fraction}")
-    params = ControlParams(speed_fraction=fraction, tol_p=1e-4, tol_r=1e-3)
-    result, rep = export_pick_place(
-        task, job.model, job.method, params, scene=job.scene, options=options
-    )
-    return _deliver(result, args, rep.total_duration_s, result.blends)
+    summary, _ = run(request)
+    print_program(summary, bool(args.json))
+    return 0
 
 
 def export_drawing_cmd(args: argparse.Namespace) -> int:
@@ -259,7 +223,6 @@ __all__ = [
     "cmd_export",
     "export_drawing_cmd",
     "export_drawing_plan",
-    "export_pick_place_cmd",
     "print_program",
     "program_target",
 ]

@@ -137,7 +137,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     if getattr(args, "urscript", None):  # the move was written as a program
         print_program(report, bool(getattr(args, "json", False)))
         return 0
-    return finish_run(report, failure, request.how, _print)
+    return finish_run(report, failure, request.how.json, _print)
 
 
 def _print(r: dict[str, Any]) -> None:

@@ -5,24 +5,16 @@ from __future__ import annotations
 import argparse
 import contextlib
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from urctl.cli.common import (
-    add_run_options,
-    add_tool,
-    check_choice,
-    finish_run,
-    load_margins,
-    load_scene,
-    run_options,
-)
+from urctl.cli.common import add_run_options, add_tool, finish_run, margins_mm, run_options
+from urctl.cli.export import add_urscript_options, print_program, program_target
 from urctl.cli.output import console, progress_bar
-from urctl.cli.parse import parse_joints, parse_pose
-from urctl.control.params import METHODS
-from urctl.errors import InvalidInputError
-from urctl.models import model as get_model
+from urctl.cli.parse import parse_joint_angles, parse_pose_vector
+
+if TYPE_CHECKING:
+    from urctl.runs.options import RunOptions
+    from urctl.runs.pick_place import PickPlaceRequest
 
 TOOLS = ("gripper", "none")  # urctl.runs.pick_place.TOOLS
 
@@ -49,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="M",
         help="approach height above the frames (default 0.15 m)",
     )
-    add_tool(p, "tool on the flange (default gripper)", None, ("gripper", "none"))
+    add_tool(p, "tool on the flange (default gripper)", None, TOOLS)
     p.add_argument(
         "--home",
         default=None,
@@ -68,92 +60,35 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="write errors.png and joints.png even when the run fails (default: after a "
         "successful run only); --no-plots never",
     )
-    from urctl.cli.export import add_urscript_options
-
     add_urscript_options(p)
     p.set_defaults(func=cmd_pick_place, method=None)
 
 
-def resolve(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
-    """Merge the task file and the command line (the command line wins); check everything.
-    Returns the :class:`~urctl.runs.pick_place.PickPlaceJob` and the run options the task
-    file sets (``backend``, ``speed``).
+def pick_place_request(args: argparse.Namespace) -> PickPlaceRequest:
+    """The :class:`~urctl.runs.pick_place.PickPlaceRequest` of ``urctl pick-place``'s
+    arguments: the text parsed into numbers (m, rad), names and paths; the run layer merges
+    them with the task file and checks the rest."""
+    from urctl.runs.pick_place import PickPlaceRequest
 
-    Errors about a value from the task file name the file, the line and its key; errors
-    about a command-line value name the flag."""
-    from urctl.control.params import check_method
-    from urctl.runs.pick_place import PickPlaceJob
-    from urctl.se3 import pose_from_vector
-    from urctl.tasks.pick_place import DEFAULT_Z_OFFSET_M
-    from urctl.tasks.taskfile import TaskConfig, load_task_file
-
-    cfg = load_task_file(args.task) if args.task else TaskConfig()
     deg = bool(getattr(args, "deg", False))
-    start = (
-        parse_pose(args.start, "--start", deg=deg)
-        if args.start
-        else (pose_from_vector(cfg["start"]) if "start" in cfg else None)
+
+    def options_for(backend: str | None, speed: float | None) -> RunOptions:
+        return run_options(args, backend=backend, speed=speed)
+
+    return PickPlaceRequest(
+        how=program_target(args) if getattr(args, "urscript", None) else options_for,
+        task=args.task,
+        start=parse_pose_vector(args.start, "--start", deg=deg) if args.start else None,
+        target=parse_pose_vector(args.target, "--target", deg=deg) if args.target else None,
+        method=args.method,
+        model=args.model,
+        tool=args.tool,
+        z_offset=args.z_offset,
+        home=parse_joint_angles(args.home, "--home", deg=deg) if args.home else None,
+        scene=getattr(args, "scene", None),
+        margins=margins_mm(getattr(args, "margins", None)),
+        gripper_tool_output=args.gripper_tool_output,
     )
-    target = (
-        parse_pose(args.target, "--target", deg=deg)
-        if args.target
-        else (pose_from_vector(cfg["target"]) if "target" in cfg else None)
-    )
-    if start is None or target is None:
-        names = [n for n, v in (("start", start), ("target", target)) if v is None]
-        if args.task:
-            keys = " and ".join(f"{n} = [x, y, z, rx, ry, rz]" for n in names)
-            raise InvalidInputError(
-                f"task file {args.task} has no {' or '.join(names)}: add {keys} (m, rad) to it, "
-                f"or pass {' and '.join('--' + n for n in names)}"
-            )
-        raise InvalidInputError(
-            f"pick-place needs {' and '.join('--' + n for n in names)} "
-            "(or a --task file that has them)"
-        )
-    method = check_method(args.method) if args.method else cfg.get("method", "ik")
-    if args.tool:
-        tool = check_choice(args.tool, TOOLS, "tool")
-    else:
-        tool = cfg.get("tool", "gripper")
-        if tool not in TOOLS:
-            raise cfg.error(
-                "tool", f"tool must be one of {', '.join(TOOLS)} for pick-place, got {tool!r}"
-            )
-    if args.z_offset is not None:
-        z_offset = args.z_offset
-        if not (0.0 < z_offset <= 0.5):
-            raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
-    else:
-        z_offset = cfg.get("z_offset", DEFAULT_Z_OFFSET_M)  # checked by the loader
-    model_name = args.model if args.model != "ur5" or "model" not in cfg else cfg["model"]
-    m = get_model(model_name)
-    if args.home:
-        home = parse_joints(args.home, "--home", model=m, deg=deg)
-    elif "home" in cfg:
-        home = np.array(cfg["home"], float)
-        bad = [j for j in range(6) if not (m.q_min[j] <= home[j] <= m.q_max[j])]
-        if bad:  # the file's own model was checked by the loader; --model may differ
-            j = bad[0]
-            raise cfg.error(
-                "home",
-                f"home joint {j + 1} = {home[j]:g} rad is outside the {m.name}'s limits "
-                f"[{m.q_min[j]:.4g}, {m.q_max[j]:.4g}]",
-            )
-    else:
-        home = m.home.copy()
-    job = PickPlaceJob(
-        start=start,
-        target=target,
-        method=method,
-        model=m,
-        home=home,
-        tool=tool,
-        z_offset=float(z_offset),
-        scene=load_scene(args, cfg),
-        margins=load_margins(args, cfg),
-    )
-    return job, {k: cfg[k] for k in ("backend", "speed") if k in cfg}
 
 
 @contextlib.contextmanager
@@ -174,16 +109,15 @@ def waypoint_progress(enabled: bool) -> Any:
 
 
 def cmd_pick_place(args: argparse.Namespace) -> int:
-    from urctl.runs.pick_place import run_pick_place_job
+    """Parse, run (or write the program) in one call to the run layer, print the result."""
+    from urctl.runs.pick_place import run
 
-    job, from_file = resolve(args)
-    if getattr(args, "urscript", None):  # write (and send) the plan as a program instead
-        from urctl.cli.export import export_pick_place_cmd
-
-        return export_pick_place_cmd(job, args, speed=from_file.get("speed"))
-    opts = run_options(args, backend=from_file.get("backend"), speed=from_file.get("speed"))
-    report, failure = run_pick_place_job(job, opts, progress=waypoint_progress(not opts.json))
-    return finish_run(report, failure, opts, print_report)
+    json = bool(getattr(args, "json", False))
+    report, failure = run(pick_place_request(args), progress=waypoint_progress(not json))
+    if getattr(args, "urscript", None):  # the task was written as a program
+        print_program(report, json)
+        return 0
+    return finish_run(report, failure, json, print_report)
 
 
 def waypoint_error_text(w: dict[str, Any]) -> str:
@@ -257,4 +191,4 @@ def print_report(r: dict[str, Any]) -> None:
         )
 
 
-__all__ = ["METHODS", "cmd_pick_place", "waypoint_progress"]
+__all__ = ["cmd_pick_place", "pick_place_request", "waypoint_progress"]

@@ -24,9 +24,8 @@ class ProgramTarget:
         send: send it to the controller at ``host`` too.
         host: the controller's address (required with ``send``).
         port: the script port (30001, 30002 or 30003).
-        speed: the fraction of the joint speed limits a move's program is timed at (None:
-            the simulated backends' default); pick-place and drawing programs take theirs
-            from their task.
+        speed: the fraction of the joint speed limits the program is timed at (None: a
+            pick-and-place task file's ``speed``, else the simulated backends' default).
     """
 
     path: str

@@ -22,6 +22,7 @@ __all__ = [
     "DEFAULT_VIEWER_PORT",
     "ROBOT_SPEED_FRACTION",
     "RunOptions",
+    "RunOptionsFor",
     "check_choice",
     "default_backend",
     "speed_fraction_for",
@@ -32,6 +33,12 @@ __all__ = [
 ROBOT_SPEED_FRACTION = 0.25
 #: The live viewer's HTTP port on 127.0.0.1.
 DEFAULT_VIEWER_PORT = 8080
+
+
+#: The command line's run options, given the backend and the speed fraction that a task file
+#: (or a run folder) sets, None where it sets none; what the command line gives wins. The run
+#: layer calls it once it has read the file, so the options are checked after the file is.
+RunOptionsFor = Callable[[str | None, float | None], "RunOptions"]
 
 
 def default_backend() -> str:

@@ -14,13 +14,16 @@ from numpy.typing import NDArray
 
 from urctl.backends.base import GRIPPER, NO_TOOL, Tool
 from urctl.collision import DEFAULT_MARGINS, Margins
-from urctl.control.params import ControlParams
-from urctl.errors import PickPlaceFailedError, UrctlError
-from urctl.models import URModel
+from urctl.control.params import ControlParams, check_method
+from urctl.errors import InvalidInputError, PickPlaceFailedError, UrctlError
+from urctl.export.deliver import ProgramTarget
+from urctl.models import URModel, check_joint_values
+from urctl.models import model as get_model
 from urctl.runs.folder import is_temporary, run_folder
-from urctl.runs.options import RunOptions
+from urctl.runs.options import RunOptions, RunOptionsFor, check_choice, speed_fraction_for
 from urctl.runs.robot import read_robot_joints
 from urctl.runs.session import RunSession, fault_error
+from urctl.se3 import pose_from_vector
 from urctl.tasks.pick_place import (
     DEFAULT_Z_OFFSET_M,
     PickPlaceOptions,
@@ -30,16 +33,20 @@ from urctl.tasks.pick_place import (
     plan_waypoints,
     run_pick_place,
 )
-from urctl.tasks.scenefile import margins_mm
+from urctl.tasks.scenefile import margins_mm, margins_of, scene_of
+from urctl.tasks.taskfile import TaskConfig, load_task_file
 
 if TYPE_CHECKING:
     from urctl.collision import Scene
 
 __all__ = [
+    "TOOLS",
     "PickPlaceJob",
+    "PickPlaceRequest",
     "WaypointProgress",
     "approach_for",
     "pick_place_once",
+    "run",
     "run_pick_place_job",
 ]
 
@@ -100,6 +107,165 @@ class PickPlaceJob:
         )
 
 
+@dataclass(frozen=True)
+class PickPlaceRequest:
+    """``urctl pick-place`` (and ``urctl export TASK.toml``) as the command line gives it:
+    plain values (numbers in m and rad, names, file paths), merged with the task file and
+    checked once by :func:`run`. None: not given (the task file's value, else the default).
+
+    Attributes:
+        how: run the task (the run options, once the task file's backend and speed are
+            known: :data:`~urctl.runs.options.RunOptionsFor`) or write it as a URScript
+            program (:class:`~urctl.export.deliver.ProgramTarget`; its ``speed``, else the
+            task file's, times it).
+        task: the task file (start, target, options), or None.
+        start / target: the TCP pose vectors ``x,y,z,rx,ry,rz`` in base at the pick and the
+            place (m, rad).
+        method: the control scheme's name.
+        model: the robot model's name (``ur5``: the task file's model, if it names one).
+        tool: ``gripper`` or ``none``.
+        z_offset: approach height above the frames (m).
+        home: home joints (rad), not yet checked against the model's limits.
+        scene: the scene file (obstacles, cameras, margins), or None.
+        margins: the safety margins asked for (1 or 3 numbers, mm), or None.
+        gripper_tool_output: the tool digital output that closes the gripper in a program.
+    """
+
+    how: RunOptionsFor | ProgramTarget
+    task: str | None = None
+    start: Array | None = None
+    target: Array | None = None
+    method: str | None = None
+    model: str = "ur5"
+    tool: str | None = None
+    z_offset: float | None = None
+    home: Array | None = None
+    scene: str | None = None
+    margins: list[float] | None = None
+    gripper_tool_output: int = 0
+
+
+def run(
+    request: PickPlaceRequest, *, progress: WaypointProgress | None = None
+) -> tuple[dict[str, Any], UrctlError | None]:
+    """``urctl pick-place``: merge ``request`` with its task file and check it once (bad
+    input raises before anything moves or is written), then run the task
+    (:func:`run_pick_place_job`: its report and the error of a run that failed) or write it
+    as a program (the program's summary, no error). ``progress``: the waypoints' display."""
+    job, cfg = _job(request)
+    if isinstance(request.how, ProgramTarget):
+        speed = cfg.get("speed") if request.how.speed is None else request.how.speed
+        return _write_program(job, request.how, speed, request.gripper_tool_output), None
+    opts = request.how(cfg.get("backend"), cfg.get("speed"))
+    return run_pick_place_job(job, opts, progress=progress)
+
+
+def _job(request: PickPlaceRequest) -> tuple[PickPlaceJob, TaskConfig]:
+    """The :class:`PickPlaceJob` of ``request`` and its task file (the command line wins),
+    each value checked. Errors about a value from the task file name the file, the line and
+    its key; errors about a command-line value name the flag."""
+    cfg = load_task_file(request.task) if request.task else TaskConfig()
+    start, target = _frames(request, cfg)
+    method = check_method(request.method) if request.method else cfg.get("method", "ik")
+    tool = _tool(request.tool, cfg)
+    z_offset = _z_offset(request.z_offset, cfg)
+    model_name = request.model if request.model != "ur5" or "model" not in cfg else cfg["model"]
+    m = get_model(model_name)
+    job = PickPlaceJob(
+        start=start,
+        target=target,
+        method=method,
+        model=m,
+        home=_home(request.home, cfg, m),
+        tool=tool,
+        z_offset=z_offset,
+        scene=scene_of(request.scene, cfg.get("obstacles")),
+        margins=margins_of(request.margins, request.scene, cfg.get("margins")),
+    )
+    return job, cfg
+
+
+def _frames(request: PickPlaceRequest, cfg: TaskConfig) -> tuple[Array, Array]:
+    """The start and target TCP poses in base (4x4, m): the command line's, else the task
+    file's; refuses a missing one saying where to add it."""
+    start = request.start if request.start is not None else cfg.get("start")
+    target = request.target if request.target is not None else cfg.get("target")
+    if start is None or target is None:
+        names = [n for n, v in (("start", start), ("target", target)) if v is None]
+        if request.task:
+            keys = " and ".join(f"{n} = [x, y, z, rx, ry, rz]" for n in names)
+            raise InvalidInputError(
+                f"task file {request.task} has no {' or '.join(names)}: add {keys} (m, rad) "
+                f"to it, or pass {' and '.join('--' + n for n in names)}"
+            )
+        raise InvalidInputError(
+            f"pick-place needs {' and '.join('--' + n for n in names)} "
+            "(or a --task file that has them)"
+        )
+    return pose_from_vector(start), pose_from_vector(target)
+
+
+def _tool(tool: str | None, cfg: TaskConfig) -> str:
+    """``--tool`` (checked), else the task file's (checked naming its line), else gripper."""
+    if tool:
+        return check_choice(tool, TOOLS, "tool")
+    tool = cfg.get("tool", "gripper")
+    if tool not in TOOLS:
+        raise cfg.error(
+            "tool", f"tool must be one of {', '.join(TOOLS)} for pick-place, got {tool!r}"
+        )
+    return str(tool)
+
+
+def _z_offset(z_offset: float | None, cfg: TaskConfig) -> float:
+    """``--z-offset`` (m, checked), else the task file's (checked by its loader), else
+    :data:`~urctl.tasks.pick_place.DEFAULT_Z_OFFSET_M`."""
+    if z_offset is None:
+        return float(cfg.get("z_offset", DEFAULT_Z_OFFSET_M))
+    if not (0.0 < z_offset <= 0.5):
+        raise InvalidInputError(f"--z-offset must be in (0, 0.5] m, got {z_offset}")
+    return float(z_offset)
+
+
+def _home(home: Array | None, cfg: TaskConfig, m: URModel) -> Array:
+    """``--home`` (rad, checked against ``m``'s limits), else the task file's (checked
+    against ``m``, which ``--model`` may have changed, naming its line), else ``m``'s."""
+    if home is not None:
+        check_joint_values(home, m, "--home")
+        return home
+    if "home" not in cfg:
+        return m.home.copy()
+    q = np.array(cfg["home"], float)
+    bad = [j for j in range(6) if not (m.q_min[j] <= q[j] <= m.q_max[j])]
+    if bad:  # the file's own model was checked by the loader; --model may differ
+        j = bad[0]
+        raise cfg.error(
+            "home",
+            f"home joint {j + 1} = {q[j]:g} rad is outside the {m.name}'s limits "
+            f"[{m.q_min[j]:.4g}, {m.q_max[j]:.4g}]",
+        )
+    return q
+
+
+def _write_program(
+    job: PickPlaceJob, target: ProgramTarget, speed: float | None, gripper_output: int
+) -> dict[str, Any]:
+    """The task of ``job`` as a URScript program timed at the speed fraction ``speed``
+    (None: the simulated backends' default), the gripper on tool output ``gripper_output``,
+    written (and sent) to ``target``; returns the program's summary."""
+    from urctl.export.deliver import deliver
+    from urctl.export.pick_place import export_pick_place
+    from urctl.export.urscript import ExportOptions
+
+    target.check()
+    options = ExportOptions(gripper_output=gripper_output, name="urctl_pick_place")
+    params = _params(speed_fraction_for("sim", speed))
+    result, rep = export_pick_place(
+        job.task(), job.model, job.method, params, scene=job.scene, options=options
+    )
+    return deliver(result, target, rep.total_duration_s, result.blends)
+
+
 def _plots(rep: PickPlaceReport, run: RunSession, params: ControlParams) -> dict[str, Any]:
     """``errors.png`` and ``joints.png`` in the run folder (or why they were skipped)."""
     out: dict[str, Any] = {"plots": []}
@@ -117,8 +283,8 @@ def _plots(rep: PickPlaceReport, run: RunSession, params: ControlParams) -> dict
     return out
 
 
-def _params(opts: RunOptions) -> ControlParams:
-    return ControlParams(speed_fraction=opts.speed_fraction, tol_p=TOL_P_M, tol_r=TOL_R)
+def _params(speed_fraction: float) -> ControlParams:
+    return ControlParams(speed_fraction=speed_fraction, tol_p=TOL_P_M, tol_r=TOL_R)
 
 
 def approach_for(job: PickPlaceJob) -> tuple[PickPlaceTask, list[str]]:
@@ -143,7 +309,7 @@ def pick_place_once(
     ``approach``: the task with its approach heights and their notes
     (:func:`approach_for`; None: chosen here)."""
     tool = job.tool_spec
-    params = _params(opts)
+    params = _params(opts.speed_fraction)
     q0 = job.q_home if q_start is None else q_start
     # the frames every part of the run shows and takes
     task, notes = approach or approach_for(job)
