@@ -11,32 +11,22 @@ from __future__ import annotations
 import argparse
 import contextlib
 from collections.abc import Iterator
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from urctl.cli.common import (
-    add_run_options,
-    check_choice,
-    load_margins,
-    load_scene,
-    print_outputs,
-    run_options,
-)
+from urctl.cli.common import add_run_options, margins_mm, print_outputs, run_options
+from urctl.cli.export import add_urscript_options, print_program, program_target
 from urctl.cli.output import console, print_json, progress_bar, with_error
 from urctl.cli.parse import parse_pose_vector
-from urctl.errors import InvalidInputError
 from urctl.tasks.draw.settings import DEFAULT_LIFT_M, DEFAULT_PEN_SPEED, TRACE_MODES
 
 if TYPE_CHECKING:
-    from urctl.runs.draw import LengthProgress
+    from urctl.runs.draw import DrawRequest, LengthProgress
     from urctl.runs.options import RunOptions
-    from urctl.tasks.draw.session import DrawHow, PlanState
+    from urctl.tasks.draw.session import PlanState
 
-__all__ = ["DRAW_METHODS", "cmd_draw", "register"]
+__all__ = ["DRAW_METHODS", "cmd_draw", "draw_request", "register"]
 
-DRAW_METHODS = ("ik", "rr", "dls")
+DRAW_METHODS = ("ik", "rr", "dls")  # urctl.runs.draw.DRAW_METHODS
 
 
 def _paper_help() -> str:
@@ -163,224 +153,84 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "and [[obstacles]] (options given on the command line win)",
     )
     add_run_options(p, DRAW_METHODS)
-    from urctl.cli.export import add_urscript_options
-
     add_urscript_options(p)
     p.set_defaults(func=cmd_draw)
 
 
-def _plan(args: argparse.Namespace) -> Any:
-    from urctl.tasks.draw import plan_drawing
-    from urctl.tasks.draw.plan import TraceOptions
+def draw_request(args: argparse.Namespace) -> DrawRequest:
+    """The :class:`~urctl.runs.draw.DrawRequest` of ``urctl draw``'s arguments: the text
+    parsed into numbers (m, rad), names and paths; the run layer merges them with the task
+    file and checks the rest."""
+    from urctl.runs.draw import DrawRequest, PlanOnly
 
-    if not args.image:
-        raise InvalidInputError("draw needs an IMAGE (PNG, JPEG or SVG), or --resume DIR")
-    return plan_drawing(
-        args.image,
+    def options_for(backend: str | None, speed: float | None) -> RunOptions:
+        return run_options(args, backend=backend, speed=speed)
+
+    how: Any = options_for
+    if not args.resume and getattr(args, "urscript", None):
+        how = program_target(args)
+    elif not args.resume and args.plan_only:
+        how = PlanOnly(out=args.out, backend=args.backend, speed=args.speed)
+    deg = bool(getattr(args, "deg", False))
+    return DrawRequest(
+        how=how,
+        image=args.image,
+        resume=args.resume,
+        task=args.task,
         paper=args.paper,
-        margin_mm=args.margin,
-        trace=TraceOptions(
-            mode=getattr(args, "trace", "auto"),
-            tone=getattr(args, "tone", "none"),
-            levels=getattr(args, "levels", 5),
-            detail=getattr(args, "detail", None),
-            threshold=getattr(args, "threshold", None),
-            fill=getattr(args, "fill", "none"),
-        ),
+        margin=args.margin,
+        corner=parse_pose_vector(args.corner, "--corner", deg=deg) if args.corner else None,
+        trace=getattr(args, "trace", "auto"),
+        tone=getattr(args, "tone", "none"),
+        levels=getattr(args, "levels", 5),
+        detail=getattr(args, "detail", None),
+        threshold=getattr(args, "threshold", None),
+        fill=getattr(args, "fill", "none"),
+        pen_speed=args.pen_speed,
+        lift=args.lift,
+        method=args.method,
+        model=args.model,
+        scene=getattr(args, "scene", None),
+        margins=margins_mm(getattr(args, "margins", None)),
+        strokes_out=args.strokes_out,
+        svg_out=args.svg_out,
     )
-
-
-def _check_options(args: argparse.Namespace) -> None:
-    """The drawing's option ranges, before anything is planned or written (the run's are
-    :class:`~urctl.runs.options.RunOptions`')."""
-    from urctl.tasks.draw.settings import DrawSettings
-
-    check_choice(getattr(args, "trace", "auto"), TRACE_MODES, "--trace mode")
-    DrawSettings(pen_speed=args.pen_speed, lift_m=args.lift)
-
-
-def _plan_notes(plan: Any) -> list[str]:
-    """What the user should know about the plan: how a raster was traced, what was skipped."""
-    notes = []
-    if plan.tone == "hatch":
-        notes.append(f"--tone hatch: {plan.levels} grey levels, {plan.stroke_count} hatch lines")
-    elif plan.trace_mode:
-        why = f": {plan.trace_reason}" if plan.trace_reason else ""
-        notes.append(f"--trace {plan.trace_mode}{why}")
-    notes.extend(f"skipped {s}" for s in plan.skipped)
-    return notes
-
-
-#: The draw options a task file may set, with their command-line defaults: a task file's
-#: value is used where the option was left at its default.
-_TASK_OPTIONS = (
-    ("paper", "a4"),
-    ("margin", 10.0),
-    ("pen_speed", DEFAULT_PEN_SPEED),
-    ("lift", DEFAULT_LIFT_M),
-    ("method", "ik"),
-    ("model", "ur5"),
-    ("backend", None),
-    ("speed", None),
-)
-
-
-def _apply_task(args: argparse.Namespace, cfg: Any) -> None:
-    """Take the task file's draw options (command-line options win); a task file meant for
-    another tool or scheme is refused naming its line."""
-    if "tool" in cfg and cfg["tool"] != "pen":
-        raise cfg.error("tool", f"draw uses the pen, not tool = {cfg['tool']!r}; drop the key")
-    if "method" in cfg and cfg["method"] not in DRAW_METHODS:
-        raise cfg.error(
-            "method", f"draw takes method = {' | '.join(DRAW_METHODS)}, not {cfg['method']!r}"
-        )
-    for key, default in _TASK_OPTIONS:
-        if key in cfg and getattr(args, key, default) == default:
-            setattr(args, key, cfg[key])
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
-    cfg: dict[str, Any] = {}
-    if args.task:
-        from urctl.tasks.taskfile import load_task_file
+    """Parse, draw (or plan, resume, write the program) in one call to the run layer, print
+    the result."""
+    from urctl.export.deliver import ProgramTarget
+    from urctl.runs.draw import PlanOnly, run
 
-        cfg = load_task_file(args.task)
-        _apply_task(args, cfg)
-    if args.method is None or args.method not in DRAW_METHODS:
-        raise InvalidInputError(
-            f"unknown drawing method {args.method!r}; choose one of: {', '.join(DRAW_METHODS)}"
-        )
-    if args.resume:
-        return _resume(args)
-    # backend, --host, --video, --inject, --speed: checked before anything is written
-    opts = None if args.plan_only else run_options(args).for_dry_run()
-    _check_options(args)
-    deg = bool(getattr(args, "deg", False))
-    corner_vec = parse_pose_vector(args.corner, "--corner", deg=deg) if args.corner else None
-    plan = _plan(args)
-    from urctl.tasks.draw.session import PlanState, check_fit, default_corner
-
-    if corner_vec is None:
-        corner_vec = cfg["corner"] if "corner" in cfg else default_corner(plan.paper_mm)
-    from urctl.se3 import as_pose
-    from urctl.tasks.draw import T_base_paper_from_tcp
-
-    T_base_paper = T_base_paper_from_tcp(as_pose(np.asarray(corner_vec, float), "--corner"))
-    how = _how(args, opts)
-    state = PlanState.from_plan(
-        plan, T_base_paper, str(args.image), how, load_scene(args, cfg), load_margins(args, cfg)
-    )
-    # the workspace fit, as the run checks it before moving: no folder for a drawing that
-    # cannot be drawn
-    check_fit(state)
-    if getattr(args, "urscript", None):  # write (and send) the plan as a program instead
-        return _export(args, plan, T_base_paper, cfg)
-    if args.strokes_out:
-        _write_checked(args.strokes_out, plan.write_strokes_json)
-    if args.svg_out:
-        _write_checked(args.svg_out, plan.write_svg)
-    extra = [str(f) for f in (args.strokes_out, args.svg_out) if f]
-    notes = _plan_notes(plan)
-    if opts is None:
-        return _plan_only(args, plan, state, extra, notes)
-    if not args.json:
-        c = console()
-        for n in notes:
-            c.print(n)
-    from urctl.runs.draw import draw_plan
-    from urctl.runs.folder import run_folder
-
-    out = run_folder(opts.out, "draw", dry_run=opts.dry_run)
-    _write_plan(plan, state, out)
-    report, err = _hint_on_interrupt(
-        out,
-        lambda: draw_plan(
-            state,
-            opts,
-            out,
-            edges_img=plan.compare_panels(4.0),
-            progress=length_progress(not opts.json),
-            also=tuple(extra),
-        ),
-    )
-    return _finish(report, err, opts.json)
+    json = bool(getattr(args, "json", False))
+    request = draw_request(args)
+    say = None if json else console().print
+    report, err = run(request, progress=length_progress(not json), say=say)
+    if report.get("already_drawn"):  # a resumed drawing with nothing left to draw
+        n, out = report["strokes"], report["out"]
+        console(stderr=True).print(f"all {n} strokes of {out} are already drawn")
+        return 0
+    if isinstance(request.how, ProgramTarget):  # the drawing was written as a program
+        print_program(report, json)
+        return 0
+    if isinstance(request.how, PlanOnly):
+        return _print_plan_only(report, json)
+    return _finish(report, err, json)
 
 
-def _export(args: argparse.Namespace, plan: Any, T_base_paper: Any, cfg: dict[str, Any]) -> int:
-    """``--urscript``: the plan written (and sent) as a URScript program."""
-    from urctl.cli.export import export_drawing_plan
-    from urctl.runs.options import speed_fraction_for
-    from urctl.tasks.draw.run import DrawSettings
-
-    settings = DrawSettings(pen_speed=args.pen_speed, lift_m=args.lift)
-    fraction = speed_fraction_for("sim", args.speed)
-    scene = load_scene(args, cfg)
-    return export_drawing_plan(plan.strokes, T_base_paper, args, fraction, settings, scene)
-
-
-def _how(args: argparse.Namespace, opts: RunOptions | None) -> DrawHow:
-    """How the drawing is to be drawn: the options' backend and speed fraction, or (for
-    ``--plan-only``) the flags' own."""
-    from urctl.runs.options import speed_fraction_for
-    from urctl.tasks.draw.session import DrawHow
-
-    backend = args.backend if opts is None else opts.backend
-    speed = speed_fraction_for(args.backend, args.speed) if opts is None else opts.speed_fraction
-    return DrawHow(args.method, args.model, backend, args.pen_speed, args.lift, speed)
-
-
-def _write_plan(plan: Any, state: PlanState, out: Path) -> None:
-    from urctl.reports.rundir import write_json_atomic
-
-    plan.write_svg(out / "plan.svg")
-    write_json_atomic(out / "plan.json", state.to_dict())
-
-
-def _plan_only(
-    args: argparse.Namespace, plan: Any, state: PlanState, extra: list[str], notes: list[str]
-) -> int:
-    from urctl.runs.draw import write_plan_only
-    from urctl.runs.folder import run_folder
-
-    out = run_folder(args.out, "draw")
-    _write_plan(plan, state, out)
-    report = write_plan_only(plan, state, out, extra)
-    if args.json:
+def _print_plan_only(report: dict[str, Any], json: bool) -> int:
+    if json:
         print_json(report)
         return 0
-    c = console()
-    for n in notes:
-        c.print(n)
-    c.print(
-        f"planned {plan.stroke_count} strokes, {plan.point_count} points; "
-        f"pen down {plan.pen_down_length_mm / 1000:.3f} m, pen-up travel "
-        f"{plan.pen_up_travel_mm / 1000:.3f} m, in {plan.plan_time_s:.2f} s; "
+    console().print(
+        f"planned {report['strokes']} strokes, {report['points']} points; "
+        f"pen down {report['pen_down_length_mm'] / 1000:.3f} m, pen-up travel "
+        f"{report['pen_up_travel_mm'] / 1000:.3f} m, in {report['plan_time_s']:.2f} s; "
         "fits the workspace"
     )
-    print_outputs(out, report["files"])
+    print_outputs(report["out"], report["files"])
     return 0
-
-
-def _hint_on_interrupt(out: Path, run: Any) -> Any:
-    """``run()``; on Ctrl-C the interruption carries the ``--resume`` hint (as a fault
-    gives it), which :func:`urctl.cli.main.main` prints as its one line."""
-    try:
-        return run()
-    except KeyboardInterrupt:
-        raise KeyboardInterrupt(
-            "drawing interrupted: the robot was stopped and the log kept. "
-            f"Continue the drawing with: urctl draw --resume {out}"
-        ) from None
-
-
-def _write_checked(path: str, writer: Any) -> None:
-    p = Path(path)
-    if p.parent and not p.parent.exists():
-        raise InvalidInputError(f"cannot write {path!r}: folder {str(p.parent)!r} does not exist")
-    try:
-        writer(p)
-    except OSError as exc:
-        raise InvalidInputError(f"cannot write {path!r}: {exc.strerror or exc}") from None
 
 
 def length_progress(enabled: bool) -> Any:
@@ -467,21 +317,3 @@ def _finish(report: dict[str, Any], err: Exception | None, as_json: bool) -> int
     if err is not None:
         raise err
     return 0
-
-
-def _resume(args: argparse.Namespace) -> int:
-    from urctl.runs.draw import resume_drawing
-
-    out = Path(args.resume)
-    report, err, n = _hint_on_interrupt(
-        out,
-        lambda: resume_drawing(
-            out,
-            lambda backend: run_options(args, backend=backend),
-            progress=length_progress(not getattr(args, "json", False)),
-        ),
-    )
-    if report is None:
-        console(stderr=True).print(f"all {n} strokes of {out} are already drawn")
-        return 0
-    return _finish(report, err, bool(getattr(args, "json", False)))

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from urctl.cli.output import console, print_json
-from urctl.errors import InvalidInputError
+from urctl.cli.parse import parse_pose_vector
 
 
 def add_urscript_options(p: argparse.ArgumentParser, *, with_host: bool = False) -> None:
@@ -95,50 +95,16 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def export_drawing_cmd(args: argparse.Namespace) -> int:
-    """A strokes JSON plan as a program (parts of at most 500 moves)."""
-    from urctl.cli.parse import parse_pose
-    from urctl.tasks.draw import T_base_paper_from_tcp
-    from urctl.tasks.draw.plan import load_strokes_json
-    from urctl.tasks.draw.session import default_corner
+    """A strokes JSON plan as a program (parts of at most 500 moves), in one call to the run
+    layer; prints the program's summary."""
+    from urctl.runs.draw import export_strokes
 
-    strokes, paper_mm = load_strokes_json(args.task)
-    corner = parse_pose(args.corner, "--corner") if args.corner else default_corner(paper_mm)
+    corner = parse_pose_vector(args.corner, "--corner") if args.corner else None
     if args.urscript is None:
         args.urscript = str(Path(args.task).with_suffix(".script"))
-    fraction = 0.5 if args.speed is None else float(args.speed)
-    return export_drawing_plan(strokes, T_base_paper_from_tcp(corner), args, fraction)
-
-
-def export_drawing_plan(
-    strokes: list[Any],
-    T_base_paper: Any,
-    args: argparse.Namespace,
-    speed_fraction: float,
-    settings: Any = None,
-    scene: Any = None,
-) -> int:
-    """Write (and with ``--send`` send) the drawing of ``strokes`` (paper mm) on the sheet
-    at ``T_base_paper`` as a program; what ``export STROKES.json`` and ``draw --urscript``
-    do."""
-    from urctl.control import ControlParams
-    from urctl.export.draw import export_drawing
-    from urctl.export.urscript import ExportOptions
-    from urctl.models import model as get_model
-
-    _check_send(args)
-    if not 0.0 < speed_fraction <= 1.0:
-        raise InvalidInputError(f"--speed must be in (0, 1], got {speed_fraction}")
-    m = get_model(args.model)
-    result, rep = export_drawing(
-        strokes,
-        T_base_paper,
-        m,
-        settings=settings,
-        params=ControlParams(speed_fraction=speed_fraction),
-        scene=scene,
-        options=ExportOptions(name="urctl_drawing"),
-    )
-    return _deliver(result, args, rep.drawing_time_s, [], parts=True)
+    summary = export_strokes(args.task, corner, args.model, program_target(args))
+    print_program(summary, bool(args.json))
+    return 0
 
 
 def program_target(args: argparse.Namespace) -> Any:
@@ -153,22 +119,6 @@ def program_target(args: argparse.Namespace) -> Any:
         port=args.port,
         speed=getattr(args, "speed", None),
     )
-
-
-def _check_send(args: argparse.Namespace) -> None:
-    program_target(args).check()
-
-
-def _deliver(
-    result: Any, args: argparse.Namespace, streamed_s: float, blends: list[Any], parts: bool = False
-) -> int:
-    """Write (and with ``--send`` send) the exported program ``result`` (see
-    :func:`~urctl.export.deliver.deliver`) and print the summary."""
-    from urctl.export.deliver import deliver
-
-    summary = deliver(result, program_target(args), streamed_s, blends, parts)
-    print_program(summary, bool(getattr(args, "json", False)))
-    return 0
 
 
 def print_program(summary: dict[str, Any], json: bool) -> None:
@@ -222,7 +172,6 @@ __all__ = [
     "add_urscript_options",
     "cmd_export",
     "export_drawing_cmd",
-    "export_drawing_plan",
     "print_program",
     "program_target",
 ]
