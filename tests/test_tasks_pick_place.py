@@ -38,7 +38,7 @@ EXPECTED = [
     ("above_place", "straight"),
 ]
 
-# The CLI's tolerances (urctl.cli.pick_place.run_one): 0.1 mm and 1e-3.
+# The run layer's tolerances (urctl.runs.pick_place.TOL_P_M and TOL_R): 0.1 mm and 1e-3.
 TOL_P = 1e-4
 TOL_R = 1e-3
 

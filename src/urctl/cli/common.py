@@ -266,16 +266,12 @@ def add_margins(p: argparse.ArgumentParser) -> None:
     )
 
 
-def load_margins(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
-    """The margins of ``--margins``, else a task file's ``margins``, else the ``--scene``
-    file's, else the defaults."""
+def load_margins(args: argparse.Namespace) -> Any:
+    """The margins of ``--margins``, else the ``--scene`` file's, else the defaults (``plan``
+    and ``view``; the run commands take theirs in the run layer, with a task file's)."""
     from urctl.tasks.scenefile import margins_of
 
-    return margins_of(
-        margins_mm(getattr(args, "margins", None)),
-        getattr(args, "scene", None),
-        (cfg or {}).get("margins"),
-    )
+    return margins_of(margins_mm(getattr(args, "margins", None)), getattr(args, "scene", None))
 
 
 def margins_mm(text: str | None) -> list[float] | None:
@@ -287,12 +283,11 @@ def margins_mm(text: str | None) -> list[float] | None:
     return parse_floats(text, None, "--margins", " in mm: MM or TABLE,OBSTACLE,SELF").tolist()
 
 
-def load_scene(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
-    """The obstacles of ``--scene`` and of a task file's ``[[obstacles]]`` (None if neither),
-    and the scene file's cameras."""
+def load_scene(args: argparse.Namespace) -> Any:
+    """The obstacles of ``--scene`` (None without one), and the scene file's cameras."""
     from urctl.tasks.scenefile import scene_of
 
-    return scene_of(getattr(args, "scene", None), (cfg or {}).get("obstacles"))
+    return scene_of(getattr(args, "scene", None))
 
 
 def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:
