@@ -20,8 +20,9 @@ from urctl.cli.parse import parse_pose_vector
 from urctl.tasks.draw.settings import DEFAULT_LIFT_M, DEFAULT_PEN_SPEED, TRACE_MODES
 
 if TYPE_CHECKING:
-    from urctl.runs.draw import DrawRequest, LengthProgress
-    from urctl.runs.options import RunOptions
+    from urctl.export.deliver import ProgramTarget
+    from urctl.runs.draw import DrawRequest, LengthProgress, PlanOnly
+    from urctl.runs.options import RunOptions, RunOptionsFor
     from urctl.tasks.draw.session import PlanState
 
 __all__ = ["DRAW_METHODS", "cmd_draw", "draw_request", "register"]
@@ -166,7 +167,7 @@ def draw_request(args: argparse.Namespace) -> DrawRequest:
     def options_for(backend: str | None, speed: float | None) -> RunOptions:
         return run_options(args, backend=backend, speed=speed)
 
-    how: Any = options_for
+    how: RunOptionsFor | PlanOnly | ProgramTarget = options_for
     if not args.resume and getattr(args, "urscript", None):
         how = program_target(args)
     elif not args.resume and args.plan_only:

@@ -497,7 +497,10 @@ def _hint_on_interrupt(out: Path, draw: Callable[[], Any]) -> Any:
 
 
 def _resume(
-    out: Path, how: Any, cfg: TaskConfig, progress: DrawProgress | None
+    out: Path,
+    how: RunOptionsFor | PlanOnly | ProgramTarget,
+    cfg: TaskConfig,
+    progress: DrawProgress | None,
 ) -> tuple[dict[str, Any], UrctlError | None]:
     """``--resume``: :func:`resume_drawing` with the run options ``how`` makes (the task
     file's backend, else the folder's, where the command line names none)."""
