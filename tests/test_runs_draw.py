@@ -105,18 +105,23 @@ def test_a_resumed_drawing_with_nothing_left_runs_nothing(svg: str, tmp_path: Pa
 def test_a_request_for_a_program_writes_it_and_export_reads_the_strokes_back(
     svg: str, tmp_path: Path
 ) -> None:
-    path, strokes = tmp_path / "d.script", tmp_path / "s.json"
+    path, strokes, out, given = tmp_path / "d.script", tmp_path / "s.json", tmp_path / "run", []
     summary, err = run(
         DrawRequest(
-            how=ProgramTarget(path=str(path)), image=svg, paper="80x80", strokes_out=str(strokes)
+            how=_kinematic(out, given),
+            program=ProgramTarget(path=str(path)),
+            image=svg,
+            paper="80x80",
+            strokes_out=str(strokes),
         )
     )
     assert err is None and summary["program"] == [str(path)] and summary["parts"] == 1
     assert path.read_text().startswith("def urctl_drawing")
-    assert not strokes.exists()  # a program is all that --urscript writes
+    assert given == [(None, None)]  # the run options are checked, as for a drawing
+    assert not out.exists() and not strokes.exists()  # a program is all that is written
     # the strokes of a plan, exported on their own, make the same program
-    run(DrawRequest(how=PlanOnly(out=str(tmp_path / "p")), image=svg, paper="80x80",
-                    strokes_out=str(strokes)))  # fmt: skip
+    plan_only = PlanOnly(out=str(tmp_path / "p"))
+    run(DrawRequest(how=plan_only, image=svg, paper="80x80", strokes_out=str(strokes)))
     again = export_strokes(
         str(strokes), None, "ur5", ProgramTarget(path=str(tmp_path / "e.script"))
     )

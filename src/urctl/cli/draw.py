@@ -20,7 +20,6 @@ from urctl.cli.parse import parse_pose_vector
 from urctl.tasks.draw.settings import DEFAULT_LIFT_M, DEFAULT_PEN_SPEED, TRACE_MODES
 
 if TYPE_CHECKING:
-    from urctl.export.deliver import ProgramTarget
     from urctl.runs.draw import DrawRequest, LengthProgress, PlanOnly
     from urctl.runs.options import RunOptions, RunOptionsFor
     from urctl.tasks.draw.session import PlanState
@@ -167,14 +166,14 @@ def draw_request(args: argparse.Namespace) -> DrawRequest:
     def options_for(backend: str | None, speed: float | None) -> RunOptions:
         return run_options(args, backend=backend, speed=speed)
 
-    how: RunOptionsFor | PlanOnly | ProgramTarget = options_for
-    if not args.resume and getattr(args, "urscript", None):
-        how = program_target(args)
-    elif not args.resume and args.plan_only:
+    how: RunOptionsFor | PlanOnly = options_for
+    if args.plan_only and not args.resume:  # a resumed drawing is drawn
         how = PlanOnly(out=args.out, backend=args.backend, speed=args.speed)
+    urscript = getattr(args, "urscript", None) and not args.resume
     deg = bool(getattr(args, "deg", False))
     return DrawRequest(
         how=how,
+        program=program_target(args) if urscript else None,
         image=args.image,
         resume=args.resume,
         task=args.task,
@@ -201,7 +200,6 @@ def draw_request(args: argparse.Namespace) -> DrawRequest:
 def cmd_draw(args: argparse.Namespace) -> int:
     """Parse, draw (or plan, resume, write the program) in one call to the run layer, print
     the result."""
-    from urctl.export.deliver import ProgramTarget
     from urctl.runs.draw import PlanOnly, run
 
     json = bool(getattr(args, "json", False))
@@ -212,7 +210,7 @@ def cmd_draw(args: argparse.Namespace) -> int:
         n, out = report["strokes"], report["out"]
         console(stderr=True).print(f"all {n} strokes of {out} are already drawn")
         return 0
-    if isinstance(request.how, ProgramTarget):  # the drawing was written as a program
+    if request.program is not None:  # the drawing was written as a program
         print_program(report, json)
         return 0
     if isinstance(request.how, PlanOnly):

@@ -264,10 +264,11 @@ class DrawRequest:
 
     Attributes:
         how: draw (the run options, once the task file's backend and speed are known:
-            :data:`~urctl.runs.options.RunOptionsFor`; with ``resume`` always), plan only
-            (:class:`PlanOnly`) or write the drawing as a URScript program
+            :data:`~urctl.runs.options.RunOptionsFor`; with ``resume`` always) or plan only
+            (:class:`PlanOnly`).
+        program: write the planned drawing as a URScript program instead of drawing it
             (:class:`~urctl.export.deliver.ProgramTarget`; its ``speed``, else the task
-            file's, times it).
+            file's, times it), or None; the run options of ``how`` are checked all the same.
         image: the PNG, JPEG or SVG to draw, or None (with ``resume``).
         resume: a stopped drawing's run folder to go on with, or None.
         task: the task file (corner, paper, options, obstacles), or None.
@@ -283,7 +284,8 @@ class DrawRequest:
         strokes_out / svg_out: where to write the strokes JSON and the plan's SVG too.
     """
 
-    how: RunOptionsFor | PlanOnly | ProgramTarget
+    how: RunOptionsFor | PlanOnly
+    program: ProgramTarget | None = None
     image: str | None = None
     resume: str | None = None
     task: str | None = None
@@ -339,10 +341,11 @@ def run(
     # backend, --host, --video, --inject, --speed: checked before anything is written
     opts = how(cfg.get("backend"), cfg.get("speed")).for_dry_run() if callable(how) else None
     plan, state, scene = _planned(request, cfg, opts)
-    if isinstance(how, ProgramTarget):
-        speed = cfg.get("speed") if how.speed is None else how.speed
+    target = request.program
+    if target is not None:
+        speed = cfg.get("speed") if target.speed is None else target.speed
         summary = write_strokes_program(
-            plan.strokes, state.T_base_paper, request.model, how, speed, state.settings(), scene
+            plan.strokes, state.T_base_paper, request.model, target, speed, state.settings(), scene
         )
         return summary, None
     extra = _write_extra(plan, request)
@@ -435,15 +438,16 @@ def _plan(request: DrawRequest) -> Any:
 
 def _draw_how(request: DrawRequest, cfg: TaskConfig, opts: RunOptions | None) -> DrawHow:
     """How the drawing is to be drawn: the run options' backend and speed fraction, or (to
-    plan only, or for a program) the request's own, else the task file's."""
+    plan only) the request's own, else the task file's."""
     backend: str | None
     if opts is not None:
         backend, speed = opts.backend, opts.speed_fraction
-    else:
-        how = request.how
-        backend = (how.backend if isinstance(how, PlanOnly) else None) or cfg.get("backend")
-        given = how.speed if isinstance(how, PlanOnly | ProgramTarget) else None
-        speed = speed_fraction_for(backend, cfg.get("speed") if given is None else given)
+    else:  # plan only: no run options were made
+        given = request.how if isinstance(request.how, PlanOnly) else PlanOnly()
+        backend = given.backend or cfg.get("backend")
+        speed = speed_fraction_for(
+            backend, cfg.get("speed") if given.speed is None else given.speed
+        )
     return DrawHow(request.method, request.model, backend, request.pen_speed, request.lift, speed)
 
 
@@ -498,14 +502,14 @@ def _hint_on_interrupt(out: Path, draw: Callable[[], Any]) -> Any:
 
 def _resume(
     out: Path,
-    how: RunOptionsFor | PlanOnly | ProgramTarget,
+    how: RunOptionsFor | PlanOnly,
     cfg: TaskConfig,
     progress: DrawProgress | None,
 ) -> tuple[dict[str, Any], UrctlError | None]:
     """``--resume``: :func:`resume_drawing` with the run options ``how`` makes (the task
     file's backend, else the folder's, where the command line names none)."""
     if not callable(how):
-        raise InvalidInputError("--resume draws: drop --plan-only and --urscript")
+        raise InvalidInputError("--resume draws: drop --plan-only")
 
     def opts_for(backend: str | None) -> RunOptions:
         return how(cfg.get("backend") or backend, cfg.get("speed"))
