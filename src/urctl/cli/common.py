@@ -266,16 +266,12 @@ def add_margins(p: argparse.ArgumentParser) -> None:
     )
 
 
-def load_margins(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
-    """The margins of ``--margins``, else a task file's ``margins``, else the ``--scene``
-    file's, else the defaults."""
+def load_margins(args: argparse.Namespace) -> Any:
+    """The margins of ``--margins``, else the ``--scene`` file's, else the defaults (``plan``
+    and ``view``; the run commands take theirs in the run layer, with a task file's)."""
     from urctl.tasks.scenefile import margins_of
 
-    return margins_of(
-        margins_mm(getattr(args, "margins", None)),
-        getattr(args, "scene", None),
-        (cfg or {}).get("margins"),
-    )
+    return margins_of(margins_mm(getattr(args, "margins", None)), getattr(args, "scene", None))
 
 
 def margins_mm(text: str | None) -> list[float] | None:
@@ -287,12 +283,11 @@ def margins_mm(text: str | None) -> list[float] | None:
     return parse_floats(text, None, "--margins", " in mm: MM or TABLE,OBSTACLE,SELF").tolist()
 
 
-def load_scene(args: argparse.Namespace, cfg: dict[str, Any] | None = None) -> Any:
-    """The obstacles of ``--scene`` and of a task file's ``[[obstacles]]`` (None if neither),
-    and the scene file's cameras."""
+def load_scene(args: argparse.Namespace) -> Any:
+    """The obstacles of ``--scene`` (None without one), and the scene file's cameras."""
     from urctl.tasks.scenefile import scene_of
 
-    return scene_of(getattr(args, "scene", None), (cfg or {}).get("obstacles"))
+    return scene_of(getattr(args, "scene", None))
 
 
 def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -> None:
@@ -315,18 +310,18 @@ def print_outputs(out: Path | str, files: list[str], *, dry_run: bool = False) -
 def finish_run(
     report: dict[str, Any],
     failure: Exception | None,
-    opts: RunOptions,
+    json: bool,
     print_table: Callable[[dict[str, Any]], None],
 ) -> int:
-    """Print a run's report (``--json``: the report, with the error if it failed; else the
+    """Print a run's report (``json``: the report, with the error if it failed; else the
     table and the files written), then raise the run's error; exit 0 when there is none."""
     from urctl.cli.output import print_json, with_error
 
-    if opts.json:
+    if json:
         print_json(with_error(report, failure) if failure else report)
     else:
         print_table(report)
-        print_outputs(report["out"], report["files"], dry_run=opts.dry_run)
+        print_outputs(report["out"], report["files"], dry_run=bool(report.get("dry_run")))
     if failure is not None:
         raise failure
     return 0

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from urctl.cli.output import console, print_json
-from urctl.errors import InvalidInputError
+from urctl.cli.parse import parse_pose_vector
 
 
 def add_urscript_options(p: argparse.ArgumentParser, *, with_host: bool = False) -> None:
@@ -73,108 +73,38 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from urctl.cli.pick_place import resolve
-
+    """A drawing plan, or a pick-and-place task file planned and written in one call to the
+    run layer; prints the program's summary."""
     if args.task.endswith(".json"):
         return export_drawing_cmd(args)
+    from urctl.runs.pick_place import PickPlaceRequest, run
 
-    ns = argparse.Namespace(
-        start=None,
-        target=None,
-        task=args.task,
-        z_offset=None,
-        tool=None,
-        home=None,
-        method=args.method,
-        model=args.model,
-        deg=False,
-        backend="kinematic",
-        speed=args.speed,
-        scene=args.scene,
-    )
-    job, from_file = resolve(ns)
     if args.urscript is None:
         args.urscript = str(Path(args.task).with_suffix(".script"))
-    return export_pick_place_cmd(job, args, speed=from_file.get("speed"))
-
-
-def export_pick_place_cmd(job: Any, args: argparse.Namespace, speed: float | None = None) -> int:
-    """Plan the pick-and-place ``job`` (:func:`urctl.cli.pick_place.resolve`'s
-    :class:`~urctl.runs.pick_place.PickPlaceJob`), write the program to ``args.urscript``
-    and, with ``--send``, send it. ``speed``: the task file's speed fraction (``--speed``
-    wins)."""
-    from urctl.backends.base import GRIPPER, NO_TOOL
-    from urctl.control import ControlParams
-    from urctl.export.pick_place import export_pick_place
-    from urctl.export.urscript import ExportOptions
-    from urctl.tasks.pick_place import PickPlaceTask
-
-    _check_send(args)
-    options = ExportOptions(gripper_output=args.gripper_tool_output, name="urctl_pick_place")
-    task = PickPlaceTask(
-        start=job.start,
-        target=job.target,
-        home=job.home,
-        z_offset=job.z_offset,
-        tool=GRIPPER if job.tool == "gripper" else NO_TOOL,
+    request = PickPlaceRequest(
+        how=program_target(args),
+        task=args.task,
+        method=args.method,
+        model=args.model,
+        scene=args.scene,
+        gripper_tool_output=args.gripper_tool_output,
     )
-    if getattr(args, "speed", None) is not None:
-        speed = args.speed
-    fraction = 0.5 if speed is None else float(speed)
-    if not 0.0 < fraction <= 1.0:
-        raise InvalidInputError(f"--speed must be in (0, 1], got {fraction}")
-    params = ControlParams(speed_fraction=fraction, tol_p=1e-4, tol_r=1e-3)
-    result, rep = export_pick_place(
-        task, job.model, job.method, params, scene=job.scene, options=options
-    )
-    return _deliver(result, args, rep.total_duration_s, result.blends)
+    summary, _ = run(request)
+    print_program(summary, bool(args.json))
+    return 0
 
 
 def export_drawing_cmd(args: argparse.Namespace) -> int:
-    """A strokes JSON plan as a program (parts of at most 500 moves)."""
-    from urctl.cli.parse import parse_pose
-    from urctl.tasks.draw import T_base_paper_from_tcp
-    from urctl.tasks.draw.plan import load_strokes_json
-    from urctl.tasks.draw.session import default_corner
+    """A strokes JSON plan as a program (parts of at most 500 moves), in one call to the run
+    layer; prints the program's summary."""
+    from urctl.runs.draw import export_strokes
 
-    strokes, paper_mm = load_strokes_json(args.task)
-    corner = parse_pose(args.corner, "--corner") if args.corner else default_corner(paper_mm)
+    corner = parse_pose_vector(args.corner, "--corner") if args.corner else None
     if args.urscript is None:
         args.urscript = str(Path(args.task).with_suffix(".script"))
-    fraction = 0.5 if args.speed is None else float(args.speed)
-    return export_drawing_plan(strokes, T_base_paper_from_tcp(corner), args, fraction)
-
-
-def export_drawing_plan(
-    strokes: list[Any],
-    T_base_paper: Any,
-    args: argparse.Namespace,
-    speed_fraction: float,
-    settings: Any = None,
-    scene: Any = None,
-) -> int:
-    """Write (and with ``--send`` send) the drawing of ``strokes`` (paper mm) on the sheet
-    at ``T_base_paper`` as a program; what ``export STROKES.json`` and ``draw --urscript``
-    do."""
-    from urctl.control import ControlParams
-    from urctl.export.draw import export_drawing
-    from urctl.export.urscript import ExportOptions
-    from urctl.models import model as get_model
-
-    _check_send(args)
-    if not 0.0 < speed_fraction <= 1.0:
-        raise InvalidInputError(f"--speed must be in (0, 1], got {speed_fraction}")
-    m = get_model(args.model)
-    result, rep = export_drawing(
-        strokes,
-        T_base_paper,
-        m,
-        settings=settings,
-        params=ControlParams(speed_fraction=speed_fraction),
-        scene=scene,
-        options=ExportOptions(name="urctl_drawing"),
-    )
-    return _deliver(result, args, rep.drawing_time_s, [], parts=True)
+    summary = export_strokes(args.task, corner, args.model, program_target(args))
+    print_program(summary, bool(args.json))
+    return 0
 
 
 def program_target(args: argparse.Namespace) -> Any:
@@ -189,22 +119,6 @@ def program_target(args: argparse.Namespace) -> Any:
         port=args.port,
         speed=getattr(args, "speed", None),
     )
-
-
-def _check_send(args: argparse.Namespace) -> None:
-    program_target(args).check()
-
-
-def _deliver(
-    result: Any, args: argparse.Namespace, streamed_s: float, blends: list[Any], parts: bool = False
-) -> int:
-    """Write (and with ``--send`` send) the exported program ``result`` (see
-    :func:`~urctl.export.deliver.deliver`) and print the summary."""
-    from urctl.export.deliver import deliver
-
-    summary = deliver(result, program_target(args), streamed_s, blends, parts)
-    print_program(summary, bool(getattr(args, "json", False)))
-    return 0
 
 
 def print_program(summary: dict[str, Any], json: bool) -> None:
@@ -258,8 +172,6 @@ __all__ = [
     "add_urscript_options",
     "cmd_export",
     "export_drawing_cmd",
-    "export_drawing_plan",
-    "export_pick_place_cmd",
     "print_program",
     "program_target",
 ]
