@@ -246,8 +246,11 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
     order, ``collision._advance``): on 300 random
     edges among a shelf's boards, an edge called free keeps the margins at 2000 samples, and
     the prefix reported proven from the first end keeps them too; an edge called blocked has
-    a sample (or an evaluated configuration) below the margins within it."""
-    from urctl.collision import checker
+    a sample (or an evaluated configuration) below the margins within it. The trees' variant
+    that does not creep toward a blocked far end (``creep`` 0) gives the same verdict and a
+    prefix no longer than the creeping one's, and that prefix keeps the margins too."""
+    from urctl.collision import _kernels, checker
+    from urctl.collision.checker import MAX_EVALS, MIN_STEP
 
     boards = Scene(
         obstacles=(
@@ -260,13 +263,14 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
     rng = np.random.default_rng(21)
     t = np.linspace(0.0, 1.0, 2000)[:, None]
     seen = {0: 0, 1: 0, -1: 0}
+    crept = 0
     for _ in range(300):
         a = rng.uniform(-np.pi, np.pi, 6)
         a[1] = rng.uniform(-np.pi + 0.3, -0.3)
         if chk.clearance1(a) < 0:
             continue
         b = a + rng.uniform(-1.5, 1.5, 6)
-        st, c_seen, proven, _ = chk.edge(a, b)
+        st, c_seen, proven, n_evals = chk.edge(a, b)
         res = (c_seen, proven)
         seen[st] += 1
         cl = chk.clearance(a + t * (b - a))
@@ -278,7 +282,13 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
             assert chk.clearance(a + t * f * (b - a)).min() >= -PROOF_TOL  # the prefix
         if st == 0:
             assert res[0] < 0.0  # it saw a configuration below the margins
+        r0 = np.zeros(3)
+        st0 = _kernels.edge_p(a, b, *chk._pk, MIN_STEP, MAX_EVALS, 0, r0)
+        assert st0 == st and r0[1] <= res[1] and r0[2] <= n_evals
+        assert chk.clearance(a + t * r0[1] * (b - a)).min() >= -PROOF_TOL
+        crept += r0[1] < res[1]
     assert seen[1] >= 30 and seen[0] >= 30  # both kinds were exercised
+    assert crept >= 10  # creeping made a difference on some blocked edges
 
 
 def test_a_read_only_start_loads_no_kernel_inside_the_timed_work() -> None:

@@ -37,7 +37,7 @@ def _at(q, dqa, target, arrays, ft, info, ws, iw):  # type: ignore[no-untyped-de
     )  # fmt: skip
 
 
-def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _edge(qa, qb, fb, ib, ft, min_step, max_evals, creep, res):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Prove the straight joint segment ``qa -> qb`` free by conservative advancement in
     bisection order: every evaluation at ``t`` (fraction of the segment) with clearance
     ``c >= 0`` proves ``[t - s, t + s]`` free, ``s`` the fraction the motion bound allows
@@ -49,6 +49,11 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
     Each evaluation asks only what the proof needs (the kernel's target query): the ends
     whether they cover the segment, a midpoint whether it covers its gap (``target`` = half
     the gap), so pairs that cannot limit that much, and their exact stage, are skipped.
+
+    When ``qb`` is below the margin and ``creep`` is 1, the proof advances from ``qa`` toward
+    it for as far as it can prove (how far a tree may grow toward a blocked target); with
+    ``creep`` 0 the fraction proven is what ``qa``'s own evaluation proves (the planner's
+    trees: creeping up to an obstacle cost ~45 % of their evaluations and shortened no path).
 
     Returns 1 (proven free), 0 (an evaluated configuration is below the margin) or -1 (a
     step would be shorter than ``min_step``: grazing the margin; or ``max_evals`` spent).
@@ -64,12 +69,12 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, res):  # type: ignore[no-unty
     work = np.empty(18 + 2 * (max_evals + 2) + 2 * QUEUE)
     info = np.empty(3, dtype=np.int64)
     return _edge_in(
-        borrow(qa), borrow(qb), arrays, borrow(ft), min_step, max_evals, borrow(res), ws, iw,
-        work, info,
+        borrow(qa), borrow(qb), arrays, borrow(ft), min_step, max_evals, creep, borrow(res), ws,
+        iw, work, info,
     )  # fmt: skip
 
 
-def _edge_in(qa, qb, arrays, ft, min_step, max_evals, res, ws, iw, work, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _edge_in(qa, qb, arrays, ft, min_step, max_evals, creep, res, ws, iw, work, info):  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_edge` on the unpacked buffers ``arrays``, in the caller's work arrays, each of
     them borrowed (the caller holds them for the call): the evaluations then count no
     references (:mod:`urctl.collision._borrow`)."""
@@ -102,7 +107,7 @@ def _edge_in(qa, qb, arrays, ft, min_step, max_evals, res, ws, iw, work, info): 
         # the far end collides: advance from qa alone for how much is proven free (a tree
         # grows that far toward a target in collision)
         lo = s0
-        while lo < 1.0 and n < max_evals:
+        while creep != 0 and lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
             c, s = _at(q, dqa, 1.0 - lo, arrays, ft, info, ws, iw)

@@ -566,7 +566,7 @@ class CollisionChecker:
         qa = np.ascontiguousarray(np.asarray(q_a, dtype=float).reshape(6))
         qb = np.ascontiguousarray(np.asarray(q_b, dtype=float).reshape(6))
         res = np.zeros(3)
-        st = _kernels.edge_p(qa, qb, *self._pk, MIN_STEP, int(max_evals), res)
+        st = _kernels.edge_p(qa, qb, *self._pk, MIN_STEP, int(max_evals), 1, res)
         return int(st), float(res[0]), float(res[1]), int(res[2])
 
     def checked_link_pairs(self) -> frozenset[frozenset[str]]:

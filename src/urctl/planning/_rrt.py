@@ -65,7 +65,8 @@ def _grow(T, P, cnt, t, target, max_len, args, res):  # type: ignore[no-untyped-
     for j in range(6):
         qb[j] = qn[j] + f * (target[j] - qn[j])
     fb, ib, ft = args
-    st = _edge(qn.copy(), qb, fb, ib, ft, MIN_STEP, MAX_EVALS, res)
+    # toward a blocked target, as far as the near end's own evaluation proves (no creeping)
+    st = _edge(qn.copy(), qb, fb, ib, ft, MIN_STEP, MAX_EVALS, 0, res)
     if st == 1:
         frac = 1.0
     else:
@@ -117,7 +118,7 @@ def _iterate(T, P, cnt, lo, hi, step, n_iter, args, link):  # type: ignore[no-un
 
 def _edge_free(a, b, args, max_evals, res):  # type: ignore[no-untyped-def]  # pragma: no cover
     fb, ib, ft = args
-    return _edge(a, b, fb, ib, ft, MIN_STEP, max_evals, res) == 1
+    return _edge(a, b, fb, ib, ft, MIN_STEP, max_evals, 0, res) == 1
 
 
 def _seglen(P, a, b):  # type: ignore[no-untyped-def]  # pragma: no cover
