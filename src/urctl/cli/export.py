@@ -1,5 +1,7 @@
-"""``urctl export``: a task as a URScript program for the controller (and ``--urscript`` on
-pick-place); ``--send --host IP`` sends it to the controller's script port."""
+"""``urctl export``: a pick-and-place task file or a drawing plan as a URScript program for
+the controller, planned and written in one call to the run layer; ``--send --host IP`` sends
+it to the controller's script port. Also the ``--urscript`` options that ``move``,
+``pick-place`` and ``draw`` share, and the program summary they all print."""
 
 from __future__ import annotations
 

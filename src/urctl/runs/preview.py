@@ -3,8 +3,8 @@
 :func:`preview_then_confirm` runs the same plan on a simulator started at the robot's
 measured joints (MuJoCo when installed, else the kinematic backend), refuses a plan that
 breaks a joint limit, streams faster than the robot's ``speed_fraction`` allows, collides
-or fails, and then asks the question the CLI passes in (``--yes`` skips it). Nothing is
-sent to the robot here.
+or fails, and then asks a person to confirm through the ``ask`` the CLI passes in (in
+``RunOptions.ask``; ``--yes`` skips the question). Nothing is sent to the robot here.
 
 It sits above the tasks: it builds simulator backends and judges what a task's run
 returned (``success`` / ``converged``); the prompt itself belongs to the CLI.

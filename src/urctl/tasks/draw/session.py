@@ -4,8 +4,9 @@ A drawing is planned once (:func:`urctl.tasks.draw.plan_drawing`) and its state 
 the run folder's ``plan.json`` (:class:`PlanState`), so ``urctl draw --resume DIR`` can go
 on from the first stroke the log does not mark done (:func:`first_undone_stroke`).
 :class:`DrawSession` draws the strokes of a state on a backend and assembles the report;
-the caller owns the backend, the log file, the viewer and the video (the CLI opens and
-closes them) and hands in what the session needs as plain callables.
+the caller owns the backend, the log file, the viewer and the video (the run layer's
+:class:`~urctl.runs.session.RunSession` opens and closes them, :func:`urctl.runs.draw.draw_plan`
+drives the session) and hands in what the session needs as plain callables.
 
 Units: strokes in mm in the paper frame; ``T_base_paper`` a 4x4 pose in metres; times in
 seconds of robot time.
