@@ -278,6 +278,17 @@ def _pairs(
     return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
+def _configurations(q: ArrayLike) -> Array:
+    """``q`` as float joint configurations ``(..., 6)`` (rad), checked: the last axis six
+    long, every value finite (:class:`~urctl.errors.InvalidInputError` otherwise)."""
+    qa = np.asarray(q, dtype=float)
+    if qa.shape[-1:] != (6,):
+        raise InvalidInputError(f"joint configurations must have shape (..., 6), got {qa.shape}")
+    if not np.all(np.isfinite(qa)):
+        raise InvalidInputError("joint configurations must be finite (rad)")
+    return qa
+
+
 class CollisionChecker:
     """Compiled collision model of ``model`` with ``tool`` (and a ``held`` object) in ``scene``.
 
@@ -414,13 +425,7 @@ class CollisionChecker:
         """Clearances (``margins`` true, or ``self._args``) or raw distances, and pair info."""
         if isinstance(margins, tuple):
             margins = margins is self._args
-        qa = np.asarray(q, dtype=float)
-        if qa.shape[-1:] != (6,):
-            raise InvalidInputError(
-                f"joint configurations must have shape (..., 6), got {qa.shape}"
-            )
-        if not np.all(np.isfinite(qa)):
-            raise InvalidInputError("joint configurations must be finite (rad)")
+        qa = _configurations(q)
         Q = np.ascontiguousarray(qa.reshape(-1, 6))
         out = np.empty(Q.shape[0])
         info = np.empty((Q.shape[0], 3), dtype=np.int64)
@@ -454,13 +459,7 @@ class CollisionChecker:
         above its margin (``with_margins`` false: not touching). The same answers as
         ``clearance(q) >= 0`` (``distance(q) >= 0``), faster: a pair whose bound already
         shows it clear is not refined, and a configuration stops at its first pair below."""
-        qa = np.asarray(q, dtype=float)
-        if qa.shape[-1:] != (6,):
-            raise InvalidInputError(
-                f"joint configurations must have shape (..., 6), got {qa.shape}"
-            )
-        if not np.all(np.isfinite(qa)):
-            raise InvalidInputError("joint configurations must be finite (rad)")
+        qa = _configurations(q)
         if not _kernels.HAVE_NUMBA:
             return self._batch(qa, with_margins)[0] >= 0.0
         Q = np.ascontiguousarray(qa.reshape(-1, 6))
