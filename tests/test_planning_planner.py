@@ -305,7 +305,7 @@ def test_a_read_only_start_loads_no_kernel_inside_the_timed_work() -> None:
         "m = urctl.model('ur5')\n"
         "assert not m.home.flags.writeable\n"
         "urctl.plan(m, m.home, np.array([1.2, -1.3, 1.4, -1.6, -1.57, 0.0]))\n"
-        "for f in (K.edge_p, K.clearance_batch_p):\n"
+        "for f in (K.edge_p, K.query_batch_p):\n"
         "    assert len(f.signatures) == 1, [str(s) for s in f.signatures]\n"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)

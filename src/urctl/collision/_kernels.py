@@ -28,7 +28,6 @@ Array layout (built by :class:`urctl.collision.checker.CollisionChecker`):
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
@@ -54,17 +53,13 @@ PAR_BLOCK = 64
 __all__ = [
     "GOLDEN_ITERATIONS",
     "HAVE_NUMBA",
-    "clearance_batch",
-    "clearance_batch_p",
-    "clearance_batch_par",
-    "clearance_batch_par_p",
     "edge_p",
     "evaluate",
     "evaluate_p",
-    "free_batch_p",
-    "free_batch_par_p",
     "pack",
     "pt_seg",
+    "query_batch_p",
+    "query_batch_par_p",
     "seg_seg",
     "seg_solid",
     "world",
@@ -740,124 +735,6 @@ def _evaluate(
     )  # fmt: skip
 
 
-def _clearance_batch(
-    Q,
-    dh,
-    cb,
-    cp,
-    cr,
-    ctab,
-    cmarg,
-    plane,
-    pairs,
-    smarg,
-    ok,
-    oc,
-    oR,
-    odim,
-    obnd,
-    emarg,
-    rad,
-    hv,
-    hoff,
-    hbody,
-    hsph,
-    lpo,
-    clink,
-    refine,
-    fold,
-    out,
-    info,
-):  # type: ignore[no-untyped-def]  # pragma: no cover
-    dqa = np.zeros(6)
-    inf = np.empty(3, dtype=np.int64)
-    ws, iw = _workspace(cb, ok, lpo, pairs)
-    for n in range(Q.shape[0]):
-        out[n], _ = _evaluate_t(
-            Q[n],
-            dqa,
-            _INF,
-            dh,
-            cb,
-            cp,
-            cr,
-            ctab,
-            cmarg,
-            plane,
-            pairs,
-            smarg,
-            ok,
-            oc,
-            oR,
-            odim,
-            obnd,
-            emarg,
-            rad,
-            hv,
-            hoff,
-            hbody,
-            hsph,
-            lpo,
-            clink,
-            refine,
-            fold,
-            inf,
-            ws,
-            iw,
-        )
-        info[n, 0] = inf[0]
-        info[n, 1] = inf[1]
-        info[n, 2] = inf[2]
-
-
-def _clearance_batch_par(
-    Q,
-    dh,
-    cb,
-    cp,
-    cr,
-    ctab,
-    cmarg,
-    plane,
-    pairs,
-    smarg,
-    ok,
-    oc,
-    oR,
-    odim,
-    obnd,
-    emarg,
-    rad,
-    hv,
-    hoff,
-    hbody,
-    hsph,
-    lpo,
-    clink,
-    refine,
-    fold,
-    out,
-    info,
-):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`_clearance_batch` over both cores: blocks of :data:`PAR_BLOCK` configurations,
-    each in one workspace (one per configuration cost about as much as a clearance)."""
-    N = Q.shape[0]
-    for blk in _prange((N + PAR_BLOCK - 1) // PAR_BLOCK):
-        dqa = np.zeros(6)
-        inf = np.empty(3, dtype=np.int64)
-        ws, iw = _workspace(cb, ok, lpo, pairs)
-        for n in range(blk * PAR_BLOCK, min(N, (blk + 1) * PAR_BLOCK)):
-            out[n], _ = _evaluate_t(
-                Q[n], dqa, _INF, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR,
-                odim, obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, fold, inf,
-                ws, iw,
-            )  # fmt: skip
-            info[n, 0] = inf[0]
-            info[n, 1] = inf[1]
-            info[n, 2] = inf[2]
-
-
-_prange: Any
 if HAVE_NUMBA:  # pragma: no cover
     _jit = numba.njit(cache=True, nogil=True, fastmath=False)
     _world_frames = _jit(_world_frames)
@@ -876,14 +753,7 @@ if HAVE_NUMBA:  # pragma: no cover
     _workspace = _jit(_workspace)
     _evaluate_t = _jit(_evaluate_t)
     _evaluate = _jit(_evaluate)
-    _prange = numba.prange
-    _clearance_batch = _jit(_clearance_batch)
-    _clearance_batch_par = numba.njit(cache=True, nogil=True, parallel=True)(_clearance_batch_par)
-else:  # pragma: no cover
-    _prange = range
 
-clearance_batch = _clearance_batch
-clearance_batch_par = _clearance_batch_par
 evaluate = _evaluate
 world = _world
 seg_seg = _seg_seg
@@ -893,10 +763,8 @@ seg_solid = _seg_solid
 # the packed entry points and conservative advancement on them, importable from here too
 from urctl.collision._advance import edge as edge_p  # noqa: E402
 from urctl.collision._packed import (  # noqa: E402
-    clearance_batch_p,
-    clearance_batch_par_p,
     evaluate_p,
-    free_batch_p,
-    free_batch_par_p,
     pack,
+    query_batch_p,
+    query_batch_par_p,
 )

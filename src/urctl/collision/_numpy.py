@@ -1,7 +1,7 @@
 """The collision kernels' clearance, batched with numpy (the path without numba, and an
 independent implementation the tests compare the compiled kernels with).
 
-Same arguments and results as :func:`urctl.collision._kernels.clearance_batch`: for each
+Same results as :func:`urctl.collision._kernels.query_batch_p` (full query): for each
 configuration the smallest pair distance minus its margin, and the closest pair
 ``[kind, a, b]`` (kind 0 self, 1 table, 2 obstacle).
 """

@@ -17,8 +17,6 @@ from urctl.collision._borrow import borrow
 from urctl.collision._kernels import (
     HAVE_NUMBA,
     PAR_BLOCK,
-    _clearance_batch,
-    _clearance_batch_par,
     _evaluate,
     _evaluate_t,
     _workspace,
@@ -130,65 +128,53 @@ def _evaluate_p(q, dqa, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pr
     return _evaluate(q, dqa, *_unpack(borrow(fb), borrow(ib)), borrow(ft), info)  # type: ignore[call-arg]
 
 
-def _clearance_batch_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    arrays = _unpack(borrow(fb), borrow(ib))
-    _clearance_batch(borrow(Q), *arrays, borrow(ft), borrow(out), borrow(info))  # type: ignore[call-arg]
-
-
-def _clearance_batch_par_p(Q, fb, ib, ft, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
-    _clearance_batch_par(Q, *_unpack(borrow(fb), borrow(ib)), borrow(ft), out, info)  # type: ignore[call-arg]
-
-
-def _free_batch_p(Q, fb, ib, ft, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """``out[n]`` = whether configuration ``Q[n]`` is clear (every pair at or above its
-    margin): :func:`~urctl.collision._kernels._evaluate_t`'s target query with no step
-    (``target = 0``), which skips every pair whose bound shows it clear, with its exact stage,
-    and stops at the first pair below its margin. The same answers as ``clearance >= 0``."""
+def _query_batch_p(Q, fb, ib, ft, target, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``out[n]``, ``info[n]``: :func:`~urctl.collision._kernels._evaluate_t`'s query at
+    ``Q[n]`` with no step, in one workspace. ``target`` inf: the clearance and its closest
+    pair; ``target`` 0: only the clearance's sign is kept (a pair whose bound shows it clear
+    is skipped with its exact stage, and a configuration stops at its first pair below its
+    margin): ``out[n] >= 0`` says the same as the clearance's, faster."""
     (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
      hv, hoff, hbody, hsph, lpo, clink, refine) = _unpack(borrow(fb), borrow(ib))  # fmt: skip
     ws, iw = _workspace(cb, ok, lpo, pairs)
     dqa = np.zeros(6)
-    info = np.empty(3, dtype=np.int64)
+    inf = np.empty(3, dtype=np.int64)
     Q = borrow(Q)
     ft = borrow(ft)
     for n in range(Q.shape[0]):
-        c, _ = _evaluate_t(
-            Q[n], dqa, 0.0, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
-            obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info, ws, iw,
+        out[n], _ = _evaluate_t(
+            Q[n], dqa, target, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR,
+            odim, obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, inf, ws, iw,
         )  # fmt: skip
-        out[n] = c >= 0.0
+        for k in range(3):
+            info[n, k] = inf[k]
 
 
-def _free_batch_par_p(Q, fb, ib, ft, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`_free_batch_p` over both cores, in blocks of ``PAR_BLOCK`` configurations (one
-    workspace per block)."""
+def _query_batch_par_p(Q, fb, ib, ft, target, out, info):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_query_batch_p` over both cores, in blocks of ``PAR_BLOCK`` configurations (one
+    workspace per block: one per configuration cost about as much as a clearance)."""
     N = Q.shape[0]
     for blk in _prange((N + PAR_BLOCK - 1) // PAR_BLOCK):
-        hi = min(N, (blk + 1) * PAR_BLOCK)
-        _free_batch_p(Q[blk * PAR_BLOCK : hi], fb, ib, ft, out[blk * PAR_BLOCK : hi])
+        lo = blk * PAR_BLOCK
+        hi = min(N, lo + PAR_BLOCK)
+        _query_batch_p(Q[lo:hi], fb, ib, ft, target, out[lo:hi], info[lo:hi])
 
 
 evaluate_p: Any
-free_batch_p: Any
-free_batch_par_p: Any
+query_batch_p: Any
+query_batch_par_p: Any
 _prange: Any
-clearance_batch_p: Any
-clearance_batch_par_p: Any
 if HAVE_NUMBA:  # pragma: no cover
     _jit = numba.njit(cache=True, nogil=True)
     _unpack = _jit(_unpack)
     _workspace_of = _jit(_workspace_of)
     evaluate_p = _jit(_evaluate_p)
-    free_batch_p = _jit(_free_batch_p)
-    _free_batch_p = free_batch_p
+    query_batch_p = _jit(_query_batch_p)
+    _query_batch_p = query_batch_p
     _prange = numba.prange
-    free_batch_par_p = numba.njit(cache=True, nogil=True, parallel=True)(_free_batch_par_p)
-    clearance_batch_p = _jit(_clearance_batch_p)
-    clearance_batch_par_p = _jit(_clearance_batch_par_p)
+    query_batch_par_p = numba.njit(cache=True, nogil=True, parallel=True)(_query_batch_par_p)
 else:  # pragma: no cover
     evaluate_p = _evaluate_p
-    free_batch_p = _free_batch_p
+    query_batch_p = _query_batch_p
     _prange = range
-    free_batch_par_p = _free_batch_par_p
-    clearance_batch_p = _clearance_batch_p
-    clearance_batch_par_p = _clearance_batch_par_p
+    query_batch_par_p = _query_batch_par_p

@@ -289,6 +289,22 @@ def _configurations(q: ArrayLike) -> Array:
     return qa
 
 
+#: Batches of at least this many configurations run on every core.
+PARALLEL_BATCH = 4096
+_INF = 1e300  # the kernels' infinity: a full query
+
+
+def _query(
+    Q: Array, pk: tuple[Any, ...], target: float, out: Array, info: NDArray[np.int64]
+) -> None:
+    """The kernels' batch query (``target`` inf: clearances, 0: their signs only) into ``out``
+    and ``info``, on every core for a large batch."""
+    if Q.shape[0] >= PARALLEL_BATCH:
+        _kernels.query_batch_par_p(Q, *pk, target, out, info)
+    else:
+        _kernels.query_batch_p(Q, *pk, target, out, info)
+
+
 class CollisionChecker:
     """Compiled collision model of ``model`` with ``tool`` (and a ``held`` object) in ``scene``.
 
@@ -430,10 +446,8 @@ class CollisionChecker:
         out = np.empty(Q.shape[0])
         info = np.empty((Q.shape[0], 3), dtype=np.int64)
         pk = self._pk if margins else self._pk0
-        if _kernels.HAVE_NUMBA and Q.shape[0] >= 4096:
-            _kernels.clearance_batch_par_p(Q, *pk, out, info)
-        elif _kernels.HAVE_NUMBA:
-            _kernels.clearance_batch_p(Q, *pk, out, info)
+        if _kernels.HAVE_NUMBA:
+            _query(Q, pk, _INF, out, info)
         else:
             from urctl.collision import _numpy
 
@@ -463,13 +477,10 @@ class CollisionChecker:
         if not _kernels.HAVE_NUMBA:
             return self._batch(qa, with_margins)[0] >= 0.0
         Q = np.ascontiguousarray(qa.reshape(-1, 6))
-        out = np.empty(Q.shape[0], dtype=np.bool_)
-        pk = self._pk if with_margins else self._pk0
-        if Q.shape[0] >= 4096:
-            _kernels.free_batch_par_p(Q, *pk, out)
-        else:
-            _kernels.free_batch_p(Q, *pk, out)
-        return out.reshape(qa.shape[:-1])
+        out = np.empty(Q.shape[0])
+        info = np.empty((Q.shape[0], 3), dtype=np.int64)
+        _query(Q, self._pk if with_margins else self._pk0, 0.0, out, info)
+        return (out >= 0.0).reshape(qa.shape[:-1])
 
     def clearance1(self, q: Array) -> float:
         """:meth:`clearance` of one configuration ``(6,)`` (the control loop's fast path)."""
