@@ -248,8 +248,7 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
     the prefix reported proven from the first end keeps them too; an edge called blocked has
     a sample (or an evaluated configuration) below the margins within it. The trees' variant
     that does not creep toward a blocked far end (``creep`` 0) gives the same verdict and a
-    prefix no longer than the creeping one's (none at all, after one evaluation, when the far
-    end is below the margins), and that prefix keeps the margins too."""
+    prefix no longer than the creeping one's, and that prefix keeps the margins too."""
     from urctl.collision import _kernels, checker
     from urctl.collision.checker import MAX_EVALS, MIN_STEP
 
@@ -286,8 +285,6 @@ def test_bisection_edge_proof_holds_on_dense_samples() -> None:
         r0 = np.zeros(3)
         st0 = _kernels.edge_p(a, b, *chk._pk, MIN_STEP, MAX_EVALS, 0, r0)
         assert st0 == st and r0[1] <= res[1] and r0[2] <= n_evals
-        if chk.clearance1(b) < 0.0:  # "trapped": the far end asked first, nothing proven
-            assert st0 == 0 and r0[1] == 0.0 and r0[2] == 1
         assert chk.clearance(a + t * r0[1] * (b - a)).min() >= -PROOF_TOL
         crept += r0[1] < res[1]
     assert seen[1] >= 30 and seen[0] >= 30  # both kinds were exercised

@@ -51,11 +51,9 @@ def _edge(qa, qb, fb, ib, ft, min_step, max_evals, creep, res):  # type: ignore[
     the gap), so pairs that cannot limit that much, and their exact stage, are skipped.
 
     When ``qb`` is below the margin and ``creep`` is 1, the proof advances from ``qa`` toward
-    it for as far as it can prove (how far the segment is free). With ``creep`` 0 (the
-    planner's trees) ``qb`` is asked first and, below the margin, the edge is blocked at once
-    with nothing proven: RRT-Connect's "trapped", no node toward a target in collision.
-    Creeping up to the obstacle had cost ~45 % of the trees' evaluations, and the short
-    nodes it left (and the near end's evaluation) another ~20 %, shortening no path.
+    it for as far as it can prove (how far a tree may grow toward a blocked target); with
+    ``creep`` 0 the fraction proven is what ``qa``'s own evaluation proves (the planner's
+    trees: creeping up to an obstacle cost ~45 % of their evaluations and shortened no path).
 
     Returns 1 (proven free), 0 (an evaluated configuration is below the margin) or -1 (a
     step would be shorter than ``min_step``: grazing the margin; or ``max_evals`` spent).
@@ -96,14 +94,8 @@ def _edge_in(qa, qb, arrays, ft, min_step, max_evals, creep, res, ws, iw, work, 
     for i in range(6):
         dq[i] = qb[i] - qa[i]
         dqa[i] = abs(dq[i])
-    c1, s1 = _at(qb, dqa, 1.0, arrays, ft, info, ws, iw)
-    if c1 < 0.0 and creep == 0:
-        # blocked at the far end: nothing proven, one evaluation (RRT-Connect's "trapped")
-        res[0] = c1
-        res[1] = 0.0
-        res[2] = 1
-        return 0
     c0, s0 = _at(qa, dqa, 1.0, arrays, ft, info, ws, iw)
+    c1, s1 = _at(qb, dqa, 1.0, arrays, ft, info, ws, iw)
     n = 2
     cmin = min(c0, c1)
     res[0] = cmin
@@ -112,9 +104,10 @@ def _edge_in(qa, qb, arrays, ft, min_step, max_evals, creep, res, ws, iw, work, 
     if c0 < 0.0:
         return 0
     if c1 < 0.0:
-        # the far end collides (creep 1): advance from qa alone for how much is proven free
+        # the far end collides: advance from qa alone for how much is proven free (a tree
+        # grows that far toward a target in collision)
         lo = s0
-        while lo < 1.0 and n < max_evals:
+        while creep != 0 and lo < 1.0 and n < max_evals:
             for i in range(6):
                 q[i] = qa[i] + lo * dq[i]
             c, s = _at(q, dqa, 1.0 - lo, arrays, ft, info, ws, iw)

@@ -65,7 +65,7 @@ def _grow(T, P, cnt, t, target, max_len, args, res):  # type: ignore[no-untyped-
     for j in range(6):
         qb[j] = qn[j] + f * (target[j] - qn[j])
     fb, ib, ft = args
-    # toward a target in collision: no node ("trapped"; the proof does not creep up to it)
+    # toward a blocked target, as far as the near end's own evaluation proves (no creeping)
     st = _edge(qn.copy(), qb, fb, ib, ft, MIN_STEP, MAX_EVALS, 0, res)
     if st == 1:
         frac = 1.0
