@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from urctl.collision._borrow import borrow
-from urctl.collision._kernels import HAVE_NUMBA, _evaluate_t
-from urctl.collision._packed import _unpack, _workspace_of
+from urctl.collision._kernels import HAVE_NUMBA
+from urctl.collision._packed import _at, _unpack, _workspace_of
 
 if HAVE_NUMBA:  # pragma: no cover
     import numba
@@ -22,19 +22,6 @@ if HAVE_NUMBA:  # pragma: no cover
 #: Intervals the bisection edge check keeps open at once (a FIFO ring; an edge with more
 #: open gaps than this is reported unproven rather than overflowing).
 QUEUE = 1024
-
-
-def _at(q, dqa, target, arrays, ft, info, ws, iw):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`~urctl.collision._kernels._evaluate_t` on the unpacked buffers ``arrays``.
-    Inlined where it is called: a compiled call that hands over the 23 arrays, or splats
-    them from the tuple there, counts each one's reference up and down (measured with perf:
-    ~5 % of a plan)."""
-    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
-     hv, hoff, hbody, hsph, lpo, clink, refine) = arrays  # fmt: skip
-    return _evaluate_t(
-        q, dqa, target, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
-        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info, ws, iw,
-    )  # fmt: skip
 
 
 def _edge(qa, qb, fb, ib, ft, min_step, max_evals, creep, res):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -188,7 +175,6 @@ def _edge_in(qa, qb, arrays, ft, min_step, max_evals, creep, res, ws, iw, work, 
 
 
 if HAVE_NUMBA:  # pragma: no cover
-    _at = numba.njit(cache=True, nogil=True, inline="always")(_at)
     _edge_in = numba.njit(cache=True, nogil=True)(_edge_in)
     _edge = numba.njit(cache=True, nogil=True)(_edge)
 

@@ -649,6 +649,8 @@ def _evaluate_t(
     # capsules', so a pair whose capsule bound is at or above the best so far (and whose
     # capsule step, bound / motion, is at or above the step so far) cannot lower either. The
     # same (best, step) as refining every such pair, with fewer GJK calls.
+    # a target query needs a pair below its margin only as "below" (_refined's low)
+    low = -_INF if floor == _INF else 0.0
     while nc > 0:
         j = -1
         m = _INF
@@ -668,7 +670,7 @@ def _evaluate_t(
             cx[j],
             cd[j],
             need,
-            -_INF if floor == _INF else 0.0,
+            low,
             hv,
             hoff,
             hbody,

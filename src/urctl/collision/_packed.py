@@ -124,6 +124,19 @@ def _workspace_of(arrays):  # type: ignore[no-untyped-def]  # pragma: no cover
     return _workspace(arrays[1], arrays[9], arrays[20], arrays[7])  # cb, ok, lpo, pairs
 
 
+def _at(q, dqa, target, arrays, ft, info, ws, iw):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`~urctl.collision._kernels._evaluate_t` on the unpacked buffers ``arrays``.
+    Inlined where it is called: a compiled call that hands over the 23 arrays, or splats
+    them from the tuple there, counts each one's reference up and down (measured with perf:
+    ~5 % of a plan)."""
+    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
+     hv, hoff, hbody, hsph, lpo, clink, refine) = arrays  # fmt: skip
+    return _evaluate_t(
+        q, dqa, target, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim,
+        obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, info, ws, iw,
+    )  # fmt: skip
+
+
 def _evaluate_p(q, dqa, fb, ib, ft, info):  # type: ignore[no-untyped-def]  # pragma: no cover
     return _evaluate(q, dqa, *_unpack(borrow(fb), borrow(ib)), borrow(ft), info)  # type: ignore[call-arg]
 
@@ -134,18 +147,14 @@ def _query_batch_p(Q, fb, ib, ft, target, out, info):  # type: ignore[no-untyped
     pair; ``target`` 0: only the clearance's sign is kept (a pair whose bound shows it clear
     is skipped with its exact stage, and a configuration stops at its first pair below its
     margin): ``out[n] >= 0`` says the same as the clearance's, faster."""
-    (dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR, odim, obnd, emarg, rad,
-     hv, hoff, hbody, hsph, lpo, clink, refine) = _unpack(borrow(fb), borrow(ib))  # fmt: skip
-    ws, iw = _workspace(cb, ok, lpo, pairs)
+    arrays = _unpack(borrow(fb), borrow(ib))
+    ws, iw = _workspace_of(arrays)
     dqa = np.zeros(6)
     inf = np.empty(3, dtype=np.int64)
     Q = borrow(Q)
     ft = borrow(ft)
     for n in range(Q.shape[0]):
-        out[n], _ = _evaluate_t(
-            Q[n], dqa, target, dh, cb, cp, cr, ctab, cmarg, plane, pairs, smarg, ok, oc, oR,
-            odim, obnd, emarg, rad, hv, hoff, hbody, hsph, lpo, clink, refine, ft, inf, ws, iw,
-        )  # fmt: skip
+        out[n], _ = _at(Q[n], dqa, target, arrays, ft, inf, ws, iw)
         for k in range(3):
             info[n, k] = inf[k]
 
@@ -168,6 +177,7 @@ if HAVE_NUMBA:  # pragma: no cover
     _jit = numba.njit(cache=True, nogil=True)
     _unpack = _jit(_unpack)
     _workspace_of = _jit(_workspace_of)
+    _at = numba.njit(cache=True, nogil=True, inline="always")(_at)
     evaluate_p = _jit(_evaluate_p)
     query_batch_p = _jit(_query_batch_p)
     _query_batch_p = query_batch_p

@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from urctl import se3
 from urctl.collision import _kernels
+from urctl.collision._primitives import _INF
 from urctl.collision.geometry import (
     _LINKS_ALL,
     _NO_FOLDS,
@@ -291,7 +292,6 @@ def _configurations(q: ArrayLike) -> Array:
 
 #: Batches of at least this many configurations run on every core.
 PARALLEL_BATCH = 4096
-_INF = 1e300  # the kernels' infinity: a full query
 
 
 def _query(
@@ -447,7 +447,7 @@ class CollisionChecker:
         info = np.empty((Q.shape[0], 3), dtype=np.int64)
         pk = self._pk if margins else self._pk0
         if _kernels.HAVE_NUMBA:
-            _query(Q, pk, _INF, out, info)
+            _query(Q, pk, _INF, out, info)  # the kernels' infinity: the full query
         else:
             from urctl.collision import _numpy
 
